@@ -1,0 +1,101 @@
+"""The drive of eq. (7), generalised to a velocity setpoint.
+
+The paper's drive is eta = v tau + a tau**2/2 + u sin(alpha tau) until tau_s = -v/a, after which
+it is switched off.  Here the mean drive velocity w ramps at rate |a| from its present value
+towards a setpoint (the paper's run is the setpoint 0 from w = v); while the drive runs the
+harmonic permanent disturbance u sin(alpha tau) is superimposed.  When the mean velocity reaches
+a setpoint of 0 the drive is switched off and holds its last position (eq. (7)'s "0" is the drive
+velocity; the position does not jump back).
+
+The drive position is tracked by the integrator as an increment over each phase, so that no
+absolute position near 3e4 ever enters the dynamics.  Over a phase starting at tau0 the drive
+is expressed in the forcing basis phi(s) = [1, s, s**2, sin(alpha (tau0 + s)), cos(alpha (tau0 + s))].
+"""
+
+from dataclasses import dataclass, replace
+import math
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class DriveState:
+    """Mean drive velocity, its setpoint ramp and the harmonic disturbance."""
+
+    w: float            # mean drive velocity v + a tau (eq. 7) or its generalisation
+    target: float       # velocity setpoint
+    rate: float         # ramp rate |a| (0: setpoint changes are steps)
+    running: bool       # False once switched off at a setpoint of 0
+    u: float = 0.0      # harmonic amplitude
+    alpha: float = 0.0  # harmonic frequency ratio
+
+    @classmethod
+    def initial(cls, params):
+        """Drive at tau = 0: mean velocity v heading for the setpoint."""
+        state = cls(w=params.v, target=params.setpoint, rate=abs(params.a),
+                    running=True, u=params.u, alpha=params.alpha)
+        if state.rate == 0.0:
+            state = replace(state, w=params.setpoint)
+        return state._settled()
+
+    def _settled(self):
+        if self.w == self.target == 0.0:
+            return replace(self, running=False)
+        return self
+
+    @property
+    def acceleration(self):
+        """Mean drive acceleration while ramping (+-|a|), 0 at the setpoint."""
+        if self.w == self.target or not self.running:
+            return 0.0
+        return math.copysign(self.rate, self.target - self.w)
+
+    @property
+    def time_to_target(self):
+        """Dimensionless time until the ramp reaches the setpoint (inf if never)."""
+        if not self.running or self.w == self.target:
+            return math.inf
+        return abs(self.target - self.w) / self.rate
+
+    def velocity(self, tau):
+        """Drive velocity eta'(tau) at absolute time tau (ramp plus harmonic)."""
+        if not self.running:
+            return 0.0
+        return self.w + self.u * self.alpha * math.cos(self.alpha * tau)
+
+    def coefficients(self, theta0, eta0):
+        """Coefficients of eta(s) and eta'(s) in the basis phi(s) over a phase.
+
+        ``theta0`` is alpha * tau0 and ``eta0`` the drive position at s = 0 (relative to the
+        phase's offset).  Returns two arrays of length 5.
+        """
+        if not self.running:
+            return np.array([eta0, 0.0, 0.0, 0.0, 0.0]), np.zeros(5)
+        acc = self.acceleration
+        u = self.u
+        eta = np.array([eta0 - u * math.sin(theta0), self.w, 0.5 * acc, u, 0.0])
+        eta_dot = np.array([self.w, acc, 0.0, 0.0, u * self.alpha])
+        return eta, eta_dot
+
+    def advanced(self, s, at_target=False):
+        """State after s units of time within one phase (``at_target``: the ramp ended)."""
+        if not self.running:
+            return self
+        if at_target:
+            return replace(self, w=self.target)._settled()
+        return replace(self, w=self.w + self.acceleration * s)
+
+    def with_setpoint(self, target):
+        """New setpoint: ramp at |a| from the present mean velocity (steps if a == 0)."""
+        w = self.w if self.running else 0.0
+        state = replace(self, target=float(target), running=True, w=w)
+        if state.rate == 0.0:
+            state = replace(state, w=float(target))
+        return state._settled()
+
+    def with_parameters(self, params):
+        """Adopt new ramp rate and harmonic parameters; the mean velocity is kept."""
+        state = replace(self, rate=abs(params.a), u=params.u, alpha=params.alpha)
+        if state.rate == 0.0 and state.running:
+            state = replace(state, w=state.target)
+        return state._settled()

@@ -1,0 +1,134 @@
+"""Switching-point search on exact phase solutions (eqs. 5, 6 and 9).
+
+An event function g(s) (the sliding velocity, or the passive force's distance to the static
+threshold) is positive while its phase is admissible; the phase ends at its first zero.  The
+search never misses a double crossing or a grazing touch: on each grid interval [a, b] the
+chord bound  min g >= min(g(a), g(b)) - M2 (b - a)**2 / 8,  with M2 a rigorous bound of |g''|
+from the exponential-polynomial form, either proves g > 0 or the interval is refined, and a
+local minimum inside an interval is located from g' before deciding crossing, touch or miss.
+"""
+
+import math
+
+import numpy as np
+from scipy.optimize import brentq
+
+# |g| below this at the start of a phase counts as zero: the phase starts on its boundary
+# (breakaway, stick onset) and the sign of the first significant derivative decides.
+ZERO_TOL = 1e-9
+# A local minimum of g at or below this is a touch of the boundary.
+TOUCH_TOL = 1e-12
+TAYLOR_ORDER = 4
+
+
+def first_significant(f, order=TAYLOR_ORDER, tol=ZERO_TOL):
+    """Return (j, g^(j)(0)) of the first derivative beyond ``tol``; (None, 0.0) if none."""
+    for j, value in enumerate(f.derivatives_at_zero(order)):
+        if abs(value) > tol:
+            return j, value
+    return None, 0.0
+
+
+def starts_admissible(f):
+    """Whether g >= 0 just after s = 0 (g(0) > 0, or zero with a positive first derivative)."""
+    j, value = first_significant(f)
+    return j is None or value > 0.0
+
+
+def start_exclusion(f, h):
+    """Length of [0, delta] on which a g starting on zero is provably positive (0 if g(0) > 0)."""
+    j, value = first_significant(f)
+    if j is None or j == 0 or value < 0.0:
+        return 0.0
+    bound = float(np.max(f.derivative_bound(j + 1, 0.0, h)))
+    if bound <= 0.0:
+        return h
+    # g(t) >= value t^j/j! - bound t^(j+1)/(j+1)!: positive for t < (j+1) value / bound
+    return min(h, 0.5 * (j + 1) * value / bound)
+
+
+def _root(f, a, b):
+    return brentq(f, a, b, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200)
+
+
+def _minimum(f, a, b):
+    """Local minimum of g in [a, b] where g'(a) < 0 < g'(b)."""
+    return brentq(lambda s: f.value_and_derivative(s)[1], a, b, xtol=1e-15,
+                  rtol=4 * np.finfo(float).eps, maxiter=200)
+
+
+def _first_zero(f, a, b, ga, gb, da, db, depth=0):
+    """First zero of g in (a, b] given g(a) > 0; returns (s, touch) or None."""
+    if gb <= 0.0:
+        return _root(f, a, b), False
+    width = b - a
+    m2 = float(np.max(f.derivative_bound(2, a, b)))
+    if min(ga, gb) > m2 * width * width / 8.0:
+        return None
+    if da < 0.0 < db:
+        s_min = _minimum(f, a, b)
+        g_min, _ = f.value_and_derivative(s_min)
+        if g_min <= 0.0:
+            return _root(f, a, s_min), False
+        if g_min <= TOUCH_TOL:
+            return s_min, True
+        left = _first_zero(f, a, s_min, ga, g_min, da, 0.0, depth + 1)
+        if left is not None:
+            return left
+        return _first_zero(f, s_min, b, g_min, gb, 0.0, db, depth + 1)
+    if width < 1e-12 or depth > 100:
+        return None
+    mid = 0.5 * (a + b)
+    gm, dm = f.value_and_derivative(mid)
+    if gm <= 0.0:
+        return _root(f, a, mid), False
+    left = _first_zero(f, a, mid, ga, gm, da, dm, depth + 1)
+    if left is not None:
+        return left
+    return _first_zero(f, mid, b, gm, gb, dm, db, depth + 1)
+
+
+def first_event(functions, length, h):
+    """Earliest zero in (0, length] of several event functions.
+
+    Returns (s, index, touch) or None.  Functions that start on zero (|g(0)| <= ZERO_TOL) must
+    start admissible (see ``starts_admissible``); their provably positive start is skipped.
+    """
+    if length <= 0.0 or not functions:
+        return None
+    n = max(1, int(math.ceil(length / h - 1e-12)))
+    grid = np.minimum(np.arange(n + 1) * h, length)
+    grid[-1] = length
+    flagged = []
+    data = []
+    for f in functions:
+        g, dg = f.values(grid)
+        start = grid[:-1].copy()
+        g_start, dg_start = g[:-1].copy(), dg[:-1].copy()
+        if abs(g[0]) <= ZERO_TOL:
+            delta = start_exclusion(f, grid[1])
+            start[0] = delta
+            g_start[0], dg_start[0] = f.value_and_derivative(delta)
+        width = grid[1:] - start
+        m2 = f.derivative_bound(2, start, grid[1:])
+        suspect = np.minimum(g_start, g[1:]) <= m2 * width * width / 8.0
+        flagged.append(suspect)
+        data.append((start, g_start, dg_start, g, dg))
+    any_flag = np.logical_or.reduce(flagged)
+    for i in np.flatnonzero(any_flag):
+        best = None
+        for k, f in enumerate(functions):
+            if not flagged[k][i]:
+                continue
+            start, g_start, dg_start, g, dg = data[k]
+            if g_start[i] <= 0.0:
+                # only possible right after an exclusion that was too optimistic
+                hit = (start[i], False)
+            else:
+                hit = _first_zero(f, start[i], grid[i + 1], g_start[i], g[i + 1],
+                                  dg_start[i], dg[i + 1])
+            if hit is not None and (best is None or hit[0] < best[0]):
+                best = (hit[0], k, hit[1])
+        if best is not None:
+            return best
+    return None

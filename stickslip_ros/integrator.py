@@ -1,0 +1,699 @@
+"""Exact hybrid (stick/slip) integrator of the decelerated friction system.
+
+The motion is a sequence of smooth phases, sliding (eq. 8) and sticking (eq. 9), each solved
+exactly (``phase``), joined at switching points located on the exact solutions (``events``):
+
+* slide -> stick when xi2' reaches 0 (eq. 5) and the passive force (eq. 10) is inside the
+  static threshold;
+* stick -> slide when the passive force reaches -1 (eq. 6; +1 too in ``bidirectional`` mode).
+
+``forward_only`` is the paper's restriction (eqs. 8-9, sgn xi2' = 1): a stick whose passive
+force reaches +1 is kept and reported as ``inadmissible_stick``, as section 3 says the result
+must be checked.  ``bidirectional`` is the physical sgn law of eq. (1).
+
+Precision: phases are restarted ("rebased") at fixed points of their own local clock (every 64
+scan steps) with all positions taken relative to a moving offset, so that positions near 3e4
+never meet the order-one physics; absolute time and the offset are kept as two doubles.  The
+restart points depend only on the motion, never on how often ``advance`` is called, so results
+do not depend on the caller's tick rate.
+"""
+
+from dataclasses import dataclass, field, fields
+import math
+
+import numpy as np
+
+from .drive import DriveState
+from .events import first_event, starts_admissible, ZERO_TOL
+from .model import Parameters
+from .phase import (CONTACT_FORCE, ETA, ETA_DOT, ModeSystem, SLIP_BACKWARD, SLIP_FORWARD,
+                    STICK, XI1, XI1_DOT, XI2, XI2_DOT)
+
+MODE_NAMES = {SLIP_FORWARD: 'slip_forward', STICK: 'stick', SLIP_BACKWARD: 'slip_backward'}
+REBASE_STEPS = 64
+X_ETA = 4  # index of the drive position in the full state [xi1, xi2, xi1_dot, xi2_dot, eta]
+_GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(8)
+_QUAD_PANEL = 1.0
+
+
+def _two_sum(a, b):
+    s = a + b
+    bb = s - a
+    return s, (a - (s - bb)) + (b - bb)
+
+
+def _add(pair, x):
+    """(hi, lo) + x as a normalised pair."""
+    hi, lo = _two_sum(pair[0], x)
+    return _two_sum(hi, lo + pair[1])
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """State of the system at one instant (dimensionless, absolute positions)."""
+
+    tau: float
+    xi1: float
+    xi2: float
+    xi1_dot: float
+    xi2_dot: float
+    eta: float
+    eta_dot: float
+    contact_force: float
+    mode: int
+
+    @property
+    def mode_name(self):
+        """'stick', 'slip_forward' or 'slip_backward'."""
+        return MODE_NAMES[self.mode]
+
+    def as_dict(self):
+        """Plain dict of the fields."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+SAMPLE_FIELDS = ('tau', 'xi1', 'xi2', 'xi1_dot', 'xi2_dot', 'eta', 'eta_dot', 'contact_force',
+                 'mode')
+
+
+@dataclass
+class Samples:
+    """A sampled trajectory: one numpy array per quantity."""
+
+    tau: np.ndarray
+    xi1: np.ndarray
+    xi2: np.ndarray
+    xi1_dot: np.ndarray
+    xi2_dot: np.ndarray
+    eta: np.ndarray
+    eta_dot: np.ndarray
+    contact_force: np.ndarray
+    mode: np.ndarray
+
+    @classmethod
+    def empty(cls):
+        """No samples."""
+        return cls(*([np.zeros(0)] * 8 + [np.zeros(0, dtype=np.int8)]))
+
+    @classmethod
+    def concatenate(cls, parts):
+        """Join several Samples in order."""
+        parts = list(parts)
+        if not parts:
+            return cls.empty()
+        return cls(*[np.concatenate([getattr(p, name) for p in parts])
+                     for name in SAMPLE_FIELDS])
+
+    def __len__(self):
+        return len(self.tau)
+
+    def as_dict(self):
+        """Dict of arrays."""
+        return {name: getattr(self, name) for name in SAMPLE_FIELDS}
+
+
+@dataclass(frozen=True)
+class Event:
+    """A switching point or another discrete happening, at its exact tau."""
+
+    tau: float
+    kind: str
+    mode_before: int
+    mode_after: int
+    snapshot: Snapshot
+    info: dict = field(default_factory=dict)
+
+    def as_dict(self):
+        """JSON-friendly dict."""
+        return {'tau': self.tau, 'kind': self.kind,
+                'mode_before': MODE_NAMES[self.mode_before],
+                'mode_after': MODE_NAMES[self.mode_after],
+                'state': self.snapshot.as_dict(), **self.info}
+
+
+@dataclass
+class EnergyAudit:
+    """Energy balance: drive work + disturbance work = stored change + dissipation."""
+
+    drive_work: float = 0.0
+    disturbance_work: float = 0.0
+    stored_change: float = 0.0
+    damper_dissipation: float = 0.0
+    friction_dissipation: float = 0.0
+
+    @property
+    def residual(self):
+        """Imbalance of the energy equation (zero for an exact integration)."""
+        return (self.drive_work + self.disturbance_work - self.stored_change
+                - self.damper_dissipation - self.friction_dissipation)
+
+    @property
+    def relative_residual(self):
+        """Residual relative to the largest term of the balance."""
+        scale = max(abs(self.drive_work), abs(self.disturbance_work), abs(self.stored_change),
+                    abs(self.damper_dissipation), abs(self.friction_dissipation), 1e-300)
+        return abs(self.residual) / scale
+
+
+# Disturbances for ``simulate`` (section 6).
+@dataclass(frozen=True)
+class Stop:
+    """Sudden disturbance xi2' := 0 at tau, or when the mean drive velocity is drive_velocity."""
+
+    tau: float = None
+    drive_velocity: float = None
+
+
+@dataclass(frozen=True)
+class Impulse:
+    """Velocity kick at tau."""
+
+    tau: float
+    d_xi1_dot: float = 0.0
+    d_xi2_dot: float = 0.0
+
+
+@dataclass(frozen=True)
+class Displacement:
+    """Displacement kick at tau."""
+
+    tau: float
+    d_xi1: float = 0.0
+    d_xi2: float = 0.0
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    """New drive velocity setpoint at tau."""
+
+    tau: float
+    velocity: float
+
+
+@dataclass(frozen=True)
+class Perturbation:
+    """Seeded tiny kick of every state component at tau = 0.
+
+    The paper's law III instability (Fig. 4) grows from "unavoidable numerical disturbances";
+    an exact integrator has none, so the seed is made explicit and reproducible.
+    """
+
+    size: float = 1e-6
+    seed: int = 0
+
+    def kicks(self, model):
+        """(d_xi1, d_xi2, d_xi1_dot, d_xi2_dot) drawn from N(0, size**2)."""
+        draw = np.random.default_rng(self.seed).normal(0.0, self.size, 4)
+        if model == 'one_mass':
+            draw[[0, 2]] = 0.0
+        return tuple(float(x) for x in draw)
+
+
+def trivial_solution(params):
+    """Coefficients of the trivial solution eq. (11): xi_iP(tau) = c0 + c1 tau + c2 tau**2.
+
+    Derived, not copied: it is the polynomial particular solution of the sliding system
+    eq. (8) under the unperturbed drive (u = 0).  Returns a (4, 3) array for
+    [xi1, xi2, xi1', xi2'] (for the one-mass model xi1 is the drive).
+    """
+    p = params.replace(u=0.0)
+    direction = SLIP_BACKWARD if p.v < 0 else SLIP_FORWARD
+    system = ModeSystem(p, direction)
+    drive = DriveState.initial(p)
+    eta, eta_dot = drive.coefficients(0.0, 0.0)
+    x0 = np.zeros(system.n)
+    phase = system.phase(x0, eta, eta_dot, 0.0, 0.0)
+    # The particular part is Q's polynomial columns (the homogeneous part is discarded).
+    Q = phase.Q
+    return np.array([Q[XI1, :3], Q[XI2, :3], Q[XI1_DOT, :3], Q[XI2_DOT, :3]])
+
+
+class HybridIntegrator:
+    """Stateful exact integrator: advance to any tau, apply disturbances between calls."""
+
+    def __init__(self, params=None, perturbation=None, audit_energy=True):
+        self._params = (params or Parameters()).validate()
+        self.perturbation = perturbation
+        self.audit_energy = audit_energy
+        self._systems = {}
+        self.reset()
+
+    # ---------------------------------------------------------------- public API
+
+    @property
+    def params(self):
+        """Parameters in force."""
+        return self._params
+
+    @property
+    def tau(self):
+        """Current dimensionless time."""
+        return _add(self._tau0, self._s)[0]
+
+    @property
+    def mode(self):
+        """Current mode: +1 slip forward, 0 stick, -1 slip backward."""
+        return self._mode
+
+    @property
+    def drive(self):
+        """Drive state at the start of the current phase."""
+        return self._drive
+
+    def reset(self):
+        """Back to tau = 0 in the trivial solution, eqs. (11)-(13)."""
+        p = self._params
+        self._tau0 = (0.0, 0.0)
+        self._offset = (0.0, 0.0)
+        self._s = 0.0
+        self._drive = DriveState.initial(p)
+        self.stick_count = 0
+        self._energy = EnergyAudit()
+        self._inadmissible_reported = False
+        if p.v != 0.0:
+            c = trivial_solution(p)
+            xi1, xi2, xi1_dot, xi2_dot = c[:, 0]
+            self._x = np.array([xi1, xi2, xi1_dot, xi2_dot, 0.0])
+            self._mode = SLIP_FORWARD if p.v > 0 else SLIP_BACKWARD
+        else:
+            self._x = np.zeros(5)
+            self._mode = STICK
+        if p.model == 'one_mass':
+            self._x[XI1] = 0.0
+            self._x[XI1_DOT] = self._drive.velocity(0.0)
+        self._energy0 = self._stored_energy(self._x)
+        self._start()
+        events = []
+        if self.perturbation is not None:
+            d1, d2, v1, v2 = self.perturbation.kicks(p.model)
+            events = self._disturb('perturbation', dx=(d1, d2, v1, v2),
+                                   info={'size': self.perturbation.size,
+                                         'seed': self.perturbation.seed})
+        self._pending = events
+        return events
+
+    @property
+    def energy(self):
+        """Energy audit from tau = 0 (or the last reset) to now."""
+        _, x = self._state_at(self._s)
+        self._energy.stored_change = self._stored_energy(x) - self._energy0
+        return self._energy
+
+    def snapshot(self):
+        """Snapshot at the current tau."""
+        y = self._phase.outputs(self._s)[:, 0]
+        return self._snapshot_from(y, self.tau, self._mode)
+
+    def advance(self, tau_end, sample_at=None):
+        """Advance to ``tau_end``; return the events in (tau, tau_end].
+
+        With ``sample_at`` (sorted taus within [tau, tau_end]) return (events, Samples) with the
+        exact state at those times; a sample at an event time shows the state after it.
+        """
+        if not math.isfinite(tau_end):
+            raise ValueError(f'tau_end must be finite, got {tau_end}')
+        if tau_end < self.tau:
+            raise ValueError(f'cannot advance backwards: tau_end={tau_end} < tau={self.tau}')
+        events, self._pending = self._pending, []
+        parts = []
+        if sample_at is not None:
+            sample_at = np.asarray(sample_at, dtype=float)
+            if sample_at.size and (np.any(np.diff(sample_at) < 0) or sample_at[0] < self.tau
+                                   or sample_at[-1] > tau_end):
+                raise ValueError('sample_at must be sorted and lie within [tau, tau_end]')
+        pos = 0
+        zero_length = 0
+        while True:
+            s_target = (tau_end - self._tau0[0]) - self._tau0[1]
+            s_end = self._end[0]
+            if s_target < s_end:
+                if sample_at is not None and pos < sample_at.size:
+                    parts.append(self._sample(sample_at[pos:]))
+                    pos = sample_at.size
+                self._move_to(max(s_target, self._s))
+                break
+            if sample_at is not None and pos < sample_at.size:
+                local = (sample_at[pos:] - self._tau0[0]) - self._tau0[1]
+                k = int(np.searchsorted(local, s_end, side='left'))
+                if k:
+                    parts.append(self._sample(sample_at[pos:pos + k]))
+                    pos += k
+            self._move_to(s_end)
+            zero_length = zero_length + 1 if s_end <= 0.0 else 0
+            if zero_length > 1000:
+                raise RuntimeError(f'switching chatter at tau={self.tau}: {events[-3:]}')
+            events.extend(self._finish())
+        if sample_at is None:
+            return events
+        return events, Samples.concatenate(parts)
+
+    def stop_mass(self):
+        """Sudden disturbance of section 6: xi2' := 0 now."""
+        return self._disturb('stop', set_xi2_dot=0.0)
+
+    def kick(self, d_xi1_dot=0.0, d_xi2_dot=0.0):
+        """Velocity kick on the masses now."""
+        return self._disturb('impulse', dx=(0.0, 0.0, d_xi1_dot, d_xi2_dot),
+                             info={'d_xi1_dot': d_xi1_dot, 'd_xi2_dot': d_xi2_dot})
+
+    def displace(self, d_xi1=0.0, d_xi2=0.0):
+        """Displacement kick on the masses now."""
+        return self._disturb('displacement', dx=(d_xi1, d_xi2, 0.0, 0.0),
+                             info={'d_xi1': d_xi1, 'd_xi2': d_xi2})
+
+    def set_setpoint(self, velocity):
+        """New drive velocity setpoint, reached at rate |a| from the present mean velocity."""
+        if not math.isfinite(velocity):
+            raise ValueError(f'setpoint must be finite, got {velocity}')
+        return self._disturb('setpoint', drive=lambda d: d.with_setpoint(velocity),
+                             info={'velocity': velocity})
+
+    def set_parameters(self, params):
+        """Adopt new parameters now; the state is kept (a model change needs ``reset``)."""
+        params = params.validate()
+        if params.model != self._params.model:
+            raise ValueError('changing the model needs a reset')
+        old = self._params
+
+        def drive(d):
+            d = d.with_parameters(params)
+            if params.setpoint != old.setpoint:
+                d = d.with_setpoint(params.setpoint)
+            return d
+        return self._disturb('parameters', params=params, drive=drive,
+                             info={'changed': {k: v for k, v in params.as_dict().items()
+                                               if old.as_dict()[k] != v}})
+
+    # ------------------------------------------------------------- phase handling
+
+    def _system(self, mode):
+        key = (self._params, mode)
+        system = self._systems.get(key)
+        if system is None:
+            if len(self._systems) > 32:
+                self._systems.clear()
+            system = self._systems[key] = ModeSystem(self._params, mode)
+        return system
+
+    def _build(self, mode, x):
+        """Phase of ``mode`` starting from the full relative state x."""
+        system = self._system(mode)
+        theta0 = self._params.alpha * self._tau0[0] + self._params.alpha * self._tau0[1]
+        eta, eta_dot = self._drive.coefficients(theta0, x[X_ETA])
+        if system.n == 4:
+            x0 = x[:4]
+        elif system.n == 2 and mode == STICK:
+            x0 = x[[XI1, XI1_DOT]]
+        elif system.n == 2:
+            x0 = x[[XI2, XI2_DOT]]
+        else:
+            x0 = x[:0]
+        return system, system.phase(x0, eta, eta_dot, x[XI2], theta0)
+
+    def _event_functions(self, mode, phase):
+        """Event functions of a phase: (function, name), each positive while admissible."""
+        if mode != STICK:
+            return [(phase.function(XI2_DOT, float(mode)), 'zero_velocity')]
+        funcs = [(phase.function(CONTACT_FORCE, 1.0, 1.0), 'breakaway_forward')]
+        if self._params.direction == 'bidirectional':
+            funcs.append((phase.function(CONTACT_FORCE, -1.0, 1.0), 'breakaway_backward'))
+        elif not self._inadmissible_reported:
+            funcs.append((phase.function(CONTACT_FORCE, -1.0, 1.0), 'inadmissible'))
+        return funcs
+
+    def _start(self):
+        """Rebase and start a phase at the current state; find its end."""
+        x = self._x
+        shift = x[XI2]
+        self._offset = _add(self._offset, shift)
+        x[XI1] -= shift
+        x[X_ETA] -= shift
+        x[XI2] = 0.0
+        system, phase = self._build(self._mode, x)
+        self._phase = phase
+        self._functions = self._event_functions(self._mode, phase)
+        h = system.grid_step
+        length = REBASE_STEPS * h
+        reason = 'rebase'
+        t_target = self._drive.time_to_target
+        if t_target <= length:
+            length, reason = t_target, 'setpoint'
+        hit = first_event([f for f, _ in self._functions], length, h)
+        if hit is not None:
+            s, k, touch = hit
+            self._end = (s, self._functions[k][1], touch)
+        else:
+            self._end = (length, reason, False)
+        self._s = 0.0
+
+    def _move_to(self, s):
+        if s > self._s:
+            if self.audit_energy:
+                self._audit(self._s, s)
+            self._s = s
+
+    def _state_at(self, s):
+        y = self._phase.outputs(s)[:, 0]
+        return y, np.array([y[XI1], y[XI2], y[XI1_DOT], y[XI2_DOT], y[ETA]])
+
+    def _finish(self):
+        """End the current phase at its end point and start the next one."""
+        s_end, reason, touch = self._end
+        y, x = self._state_at(s_end)
+        self._tau0 = _add(self._tau0, s_end)
+        self._s = 0.0
+        self._drive = self._drive.advanced(s_end, at_target=(reason == 'setpoint'))
+        if self._params.model == 'one_mass':
+            x[XI1_DOT] = self._drive.velocity(self._tau0[0])
+        self._x = x
+        tau = self._tau0[0]
+        before = self._mode
+        events = []
+        if reason == 'rebase':
+            self._start()
+            return events
+        if reason == 'setpoint':
+            kind = 'drive_stop' if not self._drive.running else 'setpoint_reached'
+            events.append(Event(tau, kind, before, before, self._snapshot_from(y, tau, before),
+                                {'drive_velocity': self._drive.w}))
+            if before == STICK:
+                events.extend(self._settle(cause=kind))
+            else:
+                self._start()
+            return events
+        if reason == 'inadmissible':
+            self._inadmissible_reported = True
+            self._start()
+            events.append(Event(tau, 'inadmissible_stick', STICK, STICK,
+                                self._snapshot_from(y, tau, STICK),
+                                {'contact_force': float(y[CONTACT_FORCE])}))
+            return events
+        if reason == 'zero_velocity':
+            x[XI2_DOT] = 0.0
+        return self._settle(cause=reason, touch=touch)
+
+    def _admissible(self, mode, x):
+        """Whether ``mode`` can start from x; returns (ok, name of the violated function)."""
+        _, phase = self._build(mode, x)
+        for f, name in self._event_functions(mode, phase):
+            if name == 'inadmissible':
+                continue
+            if not starts_admissible(f):
+                return False, name
+        return True, None
+
+    def _settle(self, cause, touch=False):
+        """Choose the mode at the current state (eqs. 5, 6, 9) and start it."""
+        x = self._x
+        before = self._mode
+        if abs(x[XI2_DOT]) > 0.0:
+            mode = SLIP_FORWARD if x[XI2_DOT] > 0 else SLIP_BACKWARD
+            info = {}
+        else:
+            ok, violated = self._admissible(STICK, x)
+            mode = STICK
+            info = {}
+            if not ok:
+                mode = SLIP_FORWARD if violated == 'breakaway_forward' else SLIP_BACKWARD
+                slide_ok, _ = self._admissible(mode, x)
+                if not slide_ok:
+                    # Neither phase can start: a numerically degenerate corner; keep sticking.
+                    mode, info = STICK, {'degenerate': True}
+        self._mode = mode
+        if mode == STICK and before != STICK:
+            self.stick_count += 1
+            self._inadmissible_reported = False
+        self._start()
+        tau = self._tau0[0]
+        y = self._phase.outputs(0.0)[:, 0]
+        snap = self._snapshot_from(y, tau, mode)
+        events = []
+        if mode != before:
+            kind = MODE_NAMES[mode]
+            if before != STICK and mode != STICK:
+                info['reversal'] = True
+            if touch:
+                info['touch'] = True
+            events.append(Event(tau, kind, before, mode, snap, {'cause': cause, **info}))
+        elif cause == 'zero_velocity':
+            events.append(Event(tau, 'touch', before, mode, snap, {'cause': cause, **info}))
+        if mode == STICK and self._params.direction == 'forward_only' \
+                and not self._inadmissible_reported and y[CONTACT_FORCE] >= 1.0 - ZERO_TOL:
+            self._inadmissible_reported = True
+            self._start()
+            events.append(Event(tau, 'inadmissible_stick', mode, mode, snap,
+                                {'contact_force': float(y[CONTACT_FORCE])}))
+        return events
+
+    def _disturb(self, kind, dx=None, set_xi2_dot=None, drive=None, params=None, info=None):
+        """Change state, drive or parameters at the current tau and restart."""
+        s = self._s
+        y, x = self._state_at(s)
+        self._tau0 = _add(self._tau0, s)
+        self._s = 0.0
+        self._drive = self._drive.advanced(s)
+        self._x = x
+        energy_before = self._stored_energy(x)
+        if dx is not None:
+            if self._params.model == 'one_mass' and (dx[0] or dx[2]):
+                raise ValueError('the one-mass model (Fig. 12) has no xi1 degree of freedom')
+            x[XI1] += dx[0]
+            x[XI2] += dx[1]
+            x[XI1_DOT] += dx[2]
+            x[XI2_DOT] += dx[3]
+        if set_xi2_dot is not None:
+            x[XI2_DOT] = set_xi2_dot
+        if params is not None:
+            self._params = params
+        if drive is not None:
+            self._drive = drive(self._drive)
+        if self._params.model == 'one_mass':
+            x[XI1_DOT] = self._drive.velocity(self._tau0[0])
+        self._energy.disturbance_work += self._stored_energy(x) - energy_before
+        tau = self._tau0[0]
+        before = self._mode
+        snap_before = self._snapshot_from(y, tau, before)
+        events = [Event(tau, 'disturbance', before, before, snap_before,
+                        {'type': kind, **(info or {})})]
+        events.extend(self._settle(cause=kind))
+        return events
+
+    # --------------------------------------------------------------- outputs
+
+    def _snapshot_from(self, y, tau, mode):
+        hi, lo = self._offset
+        return Snapshot(tau=float(tau), xi1=float((y[XI1] + lo) + hi),
+                        xi2=float((y[XI2] + lo) + hi), xi1_dot=float(y[XI1_DOT]),
+                        xi2_dot=float(y[XI2_DOT]), eta=float((y[ETA] + lo) + hi),
+                        eta_dot=float(y[ETA_DOT]), contact_force=float(y[CONTACT_FORCE]),
+                        mode=int(mode))
+
+    def _sample(self, taus):
+        local = (taus - self._tau0[0]) - self._tau0[1]
+        y = self._phase.outputs(local)
+        hi, lo = self._offset
+        n = len(taus)
+        return Samples(tau=np.array(taus, dtype=float), xi1=(y[XI1] + lo) + hi,
+                       xi2=(y[XI2] + lo) + hi, xi1_dot=y[XI1_DOT], xi2_dot=y[XI2_DOT],
+                       eta=(y[ETA] + lo) + hi, eta_dot=y[ETA_DOT], contact_force=y[CONTACT_FORCE],
+                       mode=np.full(n, self._mode, dtype=np.int8))
+
+    # ---------------------------------------------------------------- energy
+
+    def _stored_energy(self, x):
+        """Kinetic plus spring energy in units of k X0**2."""
+        p = self._params
+        if p.model == 'one_mass':
+            return 0.5 * x[XI2_DOT] ** 2 + 0.5 * (x[XI2] - x[X_ETA]) ** 2
+        return (0.5 * p.mu * x[XI1_DOT] ** 2 + 0.5 * x[XI2_DOT] ** 2
+                + 0.5 * p.sigma * (x[XI1] - x[X_ETA]) ** 2 + 0.5 * (x[XI2] - x[XI1]) ** 2)
+
+    def _audit(self, sa, sb):
+        """Integrate drive power and dissipation over [sa, sb] by Gauss-Legendre panels."""
+        p = self._params
+        n = max(1, int(math.ceil((sb - sa) / _QUAD_PANEL)))
+        edges = np.linspace(sa, sb, n + 1)
+        half = 0.5 * (edges[1:] - edges[:-1])
+        mid = 0.5 * (edges[1:] + edges[:-1])
+        nodes = (mid[:, None] + half[:, None] * _GAUSS_X[None, :]).ravel()
+        weights = (half[:, None] * _GAUSS_W[None, :]).ravel()
+        y = self._phase.outputs(nodes)
+        eta_dot = y[ETA_DOT]
+        if p.model == 'one_mass':
+            spring = (y[ETA] - y[XI2]) + 2.0 * p.D * (eta_dot - y[XI2_DOT])
+            damper = 2.0 * p.D * (eta_dot - y[XI2_DOT]) ** 2
+        else:
+            spring = p.sigma * (y[ETA] - y[XI1])
+            damper = 2.0 * p.D * (y[XI1_DOT] - y[XI2_DOT]) ** 2
+        e = self._energy
+        e.drive_work += float(weights @ (spring * eta_dot))
+        e.damper_dissipation += float(weights @ damper)
+        e.friction_dissipation += float(weights @ (-y[CONTACT_FORCE] * y[XI2_DOT]))
+
+
+@dataclass
+class Run:
+    """Result of a batch simulation."""
+
+    params: Parameters
+    samples: Samples
+    events: list
+    energy: EnergyAudit
+    disturbances: tuple = ()
+    perturbation: Perturbation = None
+
+    @property
+    def stick_events(self):
+        """Events entering a stick phase."""
+        return [e for e in self.events if e.kind == 'stick']
+
+
+def disturbance_time(disturbance, params):
+    """Tau of a disturbance; Stop(drive_velocity=eta0') uses the mean drive v + a tau."""
+    if isinstance(disturbance, Stop) and disturbance.tau is None:
+        if disturbance.drive_velocity is None:
+            raise ValueError('Stop needs tau or drive_velocity')
+        if params.a == 0.0:
+            raise ValueError('Stop(drive_velocity=...) needs a decelerating drive (a < 0)')
+        return (disturbance.drive_velocity - params.v) / params.a
+    return disturbance.tau
+
+
+def apply_disturbance(rig, disturbance):
+    """Apply one disturbance object to a HybridIntegrator now."""
+    if isinstance(disturbance, Stop):
+        return rig.stop_mass()
+    if isinstance(disturbance, Impulse):
+        return rig.kick(disturbance.d_xi1_dot, disturbance.d_xi2_dot)
+    if isinstance(disturbance, Displacement):
+        return rig.displace(disturbance.d_xi1, disturbance.d_xi2)
+    if isinstance(disturbance, Setpoint):
+        return rig.set_setpoint(disturbance.velocity)
+    raise TypeError(f'unknown disturbance {disturbance!r}')
+
+
+def simulate(params, tau_end, dt=0.05, t_out_start=0.0, disturbances=(), perturbation=None,
+             audit_energy=True):
+    """Batch run: sampled trajectory every ``dt`` from ``t_out_start`` plus the exact events."""
+    rig = HybridIntegrator(params, perturbation=perturbation, audit_energy=audit_energy)
+    n = int(math.floor((tau_end - t_out_start) / dt + 1e-9)) + 1 if dt else 0
+    grid = t_out_start + dt * np.arange(max(n, 0))
+    grid = grid[(grid >= 0.0) & (grid <= tau_end)]
+    timed = sorted(((disturbance_time(d, rig.params), d) for d in disturbances),
+                   key=lambda item: item[0])
+    events, parts = [], []
+    pos = 0
+    for tau_d, d in timed:
+        if tau_d < rig.tau or tau_d > tau_end:
+            raise ValueError(f'disturbance {d} at tau={tau_d} lies outside [0, {tau_end}]')
+        k = int(np.searchsorted(grid, tau_d, side='left'))
+        ev, smp = rig.advance(tau_d, sample_at=grid[pos:k])
+        events.extend(ev)
+        parts.append(smp)
+        pos = k
+        events.extend(apply_disturbance(rig, d))
+    ev, smp = rig.advance(tau_end, sample_at=grid[pos:])
+    events.extend(ev)
+    parts.append(smp)
+    return Run(params=rig.params, samples=Samples.concatenate(parts), events=events,
+               energy=rig.energy, disturbances=tuple(disturbances), perturbation=perturbation)

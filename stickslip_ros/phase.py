@@ -1,0 +1,288 @@
+"""Exact solution of one smooth phase: sliding (eq. 8) or sticking (eq. 9).
+
+Within a phase the motion obeys a linear system with constant matrix,
+
+    x' = A x + B phi(s),   phi(s) = [1, s, s**2, sin(theta0 + alpha s), cos(theta0 + alpha s)],
+
+because the drive (eq. 7) is a quadratic polynomial plus a harmonic.  Its solution is exact in
+modal form, x(s) = P phi(s) + V exp(Lambda s) c, with the particular part P solved in closed form
+(polynomial and harmonic columns separately) and c = V^-1 (x(0) - P phi(0)).
+
+Every output (positions, velocities, contact force of eq. (10), drive) is then an exponential
+polynomial y(s) = q . phi(s) + Re sum_k gamma_k exp(lambda_k s), which the event search evaluates
+in vectorised form and bounds rigorously (see ``Phase.second_derivative_bound``).
+"""
+
+import cmath
+import math
+
+import numpy as np
+
+# Output rows of every phase.
+XI1, XI2, XI1_DOT, XI2_DOT, CONTACT_FORCE, ETA, ETA_DOT = range(7)
+OUTPUTS = ('xi1', 'xi2', 'xi1_dot', 'xi2_dot', 'contact_force', 'eta', 'eta_dot')
+N_OUT = len(OUTPUTS)
+
+STICK, SLIP_FORWARD, SLIP_BACKWARD = 0, 1, -1
+
+
+class ResonanceError(ValueError):
+    """The harmonic forcing frequency coincides with an undamped eigenvalue of a phase."""
+
+
+def basis(s, theta0, alpha):
+    """Forcing basis phi(s), shape (5, len(s))."""
+    s = np.asarray(s, dtype=float)
+    theta = theta0 + alpha * s
+    return np.array([np.ones_like(s), s, s * s, np.sin(theta), np.cos(theta)])
+
+
+def basis_generator(alpha):
+    """Matrix G with phi' = G phi."""
+    G = np.zeros((5, 5))
+    G[1, 0] = 1.0
+    G[2, 1] = 2.0
+    G[3, 4] = alpha
+    G[4, 3] = -alpha
+    return G
+
+
+class ModeSystem:
+    """The constant matrices of one mode (stick, slip forward or backward) of one model.
+
+    Eigen-decompositions and inverses are computed once per parameter set and mode; each phase
+    then costs a few small matrix-vector products.
+    """
+
+    def __init__(self, params, mode):
+        self.params = params
+        self.mode = mode
+        p = params
+        mu, sigma, D, Ds, rho = p.mu, p.sigma, p.D, p.D_star, p.rho
+        two_mass = p.model == 'two_mass'
+        zeros = np.zeros
+        if two_mass and mode != STICK:
+            # eq. (8) with sgn xi2' = mode; x = [xi1, xi2, xi1', xi2']
+            A = np.array([
+                [0.0, 0.0, 1.0, 0.0],
+                [0.0, 0.0, 0.0, 1.0],
+                [-(1.0 + sigma) / mu, 1.0 / mu, -2.0 * D / mu, 2.0 * D / mu],
+                [1.0, -1.0, 2.0 * D, -2.0 * (D - Ds)]])
+            b_eta = np.array([0.0, 0.0, sigma / mu, 0.0])
+            b_eta_dot = zeros(4)
+            b_const = np.array([0.0, 0.0, 0.0, -mode * rho])
+            b_star = zeros(4)
+            Cx = zeros((N_OUT, 4))
+            Cx[XI1, 0] = Cx[XI2, 1] = Cx[XI1_DOT, 2] = Cx[XI2_DOT, 3] = 1.0
+            Cx[CONTACT_FORCE, 3] = 2.0 * Ds
+            d_const = zeros(N_OUT)
+            d_const[CONTACT_FORCE] = -mode * rho
+            d_star = zeros(N_OUT)
+            d_eta, d_eta_dot = zeros(N_OUT), zeros(N_OUT)
+        elif two_mass:
+            # eq. (9); x = [xi1, xi1'], xi2 = xi2* constant
+            A = np.array([[0.0, 1.0], [-(1.0 + sigma) / mu, -2.0 * D / mu]])
+            b_eta = np.array([0.0, sigma / mu])
+            b_eta_dot = zeros(2)
+            b_const = zeros(2)
+            b_star = np.array([0.0, 1.0 / mu])
+            Cx = zeros((N_OUT, 2))
+            Cx[XI1, 0] = Cx[XI1_DOT, 1] = 1.0
+            Cx[CONTACT_FORCE] = [-1.0, -2.0 * D]    # eq. (10), passive force
+            d_const = zeros(N_OUT)
+            d_star = zeros(N_OUT)
+            d_star[XI2] = d_star[CONTACT_FORCE] = 1.0
+            d_eta, d_eta_dot = zeros(N_OUT), zeros(N_OUT)
+        elif mode != STICK:
+            # Fig. 12: M -> 0, K -> inf, so xi1 = eta; x = [xi2, xi2']
+            A = np.array([[0.0, 1.0], [-1.0, -2.0 * (D - Ds)]])
+            b_eta = np.array([0.0, 1.0])
+            b_eta_dot = np.array([0.0, 2.0 * D])
+            b_const = np.array([0.0, -mode * rho])
+            b_star = zeros(2)
+            Cx = zeros((N_OUT, 2))
+            Cx[XI2, 0] = Cx[XI2_DOT, 1] = 1.0
+            Cx[CONTACT_FORCE, 1] = 2.0 * Ds
+            d_const = zeros(N_OUT)
+            d_const[CONTACT_FORCE] = -mode * rho
+            d_star = zeros(N_OUT)
+            d_eta, d_eta_dot = zeros(N_OUT), zeros(N_OUT)
+            d_eta[XI1] = d_eta_dot[XI1_DOT] = 1.0
+        else:
+            # one-mass sticking: no state; F = xi2* - eta - 2 D eta'
+            A = zeros((0, 0))
+            b_eta = b_eta_dot = b_const = b_star = zeros(0)
+            Cx = zeros((N_OUT, 0))
+            d_const = zeros(N_OUT)
+            d_star = zeros(N_OUT)
+            d_star[XI2] = d_star[CONTACT_FORCE] = 1.0
+            d_eta, d_eta_dot = zeros(N_OUT), zeros(N_OUT)
+            d_eta[XI1] = d_eta_dot[XI1_DOT] = 1.0
+            d_eta[CONTACT_FORCE] = -1.0
+            d_eta_dot[CONTACT_FORCE] = -2.0 * D
+        d_eta[ETA] = 1.0
+        d_eta_dot[ETA_DOT] = 1.0
+        self.n = A.shape[0]
+        self.A = A
+        self.b_eta, self.b_eta_dot, self.b_const, self.b_star = b_eta, b_eta_dot, b_const, b_star
+        self.Cx = Cx
+        self.d_const, self.d_star, self.d_eta, self.d_eta_dot = d_const, d_star, d_eta, d_eta_dot
+        self.alpha = p.alpha
+        self.G = basis_generator(p.alpha)
+        if self.n:
+            lam, V = np.linalg.eig(A)
+            self.lam = lam
+            self.V = V
+            self.Vinv = np.linalg.inv(V)
+            if np.linalg.cond(V) > 1e8:
+                raise ValueError('phase matrix is (nearly) defective: critically damped '
+                                 'parameters are not supported, perturb D slightly')
+            self.Ainv = np.linalg.inv(A)
+            gap = np.min(np.abs(lam - 1j * p.alpha))
+            self.harmonic_inverse = None
+            if gap > 1e-9:
+                self.harmonic_inverse = np.linalg.inv(1j * p.alpha * np.eye(self.n) - A)
+            self.CV = Cx @ V
+            omega_max = max(float(np.max(np.abs(lam))), p.alpha)
+        else:
+            self.lam = np.zeros(0, complex)
+            self.CV = np.zeros((N_OUT, 0), complex)
+            omega_max = p.alpha
+        # Scan grid step: a fraction of the shortest period, so the chord bound is tight.
+        self.grid_step = min(1.0, 0.5 / max(omega_max, 1e-3))
+
+    def phase(self, x0, eta_coef, eta_dot_coef, xi2_star, theta0):
+        """Exact phase from state x0 with the given forcing coefficients."""
+        B = (np.outer(self.b_eta, eta_coef) + np.outer(self.b_eta_dot, eta_dot_coef))
+        B[:, 0] += self.b_const + self.b_star * xi2_star
+        Dphi = np.outer(self.d_eta, eta_coef) + np.outer(self.d_eta_dot, eta_dot_coef)
+        Dphi[:, 0] += self.d_const + self.d_star * xi2_star
+        if self.n:
+            Ainv = self.Ainv
+            P = np.zeros((self.n, 5))
+            P[:, 2] = -Ainv @ B[:, 2]
+            P[:, 1] = Ainv @ (2.0 * P[:, 2] - B[:, 1])
+            P[:, 0] = Ainv @ (P[:, 1] - B[:, 0])
+            if B[:, 3].any() or B[:, 4].any():
+                if self.harmonic_inverse is None:
+                    raise ResonanceError(
+                        f'alpha = {self.alpha} is an undamped eigenfrequency of this phase')
+                W = self.harmonic_inverse @ (B[:, 3] + 1j * B[:, 4])
+                P[:, 3] = W.real
+                P[:, 4] = W.imag
+            phi0 = np.array([1.0, 0.0, 0.0, math.sin(theta0), math.cos(theta0)])
+            c = self.Vinv @ (np.asarray(x0, float) - P @ phi0)
+            Q = self.Cx @ P + Dphi
+            Gamma = self.CV * c
+        else:
+            Q = Dphi
+            Gamma = np.zeros((N_OUT, 0), complex)
+        return Phase(Q, Gamma, self.lam, theta0, self.alpha, self.G)
+
+
+class Phase:
+    """Outputs y(s) = Q phi(s) + Re(Gamma exp(lambda s)) of one phase."""
+
+    __slots__ = ('Q', 'Gamma', 'lam', 'theta0', 'alpha', 'G')
+
+    def __init__(self, Q, Gamma, lam, theta0, alpha, G):
+        self.Q, self.Gamma, self.lam = Q, Gamma, lam
+        self.theta0, self.alpha, self.G = theta0, alpha, G
+
+    def outputs(self, s, rows=slice(None)):
+        """Outputs at local times s: array (rows, len(s))."""
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        y = self.Q[rows] @ basis(s, self.theta0, self.alpha)
+        if self.lam.size:
+            y = y + (self.Gamma[rows] @ np.exp(np.outer(self.lam, s))).real
+        return y
+
+    def function(self, row, sign=1.0, const=0.0):
+        """An event function sign*y_row + const as a ScalarFunction."""
+        q = sign * self.Q[row].copy()
+        q[0] += const
+        return ScalarFunction(q, sign * self.Gamma[row], self.lam, self.theta0, self.alpha,
+                              self.G)
+
+
+class ScalarFunction:
+    """g(s) = q . phi(s) + Re sum gamma_k exp(lambda_k s), with derivatives and bounds."""
+
+    def __init__(self, q, gamma, lam, theta0, alpha, G):
+        self.q = q
+        self.gamma = gamma
+        self.lam = lam
+        self.theta0, self.alpha, self.G = theta0, alpha, G
+        # Plain Python copies for fast scalar evaluation inside root finding.
+        self._q = [float(v) for v in q]
+        self._terms = [(complex(g), complex(la)) for g, la in zip(gamma, lam) if g != 0]
+        self._abs_gamma = np.abs(gamma)
+        self._re_lam = lam.real
+        self._harm = math.hypot(q[3], q[4])
+
+    def values(self, s):
+        """Vectorised g(s) and g'(s)."""
+        s = np.asarray(s, dtype=float)
+        theta = self.theta0 + self.alpha * s
+        sn, cs = np.sin(theta), np.cos(theta)
+        q = self.q
+        g = q[0] + s * (q[1] + s * q[2]) + q[3] * sn + q[4] * cs
+        dg = q[1] + 2.0 * q[2] * s + self.alpha * (q[3] * cs - q[4] * sn)
+        if self.lam.size:
+            e = np.exp(np.outer(self.lam, s))
+            g = g + (self.gamma @ e).real
+            dg = dg + ((self.gamma * self.lam) @ e).real
+        return g, dg
+
+    def __call__(self, s):
+        q = self._q
+        theta = self.theta0 + self.alpha * s
+        g = q[0] + s * (q[1] + s * q[2]) + q[3] * math.sin(theta) + q[4] * math.cos(theta)
+        for gam, la in self._terms:
+            g += (gam * cmath.exp(la * s)).real
+        return g
+
+    def value_and_derivative(self, s):
+        """Scalar g(s), g'(s)."""
+        q = self._q
+        theta = self.theta0 + self.alpha * s
+        sn, cs = math.sin(theta), math.cos(theta)
+        g = q[0] + s * (q[1] + s * q[2]) + q[3] * sn + q[4] * cs
+        dg = q[1] + 2.0 * q[2] * s + self.alpha * (q[3] * cs - q[4] * sn)
+        for gam, la in self._terms:
+            e = gam * cmath.exp(la * s)
+            g += e.real
+            dg += (e * la).real
+        return g, dg
+
+    def derivatives_at_zero(self, order):
+        """g^(j)(0) for j = 0..order."""
+        out = []
+        phi0 = np.array([1.0, 0.0, 0.0, math.sin(self.theta0), math.cos(self.theta0)])
+        q = self.q.copy()
+        gl = self.gamma.copy()
+        for _ in range(order + 1):
+            out.append(float(q @ phi0 + gl.sum().real))
+            q = q @ self.G
+            gl = gl * self.lam
+        return out
+
+    def derivative_bound(self, j, a, b):
+        """Upper bound of |g^(j)| on [a, b] (vectorised in a, b)."""
+        a = np.asarray(a, float)
+        b = np.asarray(b, float)
+        q = self.q
+        if j == 0:
+            poly = abs(q[0]) + np.maximum(abs(a), abs(b)) * (abs(q[1]) + abs(q[2]) * np.maximum(
+                abs(a), abs(b)))
+        elif j == 1:
+            poly = abs(q[1]) + 2.0 * abs(q[2]) * np.maximum(abs(a), abs(b))
+        elif j == 2:
+            poly = 2.0 * abs(q[2]) + 0.0 * a
+        else:
+            poly = 0.0 * a
+        bound = poly + self._harm * self.alpha ** j
+        if self.lam.size:
+            growth = np.exp(np.maximum(np.outer(self._re_lam, a), np.outer(self._re_lam, b)))
+            bound = bound + (self._abs_gamma * np.abs(self.lam) ** j) @ growth
+        return bound
