@@ -1,0 +1,42 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>stickslip_ros</name>
+  <version>0.1.0</version>
+  <description>
+    A friction test rig as a virtual ROS 2 device: the exact hybrid stick-slip model of
+    "Stick-slip instability of decelerative sliding" (two-mass rig, friction laws I-IV),
+    a rig node, MCAP session recording and replay, and the paper's studies.
+  </description>
+  <maintainer email="maintainer@example.com">stickslip_ros maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <!-- No rosdep key (checked against rosdistro's rosdep/python.yaml): mcap and
+       mcap-ros2-support (run), mpmath (test). On a ROS machine install them with pip at the
+       versions pinned in requirements.txt:
+       pip install mcap==1.6.0 mcap-ros2-support==0.6.0 mpmath==1.4.1 -->
+
+  <test_depend>ament_flake8</test_depend>
+  <test_depend>ament_pep257</test_depend>
+  <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
+  <!-- test/test_package_layout.py also needs colcon (colcon-common-extensions): a developer
+       tool that every ROS 2 machine has, so it is listed in requirements.txt only. -->
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
