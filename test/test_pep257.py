@@ -1,5 +1,6 @@
 """Docstring style (PEP 257) as ament_pep257 checks it in ROS 2 Jazzy."""
 
+import logging
 from pathlib import Path
 
 from ament_pep257.main import main
@@ -18,5 +19,8 @@ def linted_paths():
 @pytest.mark.pep257
 def test_pep257():
     # The 'ament' convention; the errors themselves are printed to stderr (shown on failure).
+    # ament_pep257 sets pydocstyle's logger to INFO: one 'Checking file' record per file would
+    # bury them.
+    logging.getLogger('pydocstyle.utils').setLevel(logging.WARNING)
     rc = main(argv=linted_paths())
     assert rc == 0, 'Found code style errors / warnings'
