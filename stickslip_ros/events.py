@@ -88,24 +88,24 @@ def _first_zero(f, a, b, ga, gb, da, db, depth=0):
     return _first_zero(f, mid, b, gm, gb, dm, db, depth + 1)
 
 
-def first_event(functions, length, h):
-    """Earliest zero in (0, length] of several event functions.
+def first_event(functions, s_lo, s_hi, h):
+    """Earliest zero in (s_lo, s_hi] of several event functions, scanned on s_lo + j h.
 
     Returns (s, index, touch) or None.  Functions that start on zero (|g(0)| <= ZERO_TOL) must
     start admissible (see ``starts_admissible``); their provably positive start is skipped.
     """
-    if length <= 0.0 or not functions:
+    if s_hi <= s_lo or not functions:
         return None
-    n = max(1, int(math.ceil(length / h - 1e-12)))
-    grid = np.minimum(np.arange(n + 1) * h, length)
-    grid[-1] = length
+    n = max(1, int(math.ceil((s_hi - s_lo) / h - 1e-12)))
+    grid = np.minimum(s_lo + np.arange(n + 1) * h, s_hi)
+    grid[-1] = s_hi
     flagged = []
     data = []
     for f in functions:
         g, dg = f.values(grid)
         start = grid[:-1].copy()
         g_start, dg_start = g[:-1].copy(), dg[:-1].copy()
-        if abs(g[0]) <= ZERO_TOL:
+        if s_lo == 0.0 and abs(g[0]) <= ZERO_TOL:
             delta = start_exclusion(f, grid[1])
             start[0] = delta
             g_start[0], dg_start[0] = f.value_and_derivative(delta)

@@ -11,7 +11,7 @@ exactly (``phase``), joined at switching points located on the exact solutions (
 force reaches +1 is kept and reported as ``inadmissible_stick``, as section 3 says the result
 must be checked.  ``bidirectional`` is the physical sgn law of eq. (1).
 
-Precision: phases are restarted ("rebased") at fixed points of their own local clock (every 64
+Precision: phases are restarted ("rebased") at fixed points of their own local clock (every 512
 scan steps) with all positions taken relative to a moving offset, so that positions near 3e4
 never meet the order-one physics; absolute time and the offset are kept as two doubles.  The
 restart points depend only on the motion, never on how often ``advance`` is called, so results
@@ -30,7 +30,8 @@ from .phase import (CONTACT_FORCE, ETA, ETA_DOT, ModeSystem, SLIP_BACKWARD, SLIP
                     STICK, XI1, XI1_DOT, XI2, XI2_DOT)
 
 MODE_NAMES = {SLIP_FORWARD: 'slip_forward', STICK: 'stick', SLIP_BACKWARD: 'slip_backward'}
-REBASE_STEPS = 64
+REBASE_STEPS = 512
+FIRST_BLOCK = 8
 X_ETA = 4  # index of the drive position in the full state [xi1, xi2, xi1_dot, xi2_dot, eta]
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(8)
 _QUAD_PANEL = 1.0
@@ -236,6 +237,7 @@ class HybridIntegrator:
         self.perturbation = perturbation
         self.audit_energy = audit_energy
         self._systems = {}
+        self._last_build = None
         self.reset()
 
     # ---------------------------------------------------------------- public API
@@ -396,7 +398,15 @@ class HybridIntegrator:
         return system
 
     def _build(self, mode, x):
-        """Phase of ``mode`` starting from the full relative state x."""
+        """Phase of ``mode`` starting from the full relative state x (last one cached)."""
+        key = (mode, x.tobytes(), self._tau0, self._drive, self._params)
+        if self._last_build is not None and self._last_build[0] == key:
+            return self._last_build[1]
+        built = self._build_new(mode, x)
+        self._last_build = (key, built)
+        return built
+
+    def _build_new(self, mode, x):
         system = self._system(mode)
         theta0 = self._params.alpha * self._tau0[0] + self._params.alpha * self._tau0[1]
         eta, eta_dot = self._drive.coefficients(theta0, x[X_ETA])
@@ -421,14 +431,20 @@ class HybridIntegrator:
             funcs.append((phase.function(CONTACT_FORCE, -1.0, 1.0), 'inadmissible'))
         return funcs
 
-    def _start(self):
-        """Rebase and start a phase at the current state; find its end."""
+    def _rebase(self):
+        """Move the position offset to xi2 so that relative positions stay of order one."""
         x = self._x
         shift = x[XI2]
-        self._offset = _add(self._offset, shift)
-        x[XI1] -= shift
-        x[X_ETA] -= shift
-        x[XI2] = 0.0
+        if shift != 0.0:
+            self._offset = _add(self._offset, shift)
+            x[XI1] -= shift
+            x[X_ETA] -= shift
+            x[XI2] = 0.0
+
+    def _start(self):
+        """Rebase and start a phase at the current state; find its end."""
+        self._rebase()
+        x = self._x
         system, phase = self._build(self._mode, x)
         self._phase = phase
         self._functions = self._event_functions(self._mode, phase)
@@ -438,12 +454,18 @@ class HybridIntegrator:
         t_target = self._drive.time_to_target
         if t_target <= length:
             length, reason = t_target, 'setpoint'
-        hit = first_event([f for f, _ in self._functions], length, h)
-        if hit is not None:
-            s, k, touch = hit
-            self._end = (s, self._functions[k][1], touch)
-        else:
-            self._end = (length, reason, False)
+        self._end = (length, reason, False)
+        funcs = [f for f, _ in self._functions]
+        # Scan in growing blocks: frequent switching costs short scans, quiet sliding long ones.
+        lo, steps = 0.0, FIRST_BLOCK
+        while lo < length:
+            hi = min(lo + steps * h, length)
+            hit = first_event(funcs, lo, hi, h)
+            if hit is not None:
+                s, k, touch = hit
+                self._end = (s, self._functions[k][1], touch)
+                break
+            lo, steps = hi, 2 * steps
         self._s = 0.0
 
     def _move_to(self, s):
@@ -504,6 +526,7 @@ class HybridIntegrator:
 
     def _settle(self, cause, touch=False):
         """Choose the mode at the current state (eqs. 5, 6, 9) and start it."""
+        self._rebase()
         x = self._x
         before = self._mode
         if abs(x[XI2_DOT]) > 0.0:

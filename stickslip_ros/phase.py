@@ -153,9 +153,9 @@ class ModeSystem:
 
     def phase(self, x0, eta_coef, eta_dot_coef, xi2_star, theta0):
         """Exact phase from state x0 with the given forcing coefficients."""
-        B = (np.outer(self.b_eta, eta_coef) + np.outer(self.b_eta_dot, eta_dot_coef))
+        B = self.b_eta[:, None] * eta_coef + self.b_eta_dot[:, None] * eta_dot_coef
         B[:, 0] += self.b_const + self.b_star * xi2_star
-        Dphi = np.outer(self.d_eta, eta_coef) + np.outer(self.d_eta_dot, eta_dot_coef)
+        Dphi = self.d_eta[:, None] * eta_coef + self.d_eta_dot[:, None] * eta_dot_coef
         Dphi[:, 0] += self.d_const + self.d_star * xi2_star
         if self.n:
             Ainv = self.Ainv
@@ -194,7 +194,7 @@ class Phase:
         s = np.atleast_1d(np.asarray(s, dtype=float))
         y = self.Q[rows] @ basis(s, self.theta0, self.alpha)
         if self.lam.size:
-            y = y + (self.Gamma[rows] @ np.exp(np.outer(self.lam, s))).real
+            y = y + (self.Gamma[rows] @ np.exp(self.lam[:, None] * s)).real
         return y
 
     def function(self, row, sign=1.0, const=0.0):
@@ -213,12 +213,18 @@ class ScalarFunction:
         self.gamma = gamma
         self.lam = lam
         self.theta0, self.alpha, self.G = theta0, alpha, G
-        # Plain Python copies for fast scalar evaluation inside root finding.
-        self._q = [float(v) for v in q]
-        self._terms = [(complex(g), complex(la)) for g, la in zip(gamma, lam) if g != 0]
         self._abs_gamma = np.abs(gamma)
         self._re_lam = lam.real
         self._harm = math.hypot(q[3], q[4])
+        self._scalar = None
+
+    def _python(self):
+        # Plain Python copies for fast scalar evaluation inside root finding.
+        if self._scalar is None:
+            self._scalar = ([float(v) for v in self.q],
+                            [(complex(g), complex(la)) for g, la in zip(self.gamma, self.lam)
+                             if g != 0])
+        return self._scalar
 
     def values(self, s):
         """Vectorised g(s) and g'(s)."""
@@ -229,27 +235,27 @@ class ScalarFunction:
         g = q[0] + s * (q[1] + s * q[2]) + q[3] * sn + q[4] * cs
         dg = q[1] + 2.0 * q[2] * s + self.alpha * (q[3] * cs - q[4] * sn)
         if self.lam.size:
-            e = np.exp(np.outer(self.lam, s))
+            e = np.exp(self.lam[:, None] * s)
             g = g + (self.gamma @ e).real
             dg = dg + ((self.gamma * self.lam) @ e).real
         return g, dg
 
     def __call__(self, s):
-        q = self._q
+        q, terms = self._python()
         theta = self.theta0 + self.alpha * s
         g = q[0] + s * (q[1] + s * q[2]) + q[3] * math.sin(theta) + q[4] * math.cos(theta)
-        for gam, la in self._terms:
+        for gam, la in terms:
             g += (gam * cmath.exp(la * s)).real
         return g
 
     def value_and_derivative(self, s):
         """Scalar g(s), g'(s)."""
-        q = self._q
+        q, terms = self._python()
         theta = self.theta0 + self.alpha * s
         sn, cs = math.sin(theta), math.cos(theta)
         g = q[0] + s * (q[1] + s * q[2]) + q[3] * sn + q[4] * cs
         dg = q[1] + 2.0 * q[2] * s + self.alpha * (q[3] * cs - q[4] * sn)
-        for gam, la in self._terms:
+        for gam, la in terms:
             e = gam * cmath.exp(la * s)
             g += e.real
             dg += (e * la).real
@@ -283,6 +289,7 @@ class ScalarFunction:
             poly = 0.0 * a
         bound = poly + self._harm * self.alpha ** j
         if self.lam.size:
-            growth = np.exp(np.maximum(np.outer(self._re_lam, a), np.outer(self._re_lam, b)))
+            re = self._re_lam[:, None]
+            growth = np.exp(np.maximum(re * a, re * b))
             bound = bound + (self._abs_gamma * np.abs(self.lam) ** j) @ growth
         return bound
