@@ -1,4 +1,5 @@
-"""The drive of eq. (7), generalised to a velocity setpoint.
+"""
+The drive of eq. (7), generalised to a velocity setpoint.
 
 The paper's drive is eta = v tau + a tau**2/2 + u sin(alpha tau) until tau_s = -v/a, after which
 it is switched off.  Here the mean drive velocity w ramps at rate |a| from its present value
@@ -9,7 +10,8 @@ velocity; the position does not jump back).
 
 The drive position is tracked by the integrator as an increment over each phase, so that no
 absolute position near 3e4 ever enters the dynamics.  Over a phase starting at tau0 the drive
-is expressed in the forcing basis phi(s) = [1, s, s**2, sin(alpha (tau0 + s)), cos(alpha (tau0 + s))].
+is expressed in the forcing basis
+phi(s) = [1, s, s**2, sin(alpha (tau0 + s)), cos(alpha (tau0 + s))].
 """
 
 from dataclasses import dataclass, replace
@@ -64,7 +66,8 @@ class DriveState:
         return self.w + self.u * self.alpha * math.cos(self.alpha * tau)
 
     def coefficients(self, theta0, eta0):
-        """Coefficients of eta(s) and eta'(s) in the basis phi(s) over a phase.
+        """
+        Coefficients of eta(s) and eta'(s) in the basis phi(s) over a phase.
 
         ``theta0`` is alpha * tau0 and ``eta0`` the drive position at s = 0 (relative to the
         phase's offset).  Returns two arrays of length 5.
@@ -86,7 +89,7 @@ class DriveState:
         return replace(self, w=self.w + self.acceleration * s)
 
     def with_setpoint(self, target):
-        """New setpoint: ramp at |a| from the present mean velocity (steps if a == 0)."""
+        """Set a new setpoint: ramp at |a| from the present mean velocity (steps if a == 0)."""
         w = self.w if self.running else 0.0
         state = replace(self, target=float(target), running=True, w=w)
         if state.rate == 0.0:

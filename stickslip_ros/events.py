@@ -1,4 +1,5 @@
-"""Switching-point search on exact phase solutions (eqs. 5, 6 and 9).
+"""
+Switching-point search on exact phase solutions (eqs. 5, 6 and 9).
 
 An event function g(s) (the sliding velocity, or the passive force's distance to the static
 threshold) is positive while its phase is admissible; the phase ends at its first zero.  The
@@ -89,7 +90,8 @@ def _first_zero(f, a, b, ga, gb, da, db, depth=0):
 
 
 def first_event(functions, s_lo, s_hi, h):
-    """Earliest zero in (s_lo, s_hi] of several event functions, scanned on s_lo + j h.
+    """
+    Earliest zero in (s_lo, s_hi] of several event functions, scanned on s_lo + j h.
 
     Returns (s, index, touch) or None.  Functions that start on zero (|g(0)| <= ZERO_TOL) must
     start admissible (see ``starts_admissible``); their provably positive start is skipped.

@@ -1,4 +1,5 @@
-"""Exact hybrid (stick/slip) integrator of the decelerated friction system.
+"""
+Exact hybrid (stick/slip) integrator of the decelerated friction system.
 
 The motion is a sequence of smooth phases, sliding (eq. 8) and sticking (eq. 9), each solved
 exactly (``phase``), joined at switching points located on the exact solutions (``events``):
@@ -109,7 +110,7 @@ class Samples:
         return len(self.tau)
 
     def as_dict(self):
-        """Dict of arrays."""
+        """Return a dict of arrays."""
         return {name: getattr(self, name) for name in SAMPLE_FIELDS}
 
 
@@ -193,7 +194,8 @@ class Setpoint:
 
 @dataclass(frozen=True)
 class Perturbation:
-    """Seeded tiny kick of every state component at tau = 0.
+    """
+    Seeded tiny kick of every state component at tau = 0.
 
     The paper's law III instability (Fig. 4) grows from "unavoidable numerical disturbances";
     an exact integrator has none, so the seed is made explicit and reproducible.
@@ -211,7 +213,8 @@ class Perturbation:
 
 
 def trivial_solution(params):
-    """Coefficients of the trivial solution eq. (11): xi_iP(tau) = c0 + c1 tau + c2 tau**2.
+    """
+    Coefficients of the trivial solution eq. (11): xi_iP(tau) = c0 + c1 tau + c2 tau**2.
 
     Derived, not copied: it is the polynomial particular solution of the sliding system
     eq. (8) under the unperturbed drive (u = 0).  Returns a (4, 3) array for
@@ -249,12 +252,12 @@ class HybridIntegrator:
 
     @property
     def tau(self):
-        """Current dimensionless time."""
+        """Return the current dimensionless time."""
         return _add(self._tau0, self._s)[0]
 
     @property
     def mode(self):
-        """Current mode: +1 slip forward, 0 stick, -1 slip backward."""
+        """Return the current mode: +1 slip forward, 0 stick, -1 slip backward."""
         return self._mode
 
     @property
@@ -307,7 +310,8 @@ class HybridIntegrator:
         return self._snapshot_from(y, self.tau, self._mode)
 
     def advance(self, tau_end, sample_at=None):
-        """Advance to ``tau_end``; return the events in (tau, tau_end].
+        """
+        Advance to ``tau_end``; return the events in (tau, tau_end].
 
         With ``sample_at`` (sorted taus within [tau, tau_end]) return (events, Samples) with the
         exact state at those times; a sample at an event time shows the state after it.
@@ -364,7 +368,7 @@ class HybridIntegrator:
                              info={'d_xi1': d_xi1, 'd_xi2': d_xi2})
 
     def set_setpoint(self, velocity):
-        """New drive velocity setpoint, reached at rate |a| from the present mean velocity."""
+        """Set the drive velocity setpoint, reached at rate |a| from the present mean velocity."""
         if not math.isfinite(velocity):
             raise ValueError(f'setpoint must be finite, got {velocity}')
         return self._disturb('setpoint', drive=lambda d: d.with_setpoint(velocity),

@@ -1,4 +1,5 @@
-"""Model parameters of the decelerated two-mass friction system (paper, sections 2-4).
+"""
+Model parameters of the decelerated two-mass friction system (paper, sections 2-4).
 
 The paper works in dimensionless groups (section 3): time tau = omega0 t with omega0**2 = k/m,
 positions xi = x / X0 with the static spring compression X0 = R_S / k, forces in units of the
@@ -34,7 +35,8 @@ LAW_NAMES = tuple(LAWS) + ('custom',)
 
 @dataclass(frozen=True)
 class Parameters:
-    """Dimensionless parameters of eqs. (7)-(10).
+    """
+    Dimensionless parameters of eqs. (7)-(10).
 
     ``law`` selects rho and D_star from the presets I-IV; with ``law='custom'`` they are taken
     as given.  ``setpoint`` generalises the paper's drive: the mean drive velocity ramps at rate
@@ -80,7 +82,7 @@ class Parameters:
 
     @property
     def friction_law(self):
-        """The friction law in use."""
+        """Return the friction law in use."""
         return FrictionLaw(self.law, self.rho, self.D_star)
 
     @property
@@ -132,7 +134,8 @@ class Parameters:
         names = {f.name for f in fields(cls)}
         kwargs = {k: v for k, v in values.items() if k in names}
         for key in ('mu', 'sigma', 'D', 'v', 'a', 'u', 'alpha', 'setpoint', 'rho', 'D_star'):
-            if key in kwargs and isinstance(kwargs[key], int) and not isinstance(kwargs[key], bool):
+            value = kwargs.get(key)
+            if isinstance(value, int) and not isinstance(value, bool):
                 kwargs[key] = float(kwargs[key])
         return cls(**kwargs)
 
@@ -158,7 +161,7 @@ class Scales:
 
     @property
     def X0(self):
-        """Static spring compression X0 = R_S/k in metres."""
+        """Return the static spring compression X0 = R_S/k in metres."""
         return self.R_S / self.k
 
     def time(self, tau):
@@ -209,7 +212,8 @@ class PhysicalParameters:
             if getattr(self, name) <= 0:
                 raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
         if self.R_D > self.R_S:
-            raise ValueError(f'R_D must not exceed R_S (rho <= 1), got R_D={self.R_D} > R_S={self.R_S}')
+            raise ValueError(f'R_D must not exceed R_S (rho <= 1), '
+                             f'got R_D={self.R_D} > R_S={self.R_S}')
         scales = Scales(self.m, self.k, self.R_S)
         w0, X0 = scales.omega0, scales.X0
         p = Parameters(

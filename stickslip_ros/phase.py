@@ -1,4 +1,5 @@
-"""Exact solution of one smooth phase: sliding (eq. 8) or sticking (eq. 9).
+"""
+Exact solution of one smooth phase: sliding (eq. 8) or sticking (eq. 9).
 
 Within a phase the motion obeys a linear system with constant matrix,
 
@@ -31,7 +32,7 @@ class ResonanceError(ValueError):
 
 
 def basis(s, theta0, alpha):
-    """Forcing basis phi(s), shape (5, len(s))."""
+    """Evaluate the forcing basis phi(s), shape (5, len(s))."""
     s = np.asarray(s, dtype=float)
     theta = theta0 + alpha * s
     return np.array([np.ones_like(s), s, s * s, np.sin(theta), np.cos(theta)])
@@ -48,7 +49,8 @@ def basis_generator(alpha):
 
 
 class ModeSystem:
-    """The constant matrices of one mode (stick, slip forward or backward) of one model.
+    """
+    The constant matrices of one mode (stick, slip forward or backward) of one model.
 
     Eigen-decompositions and inverses are computed once per parameter set and mode; each phase
     then costs a few small matrix-vector products.
@@ -190,7 +192,7 @@ class Phase:
         self.theta0, self.alpha, self.G = theta0, alpha, G
 
     def outputs(self, s, rows=slice(None)):
-        """Outputs at local times s: array (rows, len(s))."""
+        """Evaluate the outputs at local times s: array (rows, len(s))."""
         s = np.atleast_1d(np.asarray(s, dtype=float))
         y = self.Q[rows] @ basis(s, self.theta0, self.alpha)
         if self.lam.size:
@@ -198,7 +200,7 @@ class Phase:
         return y
 
     def function(self, row, sign=1.0, const=0.0):
-        """An event function sign*y_row + const as a ScalarFunction."""
+        """Return the event function sign*y_row + const as a ScalarFunction."""
         q = sign * self.Q[row].copy()
         q[0] += const
         return ScalarFunction(q, sign * self.Gamma[row], self.lam, self.theta0, self.alpha,

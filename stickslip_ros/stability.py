@@ -1,4 +1,5 @@
-"""Stability in the small of the trivial solution (sections 4, 5 and 8).
+"""
+Stability in the small of the trivial solution (sections 4, 5 and 8).
 
 Permanent sliding obeys the smooth linear system eq. (8); the trivial solution (11) is stable in
 the small when every root of its characteristic equation has a negative real part.  The element
@@ -39,7 +40,8 @@ def is_stable(params):
 
 
 def critical_damping(D_star, params=None, D_max=10.0):
-    """Internal damping D at which the trivial solution turns stable for a given D*.
+    """
+    Return the internal damping D at which the trivial solution turns stable for a given D*.
 
     Returns 0.0 when it is stable already at D = 0 (D* <= 0 for the two-mass system).
     """

@@ -133,8 +133,11 @@ def test_rho_one_breakaway_does_not_chatter():
 
 
 def _kicked(kick):
-    """Steady sliding at drive velocity 0.3, then a backward kick on M at tau = 10: the coupling
-    pulls xi2' down towards zero some time later (a smooth dip, not a jump)."""
+    """
+    Slide steadily at drive velocity 0.3, then kick M backwards at tau = 10.
+
+    The coupling pulls xi2' down towards zero some time later (a smooth dip, not a jump).
+    """
     p = Parameters.paper(law='II').replace(setpoint=0.3, a=0.0, v=0.3)
     rig = HybridIntegrator(p)
     rig.advance(10.0)

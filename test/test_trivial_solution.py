@@ -10,7 +10,7 @@ from stickslip_ros.model import Parameters
 
 
 def residual_eq8(p, c, tau):
-    """Residual of eq. (8) for xi_i = c_i0 + c_i1 tau + c_i2 tau^2 under eta = v tau + a tau^2/2."""
+    """Return the residual of eq. (8) for quadratic xi_i(tau) under eta = v tau + a tau^2/2."""
     x1, x2 = (np.polyval(c[i, ::-1], tau) for i in (0, 1))
     d1, d2 = (np.polyval(np.polyder(c[i, ::-1]), tau) for i in (0, 1))
     dd1, dd2 = (np.polyval(np.polyder(c[i, ::-1], 2), tau) for i in (0, 1))
