@@ -430,9 +430,8 @@ class SessionWriter:
         self._unflushed = 0 if self._stream.tell() != before else self._unflushed + 1
 
     def add_metadata(self, name, data):
-        """Write a Metadata record (ends the chunk being built): dict of str to str."""
+        """Write a Metadata record now (outside chunks): dict of str to str."""
         self._writer.add_metadata(name, {str(k): _text(v) for k, v in data.items()})
-        self._unflushed = 0
 
     @property
     def pending(self):

@@ -1,0 +1,216 @@
+#!/usr/bin/env python3
+"""Benchmark the session layer: write rate, file size, recorder cost in a 1 kHz loop, replay.
+
+The workload is the node's per-tick set: 7 std_msgs/Float64, one sensor_msgs/JointState
+(two joints), one geometry_msgs/WrenchStamped and the phase as std_msgs/String, at 1 kHz.
+
+    OPENBLAS_NUM_THREADS=1 AMENT_PREFIX_PATH=.venv .venv/bin/python bench/bench_mcap.py
+
+Prints figures only (no assertions).  ``--seconds`` sets the simulated session length (the
+size per minute is measured on a session of that many 1 kHz ticks), ``--loop-seconds`` the
+length of each real-time 1 kHz loop run.
+"""
+
+import argparse
+import math
+import os
+import sys
+import tempfile
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from geometry_msgs.msg import WrenchStamped  # noqa: E402
+import numpy as np  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64, String  # noqa: E402
+from stickslip_ros.mcap_io import (  # noqa: E402
+    _rclpy_serialize, load_session, serialize, SessionReader, SessionWriter)
+from stickslip_ros.recorder import Recorder  # noqa: E402
+
+SCALARS = ('/rig/drive_velocity', '/rig/drive_position', '/rig/mass_velocity',
+           '/rig/mass_position', '/rig/contact_force', '/rig/tau', '/rig/energy_residual')
+PER_TICK = len(SCALARS) + 3
+TICK_NS = 1_000_000
+T0 = 1_765_000_000_000_000_000
+
+
+def tick_messages(i):
+    """The messages of tick i, made fresh as the node does."""
+    x = i * 1e-3
+    out = [(topic, Float64(data=math.sin(x + k))) for k, topic in enumerate(SCALARS)]
+    js = JointState(name=['drive', 'mass'], position=[x, math.sin(x)],
+                    velocity=[1.0, math.cos(x)], effort=[0.0, math.sin(2 * x)])
+    js.header.stamp.sec, js.header.stamp.nanosec = divmod(i * TICK_NS, 1_000_000_000)
+    out.append(('/rig/joint_states', js))
+    ws = WrenchStamped()
+    ws.header.stamp = js.header.stamp
+    ws.wrench.force.x = math.sin(2 * x)
+    out.append(('/rig/contact_wrench', ws))
+    out.append(('/rig/phase', String(data='stick' if (i // 700) % 2 else 'slip_forward')))
+    return out
+
+
+def mbs(n_bytes):
+    return n_bytes / 1e6
+
+
+def bench_serialize(n=20000):
+    print('\n== CDR serialization (per message, us) ==')
+    sample = tick_messages(12345)
+    from mcap_ros2._dynamic import serialize_dynamic
+    from stickslip_ros.mcap_io import message_definition, type_name
+    for topic, msg in (sample[0], sample[7], sample[8], sample[9]):
+        name = type_name(msg)
+        enc = serialize_dynamic(name, message_definition(name))[name]
+        row = []
+        for label, fn in (('rclpy', _rclpy_serialize), ('mcap_ros2', enc),
+                          ('used', serialize)):
+            t = time.perf_counter()
+            for _ in range(n):
+                fn(msg)
+            row.append(f'{label} {(time.perf_counter() - t) / n * 1e6:6.2f}')
+        print(f'  {name:<30} ' + '  '.join(row))
+
+
+def bench_writer(seconds, compression, directory):
+    """SessionWriter alone, one thread: messages/s and bytes per minute at 1 kHz."""
+    path = os.path.join(directory, f'writer_{compression}.mcap')
+    ticks = int(seconds * 1000)
+    batches = [tick_messages(i) for i in range(1000)]   # build cost kept out of the timing
+    t = time.perf_counter()
+    with SessionWriter(path, {'parameters': {'law': 'II'}}, compression=compression) as w:
+        for i in range(ticks):
+            log_ns, pub_ns = T0 + i * TICK_NS, i * TICK_NS
+            for topic, msg in batches[i % 1000]:
+                w.write(topic, msg, log_ns, pub_ns)
+    elapsed = time.perf_counter() - t
+    size = os.path.getsize(path)
+    n = ticks * PER_TICK
+    print(f'  {compression:<5} write {n / elapsed:9.0f} msg/s ({elapsed / ticks * 1e6:5.1f} us '
+          f'per tick)  size {mbs(size) * 60 / seconds:6.2f} MB per minute '
+          f'({size / n:5.1f} B/msg)')
+    return path
+
+
+def bench_recorder_throughput(seconds, compression, directory, serialize_in):
+    """Recorder end to end, caller as fast as it can: msg/s and caller cost per record()."""
+    path = os.path.join(directory, f'rec_{compression}_{serialize_in}.mcap')
+    ticks = int(seconds * 1000)
+    batches = [tick_messages(i) for i in range(1000)]
+    rec = Recorder(path, {'parameters': {'law': 'II'}}, compression=compression,
+                   queue_size=ticks * PER_TICK + 10, serialize_in=serialize_in)
+    t = time.perf_counter()
+    caller = 0.0
+    for i in range(ticks):
+        log_ns, pub_ns = T0 + i * TICK_NS, i * TICK_NS
+        c = time.perf_counter()
+        for topic, msg in batches[i % 1000]:
+            rec.record(topic, msg, log_ns, pub_ns)
+        caller += time.perf_counter() - c
+    stats = rec.close(timeout=600)
+    elapsed = time.perf_counter() - t
+    n = ticks * PER_TICK
+    print(f'  {compression:<5} serialize in {serialize_in:<6}: {n / elapsed:9.0f} msg/s end to '
+          f'end; record() {caller / n * 1e6:5.2f} us/msg in the caller '
+          f'(written {stats["written"]}, dropped {stats["dropped"]})')
+
+
+def busy_work(us):
+    """Stand-in for the integrator's work in one tick (pure Python, holds the GIL)."""
+    end = time.perf_counter() + us * 1e-6
+    x = 0.0
+    while time.perf_counter() < end:
+        x += 1.0
+    return x
+
+
+def bench_loop(seconds, mode, directory, work_us, compression='zstd'):
+    """A 1 kHz loop on absolute deadlines: achieved rate and lateness with/without recording."""
+    rec = None
+    if mode != 'off':
+        rec = Recorder(os.path.join(directory, f'loop_{mode}.mcap'),
+                       {'parameters': {'law': 'II'}}, compression=compression,
+                       serialize_in=mode)
+    ticks = int(seconds * 1000)
+    late, tick_cost = [], []
+    start = time.perf_counter()
+    deadline = start
+    for i in range(ticks):
+        deadline += 1e-3
+        c = time.perf_counter()
+        busy_work(work_us)
+        msgs = tick_messages(i)
+        if rec is not None:
+            now_ns = time.time_ns()
+            for topic, msg in msgs:
+                rec.record(topic, msg, now_ns, i * TICK_NS)
+        tick_cost.append(time.perf_counter() - c)
+        remaining = deadline - time.perf_counter()
+        if remaining > 0:
+            time.sleep(remaining)
+        late.append(max(0.0, time.perf_counter() - deadline))
+    elapsed = time.perf_counter() - start
+    dropped = ''
+    if rec is not None:
+        stats = rec.close(timeout=600)
+        dropped = f'  dropped {stats["dropped"]} of {ticks * PER_TICK}'
+    late_us = np.array(late) * 1e6
+    cost_us = np.array(tick_cost) * 1e6
+    print(f'  recording {mode:<6}: {ticks / elapsed:7.1f} ticks/s  tick work p50 '
+          f'{np.percentile(cost_us, 50):6.0f} us p99 {np.percentile(cost_us, 99):6.0f} us  '
+          f'wake-up lateness p50 {np.percentile(late_us, 50):5.0f} us p99 '
+          f'{np.percentile(late_us, 99):6.0f} us max {late_us.max():6.0f} us{dropped}')
+
+
+def bench_read(path, label):
+    with SessionReader(path) as reader:
+        n = reader.message_count
+        t = time.perf_counter()
+        count = sum(1 for _ in reader.messages(raw=True))
+        raw_rate = count / (time.perf_counter() - t)
+        t = time.perf_counter()
+        count = sum(1 for _ in reader.messages())
+        decoded_rate = count / (time.perf_counter() - t)
+        t = time.perf_counter()
+        reader.verify()
+        verify = time.perf_counter() - t
+    t = time.perf_counter()
+    load_session(path)
+    load = time.perf_counter() - t
+    print(f'  {label:<5} {n} msgs: messages(raw) {raw_rate:9.0f} msg/s, decoded '
+          f'{decoded_rate:8.0f} msg/s, load_session {n / load:8.0f} msg/s ({load:5.2f} s), '
+          f'verify CRCs {verify:5.2f} s')
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--seconds', type=float, default=60.0,
+                        help='simulated session length for write/size/read figures')
+    parser.add_argument('--loop-seconds', type=float, default=5.0,
+                        help='length of each real-time 1 kHz loop run')
+    parser.add_argument('--work-us', type=float, default=150.0,
+                        help='simulated integrator work per tick (us)')
+    args = parser.parse_args(argv)
+    print(f'python {sys.version.split()[0]}, {os.cpu_count()} CPUs; per tick: '
+          f'{len(SCALARS)} Float64 + JointState + WrenchStamped + String = {PER_TICK} messages')
+    bench_serialize()
+    with tempfile.TemporaryDirectory() as directory:
+        print(f'\n== SessionWriter alone, {args.seconds:.0f} s of 1 kHz ticks ==')
+        paths = {c: bench_writer(args.seconds, c, directory) for c in ('zstd', 'lz4')}
+        print('\n== Recorder end to end (queue unbounded for the measurement) ==')
+        for compression in ('zstd', 'lz4'):
+            for where in ('caller', 'writer'):
+                bench_recorder_throughput(min(args.seconds, 20.0), compression, directory,
+                                          where)
+        print(f'\n== 1 kHz loop, {args.loop_seconds:.0f} s each, {args.work_us:.0f} us of '
+              'simulated work per tick ==')
+        for mode in ('off', 'caller', 'writer', 'off'):
+            bench_loop(args.loop_seconds, mode, directory, args.work_us)
+        print('\n== Reading (replay speed, fast mode) ==')
+        for compression, path in paths.items():
+            bench_read(path, compression)
+
+
+if __name__ == '__main__':
+    main()

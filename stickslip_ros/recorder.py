@@ -1,0 +1,262 @@
+"""Record a session without ever stalling the caller: a bounded queue and a writer thread.
+
+The node's real-time tick calls ``record()``: it serializes the message to CDR (a few
+microseconds; see bench/bench_mcap.py for why here and not in the thread) and appends it to a
+deque, or, when the queue is full, drops it and counts the drop.  It never blocks, never does
+I/O and never raises.  A writer thread drains the queue into a SessionWriter, cuts a chunk at
+``chunk_size`` bytes or every ``flush_interval`` seconds (whichever comes first), so that after
+a SIGKILL every chunk older than about a second is in the file.  A write error (unwritable path,
+ENOSPC) stops recording: ``state`` becomes 'error' and ``last_error`` says why.
+
+The library installs no signal handler: the node calls ``close()`` (idempotent, safe from a
+signal or atexit handler) on SIGINT/SIGTERM to finalize the file with its summary.
+"""
+
+import collections
+import os
+import threading
+import time
+
+from stickslip_ros.mcap_io import DEFAULT_CHUNK_SIZE, serialize, SessionWriter
+
+_SLICE_S = 0.0003
+
+IDLE = 'idle'
+RECORDING = 'recording'
+ERROR = 'error'
+
+
+class _Command:
+    """A queued call on the writer (channel, metadata): ordered with the messages."""
+
+    __slots__ = ('method', 'args')
+
+    def __init__(self, method, *args):
+        self.method = method
+        self.args = args
+
+
+def _describe(exc):
+    if isinstance(exc, OSError) and exc.strerror:
+        where = f' ({exc.filename})' if exc.filename else ''
+        return f'{exc.strerror} [errno {exc.errno}]{where}'
+    return f'{type(exc).__name__}: {exc}'
+
+
+class Recorder:
+    """Record messages to a session file from a real-time loop.
+
+    ``path``, ``metadata``, ``compression`` and ``chunk_size`` as for SessionWriter; parent
+    directories are created.  ``queue_size`` bounds the messages waiting for the writer
+    thread.  ``serialize_in='caller'`` (default) serializes in record(), so the caller may
+    reuse its message objects; 'writer' moves that work to the thread (then the caller must
+    not modify a message after recording it).  Recording starts at construction; a path that
+    cannot be written leaves the recorder in state 'error' instead of raising.
+    """
+
+    def __init__(self, path, metadata=None, queue_size=20000, compression='zstd',
+                 chunk_size=DEFAULT_CHUNK_SIZE, flush_interval=1.0, serialize_in='caller'):
+        if serialize_in not in ('caller', 'writer'):
+            raise ValueError(f"serialize_in must be 'caller' or 'writer', got {serialize_in!r}")
+        if queue_size < 1:
+            raise ValueError(f'queue_size must be >= 1, got {queue_size}')
+        self.path = os.fspath(path)
+        self.queue_size = int(queue_size)
+        self.flush_interval = float(flush_interval)
+        self._in_caller = serialize_in == 'caller'
+        self._queue = collections.deque()
+        self._drop_lock = threading.Lock()
+        self._dropped = 0
+        self._written = 0
+        self._flushed = 0
+        self._bytes = 0
+        self._last_error = None
+        self._stopping = False
+        self._closed = False
+        self._writer = None
+        self._thread = None
+        self._state = RECORDING
+        try:
+            parent = os.path.dirname(os.path.abspath(self.path))
+            os.makedirs(parent, exist_ok=True)
+            self._writer = SessionWriter(self.path, metadata, compression=compression,
+                                         chunk_size=chunk_size)
+            self._bytes = self._writer.bytes_written
+        except (OSError, ValueError, LookupError, TypeError) as exc:
+            self._fail(exc)
+            return
+        self._thread = threading.Thread(target=self._run, name='stickslip_recorder',
+                                        daemon=True)
+        self._thread.start()
+
+    # -- caller side: O(1), never blocks, never raises
+    def record(self, topic, msg, log_time_ns, publish_time_ns):
+        """Queue one message; return False if it was dropped (queue full or error)."""
+        state = self._state
+        if state != RECORDING or self._stopping:
+            if state == ERROR:
+                self._count_drop()
+            return False
+        if len(self._queue) >= self.queue_size:
+            self._count_drop()
+            return False
+        if self._in_caller:
+            try:
+                data = serialize(msg)
+            except Exception as exc:  # noqa: B902 - a bad message must not break the tick
+                self._last_error = f'{topic}: cannot serialize {type(msg).__name__}: {exc}'
+                self._count_drop()
+                return False
+            self._queue.append((topic, type(msg), data, log_time_ns, publish_time_ns))
+        else:
+            self._queue.append((topic, type(msg), msg, log_time_ns, publish_time_ns))
+        return True
+
+    def record_serialized(self, topic, msg_type, data, log_time_ns, publish_time_ns):
+        """Queue CDR bytes of ``msg_type`` (a class or 'pkg/msg/Type'); False if dropped."""
+        if self._state != RECORDING or self._stopping:
+            if self._state == ERROR:
+                self._count_drop()
+            return False
+        if len(self._queue) >= self.queue_size:
+            self._count_drop()
+            return False
+        self._queue.append(_Command('write_serialized', topic, data, log_time_ns,
+                                    publish_time_ns, msg_type))
+        return True
+
+    def add_channel(self, topic, msg_type, qos=None):
+        """Declare a topic's type and offered QoS before its first message (queued, ordered)."""
+        if self._state == RECORDING and not self._stopping:
+            self._queue.append(_Command('add_channel', topic, msg_type, qos))
+
+    def add_metadata(self, name, data):
+        """Write a Metadata record (dict of str to str) at this point of the session."""
+        if self._state == RECORDING and not self._stopping:
+            self._queue.append(_Command('add_metadata', name, dict(data)))
+
+    def _count_drop(self):
+        with self._drop_lock:      # held for one addition: never waits on I/O
+            self._dropped += 1
+
+    # -- stats
+    @property
+    def state(self):
+        """'recording', 'idle' (stopped, file finalized) or 'error' (see last_error)."""
+        return self._state
+
+    @property
+    def written(self):
+        """Messages handed to the writer (in the file once their chunk is complete)."""
+        return self._written
+
+    @property
+    def dropped(self):
+        """Messages lost: queue full, serialization failed, or offered after an error."""
+        return self._dropped
+
+    @property
+    def flushed(self):
+        """Messages in completed chunks: in the file, readable even after a SIGKILL."""
+        return self._flushed
+
+    @property
+    def bytes(self):
+        """Bytes in the file so far."""
+        return self._bytes
+
+    @property
+    def queued(self):
+        """Items waiting for the writer thread."""
+        return len(self._queue)
+
+    @property
+    def last_error(self):
+        """Text of the last error, or None."""
+        return self._last_error
+
+    def stats(self):
+        """All counters at once: a dict for logs and diagnostics."""
+        return {'state': self._state, 'path': self.path, 'written': self._written,
+                'flushed': self._flushed, 'dropped': self._dropped, 'bytes': self._bytes, 'queued': len(self._queue),
+                'last_error': self._last_error}
+
+    # -- writer thread
+    def _run(self):
+        writer, queue = self._writer, self._queue
+        in_caller = self._in_caller
+        last_flush = time.monotonic()
+        try:
+            while True:
+                if queue:
+                    # Work in slices of ~0.3 ms and yield the GIL between them
+                    # (time.sleep releases it): otherwise the caller's tick can wait a
+                    # whole switch interval (5 ms) for the interpreter.
+                    budget_end = time.perf_counter() + _SLICE_S
+                    while queue and time.perf_counter() < budget_end:
+                        for _ in range(16):
+                            if not queue:
+                                break
+                            item = queue.popleft()
+                            if type(item) is tuple:
+                                topic, msg_type, payload, log_ns, pub_ns = item
+                                if not in_caller:
+                                    payload = serialize(payload)
+                                writer.write_serialized(topic, payload, log_ns, pub_ns,
+                                                        msg_type)
+                                self._written += 1
+                            else:
+                                getattr(writer, item.method)(*item.args)
+                                if item.method == 'write_serialized':
+                                    self._written += 1
+                    self._bytes = writer.bytes_written
+                    self._flushed = self._written - writer.pending
+                    time.sleep(0)
+                elif self._stopping:
+                    break
+                else:
+                    time.sleep(0.002)
+                now = time.monotonic()
+                if now - last_flush >= self.flush_interval:
+                    writer.flush()
+                    self._bytes = writer.bytes_written
+                    self._flushed = self._written
+                    last_flush = now
+            writer.close()
+            self._flushed = self._written
+            self._bytes = os.path.getsize(self.path)
+            self._state = IDLE
+        except Exception as exc:  # noqa: B902 - disk full, I/O error, bad message: stop cleanly
+            self._fail(exc)
+
+    def _fail(self, exc):
+        self._last_error = f'recording to {self.path} failed: {_describe(exc)}'
+        self._state = ERROR
+        self._queue.clear()
+        if self._writer is not None:
+            self._writer.abandon()
+
+    # -- stopping
+    def stop(self, timeout=10.0):
+        """Write what is queued, finalize the file (summary) and return stats()."""
+        self._stopping = True
+        thread = self._thread
+        if thread is not None and thread is not threading.current_thread():
+            thread.join(timeout)
+        return self.stats()
+
+    def close(self, timeout=10.0):
+        """Stop and finalize; idempotent and safe to call from a signal or atexit handler."""
+        if self._closed:
+            thread = self._thread
+            if thread is not None and thread is not threading.current_thread():
+                thread.join(timeout)
+            return self.stats()
+        self._closed = True
+        return self.stop(timeout)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        self.close()
