@@ -52,37 +52,37 @@ class Units:
 
     @property
     def labels(self):
-        """Unit names of (position, velocity, force)."""
+        """Return the unit names of position, velocity and force."""
         if self.system == 'si':
             return ('m', 'm/s', 'N')
         return ('1', '1', '1')
 
     def position(self, xi):
-        """Published position of a dimensionless position."""
+        """Return the published value of a dimensionless position."""
         return xi * self._length
 
     def velocity(self, xi_dot):
-        """Published velocity of a dimensionless velocity (d/dtau)."""
+        """Return the published value of a dimensionless velocity, d xi / d tau."""
         return xi_dot * self._speed
 
     def force(self, f):
-        """Published force of a dimensionless force (multiples of R_S)."""
+        """Return the published value of a dimensionless force, in multiples of R_S."""
         return f * self._force
 
     def to_position(self, x):
-        """Dimensionless position of a value given in the published units."""
+        """Return the dimensionless position of a value in the published units."""
         return x / self._length
 
     def to_velocity(self, x_dot):
-        """Dimensionless velocity of a value given in the published units."""
+        """Return the dimensionless velocity of a value in the published units."""
         return x_dot / self._speed
 
     def seconds(self, tau):
-        """Simulation time t = tau / omega0 in seconds."""
+        """Return the simulation time t = tau / omega0 in seconds."""
         return tau / self.omega0
 
     def stamp_ns(self, tau):
-        """Simulation time in integer nanoseconds (for message stamps and /clock)."""
+        """Return the simulation time in integer nanoseconds (stamps and /clock)."""
         return round(tau * 1e9 / self.omega0)
 
 

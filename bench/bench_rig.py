@@ -1,0 +1,269 @@
+# Copyright 2025 stickslip_ros contributors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Real-time benchmark of the rig node (issue 3); prints figures, asserts nothing.
+
+The rig runs as its own process (config/rig.yaml, every topic published) at
+``--tick-rate`` for ``--duration`` seconds.  This process watches /diagnostics
+and ~/xi2_dot and, every ``--kick-period`` seconds, sends a velocity impulse
+on ~/disturbance/impulse.  Figures:
+
+* achieved tick rate, fraction of ticks on time, overruns: differences of the
+  node's cumulative counters between the start and the end of the window;
+* tick period p50/p99 and worst lateness: the node's 1 s windows (the p99
+  printed is the worst window's, an upper bound of the p99 over the run);
+* CPU % of the rig process (utime + stime from /proc over the window);
+* disturbance latency: wall time from publishing the impulse here to
+  receiving the first ~/xi2_dot sample that shows it, here; this round trip
+  includes both DDS hops, so it bounds the latency to the effect from above.
+
+  python bench/bench_rig.py [--tick-rate 1000] [--duration 20] [--subscribe-all]
+"""
+
+import argparse
+import os
+import random
+import statistics
+import subprocess
+import sys
+import threading
+import time
+
+import rclpy
+from rclpy.context import Context
+from rclpy.experimental import EventsExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+CLK_TCK = os.sysconf('SC_CLK_TCK')
+
+
+def cpu_seconds(pid):
+    """User + system CPU seconds of a process so far."""
+    with open(f'/proc/{pid}/stat') as f:
+        fields = f.read().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / CLK_TCK
+
+
+def start_rig(args, env):
+    cmd = [sys.executable, '-m', 'stickslip_ros.rig_node', '--ros-args',
+           '--params-file', os.path.join(REPO, 'config', 'rig.yaml'),
+           '-p', f'tick_rate:={float(args.tick_rate)}',
+           '-p', f'record:={"true" if args.record else "false"}',
+           '-p', f'realtime_priority:={args.realtime_priority}']
+    if args.record:
+        cmd += ['-p', f'record_path:={args.record}']
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, cwd=REPO)
+    lines = []
+    ready = threading.Event()
+
+    def drain():
+        for line in proc.stdout:
+            lines.append(line.rstrip())
+            if 'rig running' in line:
+                ready.set()
+    threading.Thread(target=drain, daemon=True).start()
+    if not ready.wait(60.0):
+        proc.kill()
+        raise SystemExit('rig did not start:\n' + '\n'.join(lines))
+    return proc, lines
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--tick-rate', type=float, default=1000.0)
+    parser.add_argument('--duration', type=float, default=20.0)
+    parser.add_argument('--warmup', type=float, default=2.0)
+    parser.add_argument('--kick-period', type=float, default=0.5)
+    parser.add_argument('--kick', type=float, default=0.2,
+                        help='impulse on mass m [m/s] (2 in units of X0 omega0)')
+    parser.add_argument('--subscribe-all', action='store_true',
+                        help='also subscribe here to every topic the rig publishes')
+    parser.add_argument('--record', default='', help='record the session to this MCAP file')
+    parser.add_argument('--realtime-priority', type=int, default=0,
+                        help="the rig's realtime_priority parameter (SCHED_FIFO, 0: off)")
+    args = parser.parse_args()
+
+    env = dict(os.environ)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    env.setdefault('ROS_DOMAIN_ID', str(101 + os.getpid() % 100))
+    env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+    env.setdefault('OPENBLAS_NUM_THREADS', '1')
+    env['PYTHONPATH'] = REPO + os.pathsep + env.get('PYTHONPATH', '')
+    os.environ.update(env)
+
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import Vector3, WrenchStamped
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64, String
+
+    with open('/proc/loadavg') as f:
+        load = ' '.join(f.read().split()[:3])
+    proc, log = start_rig(args, env)
+    context = Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('bench_rig', context=context)
+    executor = EventsExecutor(context=context)
+    executor.add_node(node)
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+    diags = []
+    xi2_dot = []          # (monotonic receive time, value)
+    joints = []           # (monotonic receive time, stamp ns, xi2_dot)
+    counts = {'all': 0}
+
+    def on_diag(msg):
+        for status in msg.status:
+            if status.name.startswith('rig'):
+                diags.append((time.monotonic(), {kv.key: kv.value for kv in status.values}))
+
+    node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, qos)
+    node.create_subscription(Float64, '/rig/xi2_dot',
+                             lambda m: xi2_dot.append((time.monotonic_ns(), m.data)), qos)
+    node.create_subscription(
+        JointState, '/rig/joint_states',
+        lambda m: joints.append((time.monotonic_ns(),
+                                 m.header.stamp.sec * 10**9 + m.header.stamp.nanosec,
+                                 m.velocity[1])), qos)
+    if args.subscribe_all:
+        def count(_):
+            counts['all'] += 1
+        for name in ('xi1', 'xi2', 'xi1_dot', 'contact_force', 'drive', 'drive_velocity'):
+            node.create_subscription(Float64, '/rig/' + name, count, qos)
+        node.create_subscription(WrenchStamped, '/rig/contact_wrench', count, qos)
+        node.create_subscription(String, '/rig/phase', count, qos)
+        node.create_subscription(String, '/rig/events', count, qos)
+        node.create_subscription(Clock, '/clock', count, qos)
+    kick_pub = node.create_publisher(Vector3, '/rig/disturbance/impulse', qos)
+
+    def spin_for(seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.01)
+
+    # Discovery and warm-up.
+    deadline = time.monotonic() + 20.0
+    while (kick_pub.get_subscription_count() == 0 or not xi2_dot) and \
+            time.monotonic() < deadline:
+        spin_for(0.1)
+    spin_for(args.warmup)
+    while not diags:
+        spin_for(0.1)
+    t_first_diag, first_diag = diags[-1]
+    cpu0, wall0 = cpu_seconds(proc.pid), time.monotonic()
+    n_diag0 = len(diags)
+
+    rng = random.Random(0)
+    sends = []   # monotonic_ns of each impulse sent
+    end = time.monotonic() + args.duration
+    next_kick = time.monotonic() + args.kick_period * rng.uniform(0.5, 1.5)
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.001)
+        if time.monotonic() >= next_kick:
+            sends.append(time.monotonic_ns())
+            kick_pub.publish(Vector3(x=0.0, y=args.kick, z=0.0))
+            next_kick += args.kick_period * rng.uniform(0.5, 1.5)
+    cpu1, wall1 = cpu_seconds(proc.pid), time.monotonic()
+    spin_for(1.2)   # the diagnostics of the last window
+    t_last_diag, last_diag = diags[-1]
+    windows = [d for _, d in diags[n_diag0:]]
+
+    proc.terminate()
+    try:
+        proc.wait(timeout=20.0)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+    node.destroy_node()
+    context.try_shutdown()
+
+    # Tick figures over the window, from the node's cumulative counters.
+    def f(d, key):
+        return float(d[key])
+    ticks = f(last_diag, 'ticks_total') - f(first_diag, 'ticks_total')
+    on_time = (f(last_diag, 'total_on_time_fraction') * f(last_diag, 'ticks_total')
+               - f(first_diag, 'total_on_time_fraction') * f(first_diag, 'ticks_total'))
+    overruns = f(last_diag, 'overruns_total') - f(first_diag, 'overruns_total')
+    span = (windows and len(windows)) or 1
+    p50s = [f(d, 'tick_period_p50_ms') for d in windows]
+    p99s = [f(d, 'tick_period_p99_ms') for d in windows]
+    late = [f(d, 'lateness_max_ms') for d in windows]
+    rates = [f(d, 'tick_rate_achieved') for d in windows]
+
+    # Disturbance latency: first xi2_dot sample after each send that jumps by > kick/2.
+    latencies = []
+    samples = xi2_dot
+    j = 0
+    for t_send in sends:
+        while j < len(samples) and samples[j][0] < t_send:
+            j += 1
+        for i in range(max(j, 1), len(samples)):
+            if samples[i][1] - samples[i - 1][1] > args.kick / 2:
+                latencies.append((samples[i][0] - t_send) / 1e9)
+                break
+    tick_s = 1.0 / args.tick_rate
+
+    # The same from the stamps: sim time = wall time - C on the node's schedule (tick k is
+    # due at its deadline and carries tau(k)); C <= min(receive - stamp), so the tick that
+    # applied a kick was due at most at its stamp + min(receive - stamp).
+    applied = []
+    offset = min(r - st for r, st, _ in joints) if joints else 0
+    j = 0
+    for t_send in sends:
+        while j < len(joints) and joints[j][0] < t_send:
+            j += 1
+        for i in range(max(j, 1), len(joints)):
+            if joints[i][2] - joints[i - 1][2] > args.kick / 2:
+                applied.append((joints[i][1] + offset - t_send) / 1e9)
+                break
+
+    print(f'rig bench: tick_rate {args.tick_rate:g} Hz, {args.duration:g} s window after '
+          f'{args.warmup:g} s warm-up, every topic published'
+          + (', all subscribed here' if args.subscribe_all else '')
+          + (f', recording to {args.record}' if args.record else '')
+          + (f', SCHED_FIFO {args.realtime_priority}' if args.realtime_priority else ''))
+    print(f'  machine load average before the run: {load}')
+    print(f'  achieved tick rate     {ticks / (t_last_diag - t_first_diag):9.1f} Hz '
+          f'(1 s windows: min {min(rates):.1f}, max {max(rates):.1f}; {span} windows)')
+    print(f'  ticks on time          {100 * on_time / ticks:9.2f} %  ({ticks:.0f} ticks, '
+          f'{overruns:.0f} overruns caught up)')
+    print(f'  tick period p50        {statistics.median(p50s):9.3f} ms (median of windows)')
+    print(f'  tick period p99        {max(p99s):9.3f} ms (worst window; median window '
+          f'{statistics.median(p99s):.3f} ms)')
+    print(f'  worst lateness         {max(late):9.3f} ms')
+    print(f'  rig CPU                {100 * (cpu1 - cpu0) / (wall1 - wall0):9.1f} % of one core')
+    if latencies:
+        lat = sorted(latencies)
+        print(f'  disturbance latency    {1e3 * statistics.median(lat):9.3f} ms median, '
+              f'{1e3 * lat[-1]:.3f} ms max = {statistics.median(lat) / tick_s:.2f} / '
+              f'{lat[-1] / tick_s:.2f} ticks ({len(lat)}/{len(sends)} impulses seen; '
+              'send -> observed back here)')
+    else:
+        print(f'  disturbance latency    no effect seen for {len(sends)} impulses')
+    if applied:
+        ap = sorted(applied)
+        print(f'  send -> applying tick  {1e3 * statistics.median(ap):9.3f} ms median, '
+              f'{1e3 * ap[-1]:.3f} ms max = {statistics.median(ap) / tick_s:.2f} / '
+              f'{ap[-1] / tick_s:.2f} ticks (from stamps; <= 1 tick + transport + wake-up)')
+    if args.subscribe_all:
+        print(f'  messages received here {counts["all"] + len(samples)}')
+    errors = [line for line in log if 'ERROR' in line or 'Traceback' in line]
+    if errors:
+        print('  rig log errors:\n    ' + '\n    '.join(errors[:10]))
+
+
+if __name__ == '__main__':
+    main()
