@@ -223,20 +223,17 @@ def trivial_solution(params):
     p = params.replace(u=0.0)
     direction = SLIP_BACKWARD if p.v < 0 else SLIP_FORWARD
     system = ModeSystem(p, direction)
-    drive = DriveState.initial(p)
-    eta, eta_dot = drive.coefficients(0.0, 0.0)
-    x0 = np.zeros(system.n)
-    phase = system.phase(x0, eta, eta_dot, 0.0, 0.0)
-    # The particular part is Q's polynomial columns (the homogeneous part is discarded).
-    Q = phase.Q
+    eta, eta_dot = DriveState.initial(p).coefficients(0.0, 0.0)
+    Q = system.particular_outputs(eta, eta_dot)
     return np.array([Q[XI1, :3], Q[XI2, :3], Q[XI1_DOT, :3], Q[XI2_DOT, :3]])
 
 
 class HybridIntegrator:
     """Stateful exact integrator: advance to any tau, apply disturbances between calls."""
 
-    def __init__(self, params=None, perturbation=None, audit_energy=True):
+    def __init__(self, params=None, perturbation=None, audit_energy=True, phase_method='auto'):
         self._params = (params or Parameters()).validate()
+        self.phase_method = phase_method
         self.perturbation = perturbation
         self.audit_energy = audit_energy
         self._systems = {}
@@ -398,7 +395,7 @@ class HybridIntegrator:
         if system is None:
             if len(self._systems) > 32:
                 self._systems.clear()
-            system = self._systems[key] = ModeSystem(self._params, mode)
+            system = self._systems[key] = ModeSystem(self._params, mode, self.phase_method)
         return system
 
     def _build(self, mode, x):

@@ -18,6 +18,7 @@ import cmath
 import math
 
 import numpy as np
+from scipy.linalg import expm
 
 # Output rows of every phase.
 XI1, XI2, XI1_DOT, XI2_DOT, CONTACT_FORCE, ETA, ETA_DOT = range(7)
@@ -25,10 +26,6 @@ OUTPUTS = ('xi1', 'xi2', 'xi1_dot', 'xi2_dot', 'contact_force', 'eta', 'eta_dot'
 N_OUT = len(OUTPUTS)
 
 STICK, SLIP_FORWARD, SLIP_BACKWARD = 0, 1, -1
-
-
-class ResonanceError(ValueError):
-    """The harmonic forcing frequency coincides with an undamped eigenvalue of a phase."""
 
 
 def basis(s, theta0, alpha):
@@ -56,7 +53,9 @@ class ModeSystem:
     then costs a few small matrix-vector products.
     """
 
-    def __init__(self, params, mode):
+    def __init__(self, params, mode, method='auto'):
+        if method not in ('auto', 'modal', 'augmented'):
+            raise ValueError(f"method must be 'auto', 'modal' or 'augmented', got {method!r}")
         self.params = params
         self.mode = mode
         p = params
@@ -131,20 +130,21 @@ class ModeSystem:
         self.d_const, self.d_star, self.d_eta, self.d_eta_dot = d_const, d_star, d_eta, d_eta_dot
         self.alpha = p.alpha
         self.G = basis_generator(p.alpha)
+        # Modal form unless the matrix is (nearly) defective (critical damping) or the
+        # harmonic resonates with an undamped eigenvalue; then the augmented exponential.
+        self.modal = True
         if self.n:
             lam, V = np.linalg.eig(A)
             self.lam = lam
             self.V = V
-            self.Vinv = np.linalg.inv(V)
-            if np.linalg.cond(V) > 1e8:
-                raise ValueError('phase matrix is (nearly) defective: critically damped '
-                                 'parameters are not supported, perturb D slightly')
             self.Ainv = np.linalg.inv(A)
-            gap = np.min(np.abs(lam - 1j * p.alpha))
-            self.harmonic_inverse = None
-            if gap > 1e-9:
+            self.modal = method == 'modal' or (
+                method == 'auto' and np.linalg.cond(V) < 1e8
+                and np.min(np.abs(lam - 1j * p.alpha)) > 1e-6)
+            if self.modal:
+                self.Vinv = np.linalg.inv(V)
                 self.harmonic_inverse = np.linalg.inv(1j * p.alpha * np.eye(self.n) - A)
-            self.CV = Cx @ V
+                self.CV = Cx @ V
             omega_max = max(float(np.max(np.abs(lam))), p.alpha)
         else:
             self.lam = np.zeros(0, complex)
@@ -153,22 +153,37 @@ class ModeSystem:
         # Scan grid step: a fraction of the shortest period, so the chord bound is tight.
         self.grid_step = min(1.0, 0.5 / max(omega_max, 1e-3))
 
-    def phase(self, x0, eta_coef, eta_dot_coef, xi2_star, theta0):
-        """Exact phase from state x0 with the given forcing coefficients."""
+    def _polynomial_particular(self, B):
+        """Columns 0-2 of P for the quadratic part of the forcing (A is never singular)."""
+        Ainv = self.Ainv
+        P = np.zeros((self.n, 5))
+        P[:, 2] = -Ainv @ B[:, 2]
+        P[:, 1] = Ainv @ (2.0 * P[:, 2] - B[:, 1])
+        P[:, 0] = Ainv @ (P[:, 1] - B[:, 0])
+        return P
+
+    def _forcing(self, eta_coef, eta_dot_coef, xi2_star):
         B = self.b_eta[:, None] * eta_coef + self.b_eta_dot[:, None] * eta_dot_coef
         B[:, 0] += self.b_const + self.b_star * xi2_star
         Dphi = self.d_eta[:, None] * eta_coef + self.d_eta_dot[:, None] * eta_dot_coef
         Dphi[:, 0] += self.d_const + self.d_star * xi2_star
+        return B, Dphi
+
+    def particular_outputs(self, eta_coef, eta_dot_coef, xi2_star=0.0):
+        """Return Q of the polynomial particular solution (harmonic part of the forcing zero)."""
+        B, Dphi = self._forcing(eta_coef, eta_dot_coef, xi2_star)
+        if not self.n:
+            return Dphi
+        return self.Cx @ self._polynomial_particular(B) + Dphi
+
+    def phase(self, x0, eta_coef, eta_dot_coef, xi2_star, theta0):
+        """Exact phase from state x0 with the given forcing coefficients."""
+        B, Dphi = self._forcing(eta_coef, eta_dot_coef, xi2_star)
+        if self.n and not self.modal:
+            return AugmentedPhase(self.A, B, self.Cx, Dphi, x0, theta0, self.alpha, self.G)
         if self.n:
-            Ainv = self.Ainv
-            P = np.zeros((self.n, 5))
-            P[:, 2] = -Ainv @ B[:, 2]
-            P[:, 1] = Ainv @ (2.0 * P[:, 2] - B[:, 1])
-            P[:, 0] = Ainv @ (P[:, 1] - B[:, 0])
+            P = self._polynomial_particular(B)
             if B[:, 3].any() or B[:, 4].any():
-                if self.harmonic_inverse is None:
-                    raise ResonanceError(
-                        f'alpha = {self.alpha} is an undamped eigenfrequency of this phase')
                 W = self.harmonic_inverse @ (B[:, 3] + 1j * B[:, 4])
                 P[:, 3] = W.real
                 P[:, 4] = W.imag
@@ -294,4 +309,78 @@ class ScalarFunction:
             re = self._re_lam[:, None]
             growth = np.exp(np.maximum(re * a, re * b))
             bound = bound + (self._abs_gamma * np.abs(self.lam) ** j) @ growth
+        return bound
+
+
+class AugmentedPhase:
+    """
+    Phase solved by the augmented matrix exponential, z' = [[A, B], [0, G]] z, z = [x; phi].
+
+    Used where the modal form is ill-conditioned: a (nearly) defective matrix or a harmonic
+    forcing in resonance with an undamped eigenvalue.  Exact too, but slower.
+    """
+
+    def __init__(self, A, B, Cx, Dphi, x0, theta0, alpha, G):
+        n = A.shape[0]
+        self.M = np.zeros((n + 5, n + 5))
+        self.M[:n, :n] = A
+        self.M[:n, n:] = B
+        self.M[n:, n:] = G
+        self.C = np.hstack([Cx, Dphi])
+        self.z0 = np.concatenate([np.asarray(x0, float),
+                                  [1.0, 0.0, 0.0, math.sin(theta0), math.cos(theta0)]])
+        self.norm = float(np.linalg.norm(self.M, 2))
+
+    def states(self, s):
+        """Return the augmented states z(s), shape (len(s), n + 5)."""
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        return expm(s[:, None, None] * self.M) @ self.z0
+
+    def outputs(self, s, rows=slice(None)):
+        """Evaluate the outputs at local times s: array (rows, len(s))."""
+        return self.C[rows] @ self.states(s).T
+
+    def function(self, row, sign=1.0, const=0.0):
+        """Return the event function sign*y_row + const."""
+        c = sign * self.C[row].copy()
+        return AugmentedFunction(self, c, const)
+
+
+class AugmentedFunction:
+    """Event function c . z(s) + const of an AugmentedPhase, with the ScalarFunction API."""
+
+    def __init__(self, phase, c, const):
+        self.phase, self.c, self.const = phase, c, const
+        self.dc = c @ phase.M
+
+    def values(self, s):
+        """Vectorised g(s) and g'(s)."""
+        z = self.phase.states(s)
+        return z @ self.c + self.const, z @ self.dc
+
+    def __call__(self, s):
+        return float(self.values([s])[0][0])
+
+    def value_and_derivative(self, s):
+        """Scalar g(s), g'(s)."""
+        g, dg = self.values([s])
+        return float(g[0]), float(dg[0])
+
+    def derivatives_at_zero(self, order):
+        """Return g^(j)(0) for j = 0..order."""
+        out, c = [], self.c
+        for j in range(order + 1):
+            out.append(float(c @ self.phase.z0) + (self.const if j == 0 else 0.0))
+            c = c @ self.phase.M
+        return out
+
+    def derivative_bound(self, j, a, b):
+        """Bound |g^(j)| on [a, b] by |c M^j| |z(a)| exp(|M| (b - a)) (vectorised)."""
+        a = np.atleast_1d(np.asarray(a, float))
+        b = np.atleast_1d(np.asarray(b, float))
+        cj = self.c @ np.linalg.matrix_power(self.phase.M, j)
+        za = np.linalg.norm(self.phase.states(a), axis=1)
+        bound = np.linalg.norm(cj) * za * np.exp(self.phase.norm * (b - a))
+        if j == 0:
+            bound = bound + abs(self.const)
         return bound

@@ -268,3 +268,30 @@ def test_impulse_disturbance_in_batch():
     kicks = [e for e in run.events if e.kind == 'disturbance']
     assert kicks and kicks[0].info['type'] == 'impulse'
     assert run.energy.relative_residual < 1e-8
+
+
+def test_augmented_exponential_agrees_with_modal_form():
+    # The fallback for defective or resonant phases, forced on a regular case.
+    p = Parameters.paper(law='II', u=0.1, v=0.06 * PI)    # the last 60 pi before the stop
+    disturbances = [Stop(drive_velocity=0.03 * PI)]
+    modal = simulate(p, p.stop_time + 10, dt=0.5, disturbances=disturbances)
+    rig = HybridIntegrator(p, phase_method='augmented')
+    tau_d = (0.03 * PI - p.v) / p.a
+    grid = modal.samples.tau
+    k = np.searchsorted(grid, tau_d)
+    events, s1 = rig.advance(tau_d, sample_at=grid[:k])
+    events += rig.stop_mass()
+    more, s2 = rig.advance(grid[-1], sample_at=grid[k:])
+    events += more
+    assert [e.kind for e in events] == [e.kind for e in modal.events]
+    assert max(abs(a.tau - b.tau) for a, b in zip(events, modal.events)) < 1e-8
+    assert np.max(np.abs(np.concatenate([s1.xi2_dot, s2.xi2_dot]) - modal.samples.xi2_dot)) < 1e-8
+
+
+def test_undamped_resonance_is_integrated():
+    # one-mass model, D = D* = 0: eigenvalues +-i, the harmonic at alpha = 1 resonates
+    p = Parameters.paper(law='I', model='one_mass', D=0.0, u=0.05, alpha=1.0)
+    run = simulate(p, p.stop_time + 20, dt=0.5)
+    assert run.stick_events
+    assert run.energy.relative_residual < 1e-8
+    assert np.all(np.isfinite(run.samples.xi2_dot))
