@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Benchmark the session layer: write rate, file size, recorder cost in a 1 kHz loop, replay.
+"""
+Benchmark the session layer: write rate, file size, recorder cost in a 1 kHz loop, replay.
 
 The workload is the node's per-tick set: 7 std_msgs/Float64, one sensor_msgs/JointState
 (two joints), one geometry_msgs/WrenchStamped and the phase as std_msgs/String, at 1 kHz.
@@ -36,7 +37,7 @@ T0 = 1_765_000_000_000_000_000
 
 
 def tick_messages(i):
-    """The messages of tick i, made fresh as the node does."""
+    """Return the messages of tick i, made fresh as the node does."""
     x = i * 1e-3
     out = [(topic, Float64(data=math.sin(x + k))) for k, topic in enumerate(SCALARS)]
     js = JointState(name=['drive', 'mass'], position=[x, math.sin(x)],
@@ -74,7 +75,7 @@ def bench_serialize(n=20000):
 
 
 def bench_writer(seconds, compression, directory):
-    """SessionWriter alone, one thread: messages/s and bytes per minute at 1 kHz."""
+    """Time the SessionWriter alone (one thread): messages/s and bytes per minute at 1 kHz."""
     path = os.path.join(directory, f'writer_{compression}.mcap')
     ticks = int(seconds * 1000)
     batches = [tick_messages(i) for i in range(1000)]   # build cost kept out of the timing
@@ -94,7 +95,7 @@ def bench_writer(seconds, compression, directory):
 
 
 def bench_recorder_throughput(seconds, compression, directory, serialize_in):
-    """Recorder end to end, caller as fast as it can: msg/s and caller cost per record()."""
+    """Time the Recorder end to end, caller as fast as it can: msg/s, cost per record()."""
     path = os.path.join(directory, f'rec_{compression}_{serialize_in}.mcap')
     ticks = int(seconds * 1000)
     batches = [tick_messages(i) for i in range(1000)]
@@ -126,7 +127,7 @@ def busy_work(us):
 
 
 def bench_loop(seconds, mode, directory, work_us, compression='zstd'):
-    """A 1 kHz loop on absolute deadlines: achieved rate and lateness with/without recording."""
+    """Run a 1 kHz loop on absolute deadlines: rate and lateness with/without recording."""
     rec = None
     if mode != 'off':
         rec = Recorder(os.path.join(directory, f'loop_{mode}.mcap'),

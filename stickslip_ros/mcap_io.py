@@ -1,4 +1,5 @@
-"""Sessions as MCAP files in the form rosbag2 writes them (no ROS graph needed).
+"""
+Sessions as MCAP files in the form rosbag2 writes them (no ROS graph needed).
 
 A session file is what ``ros2 bag record -s mcap`` would have written for the same topics:
 profile ``ros2``; one Schema per message type with encoding ``ros2msg`` and the full message
@@ -34,10 +35,10 @@ import sys
 import warnings
 import zlib
 
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import EndOfFile
 from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
-from mcap.data_stream import ReadDataStream
 from mcap.records import Channel, Chunk, Header, Message, Metadata, Schema
 from mcap.stream_reader import get_chunk_data_stream, StreamReader
 from mcap.writer import CompressionType, LIBRARY_IDENTIFIER, Writer
@@ -148,7 +149,8 @@ def _dependencies(text, package):
 
 @functools.lru_cache(maxsize=None)
 def message_definition(msg_type):
-    """Return the full ros2msg definition text of a type, byte for byte as rosbag2 builds it.
+    """
+    Return the full ros2msg definition text of a type, byte for byte as rosbag2 builds it.
 
     The type's .msg text, then depth first, each dependency not seen before: a newline, 80 '=',
     ``MSG: pkg/Type`` and that type's text (rosbag2_cpp LocalMessageDefinitionSource).
@@ -202,7 +204,8 @@ def _duration(value):
 
 
 def offered_qos_yaml(qos=None):
-    """Return the ``offered_qos_profiles`` text rosbag2 (Jazzy) stores for one publisher.
+    """
+    Return the ``offered_qos_profiles`` text rosbag2 (Jazzy) stores for one publisher.
 
     rosbag2 records the offer as the ROS graph reports it: history 'unknown' and depth 0
     (DDS discovery does not carry them), unspecified durations as infinite; policy names are
@@ -293,7 +296,8 @@ def _text(value):
 
 
 class _WriteThrough:
-    """File sink without a user-space buffer: each chunk reaches the OS when it is written.
+    """
+    File sink without a user-space buffer: each chunk reaches the OS when it is written.
 
     So a SIGKILL loses only the chunk still being built (the page cache survives the process).
     """
@@ -326,7 +330,8 @@ class _WriteThrough:
 
 
 class SessionWriter:
-    """Write one session file in rosbag2's MCAP form.
+    """
+    Write one session file in rosbag2's MCAP form.
 
     ``metadata``: a dict; its entry 'parameters' (a dict of parameter names to values) goes to
     the ``stickslip_ros/parameters`` record as JSON, every other entry to the
@@ -445,7 +450,7 @@ class SessionWriter:
             self._unflushed = 0
 
     def close(self):
-        """Write the last chunk, the summary and the footer, and close (idempotent)."""
+        """Finish the file (last chunk, summary, footer) and release it; idempotent."""
         if self._closed:
             return
         self._closed = True
@@ -506,7 +511,8 @@ def _one_line(exc):
 
 
 class SessionReader:
-    """Read a session file (any rosbag2-form MCAP): channels, metadata, messages.
+    """
+    Read a session file (any rosbag2-form MCAP): channels, metadata, messages.
 
     A file without a summary (not finalized: the writer was killed, or the file was cut) raises
     SessionError unless ``recover=True``; then its completed chunks are read and ``warning``
@@ -648,7 +654,7 @@ class SessionReader:
         warnings.warn(self.warning, SessionWarning, stacklevel=3)
 
     def _linear_records(self, emit_chunks=False):
-        """Records up to the last complete one, through mcap's non-seeking stream reader."""
+        """Yield the records up to the last complete one (mcap's non-seeking stream reader)."""
         self._f.seek(0)
         stream = StreamReader(io.BufferedReader(_Until(self._f, self._end)),
                               validate_crcs=True, emit_chunks=emit_chunks)
@@ -668,12 +674,12 @@ class SessionReader:
 
     @property
     def session(self):
-        """The ``stickslip_ros/session`` record (empty for files of other writers)."""
+        """Return the ``stickslip_ros/session`` record (empty for files of other writers)."""
         return dict(self._metadata.get(SESSION_RECORD, {}))
 
     @property
     def parameters(self):
-        """The recorded parameters (JSON values decoded), or None when there are none."""
+        """Return the recorded parameters, JSON values decoded; None if the file has none."""
         record = self._metadata.get(PARAMETERS_RECORD)
         if record is None:
             return None
@@ -681,7 +687,7 @@ class SessionReader:
 
     @property
     def channels(self):
-        """ChannelInfo per channel, in channel id order."""
+        """Return a ChannelInfo per channel, in channel id order."""
         out = []
         for cid in sorted(self._channels):
             channel = self._channels[cid]
@@ -697,7 +703,7 @@ class SessionReader:
         return {c.topic: c.schema_name for c in self.channels}
 
     def schema_text(self, topic):
-        """The ros2msg definition text stored for a topic's type."""
+        """Return the ros2msg definition text stored for a topic's type."""
         for channel in self._channels.values():
             if channel.topic == topic:
                 return self._schemas[channel.schema_id].data.decode('utf-8')
@@ -710,7 +716,8 @@ class SessionReader:
         return 0 if first is None else last - first
 
     def messages(self, topics=None, raw=False):
-        """Yield SessionMessage in file order (the order they were recorded, as rosbag2 plays).
+        """
+        Yield SessionMessage in file order (the order they were recorded, as rosbag2 plays).
 
         ``topics``: an iterable of topic names to keep (None: all).  ``raw=True`` yields the CDR
         bytes instead of decoded messages (to republish them as they are).  A corrupt chunk
@@ -800,7 +807,8 @@ class SessionReader:
 # Offline access: numpy arrays per topic
 
 class TopicData:
-    """One topic of a loaded session: times and flattened fields as numpy arrays.
+    """
+    One topic of a loaded session: times and flattened fields as numpy arrays.
 
     ``log_time`` (wall, ns, int64), ``publish_time`` (simulation, ns, int64) and ``fields``:
     dotted field paths as ``ros2 topic echo --field`` names them ('data', 'wrench.force.x');
@@ -847,7 +855,7 @@ class Session:
 
     @property
     def session(self):
-        """The ``stickslip_ros/session`` record."""
+        """Return the ``stickslip_ros/session`` record."""
         return self.metadata.get(SESSION_RECORD, {})
 
     def __getitem__(self, topic):

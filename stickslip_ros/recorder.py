@@ -1,4 +1,5 @@
-"""Record a session without ever stalling the caller: a bounded queue and a writer thread.
+"""
+Record a session without ever stalling the caller: a bounded queue and a writer thread.
 
 The node's real-time tick calls ``record()``: it serializes the message to CDR (a few
 microseconds; see bench/bench_mcap.py for why here and not in the thread) and appends it to a
@@ -44,7 +45,8 @@ def _describe(exc):
 
 
 class Recorder:
-    """Record messages to a session file from a real-time loop.
+    """
+    Record messages to a session file from a real-time loop.
 
     ``path``, ``metadata``, ``compression`` and ``chunk_size`` as for SessionWriter; parent
     directories are created.  ``queue_size`` bounds the messages waiting for the writer
@@ -142,7 +144,7 @@ class Recorder:
     # -- stats
     @property
     def state(self):
-        """'recording', 'idle' (stopped, file finalized) or 'error' (see last_error)."""
+        """Return 'recording', 'idle' (stopped, file finalized) or 'error' (see last_error)."""
         return self._state
 
     @property
@@ -161,8 +163,8 @@ class Recorder:
         return self._flushed
 
     @property
-    def bytes(self):
-        """Bytes in the file so far."""
+    def bytes_written(self):
+        """Bytes in the file so far (stats()['bytes'])."""
         return self._bytes
 
     @property
@@ -178,7 +180,8 @@ class Recorder:
     def stats(self):
         """All counters at once: a dict for logs and diagnostics."""
         return {'state': self._state, 'path': self.path, 'written': self._written,
-                'flushed': self._flushed, 'dropped': self._dropped, 'bytes': self._bytes, 'queued': len(self._queue),
+                'flushed': self._flushed, 'dropped': self._dropped, 'bytes': self._bytes,
+                'queued': len(self._queue),
                 'last_error': self._last_error}
 
     # -- writer thread
