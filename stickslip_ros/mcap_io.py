@@ -35,11 +35,14 @@ import sys
 import warnings
 import zlib
 
+from itertools import chain
+
+from mcap._chunk_builder import ChunkBuilder
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import EndOfFile
 from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
-from mcap.records import Channel, Chunk, Header, Message, Metadata, Schema
+from mcap.records import Channel, Chunk, Header, Message, MessageIndex, Metadata, Schema
 from mcap.stream_reader import get_chunk_data_stream, StreamReader
 from mcap.writer import CompressionType, LIBRARY_IDENTIFIER, Writer
 import numpy as np
@@ -329,6 +332,54 @@ class _WriteThrough:
         self._file.close()
 
 
+_MESSAGE_HEAD = struct.Struct('<BQHIQQ')     # opcode, length, channel, sequence, log, publish
+
+
+class _PackedMessageIndex(MessageIndex):
+    """A MessageIndex written with one struct.pack: the bytes of mcap's, 10x less Python."""
+
+    def write(self, stream):
+        n = len(self.records)
+        stream.write(struct.pack(f'<BQHI{2 * n}Q', Opcode.MESSAGE_INDEX, 6 + 16 * n,
+                                 self.channel_id, 16 * n, *chain.from_iterable(self.records)))
+
+
+class _PackedChunkBuilder(ChunkBuilder):
+    """
+    mcap's ChunkBuilder, writing each Message record with one struct.pack.
+
+    Same bytes as the stock builder (test_mcap_io checks it); the stock one spends ~5 us of
+    Python per message and ~10 ms per 256 KiB chunk on its index, all of it holding the GIL
+    that the node's tick needs.
+    """
+
+    def add_message(self, message):
+        log_time = message.log_time
+        if self.num_messages == 0 or log_time < self.message_start_time:
+            self.message_start_time = log_time
+        if log_time > self.message_end_time:
+            self.message_end_time = log_time
+        index = self.message_indices.get(message.channel_id)
+        if index is None:
+            index = self.message_indices[message.channel_id] = _PackedMessageIndex(
+                channel_id=message.channel_id, records=[])
+        buffer = self.record_writer._buffer
+        index.records.append((log_time, buffer.tell()))
+        self.num_messages += 1
+        data = message.data
+        buffer.write(_MESSAGE_HEAD.pack(Opcode.MESSAGE, 22 + len(data), message.channel_id,
+                                        message.sequence, log_time, message.publish_time))
+        buffer.write(data)
+
+
+def _pack_chunks(writer):
+    """Give an mcap Writer the packed chunk builder (left as it is if mcap's layout changed)."""
+    current = getattr(writer, '_Writer__chunk_builder', None)
+    if type(current) is ChunkBuilder and hasattr(current.record_writer, '_buffer'):
+        writer._Writer__chunk_builder = _PackedChunkBuilder()
+    return writer
+
+
 class SessionWriter:
     """
     Write one session file in rosbag2's MCAP form.
@@ -356,6 +407,7 @@ class SessionWriter:
             self._writer = Writer(self._stream, chunk_size=chunk_size,
                                   compression=_COMPRESSION[compression],
                                   enable_crcs=True, enable_data_crcs=True)
+            _pack_chunks(self._writer)
             self._writer.start(PROFILE, f'stickslip_ros/{package_version()}; '
                                         f'{LIBRARY_IDENTIFIER}')
             session, parameters = self._session_records(metadata or {})

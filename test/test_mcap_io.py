@@ -448,3 +448,26 @@ def test_write_serialized_needs_a_channel(tmp_path):
             writer.write_serialized('/x', serialize(Float64()), T0, 0)
         writer.write_serialized('/x', serialize(Float64(data=3.0)), T0, 0, msg_type=Float64)
     assert load_session(tmp_path / 'w.mcap')['/x']['data'].tolist() == [3.0]
+
+
+def test_packed_chunk_builder_writes_the_bytes_of_mcaps_own():
+    import io
+    rng = random.Random(3)
+    outputs = []
+    for packed in (False, True):
+        rng.seed(3)
+        buffer = io.BytesIO()
+        writer = PlainMcapWriter(buffer, chunk_size=2000)
+        if packed:
+            mcap_io._pack_chunks(writer)
+            assert type(writer._Writer__chunk_builder) is mcap_io._PackedChunkBuilder
+        writer.start('ros2', 'test')
+        schema = writer.register_schema('std_msgs/msg/Float64', 'ros2msg', b'float64 data\n')
+        channels = [writer.register_channel(f'/c{k}', 'cdr', schema) for k in range(3)]
+        for i in range(500):
+            # log times out of order now and then, sequence numbers, varying payload sizes
+            writer.add_message(rng.choice(channels), T0 + i * 1000 - rng.randrange(3000),
+                               rng.randbytes(rng.randrange(1, 40)), i, sequence=i % 7)
+        writer.finish()
+        outputs.append(buffer.getvalue())
+    assert outputs[0] == outputs[1]
