@@ -27,6 +27,7 @@ import errno
 import functools
 import importlib
 import io
+from itertools import chain
 import json
 import os
 import re
@@ -34,8 +35,6 @@ import struct
 import sys
 import warnings
 import zlib
-
-from itertools import chain
 
 from mcap._chunk_builder import ChunkBuilder
 from mcap.data_stream import ReadDataStream
