@@ -418,10 +418,16 @@ class RigNode(Node):
     def _on_reset(self, request, response):
         with self._lock:
             events = self._apply_inputs_locked()
+            before = self._rig.snapshot()
             self._rig = HybridIntegrator(self._params, perturbation=self._perturbation())
             self._step_anchor = (0.0, 0)
             self._rebase = True
-            self._publish_locked(self._rig.snapshot(), events)
+            after = self._rig.snapshot()
+            # Not a core event: a node-level one, so that a session shows where tau restarts.
+            events.append({'tau': 0.0, 'kind': 'reset', 'mode_before': before.mode_name,
+                           'mode_after': after.mode_name, 'tau_before': before.tau,
+                           'state': after.as_dict()})
+            self._publish_locked(after, events)
         self.get_logger().info('reset: back to the trivial solution at tau=0')
         response.success = True
         response.message = 'tau=0.0'
@@ -468,21 +474,23 @@ class RigNode(Node):
     def _start_recording(self):
         if self._recorder is not None:
             return
-        try:
-            from stickslip_ros.recorder import Recorder
-        except ImportError as exc:   # the recorder is a separate module (issue 4)
-            self._recorder_error = f'recorder unavailable: {exc}'
-            self.get_logger().error(self._recorder_error)
-            return
+        from stickslip_ros.recorder import Recorder   # mcap only when recording
         path = self.get_parameter('record_path').value or default_record_path()
-        metadata = self._session_metadata()
-        try:
-            recorder = Recorder(path, metadata,
-                                queue_size=self.get_parameter('record_queue_size').value)
-        except Exception as exc:   # an unwritable path must not stop the rig
-            self._recorder_error = f'cannot record to {path}: {exc}'
+        recorder = Recorder(path, self._session_metadata(),
+                            queue_size=self.get_parameter('record_queue_size').value)
+        if recorder.state == 'error':   # unwritable path: say so, keep running
+            self._recorder_error = recorder.last_error or f'cannot record to {path}'
             self.get_logger().error(self._recorder_error)
             return
+        # Channels first, with the QoS each endpoint offers (rosbag2 keeps it per channel).
+        for pub, _, _ in self._float_pubs:
+            recorder.add_channel(pub.topic_name, Float64, pub.qos_profile)
+        for pub, msg_type in ((self._joint_pub, JointState), (self._wrench_pub, WrenchStamped),
+                              (self._phase_pub, String), (self._events_pub, String),
+                              (self._clock_pub, Clock), (self._diag_pub, DiagnosticArray)):
+            recorder.add_channel(pub.topic_name, msg_type, pub.qos_profile)
+        for sub in self._subs:
+            recorder.add_channel(sub.topic_name, sub.msg_type, sub.qos_profile)
         with self._lock:
             self._recorder, self._recorder_path, self._recorder_error = recorder, path, ''
         self.get_logger().info(f'recording to {path}')
@@ -490,28 +498,31 @@ class RigNode(Node):
     def _stop_recording(self):
         with self._lock:
             recorder, self._recorder = self._recorder, None
-        if recorder is not None:
-            self._close_recorder(recorder)
-
-    def _close_recorder(self, recorder):
-        try:
-            recorder.close()
-            self.get_logger().info(f'recording finished: {self._recorder_path}')
-        except Exception as exc:
-            self._recorder_error = f'closing {self._recorder_path} failed: {exc}'
+        if recorder is None:
+            return
+        stats = recorder.close()
+        if stats.get('state') == 'error':
+            self._recorder_error = stats.get('last_error') or 'recording failed'
             self.get_logger().error(self._recorder_error)
+        else:
+            self.get_logger().info(
+                f'recording finished: {self._recorder_path} ({stats.get("written")} messages, '
+                f'{stats.get("dropped")} dropped)')
 
     def _session_metadata(self):
-        params = {name: self.get_parameter(name).value for name in PARAMETERS}
+        metadata = {'parameters': {name: self.get_parameter(name).value
+                                   for name in PARAMETERS}}
         physical = PhysicalParameters.from_dimensionless(self._params, self._scales)
-        return {
-            'parameters': {k: json.dumps(_json_safe(v)) for k, v in params.items()},
-            'physical': {k: repr(v) for k, v in vars(physical).items()},
-            'rig': {'law': self._params.law, 'units': self._units.system,
-                    'omega0': repr(self._scales.omega0), 'X0': repr(self._scales.X0),
-                    'start_time': datetime.datetime.now(datetime.timezone.utc).isoformat(),
-                    'tau_at_start': repr(self._rig.tau)},
-        }
+        metadata.update({
+            'node': self.get_fully_qualified_name(),
+            'units': self._units.system,
+            'omega0': repr(self._scales.omega0),
+            'X0': repr(self._scales.X0),
+            'tau_at_start': repr(self._rig.tau),
+            'physical_parameters': json.dumps(_json_safe(vars(physical))),
+            'time': 'log time = wall time of publish/receipt; publish time = simulation time',
+        })
+        return metadata
 
     def _record(self, topic, msg, log_ns, sim_ns):
         recorder = self._recorder
@@ -680,8 +691,8 @@ class RigNode(Node):
         return True
 
     def _event_json(self, event):
-        record = event.as_dict()
-        record['t'] = self._units.seconds(event.tau)
+        record = dict(event) if isinstance(event, dict) else event.as_dict()
+        record['t'] = self._units.seconds(record['tau'])
         record['stick_count'] = self._rig.stick_count
         return json.dumps(_json_safe(record), allow_nan=False)
 
@@ -750,18 +761,15 @@ class RigNode(Node):
 
     def _recorder_diagnostics(self, recorder):
         if recorder is None:
-            return ('error' if self._recorder_error else 'off'), (
-                {'recorder_error': self._recorder_error} if self._recorder_error else {})
-        stats = getattr(recorder, 'stats', None)
-        stats = stats() if callable(stats) else stats
-        if stats is not None and not isinstance(stats, dict):
-            stats = {k: getattr(stats, k) for k in dir(stats) if not k.startswith('_')
-                     and not callable(getattr(stats, k))}
-        stats = dict(stats or {})
-        state = str(stats.pop('state', 'recording'))
-        values = {'recorder_path': self._recorder_path}
-        values.update({f'recorder_{k}': v for k, v in stats.items()})
-        return state, values
+            if self._recorder_error:
+                return 'error', {'recorder_last_error': self._recorder_error}
+            return 'off', {}
+        stats = recorder.stats()
+        state = stats.pop('state')
+        if state == 'error' and not self._recorder_error:   # e.g. the disk filled up
+            self._recorder_error = stats.get('last_error') or 'recording failed'
+            self.get_logger().error(self._recorder_error)
+        return state, {f'recorder_{k}': ('' if v is None else v) for k, v in stats.items()}
 
     # ----------------------------------------------------------------- teardown
 

@@ -1,0 +1,367 @@
+# Copyright 2025 stickslip_ros contributors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The rig node over real DDS, launch-free: a Context per test, the rig and a client node.
+
+The rig runs in lockstep (start_paused, ~/step) so that every check is deterministic;
+the expected values come from the batch integrator (stickslip_ros.integrator.simulate)
+over the same tau, never from the node's own output.  Default scales: m = 1 kg,
+k = 1e4 N/m (omega0 = 100 rad/s), R_S = 10 N; tick_rate 50 Hz, so one step is
+tau = 2 (real_time_factor 1).
+"""
+
+import json
+import math
+
+from geometry_msgs.msg import Vector3
+import numpy as np
+import pytest
+from rig_harness import all_finite, Harness
+from std_msgs.msg import Empty, Float64
+from std_srvs.srv import SetBool, Trigger
+
+from stickslip_ros.integrator import (Displacement, HybridIntegrator, Impulse, simulate, Stop)
+from stickslip_ros.model import Parameters, Scales
+
+OMEGA0 = 100.0
+PAPER = Parameters.paper(law='II')
+
+
+def ns(tau):
+    """Stamp of a tau at omega0 = 100 rad/s (t = tau / omega0)."""
+    return round(tau * 1e9 / OMEGA0)
+
+
+@pytest.fixture
+def make_rig(rclpy_context):
+    """Build Harnesses on the test's context; destroy them afterwards."""
+    made = []
+
+    def make(**overrides):
+        harness = Harness(rclpy_context, **overrides)
+        made.append(harness)
+        return harness
+    yield make
+    for harness in made:
+        harness.destroy()
+
+
+def state_of(joint):
+    """(xi1, xi2, xi1_dot, xi2_dot, contact_force) of a joint_states sample."""
+    _, pos, vel, eff = joint
+    return np.array([pos[0], pos[1], vel[0], vel[1], eff[1]])
+
+
+def samples_state(samples, i):
+    """Return the same five quantities of a batch sample."""
+    return np.array([samples.xi1[i], samples.xi2[i], samples.xi1_dot[i], samples.xi2_dot[i],
+                     samples.contact_force[i]])
+
+
+def test_pause_and_step_follow_the_batch_integrator(make_rig):
+    rig = make_rig()
+    n, dtau = 20, 2.0
+    taus = [rig.step() for _ in range(n)]
+    assert taus == pytest.approx(dtau * np.arange(1, n + 1), rel=1e-12)
+    run = simulate(PAPER, n * dtau, dt=dtau)
+    for k, tau in enumerate(taus, start=1):
+        np.testing.assert_allclose(state_of(rig.joint_at(ns(tau))),
+                                   samples_state(run.samples, k), rtol=0, atol=1e-9)
+    # Paused, the state keeps being published with tau frozen.
+    before = len(rig.joints)
+    rig.spin_until(lambda: len(rig.joints) >= before + 3, what='paused publishing')
+    assert {j[0] for j in rig.joints[before:]} == {ns(taus[-1])}
+    # Step is refused while running.
+    rig.pause(False)
+    response = rig.call(rig.srv_step, Trigger.Request())
+    assert not response.success and 'paused' in response.message
+
+
+def test_resuming_does_not_jump(make_rig):
+    rig = make_rig()
+    tau = rig.step(3)
+    rig.spin_for(1.5)    # 1.5 s of wall time = tau 150 that must not be skipped over
+    assert rig.pause(False) == pytest.approx(tau)
+    rig.spin_until(lambda: rig.joints[-1][0] > ns(tau), what='ticks after resuming')
+    first = min(j[0] for j in rig.joints if j[0] > ns(tau))
+    assert first < ns(tau + 75.0)
+    rig.pause(True)
+    assert rig.step() > tau
+
+
+def test_setpoint_ramps_the_drive_at_rate_a(make_rig):
+    # SI units: the setpoint is a drive velocity in m/s; a = -0.01 for a short ramp.
+    rig = make_rig(units='si', a=-0.01)
+    scales = Scales(1.0, 1e4, 10.0)
+    to_si = scales.X0 * scales.omega0                     # m/s per unit of xi'
+    tau = rig.step(2)
+    # The paper's drive decelerates towards 0 from v = 0.3 pi; a setpoint of 1.2 turns it
+    # around: it accelerates at |a| from where it is and then holds 1.2.
+    rig.pub_setpoint.publish(Float64(data=1.2 * to_si))
+    event = rig.wait_event('disturbance', type='setpoint')
+    assert event['tau'] == pytest.approx(tau, abs=1e-12)  # at the tick boundary it arrived at
+    assert event['velocity'] == pytest.approx(1.2)
+    assert rig.get_parameters('setpoint')['setpoint'] == pytest.approx(1.2)
+    w0 = PAPER.v - 0.01 * tau
+    for k in range(1, 21):
+        rig.step()
+        drive_velocity = rig.latest_float('drive_velocity') / to_si
+        assert drive_velocity == pytest.approx(min(1.2, w0 + 0.01 * 2.0 * k), abs=1e-9)
+    assert drive_velocity == pytest.approx(1.2)
+    rig.wait_event('setpoint_reached')
+
+
+def test_stop_sticks_the_mass_at_the_next_tick(make_rig):
+    rig = make_rig()
+    tau = rig.step(5)
+    rig.pub_stop.publish(Empty())
+    stop = rig.wait_event('disturbance', type='stop')
+    stick = rig.wait_event('stick')
+    assert stop['tau'] == stick['tau'] == pytest.approx(tau, abs=1e-12)
+    assert stick['mode_before'] == 'slip_forward' and stick['mode_after'] == 'stick'
+    assert stick['state']['xi2_dot'] == 0.0
+    # The tick that applied it published m at rest, in the stick phase, at the same stamp.
+    rig.spin_until(lambda: rig.phases[-1] == 'stick', what='phase stick')
+    rig.spin_until(lambda: rig.joints[-1][0] == ns(tau) and rig.joints[-1][2][1] == 0.0,
+                   what='xi2_dot = 0 published')
+    taus = [rig.step() for _ in range(10)]
+    run = simulate(PAPER, taus[-1], dt=2.0, disturbances=[Stop(tau=tau)])
+    for k, t in enumerate(taus, start=6):
+        np.testing.assert_allclose(state_of(rig.joint_at(ns(t))), samples_state(run.samples, k),
+                                   rtol=0, atol=1e-9)
+
+
+def test_impulse_and_displacement_apply_at_the_tick_boundary(make_rig):
+    rig = make_rig()
+    tau1 = rig.step(3)
+    rig.pub_impulse.publish(Vector3(x=0.1, y=0.2, z=0.0))
+    kick = rig.wait_event('disturbance', type='impulse')
+    assert kick['tau'] == pytest.approx(tau1, abs=1e-12)
+    assert (kick['d_xi1_dot'], kick['d_xi2_dot']) == (0.1, 0.2)
+    tau2 = rig.step(2)
+    moved = rig.joint_at(ns(tau2))
+    rig.pub_displacement.publish(Vector3(x=-0.05, y=0.03, z=0.0))
+    shift = rig.wait_event('disturbance', type='displacement')
+    assert shift['tau'] == pytest.approx(tau2, abs=1e-12)
+    # The state jumped by the displacement at tau2 (same stamp, published after it).
+    rig.spin_until(lambda: rig.joints[-1][1] != moved[1], what='displaced state')
+    after = rig.joints[-1]
+    assert after[0] == ns(tau2)
+    assert after[1][0] - moved[1][0] == pytest.approx(-0.05, abs=1e-12)
+    assert after[1][1] - moved[1][1] == pytest.approx(0.03, abs=1e-12)
+    taus = [rig.step() for _ in range(8)]
+    run = simulate(PAPER, taus[-1], dt=2.0, disturbances=[
+        Impulse(tau=tau1, d_xi1_dot=0.1, d_xi2_dot=0.2),
+        Displacement(tau=tau2, d_xi1=-0.05, d_xi2=0.03)])
+    for k, t in enumerate(taus, start=6):
+        np.testing.assert_allclose(state_of(rig.joint_at(ns(t))), samples_state(run.samples, k),
+                                   rtol=0, atol=1e-9)
+
+
+def test_bad_inputs_are_rejected_counted_and_change_nothing(make_rig):
+    rig = make_rig()
+    tau = rig.step(2)
+    before = state_of(rig.joint_at(ns(tau)))
+    rig.pub_setpoint.publish(Float64(data=math.nan))
+    rig.pub_impulse.publish(Vector3(x=0.0, y=math.inf, z=0.0))
+    rig.pub_displacement.publish(Vector3(x=1e9, y=0.0, z=0.0))   # beyond input_limit
+    rig.pub_impulse.publish(Vector3(x=0.0, y=0.0, z=math.nan))
+    rig.spin_until(lambda: int(rig.diagnostics_after()['inputs_rejected']) == 4,
+                   what='4 rejected inputs in /diagnostics')
+    assert not rig.events_of('disturbance')
+    assert rig.get_parameters('setpoint')['setpoint'] == 0.0
+    rig.spin_for(0.1)
+    np.testing.assert_array_equal(state_of(rig.joints[-1]), before)
+    assert all_finite(rig)
+
+
+def test_reset_returns_to_the_trivial_solution(make_rig):
+    rig = make_rig()
+    rig.step(4)
+    rig.pub_stop.publish(Empty())
+    rig.wait_event('stick')
+    rig.step(3)
+    response = rig.call(rig.srv_reset, Trigger.Request())
+    assert response.success
+    reset = rig.wait_event('reset')
+    assert reset['tau'] == 0.0 and reset['mode_after'] == 'slip_forward'
+    initial = HybridIntegrator(PAPER).snapshot()
+    expected = [initial.xi1, initial.xi2, initial.xi1_dot, initial.xi2_dot,
+                initial.contact_force]
+    np.testing.assert_allclose(state_of(rig.joint_at(0)), expected, rtol=0, atol=1e-12)
+    # After the reset the steps count from tau = 0 again and follow the undisturbed run.
+    tau = rig.step(2)
+    assert tau == pytest.approx(4.0)
+    run = simulate(PAPER, 4.0, dt=2.0)
+    np.testing.assert_allclose(state_of(rig.joint_at(ns(4.0))), samples_state(run.samples, 2),
+                               rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize('name, value, why', [
+    ('rho', 1.5, 'range'),                 # rho > 1
+    ('D', math.nan, 'range'),
+    ('a', 0.1, 'range'),                   # a must be <= 0
+    ('sigma', math.inf, 'range'),
+    ('law', 'V', 'law'),
+    ('model', 'three_mass', 'model'),
+    ('direction', 'sideways', 'direction'),
+    ('mu', 'five', 'type'),
+    ('units', 'dimensionless', 'read-only'),
+    ('k', 2e4, 'read-only'),
+    ('tick_rate', 0.0, 'range'),
+])
+def test_bad_parameters_are_rejected_with_a_reason(make_rig, name, value, why):
+    rig = make_rig()
+    names = ('mu', 'sigma', 'D', 'a', 'law', 'rho', 'D_star', 'model', 'direction', 'units',
+             'k', 'tick_rate')
+    before = rig.get_parameters(*names)
+    result, = rig.set_parameters(**{name: value})
+    assert not result.successful
+    assert result.reason and (name in result.reason or why in result.reason.lower())
+    assert rig.get_parameters(*names) == before
+    # Nothing changed in the physics either: the run still follows the paper's parameters.
+    tau = rig.step(3)
+    run = simulate(PAPER, tau, dt=2.0)
+    np.testing.assert_allclose(state_of(rig.joint_at(ns(tau))), samples_state(run.samples, 3),
+                               rtol=0, atol=1e-9)
+    assert not rig.events_of('disturbance', type='parameters')
+
+
+def test_accepted_parameter_changes_take_effect_at_the_next_tick(make_rig):
+    rig = make_rig()
+    tau = rig.step(3)
+    result, = rig.set_parameters(law='IV')
+    assert result.successful, result.reason
+    # The law's preset is mirrored into rho and D_star; an integer is taken for a double.
+    assert rig.get_parameters('rho', 'D_star') == {'rho': 0.75, 'D_star': -0.02}
+    result, = rig.set_parameters(u=1)
+    assert result.successful, result.reason
+    change = rig.wait_event('disturbance', type='parameters')
+    assert change['tau'] == pytest.approx(tau, abs=1e-12)
+    taus = [rig.step() for _ in range(5)]
+    rig.wait_event('disturbance', type='parameters', changed={'u': 1.0})
+    # Compare with a batch run that switches to law IV and u = 1 at the same tau.
+    batch = HybridIntegrator(PAPER)
+    batch.advance(tau)
+    batch.set_parameters(PAPER.replace(law='IV', u=1.0))
+    for t in taus:
+        batch.advance(t)
+        s = batch.snapshot()
+        np.testing.assert_allclose(state_of(rig.joint_at(ns(t))),
+                                   [s.xi1, s.xi2, s.xi1_dot, s.xi2_dot, s.contact_force],
+                                   rtol=0, atol=1e-9)
+
+
+def test_published_trajectory_does_not_depend_on_tick_rate(make_rig):
+    # tick_rate 40 and 100 Hz: one step is tau 2.5 and 1.0; common taus every 5.
+    runs = {}
+    for tick_rate in (40.0, 100.0):
+        rig = make_rig(tick_rate=tick_rate)
+        dtau = OMEGA0 / tick_rate
+        rig.step(round(10.0 / dtau))
+        rig.pub_stop.publish(Empty())          # stick-slip from tau = 10 on
+        rig.wait_event('stick')
+        rig.step(round(50.0 / dtau))
+        rig.joint_at(ns(60.0))
+        runs[tick_rate] = rig
+        rig.destroy()                          # one rig on the graph at a time
+    slow, fast = runs[40.0], runs[100.0]
+    for tau in np.arange(5.0, 60.0 + 1e-9, 5.0):
+        np.testing.assert_allclose(state_of(slow.joint_at(ns(tau))),
+                                   state_of(fast.joint_at(ns(tau))), rtol=0, atol=1e-9)
+    switches = [[(e['kind'], e['tau']) for e in r.events if e['kind'] != 'disturbance']
+                for r in (slow, fast)]
+    assert [k for k, _ in switches[0]] == [k for k, _ in switches[1]]
+    assert len(switches[0]) >= 2
+    np.testing.assert_allclose([t for _, t in switches[0]], [t for _, t in switches[1]],
+                               rtol=0, atol=1e-9)
+
+
+def test_stamps_and_clock_are_simulation_time(make_rig, rclpy_context):
+    import rclpy
+    from rclpy.parameter import Parameter
+    rig = make_rig(units='si')
+    # A node on simulation time, as other nodes of the graph would run.
+    follower = rclpy.create_node('sim_time_follower', context=rclpy_context,
+                                 parameter_overrides=[Parameter('use_sim_time', value=True)])
+    rig.executor.add_node(follower)
+    try:
+        taus = [rig.step() for _ in range(5)]
+        for tau in taus:
+            stamp = ns(tau)                        # t = tau / omega0
+            rig.joint_at(stamp)
+            rig.spin_until(lambda: stamp in rig.clock, what=f'/clock {stamp}')
+            rig.spin_until(lambda: any(w[0] == stamp for w in rig.wrench), what='wrench')
+        assert rig.clock == sorted(rig.clock)
+        assert set(rig.clock) == {j[0] for j in rig.joints} == {w[0] for w in rig.wrench}
+        rig.spin_until(lambda: follower.get_clock().now().nanoseconds == ns(taus[-1]),
+                       what='use_sim_time node following /clock')
+        diag = rig.diagnostics_after()
+        assert float(diag['sim_time_s']) == pytest.approx(taus[-1] / OMEGA0, rel=1e-6)
+    finally:
+        rig.executor.remove_node(follower)
+        follower.destroy_node()
+    # No /clock when publish_clock is off.
+    result, = rig.set_parameters(publish_clock=False)
+    assert result.successful
+    rig.step()
+    count = len(rig.clock)
+    rig.step(2)
+    rig.spin_for(0.2)
+    assert len(rig.clock) == count
+
+
+def test_free_running_rig_publishes_diagnostics_and_increasing_stamps(make_rig):
+    rig = make_rig(start_paused=False, tick_rate=200.0, units='si')
+    diag = rig.diagnostics_after()
+    for key in ('tick_rate_achieved', 'overruns', 'real_time_factor_achieved', 'stick_count',
+                'recorder_state', 'inputs_rejected', 'tick_period_p99_ms'):
+        assert key in diag
+    assert diag['tick_rate_target'] == '200' and diag['recorder_state'] == 'off'
+    rig.spin_until(lambda: len(rig.joints) > 100, what='100 samples')
+    stamps = [j[0] for j in rig.joints]
+    assert all(b > a for a, b in zip(stamps, stamps[1:]))
+    # Every stamp is on the tick grid of tau 0.5 (200 Hz at omega0 = 100 rad/s).
+    taus = np.array(stamps) * OMEGA0 / 1e9
+    np.testing.assert_allclose(taus / 0.5, np.round(taus / 0.5), atol=1e-6)
+    assert all_finite(rig)
+    response = rig.call(rig.srv_pause, SetBool.Request(data=True))
+    assert response.success
+
+
+def test_record_service_writes_a_session(make_rig, tmp_path):
+    from stickslip_ros.mcap_io import SessionReader
+    path = tmp_path / 'session.mcap'
+    rig = make_rig(record_path=str(path))
+    response = rig.call(rig.srv_record, SetBool.Request(data=True))
+    assert response.success, response.message
+    assert rig.get_parameters('record')['record'] is True
+    rig.step(2)
+    rig.pub_stop.publish(Empty())
+    rig.wait_event('stick')
+    tau = rig.step(3)
+    rig.joint_at(ns(tau))
+    response = rig.call(rig.srv_record, SetBool.Request(data=False))
+    assert response.success, response.message
+    with SessionReader(str(path)) as session:
+        counts = {c.topic: c.count for c in session.channels}
+        assert counts.get('/rig/joint_states', 0) >= 5
+        assert counts.get('/rig/disturbance/stop') == 1
+        assert session.parameters['law'] == 'II'
+        stops = list(session.messages('/rig/disturbance/stop'))
+        events = [json.loads(m.message.data) for m in session.messages('/rig/events')]
+    # The input is recorded at the simulation time it took effect at (publish time).
+    stick = next(e for e in events if e['kind'] == 'stick')
+    assert stops[0].publish_time == ns(stick['tau'])
