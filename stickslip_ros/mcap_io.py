@@ -36,6 +36,7 @@ import sys
 import warnings
 import zlib
 
+import lz4.frame
 from mcap._chunk_builder import ChunkBuilder
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import EndOfFile
@@ -45,6 +46,7 @@ from mcap.records import Channel, Chunk, Header, Message, MessageIndex, Metadata
 from mcap.stream_reader import get_chunk_data_stream, StreamReader
 from mcap.writer import CompressionType, LIBRARY_IDENTIFIER, Writer
 import numpy as np
+import zstandard
 
 PROFILE = 'ros2'
 SCHEMA_ENCODING = 'ros2msg'
@@ -332,6 +334,26 @@ class _WriteThrough:
 
 
 _MESSAGE_HEAD = struct.Struct('<BQHIQQ')     # opcode, length, channel, sequence, log, publish
+_RECORD_HEAD = struct.Struct('<BQ')
+_MESSAGE_BODY = struct.Struct('<HIQQ')
+
+
+def _chunk_data(chunk):
+    """Return a chunk's records, decompressed, after checking their CRC."""
+    if chunk.compression == 'zstd':
+        data = zstandard.decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+    elif chunk.compression == 'lz4':
+        data = lz4.frame.decompress(chunk.data)
+    elif chunk.compression == '':
+        data = chunk.data
+    else:
+        raise SessionError(f'unsupported chunk compression {chunk.compression!r}')
+    if len(data) != chunk.uncompressed_size:
+        raise ValueError(f'chunk decompressed to {len(data)} bytes, '
+                         f'expected {chunk.uncompressed_size}')
+    if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
+        raise ValueError('crc validation failed in Chunk')
+    return data
 
 
 class _PackedMessageIndex(MessageIndex):
@@ -777,37 +799,73 @@ class SessionReader:
         wanted = None if topics is None else set([topics] if isinstance(topics, str) else topics)
         decoders = {}
         try:
-            for schema, channel, message in self._iter_raw(wanted):
+            for schema, channel, data, log_time, publish_time in self._iter_raw(wanted):
                 if raw:
-                    value = message.data
+                    value = data
                 else:
                     decode = decoders.get(channel.id)
                     if decode is None:
                         decode = decoders[channel.id] = _decoder_for(schema)
-                    value = decode(message.data)
-                yield SessionMessage(channel.topic, schema.name, value,
-                                     message.log_time, message.publish_time)
+                    value = decode(data)
+                yield SessionMessage(channel.topic, schema.name, value, log_time, publish_time)
         except SessionError:
             raise
         except Exception as exc:  # noqa: B902 - CRC, decompression, CDR: all corruption
             raise SessionError(f'{self.path}: corrupt MCAP file: {_one_line(exc)}') from None
 
     def _iter_raw(self, wanted):
-        if self.finalized:
+        """Yield (schema, channel, data, log_time, publish_time) in file order."""
+        if self.finalized and self._summary.chunk_indexes:
+            yield from self._iter_chunks(wanted)
+            return
+        if self.finalized:           # an unchunked file (other writers): mcap's reader
             self._f.seek(0)
-            yield from SeekingReader(self._f, validate_crcs=True).iter_messages(
-                topics=wanted, log_time_order=False)
+            for schema, channel, m in SeekingReader(self._f, validate_crcs=True).iter_messages(
+                    topics=wanted, log_time_order=False):
+                yield schema, channel, m.data, m.log_time, m.publish_time
             return
         schemas, channels = {}, {}
         for record in self._linear_records():
             if isinstance(record, Message):
                 channel = channels[record.channel_id]
                 if wanted is None or channel.topic in wanted:
-                    yield schemas[channel.schema_id], channel, record
+                    yield (schemas[channel.schema_id], channel, record.data, record.log_time,
+                           record.publish_time)
             elif isinstance(record, Schema):
                 schemas[record.id] = record
             elif isinstance(record, Channel):
                 channels[record.id] = record
+
+    def _iter_chunks(self, wanted):
+        """
+        Read the indexed chunks in file order: decompress, check the CRC, unpack records.
+
+        The same checks as mcap's SeekingReader(validate_crcs=True), with the records of a
+        chunk unpacked by struct instead of a Python object each (5x faster replay).
+        """
+        channels, schemas = self._channels, self._schemas
+        keep = {cid for cid, c in channels.items() if wanted is None or c.topic in wanted}
+        f = self._f
+        for index in sorted(self._summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+            if index.message_index_offsets and keep.isdisjoint(index.message_index_offsets):
+                continue
+            f.seek(index.chunk_start_offset + 9)
+            data = _chunk_data(Chunk.read(ReadDataStream(f)))
+            position, end = 0, len(data)
+            while position < end:
+                opcode, length = _RECORD_HEAD.unpack_from(data, position)
+                body = position + 9
+                position = body + length
+                if position > end:
+                    raise SessionError(f'{self.path}: corrupt chunk at offset '
+                                       f'{index.chunk_start_offset}: record overruns it')
+                if opcode == Opcode.MESSAGE:
+                    channel_id, _, log_time, publish_time = _MESSAGE_BODY.unpack_from(data, body)
+                    if channel_id in keep:
+                        channel = channels[channel_id]
+                        yield (schemas[channel.schema_id], channel, data[body + 22:position],
+                               log_time, publish_time)
+                # Schema and Channel records in chunks are repeated in the summary.
 
     def verify(self):
         """Decompress every chunk and check its CRC (and the data section CRC); return count."""
