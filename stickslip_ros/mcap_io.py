@@ -233,6 +233,21 @@ def offered_qos_yaml(qos=None):
     return '\n'.join(lines)      # yaml-cpp's Dump: no newline at the end
 
 
+def parse_offered_qos(text):
+    """
+    Return the first offered profile of an ``offered_qos_profiles`` text as a dict.
+
+    Keys as rosbag2 writes them (history, depth, reliability, durability, deadline, ...);
+    policy values as strings (older bags' integers are passed through); None when empty.
+    For replay: recreate a publisher with the recorded reliability and durability.
+    """
+    import yaml
+    profiles = yaml.safe_load(text) if text else None
+    if not profiles:
+        return None
+    return dict(profiles[0])
+
+
 # --------------------------------------------------------------------------------------------
 # CDR
 
@@ -1171,6 +1186,7 @@ __all__ = [
     'ChannelInfo', 'DEFAULT_CHUNK_SIZE', 'MESSAGE_ENCODING', 'PARAMETERS_RECORD', 'PROFILE',
     'SCHEMA_ENCODING', 'SESSION_RECORD', 'Session', 'SessionError', 'SessionMessage',
     'SessionReader', 'SessionWarning', 'SessionWriter', 'TopicData', 'info', 'load_session',
-    'message_class', 'message_definition', 'offered_qos_yaml', 'package_version', 'serialize',
+    'message_class', 'message_definition', 'offered_qos_yaml', 'package_version',
+    'parse_offered_qos', 'serialize',
     'type_hash', 'type_name', 'utc_now_iso',
 ]

@@ -204,6 +204,9 @@ def test_offered_qos_yaml_has_rosbag2_jazzy_form():
     assert profile['avoid_ros_namespace_conventions'] is False
     best_effort = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
     assert yaml.safe_load(offered_qos_yaml(best_effort))[0]['reliability'] == 'best_effort'
+    assert mcap_io.parse_offered_qos(offered_qos_yaml(best_effort))['reliability'] == \
+        'best_effort'
+    assert mcap_io.parse_offered_qos('') is None
 
 
 def test_add_channel_with_qos_is_stored(tmp_path):
