@@ -682,10 +682,11 @@ class RigNode(Node):
             out.append((self._events_pub, String(data=self._event_json(event))))
         if self._publish_clock:
             out.append((self._clock_pub, Clock(clock=stamp)))
-        recorder = self._recorder
         for pub, msg in out:
             pub.publish(msg)
-            if recorder is not None:
+        recorder = self._recorder
+        if recorder is not None:   # after publishing: a tick is recorded whole or not at all
+            for pub, msg in out:
                 recorder.record(pub.topic_name, msg, wall_ns, sim_ns)
         self._last_snapshot = s
         return True
@@ -756,8 +757,11 @@ class RigNode(Node):
                 'recorder error'
         status.values = [KeyValue(key=k, value=_format(v)) for k, v in values.items()]
         array = DiagnosticArray(status=[status])
-        array.header.stamp = _stamp(self._units.stamp_ns(tau))
+        sim_ns = self._units.stamp_ns(tau)
+        array.header.stamp = _stamp(sim_ns)
         self._diag_pub.publish(array)
+        if recorder is not None:
+            recorder.record(self._diag_pub.topic_name, array, time.time_ns(), sim_ns)
 
     def _recorder_diagnostics(self, recorder):
         if recorder is None:

@@ -24,6 +24,10 @@ tau = 2 (real_time_factor 1).
 
 import json
 import math
+import signal
+import subprocess
+import sys
+import time
 
 from geometry_msgs.msg import Vector3
 import numpy as np
@@ -264,6 +268,24 @@ def test_accepted_parameter_changes_take_effect_at_the_next_tick(make_rig):
                                    rtol=0, atol=1e-9)
 
 
+def test_a_model_change_resets_the_state_and_says_so(make_rig):
+    rig = make_rig()
+    rig.step(4)
+    result, = rig.set_parameters(model='one_mass')
+    assert result.successful, result.reason
+    # The one-mass model (Fig. 12) has another state: the rig restarts at tau = 0 with it.
+    rig.spin_until(lambda: rig.joints[-1][0] == 0, what='state reset to tau = 0')
+    taus = [rig.step() for _ in range(3)]
+    assert taus == pytest.approx([2.0, 4.0, 6.0])
+    run = simulate(PAPER.replace(model='one_mass'), 6.0, dt=2.0)
+    np.testing.assert_allclose(state_of(rig.joint_at(ns(6.0))), samples_state(run.samples, 3),
+                               rtol=0, atol=1e-9)
+    # Kicking mass M is refused in the one-mass model, and counted.
+    rig.pub_impulse.publish(Vector3(x=0.1, y=0.0, z=0.0))
+    rig.spin_until(lambda: int(rig.diagnostics_after()['inputs_rejected']) == 1,
+                   what='rejected impulse on M')
+
+
 def test_published_trajectory_does_not_depend_on_tick_rate(make_rig):
     # tick_rate 40 and 100 Hz: one step is tau 2.5 and 1.0; common taus every 5.
     runs = {}
@@ -339,6 +361,35 @@ def test_free_running_rig_publishes_diagnostics_and_increasing_stamps(make_rig):
     assert all_finite(rig)
     response = rig.call(rig.srv_pause, SetBool.Request(data=True))
     assert response.success
+
+
+@pytest.mark.parametrize('signal_number', [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_finalizes_the_recording(tmp_path, signal_number):
+    from stickslip_ros.mcap_io import SessionReader
+    path = tmp_path / 'signalled.mcap'
+    proc = subprocess.Popen(
+        [sys.executable, '-m', 'stickslip_ros.rig_node', '--ros-args',
+         '-p', 'tick_rate:=100.0', '-p', 'record:=true', '-p', f'record_path:={path}'],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        for line in proc.stdout:
+            if 'rig running' in line:
+                break
+        while not path.exists() or path.stat().st_size < 2000:   # a first chunk is written
+            time.sleep(0.1)
+            assert proc.poll() is None
+        proc.send_signal(signal_number)
+        out, _ = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, out
+    assert 'recording finished' in out
+    with SessionReader(str(path)) as session:
+        assert session.finalized
+        counts = {c.topic: c.count for c in session.channels}
+    assert counts['/rig/joint_states'] > 0
+    assert counts['/rig/joint_states'] == counts['/clock'] == counts['/rig/xi2_dot']
 
 
 def test_record_service_writes_a_session(make_rig, tmp_path):
