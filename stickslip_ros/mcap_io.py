@@ -29,6 +29,7 @@ import importlib
 import io
 from itertools import chain
 import json
+import operator
 import os
 import re
 import struct
@@ -992,10 +993,6 @@ class Session:
         return f'Session({self.path!r}, topics={sorted(self.topics)})'
 
 
-def _ns_of_time(value):
-    return int(value.sec) * _NS + int(getattr(value, 'nanosec', 0))
-
-
 def _is_time(value):
     name = type(value).__name__
     return name in ('Time', 'Duration') and hasattr(value, 'sec') and hasattr(value, 'nanosec')
@@ -1013,24 +1010,22 @@ def _slots(msg):
     return list(type(msg).__slots__)
 
 
-def _flatten_one(msg, prefix, out):
+def _plan(msg, key_prefix='', path_prefix=''):
+    """List the leaves of a message type once: (key, 'time' or 'value', attribute path)."""
+    leaves = []
     for name in _slots(msg):
         value = getattr(msg, name)
-        key = prefix + name
+        key, path = key_prefix + name, path_prefix + name
         if _is_time(value):
-            out[key] = _ns_of_time(value)
+            leaves.append((key, 'time', path))
         elif type(value).__name__ == 'Header' and hasattr(value, 'frame_id'):
-            out[prefix + 'stamp'] = _ns_of_time(value.stamp)
-            out[prefix + 'frame_id'] = value.frame_id
+            leaves.append((key_prefix + 'stamp', 'time', path + '.stamp'))
+            leaves.append((key_prefix + 'frame_id', 'value', path + '.frame_id'))
         elif _is_message(value):
-            _flatten_one(value, key + '.', out)
-        elif isinstance(value, np.ndarray):
-            out[key] = value.copy()
-        elif isinstance(value, (list, tuple)) or hasattr(value, 'tolist'):
-            items = value.tolist() if hasattr(value, 'tolist') else list(value)
-            out[key] = items
+            leaves.extend(_plan(value, key + '.', path + '.'))
         else:
-            out[key] = value
+            leaves.append((key, 'value', path))
+    return leaves
 
 
 def _column(values):
@@ -1043,21 +1038,25 @@ def _column(values):
         return np.array(values, dtype=np.float64)
     if isinstance(first, np.ndarray) and all(v.shape == first.shape for v in values):
         return np.stack(values)
+    if hasattr(first, 'tolist'):             # array.array (rclpy sequences), numpy arrays
+        return [v.tolist() for v in values]
+    if isinstance(first, (list, tuple)):
+        return [list(v) for v in values]
     return list(values)
 
 
 def _flatten(schema_name, messages):
-    rows = []
-    for msg in messages:
-        row = {}
-        _flatten_one(msg, '', row)
-        rows.append(row)
     fields = {}
-    if rows:
-        for key in rows[0]:
-            if all(key in row for row in rows):
-                fields[key] = _column([row[key] for row in rows])
-    if schema_name == 'sensor_msgs/msg/JointState' and messages:
+    if not messages:
+        return fields
+    for key, kind, path in _plan(messages[0]):
+        values = list(map(operator.attrgetter(path), messages))
+        if kind == 'time':
+            fields[key] = (np.array([v.sec for v in values], dtype=np.int64) * _NS
+                           + np.array([v.nanosec for v in values], dtype=np.int64))
+        else:
+            fields[key] = _column(values)
+    if schema_name == 'sensor_msgs/msg/JointState':
         _per_joint(messages, fields)
     return fields
 
@@ -1068,13 +1067,19 @@ def _per_joint(messages, fields):
         for name in msg.name:
             if name not in joints:
                 joints.append(name)
-    n = len(messages)
+    n, k = len(messages), len(joints)
+    same_names = all(list(msg.name) == joints for msg in messages)
     for quantity in ('position', 'velocity', 'effort'):
-        table = np.full((n, len(joints)), np.nan)
-        for i, msg in enumerate(messages):
-            values = getattr(msg, quantity)
-            for name, value in zip(msg.name, values):
-                table[i, joints.index(name)] = value
+        arrays = [getattr(msg, quantity) for msg in messages]
+        if same_names and all(len(a) == k for a in arrays) and hasattr(arrays[0], 'tobytes'):
+            # The usual case: one row per message, all of the same joints.
+            table = np.frombuffer(b''.join(a.tobytes() for a in arrays),
+                                  dtype=np.float64).reshape(n, k).copy()
+        else:
+            table = np.full((n, k), np.nan)
+            for i, msg in enumerate(messages):
+                for name, value in zip(msg.name, getattr(msg, quantity)):
+                    table[i, joints.index(name)] = value
         fields[quantity] = table
         for j, name in enumerate(joints):
             fields[f'{quantity}.{name}'] = table[:, j]

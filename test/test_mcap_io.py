@@ -474,3 +474,17 @@ def test_packed_chunk_builder_writes_the_bytes_of_mcaps_own():
         writer.finish()
         outputs.append(buffer.getvalue())
     assert outputs[0] == outputs[1]
+
+
+def test_joint_states_with_changing_joints_fill_nan(tmp_path):
+    path = str(tmp_path / 'joints.mcap')
+    with SessionWriter(path) as writer:
+        writer.write('/j', JointState(name=['drive'], position=[1.0], velocity=[2.0],
+                                      effort=[3.0]), T0, 0)
+        writer.write('/j', JointState(name=['mass', 'drive'], position=[4.0, 5.0],
+                                      velocity=[6.0, 7.0], effort=[]), T0 + 1, 1)
+    joints = load_session(path)['/j']
+    assert joints['name'] == ['drive', 'mass']
+    np.testing.assert_array_equal(joints['position'], [[1.0, np.nan], [5.0, 4.0]])
+    assert joints['velocity.mass'][1] == 6.0
+    assert np.isnan(joints['effort']).tolist() == [[False, True], [True, True]]
