@@ -52,7 +52,8 @@ class Recorder:
     directories are created.  ``queue_size`` bounds the messages waiting for the writer
     thread.  ``serialize_in='caller'`` (default) serializes in record(), so the caller may
     reuse its message objects; 'writer' moves that work to the thread (then the caller must
-    not modify a message after recording it).  Recording starts at construction; a path that
+    not modify a message after recording it).  Recording starts at construction, which opens
+    the file and writes header and metadata (so construct it outside the tick); a path that
     cannot be written leaves the recorder in state 'error' instead of raising.
     """
 
