@@ -1,0 +1,162 @@
+"""
+Property tests of the core over random parameters and disturbances (hypothesis).
+
+For any admissible parameter set (system mu, sigma, D; drive v, a, u, alpha; friction law
+presets I-IV or a custom rho, D*; both direction modes) and any few stops, velocity kicks and
+displacement kicks at random times:
+
+* while sticking xi2' = 0 and the passive force is admissible (eq. 9): F >= -1, and
+  |F| <= 1 in the bidirectional mode (forward_only reports a stick beyond +1);
+* while sliding the contact force follows the law, F = -rho sgn(xi2') + 2 D* xi2' (eq. 10);
+* nothing is NaN; the energy audit closes to 1e-8;
+* advancing in many small steps gives the events and trajectory of one big step (1e-9).
+"""
+
+import math
+
+from hypothesis import example, given, HealthCheck, settings, strategies as st
+import numpy as np
+from stickslip_ros.integrator import (Displacement, HybridIntegrator, Impulse,
+                                      SAMPLE_FIELDS, simulate, Stop)
+from stickslip_ros.model import Parameters
+
+EXAMPLES = settings(max_examples=60, deadline=None,
+                    suppress_health_check=[HealthCheck.too_slow])
+F_TOL = 1e-9
+
+
+@st.composite
+def parameters(draw):
+    """Random valid parameters with a drive stop between tau = 20 and 120."""
+    law = draw(st.sampled_from(['I', 'II', 'III', 'IV', 'custom']))
+    extra = {}
+    if law == 'custom':
+        extra = {'rho': draw(st.floats(0.3, 1.0)), 'D_star': draw(st.floats(-0.05, 0.05))}
+    v = draw(st.floats(0.2, 2.0))
+    stop_time = draw(st.floats(20.0, 120.0))
+    return Parameters(mu=draw(st.floats(0.5, 20.0)), sigma=draw(st.floats(0.5, 30.0)),
+                      D=draw(st.floats(0.001, 0.1)), v=v, a=-v / stop_time,
+                      u=draw(st.one_of(st.just(0.0), st.floats(0.0, 0.3))),
+                      alpha=draw(st.floats(0.2, 2.0)), law=law,
+                      direction=draw(st.sampled_from(['forward_only', 'bidirectional'])),
+                      **extra).validate()
+
+
+@st.composite
+def scenarios(draw):
+    """Parameters, a horizon and one to three disturbances inside it."""
+    p = draw(parameters())
+    tau_end = p.stop_time + draw(st.floats(0.0, 20.0))
+    tau = st.floats(1.0, tau_end - 1.0)
+    kick = st.floats(-1.0, 1.0)
+    shift = st.floats(-2.5, 2.5)       # beyond the static threshold: forces a slip or reversal
+    one = st.one_of(
+        st.builds(lambda t: Stop(tau=t), tau),
+        st.builds(Impulse, tau, kick, kick),
+        st.builds(Displacement, tau, shift, shift))
+    disturbances = draw(st.lists(one, min_size=1, max_size=3))
+    disturbances.sort(key=lambda d: d.tau)
+    return p, tau_end, disturbances
+
+
+def _stick_phases(run):
+    """(start, end, inadmissible reported) of each stick phase of a run."""
+    phases = []
+    start, flagged = (0.0, False) if run.samples.mode[0] == 0 else (None, False)
+    for e in run.events:
+        if e.mode_after == 0 and e.mode_before != 0:
+            start, flagged = e.tau, False
+        elif e.kind == 'inadmissible_stick':
+            flagged = True
+        elif e.mode_before == 0 and e.mode_after != 0 and start is not None:
+            phases.append((start, e.tau, flagged))
+            start = None
+    if start is not None:
+        phases.append((start, math.inf, flagged))
+    return phases
+
+
+# A stiff, light superstructure (stick-phase frequency sqrt((1 + sigma)/mu) = 7.9) set ringing
+# by a kick: found by hypothesis, kept so it always runs.
+STIFF_KICKED = (Parameters(mu=0.5, sigma=30.0, D=0.0625, v=1.0, a=-0.05, law='I'), 20.0,
+                [Impulse(1.0, 1.0, 0.0)])
+
+
+@EXAMPLES
+@given(scenarios())
+@example(STIFF_KICKED)
+def test_stick_slip_invariants_and_energy(case):
+    p, tau_end, disturbances = case
+    run = simulate(p, tau_end, dt=0.05, disturbances=disturbances)
+    s = run.samples
+    assert s.tau[0] == 0.0 and s.tau[-1] <= tau_end < s.tau[-1] + 0.05 + 1e-9
+    assert np.allclose(np.diff(s.tau), 0.05, rtol=0.0, atol=1e-9)
+    for name in SAMPLE_FIELDS:
+        assert np.all(np.isfinite(getattr(s, name))), name
+    stick = s.mode == 0
+    assert np.all(s.xi2_dot[stick] == 0.0)
+    assert np.all(s.contact_force[stick] >= -1.0 - F_TOL)                       # eq. (9)
+    if p.direction == 'bidirectional':
+        assert np.all(s.contact_force[stick] <= 1.0 + F_TOL)
+    else:
+        # forward_only keeps a stick beyond +1 but must have reported it in that phase.
+        for start, end, flagged in _stick_phases(run):
+            inside = stick & (s.tau > start) & (s.tau < end)
+            if np.any(s.contact_force[inside] > 1.0 + F_TOL):
+                assert flagged, (start, end)
+    slide = ~stick
+    law = -p.rho * s.mode[slide] + 2.0 * p.D_star * s.xi2_dot[slide]           # eq. (10)
+    assert np.allclose(s.contact_force[slide], law, rtol=0.0, atol=1e-12)
+    assert np.all(s.xi2_dot[s.mode == 1] >= -1e-9)
+    assert np.all(s.xi2_dot[s.mode == -1] <= 1e-9)
+    for e in run.events:
+        assert math.isfinite(e.tau) and 0.0 <= e.tau <= tau_end
+        if e.kind == 'stick':
+            assert e.snapshot.xi2_dot == 0.0
+    assert run.energy.relative_residual <= 1e-8
+
+
+@EXAMPLES
+@given(scenarios(), st.floats(0.05, 0.5), st.integers(0, 2 ** 32 - 1))
+def test_many_small_steps_equal_one_big_step(case, mean_step, seed):
+    p, tau_end, disturbances = case
+    rng = np.random.default_rng(seed)
+    small = HybridIntegrator(p)
+    big = HybridIntegrator(p)
+    ev_small, ev_big, snaps, times = [], [], [], []
+    marks = [d.tau for d in disturbances] + [tau_end]
+    for i, mark in enumerate(marks):
+        # small: irregular ticks up to the mark; big: one call up to it, sampled at the ticks
+        ticks = []
+        t = small.tau
+        while True:
+            t += rng.uniform(0.2, 1.8) * mean_step
+            if t >= mark:
+                break
+            ticks.append(t)
+        ticks.append(mark)
+        for t in ticks:
+            ev_small += small.advance(t)
+            snaps.append(small.snapshot())
+        ev, samples = big.advance(mark, sample_at=np.array(ticks))
+        ev_big += ev
+        times.append(samples)
+        if i < len(disturbances):
+            d = disturbances[i]
+            for rig, out in ((small, ev_small), (big, ev_big)):
+                if isinstance(d, Stop):
+                    out += rig.stop_mass()
+                elif isinstance(d, Impulse):
+                    out += rig.kick(d.d_xi1_dot, d.d_xi2_dot)
+                else:
+                    out += rig.displace(d.d_xi1, d.d_xi2)
+    assert [e.kind for e in ev_small] == [e.kind for e in ev_big]
+    for a, b in zip(ev_small, ev_big):
+        assert abs(a.tau - b.tau) <= 1e-9
+    got = np.array([[getattr(x, n) for n in ('xi1', 'xi2', 'xi1_dot', 'xi2_dot',
+                                             'contact_force')] for x in snaps])
+    want = np.concatenate([np.array([s.xi1, s.xi2, s.xi1_dot, s.xi2_dot, s.contact_force]).T
+                           for s in times])
+    assert got.shape == want.shape
+    assert np.max(np.abs(got - want)) <= 1e-9
+    assert small.stick_count == big.stick_count
