@@ -1,0 +1,31 @@
+# Fig. 7 of the paper: Stick-slip for law (IV) for a disturbance at eta0' = 0.08 pi.
+# A ROS 2 parameter file.  Node 'rig' holds the model parameters:
+#   rig --ros-args --params-file fig07_law_iv_low_velocity.yaml
+# starts the live rig in this configuration, and
+#   stickslip run fig07_law_iv_low_velocity
+# runs the study.  'study' is a node name no node uses: rcl parses its
+# ros__parameters (hence that form) and only stickslip reads them.
+rig:
+  ros__parameters:
+    model: two_mass
+    mu: 5.0                   # M/m
+    sigma: 10.0               # K/k
+    D: 0.01                   # internal damping d/(2 m omega0)
+    v: 0.9424777960769379     # 0.3 pi: the drive stops at tau_s = -v/a = 300 pi
+    a: -0.001                 # deceleration of the drive, eq. (7)
+    u: 0.0                    # harmonic permanent disturbance amplitude
+    alpha: 0.85               # its frequency ratio (lowest natural frequency 0.92)
+    setpoint: 0.0             # the paper's drive runs down to rest
+    law: IV
+    rho: 0.75
+    D_star: -0.02
+    direction: forward_only   # the paper's restriction xi2' >= 0, eqs. (8)-(9)
+study:
+  ros__parameters:
+    figure: '7'
+    title: Stick-slip for law (IV) for a disturbance at eta0' = 0.08 pi
+    laws: [IV]
+    window: ['stop - 300 pi', 'stop + 60']
+    disturbance: {type: stop, drive_velocity: 0.08 pi}
+    expect: {IV: stick_slip}
+    paper_statement: A smaller velocity eta0' = 0.08 pi also creates stick-slip for law (IV).

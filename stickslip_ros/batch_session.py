@@ -1,0 +1,179 @@
+"""
+Write a batch simulation to a session file in the live node's form (MCAP, rosbag2 layout).
+
+A session of ``stickslip run`` can be opened with the same tools as a recording of the rig node
+(``stickslip info``, ``stickslip_ros.mcap_io.load_session``, replay): the same topics, types,
+frame ids and joint names as ``stickslip_ros.rig_node`` publishes, one message set per sample:
+
+* /rig/xi1, /rig/xi2, /rig/xi1_dot, /rig/xi2_dot, /rig/contact_force, /rig/drive,
+  /rig/drive_velocity: std_msgs/Float64;
+* /rig/joint_states: sensor_msgs/JointState, joints 'x1' (mass M) and 'x2' (mass m):
+  position, velocity and effort (the drive spring's force on M, and the contact force F);
+* /rig/contact_wrench: geometry_msgs/WrenchStamped, force.x = F (frame 'contact');
+* /rig/phase: std_msgs/String, 'slip_forward' | 'stick' | 'slip_backward';
+* /rig/events: std_msgs/String, JSON of Event.as_dict() plus 't' (seconds) and
+  'stick_count', written at the event's exact tau;
+* /clock: rosgraph_msgs/Clock, the simulation time.
+
+Time stamps.  A live session stamps messages with the simulation time t = tau/omega0
+(``publish_time`` and header stamps) and records them at the wall time of publication
+(``log_time``).  A batch run has no wall clock of its own: ``log_time`` is the wall time at the
+start of the write plus the simulated seconds, so that log_time - first log_time equals the
+simulation time, and ``publish_time`` is the simulation time, as in a live session.
+Values are dimensionless (the paper's xi, xi', F) unless ``units='si'``; the scales are the
+node's defaults (m = 1 kg, k = 1e4 N/m, R_S = 10 N, so omega0 = 100 rad/s) unless given.
+"""
+
+import json
+import math
+import time
+
+import numpy as np
+
+from .integrator import MODE_NAMES
+from .mcap_io import SessionWriter
+from .model import PhysicalParameters, Scales
+from .phase import STICK
+from .units import Units
+
+NAMESPACE = '/rig'
+# (topic, Snapshot/Samples field, unit kind): the node's FLOAT_TOPICS.
+FLOAT_TOPICS = (
+    ('xi1', 'xi1', 'position'),
+    ('xi2', 'xi2', 'position'),
+    ('xi1_dot', 'xi1_dot', 'velocity'),
+    ('xi2_dot', 'xi2_dot', 'velocity'),
+    ('contact_force', 'contact_force', 'force'),
+    ('drive', 'eta', 'position'),
+    ('drive_velocity', 'eta_dot', 'velocity'),
+)
+JOINT_NAMES = ('x1', 'x2')
+DEFAULT_SCALES = Scales(m=1.0, k=1e4, R_S=10.0)
+
+
+def _stamp(ns):
+    from builtin_interfaces.msg import Time
+    return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
+
+
+def session_metadata(params, scales, units, perturbation=None, extra=None):
+    """Metadata in the node's layout: 'parameters' (ROS names) plus 'physical' and 'rig'."""
+    parameters = dict(params.as_dict())
+    parameters.update({'m': scales.m, 'k': scales.k, 'R_S': scales.R_S, 'units': units.system,
+                       'perturbation_size': perturbation.size if perturbation else 0.0,
+                       'perturbation_seed': perturbation.seed if perturbation else 0})
+    physical = PhysicalParameters.from_dimensionless(params, scales)
+    metadata = {
+        'parameters': parameters,
+        'physical': {k: repr(v) for k, v in vars(physical).items()},
+        'rig': {'law': params.law, 'units': units.system, 'omega0': repr(scales.omega0),
+                'X0': repr(scales.X0), 'tau_at_start': repr(0.0)},
+        'source': 'batch',
+        'time_stamps': 'publish_time = simulation time; log_time = wall time at the start '
+                       'of the write + simulation time',
+    }
+    metadata.update(extra or {})
+    return metadata
+
+
+def write_session(path, run, scales=None, units='dimensionless', start_wall_ns=None,
+                  metadata=None, compression='zstd'):
+    """
+    Write a stickslip_ros.integrator.Run to ``path``; returns the number of messages.
+
+    Every sample of ``run.samples`` becomes one tick's message set; every event one
+    /rig/events message at its own tau.
+    """
+    from geometry_msgs.msg import WrenchStamped
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64, String
+
+    scales = scales or DEFAULT_SCALES
+    u = Units(scales, units)
+    p = run.params
+    start = time.time_ns() if start_wall_ns is None else int(start_wall_ns)
+    meta = session_metadata(p, scales, u, run.perturbation, metadata)
+    s = run.samples
+    convert = {'position': u.position, 'velocity': u.velocity, 'force': u.force}
+    columns = [(f'{NAMESPACE}/{topic}', convert[kind](np.asarray(getattr(s, field), float)))
+               for topic, field, kind in FLOAT_TOPICS]
+    xi1, xi2 = u.position(s.xi1), u.position(s.xi2)
+    v1, v2 = u.velocity(s.xi1_dot), u.velocity(s.xi2_dot)
+    if p.model == 'two_mass':
+        drive_force = u.force(p.sigma * (s.eta - s.xi1))   # K (y - x1) on M
+    else:
+        drive_force = u.force(s.xi1 - s.xi2)               # one-mass: xi1 is the drive
+    force = u.force(s.contact_force)
+    events = sorted(((e.tau, i, e) for i, e in enumerate(run.events)), key=lambda x: x[:2])
+    stick_counts = []
+    count = 0
+    for e in run.events:
+        if e.mode_after == STICK and e.mode_before != STICK:
+            count += 1
+        stick_counts.append(count)
+    writer = SessionWriter(path, meta, compression=compression)
+    n = 0
+    try:
+        k = 0
+        for i, tau in enumerate(np.asarray(s.tau, float)):
+            while k < len(events) and events[k][0] <= tau:
+                n += _write_event(writer, events[k][2], stick_counts[events[k][1]], u, start,
+                                  String)
+                k += 1
+            sim_ns = u.stamp_ns(float(tau))
+            log_ns = start + sim_ns
+            stamp = _stamp(sim_ns)
+            for topic, values in columns:
+                writer.write(topic, Float64(data=float(values[i])), log_ns, sim_ns)
+            joints = JointState()
+            joints.header.stamp = stamp
+            joints.header.frame_id = 'rig'
+            joints.name = list(JOINT_NAMES)
+            joints.position = [float(xi1[i]), float(xi2[i])]
+            joints.velocity = [float(v1[i]), float(v2[i])]
+            joints.effort = [float(drive_force[i]), float(force[i])]
+            writer.write(f'{NAMESPACE}/joint_states', joints, log_ns, sim_ns)
+            wrench = WrenchStamped()
+            wrench.header.stamp = stamp
+            wrench.header.frame_id = 'contact'
+            wrench.wrench.force.x = float(force[i])
+            writer.write(f'{NAMESPACE}/contact_wrench', wrench, log_ns, sim_ns)
+            writer.write(f'{NAMESPACE}/phase', String(data=MODE_NAMES[int(s.mode[i])]), log_ns,
+                         sim_ns)
+            writer.write('/clock', Clock(clock=stamp), log_ns, sim_ns)
+            n += len(columns) + 4
+        while k < len(events):
+            n += _write_event(writer, events[k][2], stick_counts[events[k][1]], u, start, String)
+            k += 1
+    except BaseException:
+        writer.close()
+        raise
+    writer.close()
+    return n
+
+
+def _write_event(writer, event, stick_count, units, start, string_type):
+    record = event.as_dict()
+    record['t'] = units.seconds(event.tau)
+    record['stick_count'] = stick_count
+    sim_ns = units.stamp_ns(event.tau)
+    writer.write(f'{NAMESPACE}/events', string_type(data=json.dumps(_json_safe(record),
+                                                                    allow_nan=False)),
+                 start + sim_ns, sim_ns)
+    return 1
+
+
+def _json_safe(value):
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {str(k): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    if isinstance(value, (str, int, bool)) or value is None:
+        return value
+    try:
+        return _json_safe(float(value))
+    except (TypeError, ValueError):
+        return str(value)
