@@ -57,7 +57,7 @@ def _stamp(ns):
 
 
 def session_metadata(params, scales, units, perturbation=None, extra=None):
-    """Metadata in the node's layout: 'parameters' (ROS names) plus 'physical' and 'rig'."""
+    """Return metadata in the node's layout: 'parameters' (ROS names) and the session keys."""
     parameters = dict(params.as_dict())
     parameters.update({'m': scales.m, 'k': scales.k, 'R_S': scales.R_S, 'units': units.system,
                        'perturbation_size': perturbation.size if perturbation else 0.0,
@@ -65,12 +65,15 @@ def session_metadata(params, scales, units, perturbation=None, extra=None):
     physical = PhysicalParameters.from_dimensionless(params, scales)
     metadata = {
         'parameters': parameters,
-        'physical': {k: repr(v) for k, v in vars(physical).items()},
-        'rig': {'law': params.law, 'units': units.system, 'omega0': repr(scales.omega0),
-                'X0': repr(scales.X0), 'tau_at_start': repr(0.0)},
-        'source': 'batch',
-        'time_stamps': 'publish_time = simulation time; log_time = wall time at the start '
-                       'of the write + simulation time',
+        'node': NAMESPACE,
+        'units': units.system,
+        'omega0': repr(scales.omega0),
+        'X0': repr(scales.X0),
+        'tau_at_start': repr(0.0),
+        'physical_parameters': json.dumps(_json_safe(vars(physical))),
+        'time': 'log time = wall time at the start of the batch write + simulation time; '
+                'publish time = simulation time',
+        'source': 'batch (stickslip run)',
     }
     metadata.update(extra or {})
     return metadata
@@ -115,6 +118,13 @@ def write_session(path, run, scales=None, units='dimensionless', start_wall_ns=N
     writer = SessionWriter(path, meta, compression=compression)
     n = 0
     try:
+        # channels in the node's order, /rig/events too when there is no event
+        for topic, _, _ in FLOAT_TOPICS:
+            writer.add_channel(f'{NAMESPACE}/{topic}', Float64)
+        for topic, msg_type in (('joint_states', JointState), ('contact_wrench', WrenchStamped),
+                                ('phase', String), ('events', String)):
+            writer.add_channel(f'{NAMESPACE}/{topic}', msg_type)
+        writer.add_channel('/clock', Clock)
         k = 0
         for i, tau in enumerate(np.asarray(s.tau, float)):
             while k < len(events) and events[k][0] <= tau:

@@ -157,7 +157,7 @@ def cmd_figures(args):
     out = args.out or os.path.join('out', 'figures')
     os.makedirs(out, exist_ok=True)
     scenarios = [_scenario(name) for name in (args.scenarios or list_scenarios())]
-    dt, dpi = (0.5, 60) if args.quick else (None, args.dpi)
+    dt, dpi = (0.5, 72) if args.quick else (None, args.dpi)
     total = sum(len(s.cases) * len(s.laws) for s in scenarios) + 3
     results, images = [], []
     with _progress_bar(total, 'figures', not args.no_progress) as bar:
@@ -379,7 +379,8 @@ def build_parser():
     p = sub.add_parser('sweep', help='maps of stick-phase count and onset (section 8)')
     p.add_argument('--param', required=True, choices=('D', 'D_star', 'a', 'u', 'alpha', 'eta0'))
     p.add_argument('--values', required=True,
-                   help="values: 'x1,x2,...' or 'start:stop:num'; pi allowed ('0.05pi:0.3pi:6')")
+                   help="values: 'x1,x2,...' or 'start:stop:num', pi allowed ('0.05pi:0.3pi:6'); "
+                   'write --values=-0.02,0 when the first value is negative')
     p.add_argument('--param2', choices=('D', 'D_star', 'a', 'u', 'alpha', 'eta0'))
     p.add_argument('--values2')
     p.add_argument('--scenario', default='fig06_sudden_stop',

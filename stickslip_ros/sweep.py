@@ -31,6 +31,15 @@ PARAMETERS = ('D', 'D_star', 'a', 'u', 'alpha', 'eta0')
 OUTCOME_CODES = {'sliding': 0, 'stick_slip': 1}
 
 
+_RANGES = {
+    'a': (lambda x: x < 0.0, '< 0 (a decelerating drive, eq. 7)'),
+    'D': (lambda x: x >= 0.0, '>= 0'),
+    'u': (lambda x: x >= 0.0, '>= 0'),
+    'alpha': (lambda x: x >= 0.0, '>= 0'),
+    'eta0': (lambda x: x > 0.0, "> 0 (the mean drive velocity eta0' of the stop)"),
+}
+
+
 class SweepError(ValueError):
     """A sweep that cannot run: one-line message."""
 
@@ -167,9 +176,12 @@ def run_sweep(scenario, law, names, values, case=None, workers=1, scheduler=None
         raise SweepError('a sweep takes one or two parameters, each with values')
     if len(set(names)) != len(names):
         raise SweepError('the two sweep parameters must differ')
-    for name in names:
+    for name, grid in zip(names, values):
         if name not in PARAMETERS:
             raise SweepError(f'cannot sweep {name!r} (choose from {", ".join(PARAMETERS)})')
+        check, need = _RANGES.get(name, (None, None))
+        if check is not None and not np.all(check(grid)):
+            raise SweepError(f'{name} must be {need}, got {grid[~check(grid)][0]:g}')
     if law not in scenario.laws:
         raise SweepError(f'{scenario.name} has no law {law} (it has {", ".join(scenario.laws)})')
     if case is None:

@@ -1,0 +1,247 @@
+"""
+The ``stickslip`` command: run, figures, stability, sweep, info, and its errors.
+
+The commands are called through ``stickslip_ros.cli.main`` (in-process, fast); the error
+path is also checked through the installed console script, as a user meets it.
+"""
+
+import csv
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+from PIL import Image
+import pytest
+
+from stickslip_ros import cli
+from stickslip_ros.mcap_io import load_session, SessionReader
+from stickslip_ros.model import Parameters
+from stickslip_ros.scenarios import list_scenarios, load_scenario
+from stickslip_ros.stability import critical_damping, growth_rate
+
+PI = math.pi
+
+
+def assert_png(path):
+    """Check a PNG: PIL reads and verifies it, and it has a plausible figure size."""
+    assert os.path.getsize(path) > 1000, path
+    with Image.open(path) as image:
+        image.verify()
+    with Image.open(path) as image:
+        assert image.format == 'PNG'
+        width, height = image.size
+        assert width >= 200 and height >= 100
+
+
+def run_cli(*argv):
+    """Call main(); return its exit code."""
+    return cli.main(['--no-progress' if a == '@np' else a for a in argv])
+
+
+@pytest.fixture(scope='module')
+def figures(tmp_path_factory):
+    """`stickslip figures --quick` into a temporary folder."""
+    out = tmp_path_factory.mktemp('figures')
+    assert run_cli('figures', '--quick', '--out', str(out), '@np') == 0
+    return out
+
+
+def test_figures_quick_writes_report_with_a_row_per_law_and_valid_pngs(figures):
+    report = (figures / 'report.md').read_text(encoding='utf-8')
+    with open(figures / 'report.csv', newline='', encoding='utf-8') as f:
+        rows = list(csv.DictReader(f))
+    expected = {(s.name, c.key, law) for s in map(load_scenario, list_scenarios())
+                for c in s.cases for law in s.laws}
+    assert {(r['scenario'], r['case'], r['law'].split()[0]) for r in rows} == expected
+    judged = [r for r in rows if r['paper']]
+    assert judged and all(r['agree'] == 'True' for r in judged)
+    for r in rows:
+        assert int(r['stick_phases']) >= int(r['cycles']) >= 0
+    # the table, the rules and the section-8 numbers are in the Markdown report
+    assert '| Fig. | case | law | stick phases before the stop |' in report
+    assert 'terminal' in report and 'forced' in report
+    assert f'{critical_damping(0.02):.5f}' in report and '0.0277' in report
+    pngs = sorted(figures.glob('*.png'))
+    assert len(pngs) == sum(len(load_scenario(p).quantities) for p in list_scenarios())
+    for png in pngs:
+        assert png.name in report
+        assert_png(png)
+
+
+def test_run_writes_session_npz_and_plots(tmp_path):
+    assert run_cli('run', 'fig7', '--out', str(tmp_path), '@np') == 0
+    stem = tmp_path / 'fig07_law_iv_low_velocity_IV'
+    for quantity in ('xi2_dot', 'contact_force'):
+        assert_png(tmp_path / f'fig07_law_iv_low_velocity_{quantity}.png')
+    data = np.load(f'{stem}.npz')
+    stats = json.loads(str(data['stats_json']))
+    assert stats['outcome'] == 'stick_slip'
+    kinds = list(data['event_kind'])
+    assert kinds.count('stick') >= stats['n_stick'] > 0
+    # the session holds the same trajectory (dimensionless) at the same taus
+    session = load_session(f'{stem}.mcap')
+    omega0 = 100.0    # the node's default scales: k = 1e4 N/m, m = 1 kg
+    xi2_dot = session['/rig/xi2_dot']
+    np.testing.assert_array_equal(xi2_dot['data'], data['xi2_dot'])
+    np.testing.assert_array_equal(xi2_dot.publish_time,
+                                  np.round(data['tau'] * 1e9 / omega0).astype(np.int64))
+    # log_time = start wall time + simulated time, the same offset for every message
+    offsets = np.unique(xi2_dot.log_time - xi2_dot.publish_time)
+    assert len(offsets) == 1 and offsets[0] > 1.6e18
+    events = [json.loads(s) for s in session['/rig/events']['data']]
+    assert [e['kind'] for e in events] == kinds
+    assert events[-1]['stick_count'] == kinds.count('stick')
+    assert all(e['t'] == pytest.approx(e['tau'] / omega0) for e in events)
+    with SessionReader(f'{stem}.mcap') as reader:
+        assert reader.parameters['law'] == 'IV'
+        assert reader.parameters['units'] == 'dimensionless'
+        assert reader.session['scenario'] == 'fig07_law_iv_low_velocity'
+
+
+def test_run_restricts_laws(tmp_path):
+    assert run_cli('run', 'fig06_sudden_stop', '--laws', 'II', '--no-session', '--out',
+                   str(tmp_path), '@np') == 0
+    assert sorted(p.name for p in tmp_path.glob('*.npz')) == ['fig06_sudden_stop_II.npz']
+    assert not list(tmp_path.glob('*.mcap'))
+
+
+def test_batch_session_matches_the_live_rig_node(tmp_path):
+    # the same topics, types, frame ids and joint names as a recording of the node
+    rig_node = pytest.importorskip('stickslip_ros.rig_node')
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+
+    live_path = str(tmp_path / 'live.mcap')
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        node = rig_node.RigNode(context=context, parameter_overrides=[
+            Parameter('start_paused', value=True), Parameter('tick_rate', value=200.0),
+            Parameter('units', value='dimensionless'), Parameter('record', value=True),
+            Parameter('record_path', value=live_path)])
+        try:
+            import time
+            time.sleep(0.3)
+        finally:
+            node.destroy_node()
+    finally:
+        context.try_shutdown()
+    assert run_cli('run', 'fig07_law_iv_low_velocity', '--out', str(tmp_path), '@np') == 0
+    batch_path = str(tmp_path / 'fig07_law_iv_low_velocity_IV.mcap')
+    with SessionReader(live_path) as live, SessionReader(batch_path) as batch:
+        live_channels = {c.topic: c for c in live.channels}
+        batch_channels = {c.topic: c for c in batch.channels}
+        live_keys, batch_keys = set(live.session), set(batch.session)
+        live_parameters, batch_parameters = live.parameters, batch.parameters
+    # every output of the node (its inputs and /diagnostics carry nothing in a batch run)
+    outputs = [t for t in live_channels if t.startswith('/rig/') and '/disturbance/' not in t
+               and not t.endswith('_setpoint')] + ['/clock']
+    assert list(batch_channels) == outputs
+    for topic in outputs:
+        assert batch_channels[topic].schema_name == live_channels[topic].schema_name
+        assert batch_channels[topic].metadata == live_channels[topic].metadata
+    assert live_keys <= batch_keys
+    for name in Parameters().as_dict():
+        assert type(batch_parameters[name]) is type(live_parameters[name])
+    live_s, batch_s = load_session(live_path), load_session(batch_path)
+    for topic in ('/rig/joint_states', '/rig/contact_wrench'):
+        assert set(live_s[topic]['frame_id']) == set(batch_s[topic]['frame_id'])
+    assert set(live_s['/rig/joint_states'].keys()) == set(batch_s['/rig/joint_states'].keys())
+
+
+def test_stability_numbers_and_plot(tmp_path, capsys):
+    assert run_cli('stability', '--out', str(tmp_path), '--points', '11') == 0
+    out = capsys.readouterr().out
+    assert '0.92286' in out and '0.02758' in out and '0.0277' in out
+    with open(tmp_path / 'stability_boundary.csv', encoding='utf-8') as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 11
+    for row in rows[1:]:
+        # on the curve the largest real part of the sliding eigenvalues changes sign
+        p = Parameters().replace(law='custom', rho=1.0, D_star=float(row['D_star']))
+        d = float(row['D_critical'])
+        assert growth_rate(p.replace(D=0.99 * d)) > 0.0 > growth_rate(p.replace(D=1.01 * d))
+    assert float(rows[0]['D_critical']) == 0.0      # D* = 0: stable for every D > 0
+    assert_png(tmp_path / 'stability_boundary.png')
+
+
+def _read_sweep(path):
+    with open(path, newline='', encoding='utf-8') as f:
+        return list(csv.DictReader(f))
+
+
+def test_sweep_of_damping_for_law_III(tmp_path):
+    out = tmp_path / 'serial'
+    assert run_cli('sweep', '--param', 'D', '--values', '0.005,0.01,0.03', '--scenario',
+                   'fig04_05_undisturbed', '--law', 'III', '--out', str(out), '@np') == 0
+    rows = _read_sweep(out / 'sweep_D.csv')
+    assert [float(r['D']) for r in rows] == [0.005, 0.01, 0.03]
+    sticks = [int(r['n_stick']) for r in rows]
+    # more internal damping, less negative damping 2(D - D*): fewer sticks, stable at 0.03
+    assert sticks[0] > sticks[1] > sticks[2]
+    assert [r['outcome'] for r in rows] == ['stick_slip', 'stick_slip', 'sliding']
+    for name in ('n_stick', 'onset'):
+        assert_png(out / f'sweep_D_{name}.png')
+
+
+def test_sweep_two_parameters_in_parallel_equals_serial(tmp_path):
+    args = ['sweep', '--param', 'eta0', '--values', '0.05pi:0.2pi:3', '--param2', 'D_star',
+            '--values2=-0.02,0.0', '--law', 'II', '@np']
+    assert run_cli(*args, '--out', str(tmp_path / 's')) == 0
+    assert run_cli(*args, '--workers', '2', '--out', str(tmp_path / 'p')) == 0
+    serial = _read_sweep(tmp_path / 's' / 'sweep_eta0_D_star.csv')
+    parallel = _read_sweep(tmp_path / 'p' / 'sweep_eta0_D_star.csv')
+    assert len(serial) == 6 and serial == parallel
+    assert {float(r['D_star']) for r in serial} == {-0.02, 0.0}
+    assert_png(tmp_path / 'p' / 'sweep_eta0_D_star_n_stick.png')
+
+
+def test_sweep_marks_impossible_points_invalid(tmp_path):
+    # eta0' above the initial drive velocity v = 0.3 pi is never reached
+    assert run_cli('sweep', '--param', 'eta0', '--values', '0.1pi,0.5pi', '--out',
+                   str(tmp_path), '@np') == 0
+    rows = _read_sweep(tmp_path / 'sweep_eta0.csv')
+    assert [r['outcome'] != 'invalid' for r in rows] == [True, False]
+
+
+def test_info_prints_the_session_summary(tmp_path, capsys):
+    assert run_cli('run', 'fig07_law_iv_low_velocity', '--out', str(tmp_path), '@np') == 0
+    capsys.readouterr()
+    assert run_cli('info', str(tmp_path / 'fig07_law_iv_low_velocity_IV.mcap')) == 0
+    out = capsys.readouterr().out
+    assert '/rig/joint_states' in out and 'sensor_msgs/msg/JointState' in out
+    assert 'finalized' in out
+
+
+@pytest.mark.parametrize('argv, words', [
+    (['run', 'fig99'], 'unknown scenario'),
+    (['run', 'fig6', '--laws', 'V'], 'no law V'),
+    (['info', '/nonexistent/session.mcap'], 'session.mcap'),
+    (['sweep', '--param', 'D', '--values', '0.01:x:3'], '--values'),
+    (['sweep', '--param', 'a', '--values', '0.01'], 'a must be < 0'),
+    (['sweep', '--param', 'D', '--values', '0.01', '--scheduler', 'tcp://127.0.0.1:9'],
+     'dask'),
+])
+def test_errors_are_one_line_with_exit_code_2(argv, words, capsys):
+    assert cli.main(argv + (['--no-progress'] if argv[0] in ('run', 'sweep') else [])) == 2
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith('stickslip: error:'), err
+    assert words.lower() in lines[0].lower()
+
+
+def test_console_script_error_has_no_traceback():
+    exe = shutil.which('stickslip', path=os.path.dirname(sys.executable))
+    if exe is None:
+        pytest.skip('stickslip console script not installed')
+    proc = subprocess.run([exe, 'run', 'no_such_scenario'], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 2
+    assert 'Traceback' not in proc.stderr
+    assert proc.stderr.strip().splitlines() == [proc.stderr.strip()]
+    assert 'unknown scenario' in proc.stderr
