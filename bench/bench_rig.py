@@ -61,8 +61,9 @@ def start_rig(args, env):
     cmd = [sys.executable, '-m', 'stickslip_ros.rig_node', '--ros-args',
            '--params-file', os.path.join(REPO, 'config', 'rig.yaml'),
            '-p', f'tick_rate:={float(args.tick_rate)}',
-           '-p', f'record:={"true" if args.record else "false"}',
-           '-p', f'realtime_priority:={args.realtime_priority}']
+           '-p', f'record:={"true" if args.record else "false"}']
+    if args.realtime_priority is not None:
+        cmd += ['-p', f'realtime_priority:={args.realtime_priority}']
     if args.record:
         cmd += ['-p', f'record_path:={args.record}']
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
@@ -93,8 +94,9 @@ def main():
     parser.add_argument('--subscribe-all', action='store_true',
                         help='also subscribe here to every topic the rig publishes')
     parser.add_argument('--record', default='', help='record the session to this MCAP file')
-    parser.add_argument('--realtime-priority', type=int, default=0,
-                        help="the rig's realtime_priority parameter (SCHED_FIFO, 0: off)")
+    parser.add_argument('--realtime-priority', type=int, default=None,
+                        help="override the rig's realtime_priority (SCHED_FIFO; 0: off; "
+                             'default: config/rig.yaml)')
     args = parser.parse_args()
 
     env = dict(os.environ)
@@ -204,13 +206,18 @@ def main():
     rates = [f(d, 'tick_rate_achieved') for d in windows]
 
     # Disturbance latency: first xi2_dot sample after each send that jumps by > kick/2.
+    # (A kick whose effect is not seen before the next one, e.g. swallowed by a stall that
+    # was caught up over several ticks, is counted as not seen.)
     latencies = []
     samples = xi2_dot
+    bounds = sends[1:] + [float('inf')]
     j = 0
-    for t_send in sends:
+    for t_send, t_next in zip(sends, bounds):
         while j < len(samples) and samples[j][0] < t_send:
             j += 1
         for i in range(max(j, 1), len(samples)):
+            if samples[i][0] >= t_next:
+                break
             if samples[i][1] - samples[i - 1][1] > args.kick / 2:
                 latencies.append((samples[i][0] - t_send) / 1e9)
                 break
@@ -222,10 +229,12 @@ def main():
     applied = []
     offset = min(r - st for r, st, _ in joints) if joints else 0
     j = 0
-    for t_send in sends:
+    for t_send, t_next in zip(sends, bounds):
         while j < len(joints) and joints[j][0] < t_send:
             j += 1
         for i in range(max(j, 1), len(joints)):
+            if joints[i][0] >= t_next:
+                break
             if joints[i][2] - joints[i - 1][2] > args.kick / 2:
                 applied.append((joints[i][1] + offset - t_send) / 1e9)
                 break
@@ -234,7 +243,8 @@ def main():
           f'{args.warmup:g} s warm-up, every topic published'
           + (', all subscribed here' if args.subscribe_all else '')
           + (f', recording to {args.record}' if args.record else '')
-          + (f', SCHED_FIFO {args.realtime_priority}' if args.realtime_priority else ''))
+          + ('' if args.realtime_priority is None
+             else f', realtime_priority {args.realtime_priority}'))
     print(f'  machine load average before the run: {load}')
     print(f'  achieved tick rate     {ticks / (t_last_diag - t_first_diag):9.1f} Hz '
           f'(1 s windows: min {min(rates):.1f}, max {max(rates):.1f}; {span} windows)')
@@ -258,8 +268,16 @@ def main():
         print(f'  send -> applying tick  {1e3 * statistics.median(ap):9.3f} ms median, '
               f'{1e3 * ap[-1]:.3f} ms max = {statistics.median(ap) / tick_s:.2f} / '
               f'{ap[-1] / tick_s:.2f} ticks (from stamps; <= 1 tick + transport + wake-up)')
+    if joints:
+        delays = sorted(r - st - offset for r, st, _ in joints)
+        print(f'  delivery to this proc. {delays[len(delays) // 2] / 1e6:9.3f} ms median, '
+              f'{delays[int(0.99 * len(delays))] / 1e6:.3f} ms p99 above the fastest sample '
+              '(the return hop in the round trip above)')
     if args.subscribe_all:
         print(f'  messages received here {counts["all"] + len(samples)}')
+    fifo = [line.split(']: ')[-1] for line in log if 'SCHED_FIFO' in line or
+            'realtime_priority' in line]
+    print('  scheduling             ' + (fifo[0] if fifo else 'normal (realtime_priority 0)'))
     errors = [line for line in log if 'ERROR' in line or 'Traceback' in line]
     if errors:
         print('  rig log errors:\n    ' + '\n    '.join(errors[:10]))

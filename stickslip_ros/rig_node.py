@@ -40,6 +40,7 @@ from geometry_msgs.msg import Vector3, WrenchStamped
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 import rclpy
+from rclpy.clock import Clock as RclpyClock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -215,6 +216,11 @@ class RigNode(Node):
         self.add_post_set_parameters_callback(self._apply_parameters)
 
         self._create_interfaces()
+        # rclpy's logger costs ~0.7 ms a line (it inspects the caller's frame): the tick
+        # thread queues its lines and the executor thread writes them.
+        self._log_lines = collections.deque()
+        self._log_timer = self.create_timer(0.05, self._flush_log,
+                                            clock=RclpyClock(clock_type=ClockType.STEADY_TIME))
         if self.get_parameter('record').value:
             self._start_recording()
 
@@ -278,6 +284,21 @@ class RigNode(Node):
         if size == 0.0:
             return None
         return Perturbation(size=size, seed=self.get_parameter('perturbation_seed').value)
+
+    def _log(self, level, text):
+        self._log_lines.append((level, text))
+
+    def _flush_log(self):
+        logger = self.get_logger()
+        while self._log_lines:
+            level, text = self._log_lines.popleft()
+            # One call site per severity: rclpy ties a call site to one severity.
+            if level == 'error':
+                logger.error(text)
+            elif level == 'warning':
+                logger.warning(text)
+            else:
+                logger.info(text)
 
     # ------------------------------------------------------------- parameters
 
@@ -367,7 +388,7 @@ class RigNode(Node):
 
     def _reject(self, what, reason):
         self._counts['inputs_rejected'] += 1
-        self.get_logger().warning(f'{what} rejected: {reason}')
+        self._log('warning', f'{what} rejected: {reason}')
 
     def _on_setpoint(self, msg):
         velocity = self._units.to_velocity(msg.data)
@@ -572,7 +593,7 @@ class RigNode(Node):
             except Exception as exc:  # never let the tick thread die silently
                 if not self.context.ok():
                     break
-                self.get_logger().error(f'tick failed: {exc!r}')
+                self._log('error', f'tick failed: {exc!r}')
                 time.sleep(0.1)
 
     def _set_realtime_priority(self, priority):
@@ -595,8 +616,8 @@ class RigNode(Node):
         except (ValueError, RuntimeError, ArithmeticError) as exc:
             self._paused = True
             self._counts['integrator_errors'] += 1
-            self.get_logger().error(f'integrator failed at tau={self._rig.tau!r}: {exc}; '
-                                    'paused (call ~/reset)')
+            self._log('error', f'integrator failed at tau={self._rig.tau!r}: {exc}; '
+                      'paused (call ~/reset)')
             return False
         return self._publish_locked(snapshot, events)
 
@@ -622,7 +643,7 @@ class RigNode(Node):
             detail = f' {values}' if kind in ('impulse', 'displacement') else ''
             if kind == 'parameters':
                 detail = ' ' + ', '.join(f'{n}={getattr(values, n)!r}' for n in changed)
-            self.get_logger().info(f'{kind}{detail} applied at tau={tau!r}')
+            self._log('info', f'{kind}{detail} applied at tau={tau!r}')
             if record is not None:
                 topic, msg, receipt_ns = record
                 self._record(self.resolve_topic_name(topic), msg, receipt_ns,
@@ -634,14 +655,13 @@ class RigNode(Node):
             self._rig = HybridIntegrator(params, perturbation=self._perturbation())
             self._step_anchor = (0.0, 0)
             self._rebase = True
-            self.get_logger().warning(
-                f'model changed to {params.model}: the state was reset to the trivial '
-                'solution at tau=0')
+            self._log('warning', f'model changed to {params.model}: the state was reset to '
+                      'the trivial solution at tau=0')
             return []
         if changed == ('setpoint',):
             return self._rig.set_setpoint(params.setpoint)
         if 'v' in changed:
-            self.get_logger().info('v is the drive velocity at tau=0: takes effect at ~/reset')
+            self._log('info', 'v is the drive velocity at tau=0: takes effect at ~/reset')
         return self._rig.set_parameters(params)
 
     def _publish_locked(self, s, events):
@@ -651,8 +671,8 @@ class RigNode(Node):
         if not all(math.isfinite(x) for x in values):
             self._paused = True
             self._counts['integrator_errors'] += 1
-            self.get_logger().error(f'non-finite state at tau={s.tau!r}: {s}; not published, '
-                                    'paused (call ~/reset)')
+            self._log('error', f'non-finite state at tau={s.tau!r}: {s}; not published, '
+                      'paused (call ~/reset)')
             return False
         wall_ns = time.time_ns()
         sim_ns = u.stamp_ns(s.tau)
@@ -773,7 +793,7 @@ class RigNode(Node):
         state = stats.pop('state')
         if state == 'error' and not self._recorder_error:   # e.g. the disk filled up
             self._recorder_error = stats.get('last_error') or 'recording failed'
-            self.get_logger().error(self._recorder_error)
+            self._log('error', self._recorder_error)
         return state, {f'recorder_{k}': ('' if v is None else v) for k, v in stats.items()}
 
     # ----------------------------------------------------------------- teardown
@@ -784,6 +804,7 @@ class RigNode(Node):
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(timeout=5.0)
         self._stop_recording()
+        self._flush_log()
         return super().destroy_node()
 
 
