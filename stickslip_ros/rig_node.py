@@ -58,9 +58,12 @@ from stickslip_ros.model import (DIRECTIONS, LAW_NAMES, MODELS, Parameters, Phys
 from stickslip_ros.pacing import Pacer, TickStats
 from stickslip_ros.units import check_values, SYSTEMS, Units
 
-# Reliable, keep-last 10 on every interface; overridable through qos_overrides.* parameters.
-QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                 reliability=ReliabilityPolicy.RELIABLE)
+
+def qos():
+    """Reliable, keep-last 10; a new profile per endpoint, as QoS overrides modify it."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                      reliability=ReliabilityPolicy.RELIABLE)
+
 
 MODEL_FIELDS = tuple(Parameters().as_dict())
 SCALE_FIELDS = ('m', 'k', 'R_S')
@@ -245,31 +248,31 @@ class RigNode(Node):
     def _create_interfaces(self):
         qos_options = QoSOverridingOptions.with_default_policies
         self._float_pubs = [
-            (self.create_publisher(Float64, '~/' + topic, QOS,
+            (self.create_publisher(Float64, '~/' + topic, qos(),
                                    qos_overriding_options=qos_options()), field, kind)
             for topic, field, kind in FLOAT_TOPICS]
-        self._joint_pub = self.create_publisher(JointState, '~/joint_states', QOS,
+        self._joint_pub = self.create_publisher(JointState, '~/joint_states', qos(),
                                                 qos_overriding_options=qos_options())
-        self._wrench_pub = self.create_publisher(WrenchStamped, '~/contact_wrench', QOS,
+        self._wrench_pub = self.create_publisher(WrenchStamped, '~/contact_wrench', qos(),
                                                  qos_overriding_options=qos_options())
-        self._phase_pub = self.create_publisher(String, '~/phase', QOS,
+        self._phase_pub = self.create_publisher(String, '~/phase', qos(),
                                                 qos_overriding_options=qos_options())
-        self._events_pub = self.create_publisher(String, '~/events', QOS,
+        self._events_pub = self.create_publisher(String, '~/events', qos(),
                                                  qos_overriding_options=qos_options())
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', QOS,
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', qos(),
                                                qos_overriding_options=qos_options())
-        self._clock_pub = self.create_publisher(Clock, '/clock', QOS,
+        self._clock_pub = self.create_publisher(Clock, '/clock', qos(),
                                                 qos_overriding_options=qos_options())
 
         self._subs = [
-            self.create_subscription(Float64, '~/drive_setpoint', self._on_setpoint, QOS,
+            self.create_subscription(Float64, '~/drive_setpoint', self._on_setpoint, qos(),
                                      qos_overriding_options=qos_options()),
-            self.create_subscription(Empty, '~/disturbance/stop', self._on_stop, QOS,
+            self.create_subscription(Empty, '~/disturbance/stop', self._on_stop, qos(),
                                      qos_overriding_options=qos_options()),
-            self.create_subscription(Vector3, '~/disturbance/impulse', self._on_impulse, QOS,
+            self.create_subscription(Vector3, '~/disturbance/impulse', self._on_impulse, qos(),
                                      qos_overriding_options=qos_options()),
             self.create_subscription(Vector3, '~/disturbance/displacement',
-                                     self._on_displacement, QOS,
+                                     self._on_displacement, qos(),
                                      qos_overriding_options=qos_options()),
         ]
         self._srvs = [
