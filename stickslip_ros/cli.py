@@ -158,7 +158,7 @@ def cmd_figures(args):
     os.makedirs(out, exist_ok=True)
     scenarios = [_scenario(name) for name in (args.scenarios or list_scenarios())]
     dt, dpi = (0.5, 72) if args.quick else (None, args.dpi)
-    total = sum(len(s.cases) * len(s.laws) for s in scenarios) + 3
+    total = sum(len(s.cases) * len(s.laws) for s in scenarios) + (0 if args.scenarios else 3)
     results, images = [], []
     with _progress_bar(total, 'figures', not args.no_progress) as bar:
         def step(label):

@@ -136,7 +136,8 @@ def plot_stability(D_star, D_crit, path, point=None, paper_point=None, dpi=110):
 SWEEP_LABELS = {
     'D': r'$D$ (internal damping)', 'D_star': r'$D^*$ (friction slope)',
     'a': r'$a$ (drive deceleration)', 'u': r'$u$ (harmonic amplitude)',
-    'alpha': r'$\alpha$ (frequency ratio)', 'eta0': r"$\eta_0'/\pi$ (drive velocity at the stop)",
+    'alpha': r'$\alpha$ (frequency ratio)',
+    'eta0': r"$\eta_0'/\pi$ (mean drive velocity at the sudden stop of m)",
 }
 
 

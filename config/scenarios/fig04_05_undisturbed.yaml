@@ -33,6 +33,12 @@ study:
     # last 6 pi only).
     perturbation: {size: 1.0e-4, seed: 0, laws: [III]}
     expect: {I: sliding, II: sliding, III: stick_slip, IV: sliding}
+    note: >-
+      Law III grows from a seeded kick of size 1e-4 (seed 0) of all four state components:
+      the exact integrator has no numerical noise, and at the growth rate 0.0115 a kick of
+      1e-6 starts stick-slip only 6 pi before the stop (4 sticks), 1e-4 about 67 pi before it,
+      so the exponential growth and the onset both show in the window as the paper describes.
+      Laws I, II, IV run without it (they stay sliding with it too, see the tests).
     paper_statement: >-
       The trivial solution is stable in the small for the laws (I), (II) and (IV). Law (III)
       shows an exceptional behaviour. The trivial solution is unstable because of unavoidable
