@@ -231,8 +231,13 @@ def test_fig5_contact_force_active_while_sliding_then_passive(results):
         np.testing.assert_allclose(s.contact_force[before],
                                    -p.rho + 2 * p.D_star * s.xi2_dot[before], atol=1e-12)
         # m comes to rest with the drive (law IV: a moment later, D* < 0) and stays stuck
-        (rest,) = [e.tau for e in r.run.events if e.kind == 'stick']
-        assert 0.0 <= rest - p.stop_time < 0.1
+        (rest,) = [e for e in r.run.events if e.kind == 'stick']
+        assert 0.0 <= rest.tau - p.stop_time < 0.1
+        if p.D_star == 0.0:
+            # the jump from active to passive: the inertia term of the decelerated sliding
+            # drops out, F = -rho - a (eqs. 8 and 10 with xi2' = xi1' = 0)
+            assert rest.snapshot.contact_force == pytest.approx(-p.rho - p.a, abs=1e-9)
+        rest = rest.tau
         after = s.tau > rest
         assert np.all(s.mode[after] == STICK)
         assert np.all(np.abs(s.contact_force[after]) < 1.0)
