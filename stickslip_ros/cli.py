@@ -411,6 +411,9 @@ def main(argv=None):
         return args.func(args)
     except (CliError, ScenarioError, SweepError, SessionError) as exc:
         message = str(exc)
+    except BrokenPipeError:      # output piped into `head`: stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except OSError as exc:
         message = f'{exc.filename + ": " if exc.filename else ""}{exc.strerror or exc}'
     except ValueError as exc:
