@@ -1,0 +1,239 @@
+# Copyright 2025 stickslip_ros contributors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Re-simulation of recorded sessions (stickslip_ros.resim).
+
+Live sessions come from the rig node run in-process (test/rig_harness.py) with recording on,
+in lockstep and free-running, with disturbances, a setpoint change, a parameter change and a
+reset; they must re-simulate within 1e-9 (dimensionless).  Tampered copies of a session (a
+wrong parameter, an input left out) must not, so the comparison is not vacuous.
+"""
+
+import json
+import warnings
+
+from geometry_msgs.msg import Vector3
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message
+from rig_harness import Harness
+from std_msgs.msg import Empty, Float64, String
+from std_srvs.srv import SetBool, Trigger
+
+from stickslip_ros.integrator import Impulse, simulate, Stop
+from stickslip_ros.mcap_io import SessionError, SessionReader, SessionWriter
+from stickslip_ros.model import Parameters, Scales
+from stickslip_ros.resim import main as resim_main, resimulate, TOLERANCE
+
+SCALES = Scales(1.0, 1e4, 10.0)       # the node's defaults: omega0 = 100 rad/s, X0 = 1 mm
+TO_SI_VELOCITY = SCALES.X0 * SCALES.omega0
+
+
+@pytest.fixture
+def make_rig(rclpy_context):
+    """Build Harnesses on the test's context; destroy them afterwards."""
+    made = []
+
+    def make(**overrides):
+        harness = Harness(rclpy_context, **overrides)
+        made.append(harness)
+        return harness
+    yield make
+    for harness in made:
+        harness.destroy()
+
+
+def lockstep_session(make_rig, path):
+    """Record a lockstep session in SI units with every kind of input; return the rig."""
+    rig = make_rig(units='si', record=True, record_path=str(path))
+    rig.step(4)
+    rig.pub_impulse.publish(Vector3(x=0.02 * TO_SI_VELOCITY, y=0.5 * TO_SI_VELOCITY))
+    rig.wait_event('disturbance', type='impulse')
+    rig.step(5)
+    rig.pub_setpoint.publish(Float64(data=0.4 * TO_SI_VELOCITY))
+    rig.wait_event('disturbance', type='setpoint')
+    rig.step(5)
+    rig.pub_stop.publish(Empty())
+    rig.wait_event('disturbance', type='stop')
+    rig.step(6)
+    rig.pub_displacement.publish(Vector3(x=0.1 * SCALES.X0, y=-0.2 * SCALES.X0))
+    rig.wait_event('disturbance', type='displacement')
+    rig.step(4)
+    assert rig.set_parameters(D=0.05, law='IV')[0].successful
+    rig.wait_event('disturbance', type='parameters')
+    rig.step(6)
+    assert rig.call(rig.srv_reset, Trigger.Request()).success
+    rig.step(3)
+    return rig
+
+
+def finish(rig):
+    """Destroy the rig (finalizes its recording)."""
+    rig.destroy()
+
+
+def test_a_lockstep_session_resimulates_within_1e9(make_rig, tmp_path):
+    path = tmp_path / 'lockstep.mcap'
+    finish(lockstep_session(make_rig, path))
+    report = resimulate(path)
+    assert report.ok, str(report)
+    # Every sample was compared at its exact tick tau, every input matched its event.
+    assert report.samples > 30 and report.samples_on_grid == report.samples
+    assert report.inputs_recorded == report.inputs_matched == 4
+    # (The parameter client sets D and law one at a time: one or two changes.)
+    assert report.actions.pop('parameters') in (1, 2)
+    assert report.actions == {'impulse': 1, 'setpoint': 1, 'stop': 1, 'displacement': 1,
+                              'reset': 1}
+    assert set(report.deviations) == {f'/rig/{n}' for n in (
+        'xi1', 'xi2', 'xi1_dot', 'xi2_dot', 'contact_force', 'drive', 'drive_velocity')}
+    assert all(d.count == report.samples for d in report.deviations.values())
+    assert report.max_deviation <= TOLERANCE
+    assert report.events.ok_kinds and report.events.matched == report.events.recorded > 6
+    assert report.events.max_dtau <= TOLERANCE and report.events.max_dstate <= TOLERANCE
+    assert 'OK' in str(report) and '/rig/contact_force' in str(report)
+
+
+def test_a_free_running_session_resimulates_within_1e9(make_rig, tmp_path):
+    path = tmp_path / 'free.mcap'
+    rig = make_rig(units='si', start_paused=False, tick_rate=200.0, record=True,
+                   record_path=str(path))
+    rig.spin_for(0.2)
+    rig.pub_impulse.publish(Vector3(x=0.0, y=0.4 * TO_SI_VELOCITY))
+    rig.wait_event('disturbance', type='impulse')
+    rig.spin_for(0.2)
+    rig.pub_setpoint.publish(Float64(data=0.2 * TO_SI_VELOCITY))
+    rig.wait_event('disturbance', type='setpoint')
+    rig.pub_stop.publish(Empty())
+    rig.wait_event('disturbance', type='stop')
+    rig.spin_for(0.3)
+    rig.pause(True)
+    finish(rig)
+    report = resimulate(path)
+    assert report.ok, str(report)
+    assert report.samples > 50 and report.samples_on_grid == report.samples
+    assert report.inputs_matched == report.inputs_recorded == 3
+
+
+def copy_session(source, target, parameters=None, keep=lambda m: True):
+    """Rewrite a session with other parameters, or without the raw messages keep() refuses."""
+    with SessionReader(source) as reader:
+        metadata = {k: v for k, v in reader.session.items()
+                    if k not in ('format_version', 'package_version', 'start_time')}
+        metadata['parameters'] = {**reader.parameters, **(parameters or {})}
+        with SessionWriter(target, metadata) as writer:
+            for c in reader.channels:
+                writer.add_channel(c.topic, c.schema_name, c.metadata['offered_qos_profiles'])
+            for m in reader.messages(raw=True):
+                if keep(m):
+                    writer.write_serialized(m.topic, m.message, m.log_time, m.publish_time)
+
+
+def event_of(m):
+    """Decode a raw /rig/events message, or None for another topic."""
+    if m.topic != '/rig/events':
+        return None
+    return json.loads(deserialize_message(m.message, String).data)
+
+
+def test_a_tampered_session_does_not_resimulate(make_rig, tmp_path):
+    path = tmp_path / 'session.mcap'
+    finish(lockstep_session(make_rig, path))
+    assert resimulate(path).ok
+
+    # A different damping: the trajectory differs from the recorded one.
+    wrong_d = tmp_path / 'wrong_d.mcap'
+    copy_session(path, wrong_d, parameters={'D': 0.011})
+    report = resimulate(wrong_d)
+    assert not report.ok and report.max_deviation > 1e-6
+    # The stop left out (its input message and its events): the re-simulation slides on.
+
+    def not_the_stop(m):
+        event = event_of(m) or {}
+        return m.topic != '/rig/disturbance/stop' and event.get('type') != 'stop'
+
+    no_stop = tmp_path / 'no_stop.mcap'
+    copy_session(path, no_stop, keep=not_the_stop)
+    report = resimulate(no_stop)
+    assert not report.ok and report.max_deviation > 1e-6
+    # The input message kept but its event dropped: the input matches nothing.
+    no_event = tmp_path / 'no_event.mcap'
+    copy_session(path, no_event, keep=lambda m: (event_of(m) or {}).get('type') != 'impulse')
+    report = resimulate(no_event)
+    assert not report.ok and report.inputs_matched == report.inputs_recorded - 1
+
+
+def test_a_recording_started_late_is_compared_from_the_first_reset(make_rig, tmp_path):
+    path = tmp_path / 'late.mcap'
+    rig = make_rig(units='dimensionless', record_path=str(path))
+    rig.step(3)
+    rig.pub_stop.publish(Empty())
+    rig.wait_event('disturbance', type='stop')
+    rig.step(2)
+    assert rig.call(rig.srv_record, SetBool.Request(data=True)).success
+    rig.step(3)     # state unknown to the file: not comparable
+    assert rig.call(rig.srv_reset, Trigger.Request()).success
+    rig.step(4)
+    rig.pub_impulse.publish(Vector3(x=0.0, y=0.3))
+    rig.wait_event('disturbance', type='impulse')
+    rig.step(3)
+    assert rig.call(rig.srv_record, SetBool.Request(data=False)).success
+    report = resimulate(path)
+    assert report.ok, str(report)
+    assert report.samples_skipped >= 3 and report.samples >= 8
+    assert any('not at 0' in note for note in report.notes)
+
+
+def test_a_batch_session_is_read_by_the_same_tools(tmp_path):
+    from stickslip_ros.batch_session import write_session
+    from stickslip_ros.mcap_io import info, load_session
+    params = Parameters.paper(law='II')
+    run = simulate(params, 120.0, dt=0.1, disturbances=[
+        Stop(tau=37.3), Impulse(tau=80.125, d_xi1_dot=0.0, d_xi2_dot=0.3)])
+    path = tmp_path / 'batch.mcap'
+    write_session(path, run, units='si')
+    report = resimulate(path)
+    assert report.ok, str(report)
+    assert report.samples == len(run.samples.tau)
+    assert report.actions == {'stop': 1, 'impulse': 1}
+    # No tick grid in a batch file: compared within each stamp's 1 ns window.
+    assert report.samples_on_grid == 0
+    assert report.events.recorded == len(run.events)
+    session = load_session(path)
+    np.testing.assert_allclose(session['/rig/xi2'].fields['data'] / SCALES.X0,
+                               run.samples.xi2, rtol=0, atol=1e-12)
+    assert 'law' in info(path)
+
+
+def test_resim_of_a_file_without_a_rig_is_a_one_line_error(tmp_path, capsys):
+    path = tmp_path / 'plain.mcap'
+    with SessionWriter(path) as writer:       # a ROS 2 bag, but no parameters record
+        writer.write('/chatter', Float64(data=1.0), 1, 1)
+    with pytest.raises(SessionError, match='no recorded parameters'):
+        resimulate(path)
+    assert resim_main([str(path)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and 'Traceback' not in err
+
+
+def test_resim_main_prints_the_table(make_rig, tmp_path, capsys):
+    path = tmp_path / 'session.mcap'
+    rig = make_rig(record=True, record_path=str(path))
+    rig.step(3)
+    finish(rig)
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        assert resim_main([str(path)]) == 0
+    out = capsys.readouterr().out
+    assert 'result: OK' in out and '/rig/xi1 ' in out
