@@ -13,7 +13,6 @@ import math
 from mpmath import mp, mpf
 from oracles import scenarios as sc
 from oracles.high_precision import MissedSwitch, recompute
-from oracles.scipy_reference import simulate_reference
 import pytest
 from stickslip_ros.integrator import simulate
 
@@ -83,12 +82,22 @@ def test_recomputation_is_converged():
         assert max(abs(x - y) for x, y in zip(a.taus, b.taus)) < mpf(10) ** -30
 
 
-def test_recomputation_rejects_a_skipped_switch():
-    """Drop a stick phase from a valid event list: the exact chain must notice."""
-    scenario = sc.FIG6['II']
-    ref = simulate_reference(scenario.params, scenario.tau_end, dt=1.0,
-                             stop_at_drive_velocity=scenario.stop_at_drive_velocity)
-    i = next(k for k, e in enumerate(ref.events) if e.kind == 'stick' and k > 5)
-    broken = ref.events[:i] + ref.events[i + 2:]     # skip one stick and its breakaway
-    with pytest.raises((MissedSwitch, AssertionError, ValueError)):
-        recompute(scenario.params, broken, disturbance_taus=scenario.exact_disturbance_taus())
+@pytest.mark.parametrize('step', [0.25, 2.0])
+def test_recomputation_rejects_a_skipped_switch(step):
+    """
+    Drop the shortest stick phase from a valid event list: the exact chain must notice.
+
+    With step 2.0 the skipped dip of xi2' below 0 lies inside one grid step, so only the
+    search for a minimum between grid points can see it.
+    """
+    scenario = sc.FIG6['III']
+    events = _core(scenario).events
+    sticks = [(b.tau - a.tau, i) for i, (a, b) in enumerate(zip(events, events[1:]))
+              if a.kind == 'stick' and b.kind == 'slip_forward' and i > 5]
+    _, i = min(sticks)
+    broken = events[:i] + events[i + 2:]             # skip one stick and its breakaway
+    recompute(scenario.params, events, step=step,
+              disturbance_taus=scenario.exact_disturbance_taus())
+    with pytest.raises(MissedSwitch):
+        recompute(scenario.params, broken, step=step,
+                  disturbance_taus=scenario.exact_disturbance_taus())

@@ -70,6 +70,26 @@ def test_event_sequence_and_times_agree_with_scipy(scenario):
         assert np.max(np.abs(diff[far])) < TOL_SAMPLES, f'{a} - {b}'
 
 
+def test_section7_event_sequence_agrees_with_scipy():
+    """
+    Section 7, law IV, 2400 pi: the sequences agree, the times to 1e-6.
+
+    Positions reach 3e4, so scipy at rtol 1e-10 is only good to ~1e-8 late in the run
+    (measured against the 40-digit values: 6e-9 here, 6e-8 for law II, 7e-7 for law III).
+    The events within 1e-9 of the end are left out: the drive stops at the last instant.
+    """
+    scenario = sc.section7('IV')
+    core = simulate(scenario.params, scenario.tau_end, dt=10.0)
+    ref = simulate_reference(scenario.params, scenario.tau_end, dt=10.0, rtol=1e-10,
+                             atol=1e-12)
+    inside = scenario.tau_end - 1e-9
+    got = [e for e in core.events if e.tau < inside]
+    want = [e for e in ref.events if e.tau < inside]
+    assert [e.kind for e in got] == [e.kind for e in want]
+    assert len(got) > 150
+    assert max(abs(a.tau - b.tau) for a, b in zip(got, want)) < 1e-6
+
+
 def test_scipy_reference_agrees_with_exact_recomputation():
     """The reference itself is right: its switching times converge to the 40-digit values."""
     scenario = sc.FIG6['II']

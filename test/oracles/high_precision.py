@@ -31,7 +31,13 @@ SIGN_SAMPLES = 16
 
 
 class MissedSwitch(AssertionError):
-    """The exact solution switches before the event the run under test reported."""
+    """
+    The exact solution switches before the event the run under test reported.
+
+    ``partial`` holds the recomputed times of the events before it.
+    """
+
+    partial = None
 
 
 @dataclass
@@ -73,6 +79,7 @@ class Chain:
             self.eta_s = mpf(0)
         self._M = {}
         self._P = {}
+        self.eps_guard = mpf(10) ** (-mp.dps + 12)
 
     def matrix(self, mode, drive_on):
         """Augmented system matrix M for one mode (list of 9 rows)."""
@@ -167,14 +174,31 @@ class Chain:
             return c, mpf(1) if kind == 'force+1' else mpf(-1)
         raise ValueError(kind)
 
-    def guard_ok(self, z, mode):
-        """Return whether the current mode is (strictly) admissible at z."""
-        if mode == FORWARD:
-            return z[3] > 0
-        if mode == BACKWARD:
-            return z[3] < 0
-        F = self.passive_force(z)
-        return F > -1 and (not self.bidirectional or F < 1)
+    def guards(self, mode, drive_on):
+        """
+        Return the admissibility functions of a mode as (c, c0, cM) over the augmented state.
+
+        g = c . z + c0 is positive while the mode is admissible and g' = cM . z: xi2' (signed
+        by the sliding direction) while sliding, F + 1 (and 1 - F when bidirectional) while
+        sticking.
+        """
+        key = ('guards', mode, drive_on)
+        if key in self._M:
+            return self._M[key]
+        if mode == STICK:
+            c, c0 = self.guard('force+1')
+            out = [(c, c0)]
+            if self.bidirectional:
+                c, c0 = self.guard('force-1')
+                out.append(([-x for x in c], -c0))
+        else:
+            c, c0 = self.guard('velocity')
+            out = [([mode * x for x in c], c0)]
+        M = self.matrix(mode, drive_on)
+        result = [(c, c0, [mpmath.fsum(c[i] * M[i][j] for i in range(9)) for j in range(9)])
+                  for c, c0 in out]
+        self._M[key] = result
+        return result
 
 
 def recompute(p, events, dps=40, step=0.25, disturbance_taus=None, check=True,
@@ -197,36 +221,41 @@ def recompute(p, events, dps=40, step=0.25, disturbance_taus=None, check=True,
         prev_reported = 0.0
         i_dist = 0
         taus, kinds, states = [], [], []
-        for e in events:
-            reported = float(e.tau)
-            if e.kind in SKIPPED_KINDS:
-                continue
-            if e.kind in FIXED_TIME_KINDS or e.kind == 'disturbance':
-                if e.kind == 'disturbance':
-                    if disturbance_taus is not None:
-                        t_ev = mpf(disturbance_taus[i_dist])
+        try:
+            for e in events:
+                reported = float(e.tau)
+                if e.kind in SKIPPED_KINDS:
+                    continue
+                if e.kind in FIXED_TIME_KINDS or e.kind == 'disturbance':
+                    if e.kind == 'disturbance':
+                        if disturbance_taus is not None:
+                            t_ev = mpf(disturbance_taus[i_dist])
+                        else:
+                            t_ev = mpf(reported)
+                        i_dist += 1
                     else:
-                        t_ev = mpf(reported)
-                    i_dist += 1
+                        t_ev = chain.tau_s
+                    z = _advance_to(chain, z, t, t_ev, mode, drive_on, check)
+                    t = t_ev
+                    if e.kind in FIXED_TIME_KINDS:
+                        drive_on = False
+                    else:
+                        z = _apply_disturbance(z, e.info)
+                elif abs(reported - prev_reported) <= same_tau and taus:
+                    pass                          # instantaneous consequence of the previous event
                 else:
-                    t_ev = chain.tau_s
-                z = _advance_to(chain, z, t, t_ev, mode, drive_on, check)
-                t = t_ev
-                if e.kind in FIXED_TIME_KINDS:
-                    drive_on = False
-                else:
-                    z = _apply_disturbance(z, e.info)
-            elif abs(reported - prev_reported) <= same_tau and taus:
-                pass                          # instantaneous consequence of the previous event
-            else:
-                t, z = _locate(chain, z, t, reported, mode, drive_on, e, check)
-            mode = _mode_after(e, mode)
-            if mode == STICK or e.mode_before == STICK:
-                z[3] = mpf(0)                 # exactly at rest at a stick boundary
-            prev_reported = reported
-            taus.append(+t)
-            kinds.append(e.kind)
-            states.append(list(z))
+                    t, z = _locate(chain, z, t, reported, mode, drive_on, e, check)
+                mode = _mode_after(e, mode)
+                if mode == STICK or e.mode_before == STICK:
+                    z[3] = mpf(0)                 # exactly at rest at a stick boundary
+                prev_reported = reported
+                taus.append(+t)
+                kinds.append(e.kind)
+                states.append(list(z))
+        except MissedSwitch as exc:
+            # Keep what was verified: the exact times up to the event before the miss.
+            exc.partial = HPResult(taus, kinds, states)
+            raise
         return HPResult(taus, kinds, states)
 
 
@@ -254,16 +283,48 @@ def _apply_disturbance(z, info):
 
 
 def _step_grid(chain, z, t, t_target, mode, drive_on, check):
-    """Step on the grid t + k h while it stays <= t_target; check the mode stays admissible."""
+    """
+    Step on the grid t + k h while it stays <= t_target; check the mode stays admissible.
+
+    Each admissibility function g must stay positive at the grid points, and wherever g' turns
+    from negative to positive inside a step, at the local minimum found there too: a double
+    crossing or a touch between two grid points cannot pass unseen (the step h is far below
+    the half-periods of the system, so g has at most one minimum per step).
+    """
     P = chain.propagator(mode, drive_on)
+    guards = chain.guards(mode, drive_on) if check else []
     n = int(mpmath.floor((t_target - t) / chain.h))
+    slopes = [mpmath.fdot(cM, z) for _, _, cM in guards]
     for _ in range(max(n, 0)):
+        z_prev = z
         z = [mpmath.fdot(row, z) for row in P]
         t = t + chain.h
-        if check and not chain.guard_ok(z, mode):
-            raise MissedSwitch(f'mode {mode} no longer admissible at tau={float(t):.12g} '
-                               f'(before the reported switch at {float(t_target):.12g})')
+        for k, (c, c0, cM) in enumerate(guards):
+            g = mpmath.fdot(c, z) + c0
+            slope = mpmath.fdot(cM, z)
+            if g <= 0:
+                raise MissedSwitch(f'mode {mode} no longer admissible at tau={float(t):.12g} '
+                                   f'(before the reported switch at {float(t_target):.12g})')
+            if slopes[k] < 0 < slope:
+                g_min, s_min = _local_minimum(chain, z_prev, mode, drive_on, c, c0, cM)
+                # A phase that starts on its boundary with zero slope (breakaway with rho = 1)
+                # has its minimum at the start, g = 0 to working precision: not a crossing.
+                if g_min < -chain.eps_guard:
+                    raise MissedSwitch(
+                        f'mode {mode} inadmissible inside a grid step, near '
+                        f'tau={float(t - chain.h + s_min):.12g} (double crossing or touch '
+                        f'before the reported switch at {float(t_target):.12g})')
+            slopes[k] = slope
     return z, t
+
+
+def _local_minimum(chain, z, mode, drive_on, c, c0, cM):
+    """Return (g, s) at the minimum of g = c . z(s) + c0 for s in (0, h), g'(0) < 0 < g'(h)."""
+    w = chain.taylor(z, mode, drive_on, chain.h)
+    gc = [mpmath.fdot(c, wk) for wk in w]
+    dc = [k * x for k, x in enumerate(gc)][1:]
+    s_min = mpmath.findroot(lambda s: _horner(dc, s), (mpf(0), chain.h), solver='anderson')
+    return _horner(gc, s_min) + c0, s_min
 
 
 def _advance_to(chain, z, t, t_ev, mode, drive_on, check):
