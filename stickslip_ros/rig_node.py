@@ -25,6 +25,7 @@ Inputs (topics, services, parameter changes) are queued by the executor
 thread and applied at the next tick boundary, in order of arrival.
 """
 
+import argparse
 import collections
 import datetime
 import json
@@ -47,6 +48,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
+from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty, Float64, String
@@ -817,15 +819,37 @@ def _format(value):
     return str(value)
 
 
+def parse_arguments(args=None):
+    """
+    Parse the node's own (non-ROS) command line flags.
+
+    ``--record [PATH]`` switches recording on from the start (the ``record`` parameter),
+    optionally to PATH (``record_path``).  Returns the parameter overrides.
+    """
+    argv = remove_ros_args(sys.argv if args is None else args)[1:]
+    parser = argparse.ArgumentParser(prog='rig', description='The stickslip_ros rig node.')
+    parser.add_argument('--record', nargs='?', const='', default=None, metavar='PATH',
+                        help='record the session to MCAP (default path '
+                             'sessions/<UTC timestamp>.mcap)')
+    options = parser.parse_args(argv)
+    overrides = []
+    if options.record is not None:
+        overrides.append(Parameter('record', value=True))
+        if options.record:
+            overrides.append(Parameter('record_path', value=options.record))
+    return overrides
+
+
 def main(args=None):
     """Run the rig node until SIGINT or SIGTERM (both finalize a recording)."""
+    overrides = parse_arguments(args)
     # The tick thread must get the interpreter promptly when its sleep ends, also while the
     # executor thread runs Python; the default switch interval is 5 ms.
     sys.setswitchinterval(0.0002)
     rclpy.init(args=args)
     node = None
     try:
-        node = RigNode()
+        node = RigNode(parameter_overrides=overrides)
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

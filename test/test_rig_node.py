@@ -441,3 +441,13 @@ def test_qos_can_be_overridden_by_parameters(make_rig):
     assert events.qos_profile.reliability == ReliabilityPolicy.RELIABLE   # the default
     assert rig.rig._joint_pub.qos_profile.depth == 3
     assert rig.rig._events_pub.qos_profile.depth == 10
+
+
+def test_the_record_flag_of_the_run_command():
+    from stickslip_ros.rig_node import parse_arguments
+    assert parse_arguments(['rig', '--ros-args', '-p', 'tick_rate:=100.0']) == []
+    flag = parse_arguments(['rig', '--ros-args', '-p', 'u:=0.1', '--', '--record'])
+    assert [(p.name, p.value) for p in flag] == [('record', True)]
+    path = parse_arguments(['rig', '--record', 'sessions/run.mcap'])
+    assert [(p.name, p.value) for p in path] == [('record', True),
+                                                 ('record_path', 'sessions/run.mcap')]
