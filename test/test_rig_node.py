@@ -451,3 +451,15 @@ def test_the_record_flag_of_the_run_command():
     path = parse_arguments(['rig', '--record', 'sessions/run.mcap'])
     assert [(p.name, p.value) for p in path] == [('record', True),
                                                  ('record_path', 'sessions/run.mcap')]
+
+
+def test_tick_rate_and_real_time_factor_change_the_tick_not_the_trajectory(make_rig):
+    rig = make_rig()
+    tau = rig.step(2)                                   # 2 x tau 2 at 50 Hz
+    assert rig.set_parameters(tick_rate=100.0)[0].successful
+    assert rig.step() == pytest.approx(tau + 1.0)       # omega0 / tick_rate
+    assert rig.set_parameters(real_time_factor=0.5)[0].successful
+    assert rig.step() == pytest.approx(tau + 1.5)       # omega0 * 0.5 / tick_rate
+    run = simulate(PAPER, 5.5, dt=5.5)
+    np.testing.assert_allclose(state_of(rig.joint_at(ns(tau + 1.5))),
+                               samples_state(run.samples, 1), rtol=0, atol=1e-9)
