@@ -117,6 +117,7 @@ def _eta0_scan(progress):
         findings[law] = [v / math.pi for v, c in zip(values, sweep.n_cycles) if c > 0]
     lines.append('')
     coulomb = findings['I']
+    summary = ''
     if coulomb:
         lines.append(
             f'Paper: "Except Coulomb\'s law (case I), stick-slip can be induced in all other '
@@ -125,14 +126,19 @@ def _eta0_scan(progress):
             f'Coulomb\'s law too at eta0\' = {", ".join(f"{v:g}" for v in coulomb)} pi. The '
             f'mechanism is that of Fig. 11: after the stop the damped vibration (decay rate '
             f'0.0065 per unit tau for law I) has not died out when the falling drive velocity '
-            f"drops below its amplitude; what matters is the time to the stop, eta0'/|a| "
-            f"(157 for Fig. 11, and for eta0' = 0.05 pi here). The paper's statements on laws "
+            f'drops below its amplitude. For R_S = R_D no force scale is left in the disturbed '
+            f"motion: it is homogeneous in (eta0', a) at fixed eta0'/|a|, and Fig. 11 "
+            f"(a = -0.01, eta0' = 0.5 pi) is exactly the case a = -0.001, eta0' = 0.05 pi "
+            f'with velocities and F + 1 ten times larger (checked to 1e-9 in '
+            f"test/test_scenarios.py). The paper's statements on laws "
             f"II (stick-slip vanishes for larger eta0') and IV (stick-slip at 0.08 pi, none at "
             f'0.15 pi) are reproduced.')
+        summary = ('Not reproduced: section 6\'s "except Coulomb\'s law" for low drive '
+                   'velocities of the sudden disturbance (see below).')
     else:
         lines.append("Coulomb's law shows no stick-slip cycle at any of these eta0' "
                      '(section 6 reproduced).')
-    return '\n'.join(lines)
+    return '\n'.join(lines), summary
 
 
 def _stability_summary():
@@ -174,10 +180,12 @@ def cmd_figures(args):
                     write_session(os.path.join(out, f'{r.stem}.mcap'), r.run,
                                   metadata={'scenario': scenario.name, 'case': r.case.key})
         extra = [_stability_summary()]
+        summary = ''
         if not args.scenarios:
-            extra.append(_eta0_scan(step))
+            text, summary = _eta0_scan(step)
+            extra.append(text)
     report = report_markdown(results, images=[os.path.basename(p) for p in images],
-                             extra='\n\n'.join(extra))
+                             extra='\n\n'.join(extra), summary=summary)
     path = os.path.join(out, 'report.md')
     with open(path, 'w', encoding='utf-8') as f:
         f.write(report)
@@ -186,7 +194,8 @@ def cmd_figures(args):
     print(_table(rows))
     agree = sum(r['agree'] is True for r in rows)
     judged = sum(r['agree'] is not None for r in rows)
-    print(f'agreement with the paper: {agree} of {judged} outcomes')
+    print(f'agreement with the paper: {agree} of {judged} outcomes' + (
+        f'; {summary}' if summary else ''))
     print(f'wrote {path} and {len(images)} PNGs')
     return 0
 

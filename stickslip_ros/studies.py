@@ -316,7 +316,7 @@ def report_rows(results):
 
 
 def report_markdown(results, images=(), title='Paper studies: stick-slip of decelerative sliding',
-                    extra=''):
+                    extra='', summary=''):
     """Return the report: agreement table, same-count checks, rules and notes, images."""
     lines = [f'# {title}', '']
     rows = report_rows(results)
@@ -325,7 +325,7 @@ def report_markdown(results, images=(), title='Paper studies: stick-slip of dece
     checks = [(res, c) for res in results for c in res.group_checks]
     lines += [f'Agreement with the paper: **{n_agree} of {n_judged}** outcomes'
               + (f', {sum(c.agrees for _, c in checks)} of {len(checks)} same-count checks'
-                 if checks else '') + '.', '']
+                 if checks else '') + '.' + (f' {summary}' if summary else ''), '']
     lines += ['| Fig. | case | law | stick phases before the stop | stick-slip cycles | '
               'first stick - stop (tau) | paper | ours | agree | note |',
               '|---|---|---|---|---|---|---|---|---|---|']

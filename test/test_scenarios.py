@@ -296,6 +296,24 @@ def test_fig11_large_deceleration_removes_the_coulomb_exception(results):
     assert b.stats.outcome == 'sliding'
 
 
+def test_fig11_is_the_slow_drive_scaled_so_coulomb_stick_slips_at_low_eta0_too():
+    # Not the paper's reading, and reported as such: for R_S = R_D (law I) no force scale is
+    # left in the disturbed motion, which is homogeneous in (eta0', a) at fixed eta0'/|a|.
+    # Fig. 11 (a = -0.01, eta0' = 0.5 pi) is the paper's drive a = -0.001 with eta0' =
+    # 0.05 pi, velocities and F + 1 ten times larger, so section 6's "except Coulomb's law"
+    # cannot hold at low eta0'.
+    from stickslip_ros.integrator import simulate
+    fig11 = simulate(Parameters.paper(law='I', a=-0.01, v=3 * PI), 300 * PI + 60, dt=0.5,
+                     disturbances=[Stop(drive_velocity=0.5 * PI)])
+    slow = simulate(Parameters.paper(law='I'), 300 * PI + 60, dt=0.5,
+                    disturbances=[Stop(drive_velocity=0.05 * PI)])
+    np.testing.assert_allclose(fig11.samples.xi2_dot, 10 * slow.samples.xi2_dot, atol=1e-9)
+    np.testing.assert_allclose(fig11.samples.contact_force + 1,
+                               10 * (slow.samples.contact_force + 1), atol=1e-9)
+    s = classify(slow.events, slow.params, 0.0, 0.05)
+    assert s.outcome == 'stick_slip' and s.n_cycles >= 3
+
+
 def test_fig12_one_mass_stick_slip_and_constant_passive_force_after_the_stop(results):
     one = by_law(results['fig12_one_mass'])['I']
     two = by_law(results['fig09_10_permanent'])['I']
