@@ -22,12 +22,15 @@ on ~/disturbance/impulse.  Figures:
 
 * achieved tick rate, fraction of ticks on time, overruns: differences of the
   node's cumulative counters between the start and the end of the window;
-* tick period p50/p99 and worst lateness: the node's 1 s windows (the p99
-  printed is the worst window's, an upper bound of the p99 over the run);
+* tick period p50/p99 and worst lateness: the node's 1 s windows (the worst
+  window's p99 bounds the p99 over the window from above) and the node's
+  histogram of every period since its start;
 * CPU % of the rig process (utime + stime from /proc over the window);
 * disturbance latency: wall time from publishing the impulse here to
-  receiving the first ~/xi2_dot sample that shows it, here; this round trip
-  includes both DDS hops, so it bounds the latency to the effect from above.
+  receiving the first ~/xi2_dot sample that shows it, here (a round trip with
+  both DDS hops), and from publishing it to the deadline of the tick that
+  applied it, from the stamps (sim time = wall time - C on the node's
+  schedule; C is bounded by the fastest delivery seen).
 
   python bench/bench_rig.py [--tick-rate 1000] [--duration 20] [--subscribe-all]
 """
@@ -253,6 +256,9 @@ def main():
     print(f'  tick period p50        {statistics.median(p50s):9.3f} ms (median of windows)')
     print(f'  tick period p99        {max(p99s):9.3f} ms (worst window; median window '
           f'{statistics.median(p99s):.3f} ms)')
+    print(f'  tick period p99, run   {f(last_diag, "total_tick_period_p99_ms"):9.3f} ms '
+          f'(node histogram since its start, warm-up included; p50 '
+          f'{f(last_diag, "total_tick_period_p50_ms"):.3f} ms)')
     print(f'  worst lateness         {max(late):9.3f} ms')
     print(f'  rig CPU                {100 * (cpu1 - cpu0) / (wall1 - wall0):9.1f} % of one core')
     if latencies:
