@@ -72,8 +72,16 @@ def test_figures_quick_writes_report_with_a_row_per_law_and_valid_pngs(figures):
         assert_png(png)
 
 
-def test_run_writes_session_npz_and_plots(tmp_path):
-    assert run_cli('run', 'fig7', '--out', str(tmp_path), '@np') == 0
+@pytest.fixture(scope='module')
+def fig7(tmp_path_factory):
+    """`stickslip run fig7` into a temporary folder."""
+    out = tmp_path_factory.mktemp('fig7')
+    assert run_cli('run', 'fig7', '--out', str(out), '@np') == 0
+    return out
+
+
+def test_run_writes_session_npz_and_plots(fig7):
+    tmp_path = fig7
     stem = tmp_path / 'fig07_law_iv_low_velocity_IV'
     for quantity in ('xi2_dot', 'contact_force'):
         assert_png(tmp_path / f'fig07_law_iv_low_velocity_{quantity}.png')
@@ -109,7 +117,7 @@ def test_run_restricts_laws(tmp_path):
     assert not list(tmp_path.glob('*.mcap'))
 
 
-def test_batch_session_matches_the_live_rig_node(tmp_path):
+def test_batch_session_matches_the_live_rig_node(tmp_path, fig7):
     # the same topics, types, frame ids and joint names as a recording of the node
     rig_node = pytest.importorskip('stickslip_ros.rig_node')
     import rclpy
@@ -131,8 +139,7 @@ def test_batch_session_matches_the_live_rig_node(tmp_path):
             node.destroy_node()
     finally:
         context.try_shutdown()
-    assert run_cli('run', 'fig07_law_iv_low_velocity', '--out', str(tmp_path), '@np') == 0
-    batch_path = str(tmp_path / 'fig07_law_iv_low_velocity_IV.mcap')
+    batch_path = str(fig7 / 'fig07_law_iv_low_velocity_IV.mcap')
     with SessionReader(live_path) as live, SessionReader(batch_path) as batch:
         live_channels = {c.topic: c for c in live.channels}
         batch_channels = {c.topic: c for c in batch.channels}
@@ -209,10 +216,8 @@ def test_sweep_marks_impossible_points_invalid(tmp_path):
     assert [r['outcome'] != 'invalid' for r in rows] == [True, False]
 
 
-def test_info_prints_the_session_summary(tmp_path, capsys):
-    assert run_cli('run', 'fig07_law_iv_low_velocity', '--out', str(tmp_path), '@np') == 0
-    capsys.readouterr()
-    assert run_cli('info', str(tmp_path / 'fig07_law_iv_low_velocity_IV.mcap')) == 0
+def test_info_prints_the_session_summary(fig7, capsys):
+    assert run_cli('info', str(fig7 / 'fig07_law_iv_low_velocity_IV.mcap')) == 0
     out = capsys.readouterr().out
     assert '/rig/joint_states' in out and 'sensor_msgs/msg/JointState' in out
     assert 'finalized' in out
