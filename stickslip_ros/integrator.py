@@ -44,6 +44,33 @@ def _two_sum(a, b):
     return s, (a - (s - bb)) + (b - bb)
 
 
+# 2 pi in three parts (Cody-Waite): k * C1 and k * C2 are exact for every k that occurs.
+_TWO_PI_1, _TWO_PI_2, _TWO_PI_3 = 6.283185303211212, 3.968374073792802e-09, 2.4492935982947064e-16
+
+
+def _two_product(a, b):
+    """Return p, e with p + e == a * b exactly (Veltkamp split, no fma needed)."""
+    p = a * b
+    c = 134217729.0 * a
+    ah = c - (c - a)
+    al = a - ah
+    c = 134217729.0 * b
+    bh = c - (c - b)
+    bl = b - bh
+    return p, ((ah * bh - p) + ah * bl + al * bh) + al * bl
+
+
+def phase_angle(alpha, pair):
+    """Return alpha * (hi + lo) reduced to about [-pi, pi], accurate to a few ulp of pi.
+
+    At tau ~ 7500 the plain product alpha * tau is off by 1e-12 rad; reduced first, the
+    harmonic keeps its phase to 1e-16 however long the run.
+    """
+    p, e = _two_product(alpha, pair[0])
+    k = round(p / (_TWO_PI_1 + _TWO_PI_2))
+    return (((p - k * _TWO_PI_1) - k * _TWO_PI_2) - k * _TWO_PI_3) + (e + alpha * pair[1])
+
+
 def _add(pair, x):
     """(hi, lo) + x as a normalised pair."""
     hi, lo = _two_sum(pair[0], x)
@@ -409,7 +436,7 @@ class HybridIntegrator:
 
     def _build_new(self, mode, x):
         system = self._system(mode)
-        theta0 = self._params.alpha * self._tau0[0] + self._params.alpha * self._tau0[1]
+        theta0 = phase_angle(self._params.alpha, self._tau0)
         eta, eta_dot = self._drive.coefficients(theta0, x[X_ETA])
         if system.n == 4:
             x0 = x[:4]

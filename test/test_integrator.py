@@ -295,3 +295,17 @@ def test_undamped_resonance_is_integrated():
     assert run.stick_events
     assert run.energy.relative_residual < 1e-8
     assert np.all(np.isfinite(run.samples.xi2_dot))
+
+
+def test_harmonic_phase_angle_is_reduced_exactly():
+    import mpmath as mp
+    from stickslip_ros.integrator import phase_angle
+    mp.mp.dps = 40
+    rng = np.random.default_rng(1)
+    worst = 0.0
+    for hi, lo, alpha in zip(rng.uniform(0, 1e4, 300), rng.uniform(-1e-12, 1e-12, 300),
+                             rng.uniform(0, 3, 300)):
+        exact = (mp.mpf(alpha) * (mp.mpf(hi) + mp.mpf(lo))) % (2 * mp.pi)
+        d = abs(exact - mp.mpf(phase_angle(alpha, (hi, lo))) % (2 * mp.pi))
+        worst = max(worst, float(min(d, 2 * mp.pi - d)))
+    assert worst < 1e-14      # the plain product alpha * tau is off by up to ~1e-12
