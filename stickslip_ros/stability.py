@@ -7,7 +7,7 @@ the small when every root of its characteristic equation has a negative real par
 """
 
 import numpy as np
-from scipy.optimize import brentq
+from scipy.optimize import brentq, minimize_scalar
 
 from .model import Parameters
 from .phase import ModeSystem, SLIP_FORWARD
@@ -41,9 +41,11 @@ def is_stable(params):
 
 def critical_damping(D_star, params=None, D_max=10.0):
     """
-    Return the internal damping D at which the trivial solution turns stable for a given D*.
+    Return the smallest internal damping D at which the trivial solution turns stable.
 
-    Returns 0.0 when it is stable already at D = 0 (D* <= 0 for the two-mass system).
+    Returns 0.0 when it is stable already at D = 0 (D* <= 0 for the two-mass system).  The
+    growth rate is not monotone in D (it has a minimum and rises again for large D, where the
+    damper locks the masses together), so the root is bracketed at that minimum.
     """
     base = (params or Parameters()).replace(law='custom', D_star=float(D_star))
 
@@ -51,9 +53,12 @@ def critical_damping(D_star, params=None, D_max=10.0):
         return growth_rate(base.replace(D=D))
     if rate(0.0) < 0.0:
         return 0.0
-    if rate(D_max) > 0.0:
-        raise ValueError(f'unstable for every D up to {D_max} at D* = {D_star}')
-    return brentq(rate, 0.0, D_max, xtol=1e-14)
+    best = minimize_scalar(rate, bounds=(0.0, D_max), method='bounded',
+                           options={'xatol': 1e-10})
+    if best.fun >= 0.0:
+        raise ValueError(f'unstable for every D up to {D_max} at D* = {D_star} '
+                         f'(least growth rate {best.fun:.3g} at D = {best.x:.3g})')
+    return brentq(rate, 0.0, best.x, xtol=1e-14)
 
 
 def stability_boundary(D_star_values, params=None):

@@ -1,5 +1,6 @@
 """Stability in the small of the sliding solution (sections 4, 5, 8)."""
 
+import numpy as np
 import pytest
 
 from stickslip_ros.model import Parameters
@@ -27,3 +28,14 @@ def test_law_III_turns_stable_near_00277():
     assert growth_rate(Parameters.paper(law='III').replace(D=D_crit - 1e-6)) > 0
     assert growth_rate(Parameters.paper(law='III').replace(D=D_crit + 1e-6)) < 0
     assert is_stable(Parameters.paper(law='III').replace(D=0.03))   # Fig. 13a
+
+
+def test_boundary_for_larger_slopes():
+    # The growth rate is not monotone in D; the boundary must still be the first zero.
+    from stickslip_ros.stability import stability_boundary
+    d_star = np.linspace(0.0, 0.1, 11)
+    boundary = stability_boundary(d_star)
+    assert np.all(np.diff(boundary) > 0)
+    for ds, D in zip(d_star[1:], boundary[1:]):
+        p = Parameters.paper(law='III').replace(D_star=ds)
+        assert growth_rate(p.replace(D=0.999 * D)) > 0 > growth_rate(p.replace(D=1.001 * D))
