@@ -17,8 +17,9 @@ contact force is F = xi2* - xi1 - 2 D xi1' (eq. (10)).
 Switching (section 3): slide -> stick when xi2' = 0, stick -> slide when F reaches -1
 (forward) or, in the bidirectional mode, +1 (backward).  In ``forward_only`` the paper's
 restriction holds: a stick whose passive force exceeds +1 is kept but reported as
-``inadmissible_stick``.  In ``bidirectional`` a slide that reaches xi2' = 0 with |F| > 1
-reverses at once.
+``inadmissible_stick`` (once per stick phase).  In ``bidirectional`` a slide that reaches
+xi2' = 0 with |F| > 1 reverses at once.  A kick that makes xi2' negative starts a backward
+slide under the sgn law in either mode; at its end F < -1 means an immediate forward slide.
 """
 
 from dataclasses import dataclass, field
