@@ -114,10 +114,14 @@ class Player:
         """
         stats = PlayStats()
         origin = first_log_time + self.start_ns
-        t0 = self._clock()
+        t0 = None
         for m in messages:
             if m.log_time < origin:
                 continue
+            if t0 is None:
+                # Anchored when the first message is at hand: reading it and filling the
+                # reorder window must not make every message late.
+                t0 = self._clock()
             if not self._ok():
                 stats.stopped = True
                 break
@@ -131,7 +135,7 @@ class Player:
                 stats.total_late_ns += late
             publish(m)
             stats.published += 1
-        stats.wall_ns = self._clock() - t0
+        stats.wall_ns = 0 if t0 is None else self._clock() - t0
         return stats
 
     def _wait_until(self, deadline):
