@@ -363,8 +363,9 @@ class HybridIntegrator:
                 self._move_to(max(s_target, self._s))
                 break
             if sample_at is not None and pos < sample_at.size:
-                local = (sample_at[pos:] - self._tau0[0]) - self._tau0[1]
-                k = int(np.searchsorted(local, s_end, side='left'))
+                # O(log n): the samples before this phase's end (which belong to the next)
+                window = sample_at[pos:]
+                k = int(np.searchsorted(window, _add(self._tau0, s_end)[0], side='left'))
                 if k:
                     parts.append(self._sample(sample_at[pos:pos + k]))
                     pos += k

@@ -142,13 +142,24 @@ class ModeSystem:
                 method == 'auto' and np.linalg.cond(V) < 1e8
                 and np.min(np.abs(lam - 1j * p.alpha)) > 1e-6)
             if self.modal:
-                self.Vinv = np.linalg.inv(V)
+                Vinv = np.linalg.inv(V)
                 self.harmonic_inverse = np.linalg.inv(1j * p.alpha * np.eye(self.n) - A)
-                self.CV = Cx @ V
+                # A is real: keep one eigenvalue of each conjugate pair with weight 2
+                # (Re(g e^ls) + Re(conj(g) e^conj(l)s) = 2 Re(g e^ls)): half the work.
+                sel = np.flatnonzero(lam.imag >= 0.0)
+                if np.count_nonzero(lam.imag > 0) != np.count_nonzero(lam.imag < 0):
+                    sel = np.arange(self.n)
+                weight = np.where(lam.imag[sel] > 0.0, 2.0, 1.0)
+                if sel.size == self.n:
+                    weight = np.ones(self.n)
+                self.modes = lam[sel]
+                self.Vinv_modes = Vinv[sel]
+                self.CV_modes = (Cx @ V)[:, sel] * weight
             omega_max = max(float(np.max(np.abs(lam))), p.alpha)
         else:
             self.lam = np.zeros(0, complex)
-            self.CV = np.zeros((N_OUT, 0), complex)
+            self.modes = self.lam
+            self.CV_modes = np.zeros((N_OUT, 0), complex)
             omega_max = p.alpha
         # Scan grid step: a fraction of the shortest period, so the chord bound is tight.
         self.grid_step = min(1.0, 0.5 / max(omega_max, 1e-3))
@@ -188,13 +199,13 @@ class ModeSystem:
                 P[:, 3] = W.real
                 P[:, 4] = W.imag
             phi0 = np.array([1.0, 0.0, 0.0, math.sin(theta0), math.cos(theta0)])
-            c = self.Vinv @ (np.asarray(x0, float) - P @ phi0)
+            c = self.Vinv_modes @ (np.asarray(x0, float) - P @ phi0)
             Q = self.Cx @ P + Dphi
-            Gamma = self.CV * c
+            Gamma = self.CV_modes * c
         else:
             Q = Dphi
-            Gamma = np.zeros((N_OUT, 0), complex)
-        return Phase(Q, Gamma, self.lam, theta0, self.alpha, self.G)
+            Gamma = self.CV_modes
+        return Phase(Q, Gamma, self.modes, theta0, self.alpha, self.G)
 
 
 class Phase:
@@ -279,15 +290,18 @@ class ScalarFunction:
         return g, dg
 
     def derivatives_at_zero(self, order):
-        """g^(j)(0) for j = 0..order."""
+        """Return g^(j)(0) for j = 0..order."""
+        q, terms = self._python()
+        poly = (q[0], q[1], 2.0 * q[2])
         out = []
-        phi0 = np.array([1.0, 0.0, 0.0, math.sin(self.theta0), math.cos(self.theta0)])
-        q = self.q.copy()
-        gl = self.gamma.copy()
-        for _ in range(order + 1):
-            out.append(float(q @ phi0 + gl.sum().real))
-            q = q @ self.G
-            gl = gl * self.lam
+        for j in range(order + 1):
+            # j-th derivative of q3 sin(theta) + q4 cos(theta) is the same rotated by j pi/2
+            angle = self.theta0 + 0.5 * math.pi * j
+            value = (poly[j] if j < 3 else 0.0) + self.alpha ** j * (
+                q[3] * math.sin(angle) + q[4] * math.cos(angle))
+            for gam, la in terms:
+                value += (gam * la ** j).real
+            out.append(value)
         return out
 
     def derivative_bound(self, j, a, b):
