@@ -362,7 +362,7 @@ class _Resimulation:
 
     def _finish(self, batch):
         """Apply a tick's disturbances, then queue its sample."""
-        if batch is None:
+        if batch is None or self.stopped:
             return
         for event in batch.events:
             kind = event.get('kind')
@@ -414,22 +414,26 @@ class _Resimulation:
             return
         rig = self.rig
         taus = np.array([t for s in pending for t in s.taus])
-        taus = np.maximum.accumulate(np.clip(taus, rig.tau, max(limit, rig.tau)))
-        events, samples = rig.advance(float(taus[-1]), sample_at=taus)
+        taus = np.clip(taus, rig.tau, max(limit, rig.tau))
+        # Windows of repeated stamps (a paused rig) overlap: sample each tau once.
+        unique, where = np.unique(taus, return_inverse=True)
+        events, samples = rig.advance(float(unique[-1]), sample_at=unique)
         self.resim_events.extend(events)
-        self._compare(pending, samples)
+        self._compare(pending, {name: getattr(samples, name)[where]
+                                for name in ('tau', 'mode', *STATE_FIELDS)})
 
     def _compare(self, pending, samples):
+        """Compare pending samples with the simulated values at their taus (in order)."""
         report = self.report
         counts = np.array([len(s.taus) for s in pending])
         starts = np.concatenate(([0], np.cumsum(counts)[:-1]))
         grid = counts == 1
         report.samples += len(pending)
         report.samples_on_grid += int(grid.sum())
-        mid_tau = samples.tau[starts + (counts - 1) // 2]
+        mid_tau = samples['tau'][starts + (counts - 1) // 2]
         for topic, deviation in report.deviations.items():
             field = self.float_topics[topic][0]
-            simulated = getattr(samples, field)
+            simulated = samples[field]
             have = np.array([field in s.values for s in pending])
             recorded = np.array([s.values.get(field, math.nan) for s in pending])
             lo = np.minimum.reduceat(simulated, starts)
@@ -437,7 +441,7 @@ class _Resimulation:
             # Outside [lo, hi]: on the grid lo == hi, the plain difference.
             dev = np.maximum(0.0, np.maximum(recorded - hi, lo - recorded))
             deviation.add(dev[have], mid_tau[have])
-        modes = samples.mode
+        modes = samples['mode']
         for i, s in enumerate(pending):
             if s.phase is None:
                 continue

@@ -126,6 +126,39 @@ def test_a_free_running_session_resimulates_within_1e9(make_rig, tmp_path):
     assert report.inputs_matched == report.inputs_recorded == 3
 
 
+def test_a_tick_rate_change_falls_back_to_the_stamp_windows(make_rig, tmp_path):
+    # The new tick grid is not in the file: those samples are compared within their 1 ns
+    # stamp window (repeated stamps of the paused rig included), the inputs still exactly.
+    path = tmp_path / 'rates.mcap'
+    rig = make_rig(units='si', record=True, record_path=str(path))
+    rig.step(5)
+    assert rig.set_parameters(tick_rate=40.0)[0].successful
+    rig.step(3)
+    rig.pub_impulse.publish(Vector3(x=0.0, y=0.5 * TO_SI_VELOCITY))
+    rig.wait_event('disturbance', type='impulse')
+    rig.step(3)
+    rig.spin_for(0.2)        # paused: the same stamp again
+    finish(rig)
+    report = resimulate(path)
+    assert report.ok, str(report)
+    assert 0 < report.samples_on_grid < report.samples
+    assert report.inputs_matched == report.inputs_recorded == 1
+
+
+def test_a_model_change_is_reported_not_compared(make_rig, tmp_path):
+    # The node restarts the rig at tau = 0 without an event: the file cannot say how.
+    path = tmp_path / 'model.mcap'
+    rig = make_rig(record=True, record_path=str(path))
+    rig.step(4)
+    assert rig.set_parameters(model='one_mass')[0].successful
+    rig.spin_for(0.2)
+    rig.step(3)
+    finish(rig)
+    report = resimulate(path)
+    assert not report.ok and not report.complete
+    assert any('without a reset event' in note for note in report.notes)
+
+
 def copy_session(source, target, parameters=None, keep=lambda m: True):
     """Rewrite a session with other parameters, or without the raw messages keep() refuses."""
     with SessionReader(source) as reader:
