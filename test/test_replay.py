@@ -29,6 +29,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 from builtin_interfaces.msg import Time
@@ -331,9 +332,12 @@ def test_clock_is_the_recorded_simulation_time(session, make_subscriber):
 
 
 def test_sigint_ends_a_looping_replay_cleanly(session):
+    env = dict(os.environ, RCUTILS_LOGGING_BUFFERED_STREAM='0')   # each log line at once
     proc = subprocess.Popen(
         [sys.executable, '-m', 'stickslip_ros.replay', str(session), '--loop', '--rate', '5'],
-        cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+    watchdog = threading.Timer(TIMEOUT, proc.kill)      # never hang on a silent process
+    watchdog.start()
     try:
         lines = []
         for line in proc.stdout:        # a pass ends with its log line
@@ -343,6 +347,7 @@ def test_sigint_ends_a_looping_replay_cleanly(session):
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=TIMEOUT)
     finally:
+        watchdog.cancel()
         if proc.poll() is None:
             proc.kill()
     out = ''.join(lines) + out
