@@ -19,7 +19,7 @@ restart points depend only on the motion, never on how often ``advance`` is call
 do not depend on the caller's tick rate.
 """
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 import math
 
 import numpy as np
@@ -35,7 +35,6 @@ REBASE_STEPS = 512
 FIRST_BLOCK = 8
 X_ETA = 4  # index of the drive position in the full state [xi1, xi2, xi1_dot, xi2_dot, eta]
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(8)
-_QUAD_PANEL = 1.0
 
 
 def _two_sum(a, b):
@@ -296,6 +295,7 @@ class HybridIntegrator:
         self._offset = (0.0, 0.0)
         self._s = 0.0
         self._drive = DriveState.initial(p)
+        self._restart_ramp()
         self.stick_count = 0
         self._energy = EnergyAudit()
         self._inadmissible_reported = False
@@ -356,7 +356,11 @@ class HybridIntegrator:
         while True:
             s_target = (tau_end - self._tau0[0]) - self._tau0[1]
             s_end = self._end[0]
-            if s_target < s_end:
+            inside = s_target < s_end
+            if self._end[1] == 'setpoint':
+                ramp_end = self._ramp_end()
+                inside = (tau_end - ramp_end[0]) < ramp_end[1]
+            if inside:
                 if sample_at is not None and pos < sample_at.size:
                     parts.append(self._sample(sample_at[pos:]))
                     pos = sample_at.size
@@ -470,6 +474,29 @@ class HybridIntegrator:
             x[X_ETA] -= shift
             x[XI2] = 0.0
 
+    def _restart_ramp(self):
+        """Remember where the present drive ramp starts: its end is timed from there."""
+        self._ramp_origin = self._tau0
+        self._ramp_w = self._drive.w
+
+    def _ramp_elapsed(self):
+        return (self._tau0[0] - self._ramp_origin[0]) + (self._tau0[1] - self._ramp_origin[1])
+
+    def _sync_drive(self):
+        """Mean drive velocity from the ramp's start, not summed phase by phase."""
+        d = self._drive
+        acc = d.acceleration
+        if acc:
+            self._drive = replace(d, w=self._ramp_w + acc * self._ramp_elapsed())
+
+    def _ramp_end(self):
+        """Absolute (hi, lo) time the ramp reaches its setpoint, or None."""
+        d = self._drive
+        if not d.running or d.w == d.target:
+            return None
+        # as eq. (7)'s tau_s = -v/a: one division from the ramp's start
+        return _add(self._ramp_origin, abs(d.target - self._ramp_w) / d.rate)
+
     def _start(self):
         """Rebase and start a phase at the current state; find its end."""
         self._rebase()
@@ -480,9 +507,11 @@ class HybridIntegrator:
         h = system.grid_step
         length = REBASE_STEPS * h
         reason = 'rebase'
-        t_target = self._drive.time_to_target
-        if t_target <= length:
-            length, reason = t_target, 'setpoint'
+        ramp_end = self._ramp_end()
+        if ramp_end is not None:
+            t_target = (ramp_end[0] - self._tau0[0]) + (ramp_end[1] - self._tau0[1])
+            if t_target <= length:
+                length, reason = max(t_target, 0.0), 'setpoint'
         self._end = (length, reason, False)
         funcs = [f for f, _ in self._functions]
         # Scan in growing blocks: frequent switching costs short scans, quiet sliding long ones.
@@ -511,9 +540,11 @@ class HybridIntegrator:
         """End the current phase at its end point and start the next one."""
         s_end, reason, touch = self._end
         y, x = self._state_at(s_end)
-        self._tau0 = _add(self._tau0, s_end)
+        # the ramp's end is kept exact in absolute time, not as tau0 + s
+        self._tau0 = self._ramp_end() if reason == 'setpoint' else _add(self._tau0, s_end)
         self._s = 0.0
         self._drive = self._drive.advanced(s_end, at_target=(reason == 'setpoint'))
+        self._sync_drive()
         if self._params.model == 'one_mass':
             x[XI1_DOT] = self._drive.velocity(self._tau0[0])
         self._x = x
@@ -604,6 +635,7 @@ class HybridIntegrator:
         self._tau0 = _add(self._tau0, s)
         self._s = 0.0
         self._drive = self._drive.advanced(s)
+        self._sync_drive()
         self._x = x
         energy_before = self._stored_energy(x)
         if dx is not None:
@@ -619,6 +651,7 @@ class HybridIntegrator:
             self._params = params
         if drive is not None:
             self._drive = drive(self._drive)
+            self._restart_ramp()
         if self._params.model == 'one_mass':
             x[XI1_DOT] = self._drive.velocity(self._tau0[0])
         self._energy.disturbance_work += self._stored_energy(x) - energy_before
@@ -663,7 +696,9 @@ class HybridIntegrator:
     def _audit(self, sa, sb):
         """Integrate drive power and dissipation over [sa, sb] by Gauss-Legendre panels."""
         p = self._params
-        n = max(1, int(math.ceil((sb - sa) / _QUAD_PANEL)))
+        # Panels short against the fastest oscillation (the integrands hold products of modes)
+        panel = min(1.0, 2.0 * self._system(self._mode).grid_step)
+        n = max(1, int(math.ceil((sb - sa) / panel)))
         edges = np.linspace(sa, sb, n + 1)
         half = 0.5 * (edges[1:] - edges[:-1])
         mid = 0.5 * (edges[1:] + edges[:-1])
