@@ -60,7 +60,8 @@ def _two_product(a, b):
 
 
 def phase_angle(alpha, pair):
-    """Return alpha * (hi + lo) reduced to about [-pi, pi], accurate to a few ulp of pi.
+    """
+    Return alpha * (hi + lo) reduced to about [-pi, pi], accurate to a few ulp of pi.
 
     At tau ~ 7500 the plain product alpha * tau is off by 1e-12 rad; reduced first, the
     harmonic keeps its phase to 1e-16 however long the run.
