@@ -25,7 +25,6 @@ node's defaults (m = 1 kg, k = 1e4 N/m, R_S = 10 N, so omega0 = 100 rad/s) unles
 """
 
 import json
-import math
 import time
 
 import numpy as np
@@ -34,20 +33,9 @@ from .integrator import MODE_NAMES
 from .mcap_io import SessionWriter
 from .model import PhysicalParameters, Scales
 from .phase import STICK
+from .topics import FLOAT_TOPICS, JOINT_NAMES, json_safe, NAMESPACE
 from .units import Units
 
-NAMESPACE = '/rig'
-# (topic, Snapshot/Samples field, unit kind): the node's FLOAT_TOPICS.
-FLOAT_TOPICS = (
-    ('xi1', 'xi1', 'position'),
-    ('xi2', 'xi2', 'position'),
-    ('xi1_dot', 'xi1_dot', 'velocity'),
-    ('xi2_dot', 'xi2_dot', 'velocity'),
-    ('contact_force', 'contact_force', 'force'),
-    ('drive', 'eta', 'position'),
-    ('drive_velocity', 'eta_dot', 'velocity'),
-)
-JOINT_NAMES = ('x1', 'x2')
 DEFAULT_SCALES = Scales(m=1.0, k=1e4, R_S=10.0)
 
 
@@ -70,7 +58,7 @@ def session_metadata(params, scales, units, perturbation=None, extra=None):
         'omega0': repr(scales.omega0),
         'X0': repr(scales.X0),
         'tau_at_start': repr(0.0),
-        'physical_parameters': json.dumps(_json_safe(vars(physical))),
+        'physical_parameters': json.dumps(json_safe(vars(physical))),
         'time': 'log time = wall time at the start of the batch write + simulation time; '
                 'publish time = simulation time',
         'source': 'batch (stickslip run)',
@@ -168,22 +156,7 @@ def _write_event(writer, event, stick_count, units, start, string_type):
     record['t'] = units.seconds(event.tau)
     record['stick_count'] = stick_count
     sim_ns = units.stamp_ns(event.tau)
-    writer.write(f'{NAMESPACE}/events', string_type(data=json.dumps(_json_safe(record),
+    writer.write(f'{NAMESPACE}/events', string_type(data=json.dumps(json_safe(record),
                                                                     allow_nan=False)),
                  start + sim_ns, sim_ns)
     return 1
-
-
-def _json_safe(value):
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {str(k): _json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_safe(v) for v in value]
-    if isinstance(value, (str, int, bool)) or value is None:
-        return value
-    try:
-        return _json_safe(float(value))
-    except (TypeError, ValueError):
-        return str(value)

@@ -56,19 +56,10 @@ import numpy as np
 from stickslip_ros.integrator import HybridIntegrator, MODE_NAMES, Perturbation
 from stickslip_ros.mcap_io import SessionError, SessionReader
 from stickslip_ros.model import Parameters, Scales
+from stickslip_ros.topics import FLOAT_TOPICS
 from stickslip_ros.units import Units
 
 TOLERANCE = 1e-9
-# (topic under the node's namespace, Snapshot field, unit kind): what the node publishes.
-FLOAT_TOPICS = (
-    ('xi1', 'xi1', 'position'),
-    ('xi2', 'xi2', 'position'),
-    ('xi1_dot', 'xi1_dot', 'velocity'),
-    ('xi2_dot', 'xi2_dot', 'velocity'),
-    ('contact_force', 'contact_force', 'force'),
-    ('drive', 'eta', 'position'),
-    ('drive_velocity', 'eta_dot', 'velocity'),
-)
 UNIT_NAMES = {'position': 'X0', 'velocity': 'X0*omega0', 'force': 'R_S'}
 # Input topic -> the 'disturbance' event type that applying it produces.
 INPUT_TOPICS = {

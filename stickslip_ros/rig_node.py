@@ -58,6 +58,7 @@ from stickslip_ros.integrator import HybridIntegrator, MODE_NAMES, Perturbation
 from stickslip_ros.model import (DIRECTIONS, LAW_NAMES, MODELS, Parameters, PhysicalParameters,
                                  Scales)
 from stickslip_ros.pacing import Pacer, TickStats
+from stickslip_ros.topics import FLOAT_TOPICS, JOINT_NAMES, json_safe
 from stickslip_ros.units import check_values, SYSTEMS, Units
 
 
@@ -69,16 +70,6 @@ def qos():
 
 MODEL_FIELDS = tuple(Parameters().as_dict())
 SCALE_FIELDS = ('m', 'k', 'R_S')
-# The Float64 topics and the Snapshot field (and unit kind) each publishes.
-FLOAT_TOPICS = (
-    ('xi1', 'xi1', 'position'),
-    ('xi2', 'xi2', 'position'),
-    ('xi1_dot', 'xi1_dot', 'velocity'),
-    ('xi2_dot', 'xi2_dot', 'velocity'),
-    ('contact_force', 'contact_force', 'force'),
-    ('drive', 'eta', 'position'),
-    ('drive_velocity', 'eta_dot', 'velocity'),
-)
 DIAGNOSTICS_PERIOD_NS = 1_000_000_000
 
 
@@ -161,22 +152,6 @@ PARAMETERS = {
 
 def _stamp(ns):
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
-def _json_safe(value):
-    """Make a value JSON-serialisable without NaN/inf (they become null)."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {str(k): _json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_safe(v) for v in value]
-    if isinstance(value, (str, int, bool)) or value is None:
-        return value
-    try:
-        return _json_safe(float(value))
-    except (TypeError, ValueError):
-        return str(value)
 
 
 def default_record_path(now=None):
@@ -546,7 +521,7 @@ class RigNode(Node):
             'omega0': repr(self._scales.omega0),
             'X0': repr(self._scales.X0),
             'tau_at_start': repr(self._rig.tau),
-            'physical_parameters': json.dumps(_json_safe(vars(physical))),
+            'physical_parameters': json.dumps(json_safe(vars(physical))),
             'time': 'log time = wall time of publish/receipt; publish time = simulation time',
         })
         return metadata
@@ -689,7 +664,7 @@ class RigNode(Node):
         joints = JointState()
         joints.header.stamp = stamp
         joints.header.frame_id = 'rig'
-        joints.name = ['x1', 'x2']
+        joints.name = list(JOINT_NAMES)
         joints.position = [u.position(s.xi1), u.position(s.xi2)]
         joints.velocity = [u.velocity(s.xi1_dot), u.velocity(s.xi2_dot)]
         if self._params.model == 'two_mass':
@@ -721,7 +696,7 @@ class RigNode(Node):
         record = dict(event) if isinstance(event, dict) else event.as_dict()
         record['t'] = self._units.seconds(record['tau'])
         record['stick_count'] = self._rig.stick_count
-        return json.dumps(_json_safe(record), allow_nan=False)
+        return json.dumps(json_safe(record), allow_nan=False)
 
     # ------------------------------------------------------------- diagnostics
 

@@ -32,9 +32,9 @@ import math
 
 import numpy as np
 
-from .batch_session import _json_safe
 from .integrator import MODE_NAMES, SAMPLE_FIELDS, simulate
 from .phase import STICK
+from .topics import json_safe
 
 # Rules of the report, quoted in report.md.
 RULES = (
@@ -183,7 +183,7 @@ class LawRun:
 
     def events_json(self):
         """Return the events as JSON lines (Event.as_dict())."""
-        return [json.dumps(_json_safe(e.as_dict()), allow_nan=False) for e in self.run.events]
+        return [json.dumps(json_safe(e.as_dict()), allow_nan=False) for e in self.run.events]
 
 
 @dataclass

@@ -69,3 +69,18 @@ def rclpy_context():
         yield context
     finally:
         context.try_shutdown()
+
+
+@pytest.fixture
+def make_rig(rclpy_context):
+    """Build Harnesses on the test's context; destroy them afterwards."""
+    from rig_harness import Harness     # imports rclpy: after the environment above is set
+    made = []
+
+    def make(**overrides):
+        harness = Harness(rclpy_context, **overrides)
+        made.append(harness)
+        return harness
+    yield make
+    for harness in made:
+        harness.destroy()

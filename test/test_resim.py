@@ -28,7 +28,6 @@ from geometry_msgs.msg import Vector3
 import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message
-from rig_harness import Harness
 from std_msgs.msg import Empty, Float64, String
 from std_srvs.srv import SetBool, Trigger
 
@@ -39,20 +38,6 @@ from stickslip_ros.resim import main as resim_main, resimulate, TOLERANCE
 
 SCALES = Scales(1.0, 1e4, 10.0)       # the node's defaults: omega0 = 100 rad/s, X0 = 1 mm
 TO_SI_VELOCITY = SCALES.X0 * SCALES.omega0
-
-
-@pytest.fixture
-def make_rig(rclpy_context):
-    """Build Harnesses on the test's context; destroy them afterwards."""
-    made = []
-
-    def make(**overrides):
-        harness = Harness(rclpy_context, **overrides)
-        made.append(harness)
-        return harness
-    yield make
-    for harness in made:
-        harness.destroy()
 
 
 def lockstep_session(make_rig, path):

@@ -32,7 +32,7 @@ import time
 from geometry_msgs.msg import Vector3
 import numpy as np
 import pytest
-from rig_harness import all_finite, Harness
+from rig_harness import all_finite
 from std_msgs.msg import Empty, Float64
 from std_srvs.srv import SetBool, Trigger
 
@@ -46,20 +46,6 @@ PAPER = Parameters.paper(law='II')
 def ns(tau):
     """Stamp of a tau at omega0 = 100 rad/s (t = tau / omega0)."""
     return round(tau * 1e9 / OMEGA0)
-
-
-@pytest.fixture
-def make_rig(rclpy_context):
-    """Build Harnesses on the test's context; destroy them afterwards."""
-    made = []
-
-    def make(**overrides):
-        harness = Harness(rclpy_context, **overrides)
-        made.append(harness)
-        return harness
-    yield make
-    for harness in made:
-        harness.destroy()
 
 
 def state_of(joint):
