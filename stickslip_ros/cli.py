@@ -333,6 +333,14 @@ def cmd_info(args):
     return 0
 
 
+def cmd_resim(args):
+    """Re-simulate a session from its recorded parameters and inputs; exit 1 if it deviates."""
+    from .resim import resimulate
+    report = resimulate(args.session, recover=args.recover)
+    print(report)
+    return 0 if report.ok else 1
+
+
 def cmd_list(args):
     """List the shipped scenarios."""
     from .scenarios import list_scenarios
@@ -407,6 +415,11 @@ def build_parser():
     p.add_argument('session')
     p.add_argument('--recover', action='store_true', help='read a file that was not finalized')
     p.set_defaults(func=cmd_info)
+
+    p = sub.add_parser('resim', help='re-simulate a session and report the largest deviation')
+    p.add_argument('session')
+    p.add_argument('--recover', action='store_true', help='read a file that was not finalized')
+    p.set_defaults(func=cmd_resim)
     return parser
 
 

@@ -223,6 +223,24 @@ def test_info_prints_the_session_summary(fig7, capsys):
     assert 'finalized' in out
 
 
+def test_resim_of_a_batch_session_reproduces_it(fig7, capsys, tmp_path):
+    session = fig7 / 'fig07_law_iv_low_velocity_IV.mcap'
+    assert run_cli('resim', str(session)) == 0
+    assert 'xi2_dot' in capsys.readouterr().out
+    # a copy whose recorded law differs cannot reproduce the trajectory
+    from stickslip_ros.mcap_io import SessionReader, SessionWriter
+    tampered = tmp_path / 'tampered.mcap'
+    with SessionReader(str(session)) as reader, SessionWriter(str(tampered)) as writer:
+        for name, data in reader.metadata.items():
+            if name == 'stickslip_ros/parameters':
+                data = dict(data, D='0.02')
+            writer.add_metadata(name, data)
+        for m in reader.messages(raw=True):
+            writer.write_serialized(m.topic, m.message, m.log_time, m.publish_time,
+                                    msg_type=m.schema_name)
+    assert run_cli('resim', str(tampered)) == 1
+
+
 @pytest.mark.parametrize('argv, words', [
     (['run', 'fig99'], 'unknown scenario'),
     (['run', 'fig6', '--laws', 'V'], 'no law V'),
