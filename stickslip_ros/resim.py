@@ -30,15 +30,17 @@ What a session gives, and what is taken from where:
   So the events drive the re-simulation and each input message is matched to its event
   (same kind, same stamp, same value after unit conversion).  Parameter changes through the
   parameter services and ~/reset leave no input message, only their events ('parameters' or
-  'setpoint' disturbances, 'reset').  A file without ``~/events`` falls back to the input
-  messages at their stamped tau (and says so).
-* Output times.  Stamps are integer ns too.  The node's ticks lie on the grid k * dtau,
-  dtau = omega0 * real_time_factor / tick_rate (deadlines and tau targets from one anchor,
-  stickslip_ros.pacing; pause, step and reset re-anchor on grid points), so a sample's tau is
-  the grid point whose stamp is the recorded one; that is checked per sample.  A sample that
-  is not on the grid (a batch file, or tick_rate / real_time_factor changed mid-session) is
-  compared within its stamp's window [ns - 0.5, ns + 0.5] (the deviation that the rounding of
-  the stamp cannot explain), and counted as such in the report.
+  'setpoint' disturbances, 'reset', and the node-level 'model': the rig rebuilt from the new
+  parameters at tau=0).  A file without ``~/events`` falls back to the input messages at
+  their stamped tau (and says so).
+* Output times.  Stamps are integer ns too.  The node's ticks lie on the grid
+  tau_anchor + k * dtau, dtau = omega0 * real_time_factor / tick_rate (deadlines and tau
+  targets from one anchor, stickslip_ros.pacing; pause and step re-anchor on grid points,
+  reset and a model change at 0, a change of tick_rate or real_time_factor at the tau of its
+  'timing' event, which carries the new dtau), so a sample's tau is the grid point whose stamp
+  is the recorded one; that is checked per sample.  A sample that is not on the grid (a batch
+  file, or a file without the rates) is compared within its stamp's window [ns - 0.5, ns + 0.5]
+  (the deviation that the rounding of the stamp cannot explain), and counted as such.
 * Order.  Messages are taken in file order (the node's recording order).  A tick's messages
   share log_time and publish_time; the disturbances among its events were applied at the
   start of that tick, before its sample, so they are applied first.
@@ -257,6 +259,7 @@ class _Resimulation:
                                           seed=int(recorded.get('perturbation_seed', 0)))
                              if size else None)
         self.dtau = None
+        self.anchor = 0.0         # tau at which the tick grid starts
         if 'tick_rate' in recorded and 'real_time_factor' in recorded:
             self.dtau = (self.units.omega0 * float(recorded['real_time_factor'])
                          / float(recorded['tick_rate']))
@@ -362,8 +365,12 @@ class _Resimulation:
                     continue
                 self.active = True
             self.recorded_events.append(event)
-            if kind == 'reset':
-                self._reset()
+            if kind in ('reset', 'model'):
+                self._reset(event)
+                if self.stopped:
+                    return
+            elif kind == 'timing':
+                self._retime(event)
             elif kind == 'disturbance' and event.get('type') in ACTIONS:
                 self._act(event)
         if not batch.values:
@@ -373,7 +380,7 @@ class _Resimulation:
             return
         ns = batch.key[1]
         if self.last_ns is not None and ns < self.last_ns - 1 and not any(
-                e.get('kind') == 'reset' for e in batch.events):
+                e.get('kind') in ('reset', 'model') for e in batch.events):
             self.report.notes.append(
                 f'the rig restarted at tau=0 without a reset event at t={self.last_ns / 1e9:g} s '
                 '(a model change?): not compared from there on')
@@ -390,7 +397,7 @@ class _Resimulation:
         u = self.units
         tau = ns * 1e-9 * u.omega0
         if self.dtau:
-            on_grid = round(tau / self.dtau) * self.dtau
+            on_grid = self.anchor + round((tau - self.anchor) / self.dtau) * self.dtau
             if u.stamp_ns(on_grid) == ns:
                 return (on_grid,), True
         half = 0.5e-9 * u.omega0
@@ -473,13 +480,32 @@ class _Resimulation:
         self.resim_events.extend(events)
         self.report.actions[kind] = self.report.actions.get(kind, 0) + 1
 
-    def _reset(self):
-        """~/reset: a new rig with the node's parameters, in the trivial solution at tau=0."""
+    def _reset(self, event):
+        """~/reset or a model change: a new rig, in the trivial solution at tau=0."""
+        kind = event['kind']
         self._flush()
+        if kind == 'model':
+            try:
+                self.node_params = Parameters.from_dict(event['parameters']).validate()
+            except (KeyError, TypeError, ValueError) as exc:
+                self.report.notes.append(f'model change could not be applied: {exc}')
+                self.report.complete = False
+                self.stopped = True
+                return
         self.rig = HybridIntegrator(self.node_params, perturbation=self.perturbation)
-        self.resim_events.append({'kind': 'reset', 'tau': 0.0,
+        self.anchor = 0.0
+        self.resim_events.append({'kind': kind, 'tau': 0.0,
                                   'state': self.rig.snapshot().as_dict()})
-        self.report.actions['reset'] = self.report.actions.get('reset', 0) + 1
+        self.report.actions[kind] = self.report.actions.get(kind, 0) + 1
+
+    def _retime(self, event):
+        """Change of tick_rate or real_time_factor: the tick grid starts again at its tau."""
+        tau, dtau = float(event['tau']), event.get('dtau')
+        self._flush(limit=tau)
+        if tau > self.rig.tau:
+            self.resim_events.extend(self.rig.advance(tau))
+        self.anchor, self.dtau = tau, float(dtau) if dtau else None   # None: stamp windows
+        self.resim_events.append({'kind': 'timing', 'tau': self.rig.tau})
 
     # ---------------------------------------------------------------- comparing
 

@@ -354,6 +354,10 @@ class RigNode(Node):
                 self._real_time_factor = self.get_parameter('real_time_factor').value
                 self._step_anchor = (self._rig.tau, 0)
                 self._rebase = True
+                # Node-level, published with the next tick: where the new tick grid starts.
+                self._pending_events.append({
+                    'tau': self._rig.tau, 'kind': 'timing', 'tick_rate': self._tick_rate,
+                    'real_time_factor': self._real_time_factor, 'dtau': self._tau_per_tick()})
             self._publish_clock = self.get_parameter('publish_clock').value
             self._input_limit = self.get_parameter('input_limit').value
         if names & {'perturbation_size', 'perturbation_seed'}:
@@ -589,8 +593,10 @@ class RigNode(Node):
     def _tick_locked(self, target):
         """Apply queued inputs, advance to ``target`` (None: hold), publish; False on failure."""
         try:
+            rig = self._rig
             events = self._apply_inputs_locked()
-            if target is not None and target > self._rig.tau:
+            # After a model change the tick holds at tau=0: its target was on the old grid.
+            if target is not None and self._rig is rig and target > rig.tau:
                 events.extend(self._rig.advance(target))
             snapshot = self._rig.snapshot()
         except (ValueError, RuntimeError, ArithmeticError) as exc:
@@ -632,12 +638,15 @@ class RigNode(Node):
 
     def _set_rig_parameters(self, params, changed):
         if 'model' in changed:
+            tau_before = self._rig.tau
             self._rig = HybridIntegrator(params, perturbation=self._perturbation())
             self._step_anchor = (0.0, 0)
             self._rebase = True
             self._log('warning', f'model changed to {params.model}: the state was reset to '
                       'the trivial solution at tau=0')
-            return []
+            # Node-level, like 'reset': a session shows where tau restarts and with what.
+            return [{'tau': 0.0, 'kind': 'model', 'tau_before': tau_before,
+                     'parameters': params.as_dict(), 'state': self._rig.snapshot().as_dict()}]
         if changed == ('setpoint',):
             return self._rig.set_setpoint(params.setpoint)
         if 'v' in changed:

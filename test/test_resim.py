@@ -16,8 +16,9 @@
 Re-simulation of recorded sessions (stickslip_ros.resim).
 
 Live sessions come from the rig node run in-process (test/rig_harness.py) with recording on,
-in lockstep and free-running, with disturbances, a setpoint change, a parameter change and a
-reset; they must re-simulate within 1e-9 (dimensionless).  Tampered copies of a session (a
+in lockstep and free-running, with disturbances, a setpoint change, a parameter change, a
+reset, and changes of tick rate, real-time factor and model; they must re-simulate within 1e-9
+(dimensionless).  Tampered copies of a session (a
 wrong parameter, an input left out) must not, so the comparison is not vacuous.
 """
 
@@ -111,13 +112,23 @@ def test_a_free_running_session_resimulates_within_1e9(make_rig, tmp_path):
     assert report.inputs_matched == report.inputs_recorded == 3
 
 
-def test_a_tick_rate_change_falls_back_to_the_stamp_windows(make_rig, tmp_path):
-    # The new tick grid is not in the file: those samples are compared within their 1 ns
-    # stamp window (repeated stamps of the paused rig included), the inputs still exactly.
+def not_kind(kind):
+    """Keep every raw message but the node-level events of ``kind``."""
+    return lambda m: (event_of(m) or {}).get('kind') != kind
+
+
+def test_a_rate_change_is_compared_on_the_new_tick_grid(make_rig, tmp_path):
+    # A 'timing' event says where the new grid starts: the samples after a change of
+    # tick_rate or real_time_factor are compared at their exact tick tau again.
     path = tmp_path / 'rates.mcap'
     rig = make_rig(units='si', record=True, record_path=str(path))
-    rig.step(5)
-    assert rig.set_parameters(tick_rate=40.0)[0].successful
+    tau = rig.step(5)
+    assert rig.set_parameters(tick_rate=30.0)[0].successful
+    timing = rig.wait_event('timing')
+    assert timing['tau'] == tau and timing['dtau'] == SCALES.omega0 / 30.0
+    assert rig.step(3) == pytest.approx(tau + 3 * timing['dtau'], rel=1e-15)
+    assert rig.set_parameters(real_time_factor=0.5)[0].successful
+    rig.wait_event('timing', real_time_factor=0.5)
     rig.step(3)
     rig.pub_impulse.publish(Vector3(x=0.0, y=0.5 * TO_SI_VELOCITY))
     rig.wait_event('disturbance', type='impulse')
@@ -126,22 +137,61 @@ def test_a_tick_rate_change_falls_back_to_the_stamp_windows(make_rig, tmp_path):
     finish(rig)
     report = resimulate(path)
     assert report.ok, str(report)
-    assert 0 < report.samples_on_grid < report.samples
+    assert report.samples > 14 and report.samples_on_grid == report.samples
     assert report.inputs_matched == report.inputs_recorded == 1
+    assert sum(e['kind'] == 'timing' for e in report_events(path)) == 2
+    # Without the events the new grids are not in the file: only the stamp windows are left.
+    no_timing = tmp_path / 'no_timing.mcap'
+    copy_session(path, no_timing, keep=not_kind('timing'))
+    report = resimulate(no_timing)
+    assert report.ok, str(report)
+    assert 0 < report.samples_on_grid < report.samples
 
 
-def test_a_model_change_is_reported_not_compared(make_rig, tmp_path):
-    # The node restarts the rig at tau = 0 without an event: the file cannot say how.
+def test_a_model_change_is_compared_from_its_event_on(make_rig, tmp_path):
+    # The 'model' event carries the new parameters: the rig is rebuilt at tau = 0 with them.
     path = tmp_path / 'model.mcap'
     rig = make_rig(record=True, record_path=str(path))
     rig.step(4)
     assert rig.set_parameters(model='one_mass')[0].successful
+    model = rig.wait_event('model')
+    assert model['tau'] == 0.0 and model['parameters']['model'] == 'one_mass'
     rig.spin_for(0.2)
+    rig.step(3)
+    rig.pub_impulse.publish(Vector3(x=0.0, y=0.3 * TO_SI_VELOCITY))
+    rig.wait_event('disturbance', type='impulse')
     rig.step(3)
     finish(rig)
     report = resimulate(path)
+    assert report.ok, str(report)
+    assert report.complete and report.samples_skipped == 0
+    assert report.actions == {'model': 1, 'impulse': 1}
+    assert report.samples > 10 and report.samples_on_grid == report.samples
+    assert report.max_deviation <= TOLERANCE and report.events.max_dstate <= TOLERANCE
+    # Without the event the restart at tau = 0 is unexplained: reported, not compared.
+    no_model = tmp_path / 'no_model.mcap'
+    copy_session(path, no_model, keep=not_kind('model'))
+    report = resimulate(no_model)
     assert not report.ok and not report.complete
     assert any('without a reset event' in note for note in report.notes)
+
+
+def test_a_free_running_session_with_a_model_and_a_rate_change(make_rig, tmp_path):
+    path = tmp_path / 'free_changes.mcap'
+    rig = make_rig(units='si', start_paused=False, tick_rate=200.0, record=True,
+                   record_path=str(path))
+    rig.spin_for(0.2)
+    assert rig.set_parameters(model='one_mass')[0].successful
+    rig.wait_event('model')
+    rig.spin_for(0.2)
+    assert rig.set_parameters(tick_rate=150.0, real_time_factor=2.0)[0].successful
+    rig.wait_event('timing', tick_rate=150.0)
+    rig.spin_for(0.2)
+    rig.pause(True)
+    finish(rig)
+    report = resimulate(path)
+    assert report.ok, str(report)
+    assert report.samples > 50 and report.samples_on_grid == report.samples
 
 
 def copy_session(source, target, parameters=None, keep=lambda m: True):
@@ -163,6 +213,12 @@ def event_of(m):
     if m.topic != '/rig/events':
         return None
     return json.loads(deserialize_message(m.message, String).data)
+
+
+def report_events(path):
+    """Return the decoded events of a session file."""
+    with SessionReader(path) as reader:
+        return [event_of(m) for m in reader.messages(raw=True) if m.topic == '/rig/events']
 
 
 def test_a_tampered_session_does_not_resimulate(make_rig, tmp_path):

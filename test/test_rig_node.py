@@ -261,6 +261,13 @@ def test_a_model_change_resets_the_state_and_says_so(make_rig):
     assert result.successful, result.reason
     # The one-mass model (Fig. 12) has another state: the rig restarts at tau = 0 with it.
     rig.spin_until(lambda: rig.joints[-1][0] == 0, what='state reset to tau = 0')
+    # ... and says so on ~/events, with the new parameters and the state it restarts from.
+    one_mass = PAPER.replace(model='one_mass')
+    event = rig.wait_event('model')
+    assert event['tau'] == 0.0 and event['parameters'] == one_mass.as_dict()
+    initial = HybridIntegrator(one_mass).snapshot()
+    assert [event['state'][n] for n in ('xi1', 'xi2', 'xi1_dot', 'xi2_dot')] == pytest.approx(
+        [initial.xi1, initial.xi2, initial.xi1_dot, initial.xi2_dot], rel=0, abs=1e-12)
     taus = [rig.step() for _ in range(3)]
     assert taus == pytest.approx([2.0, 4.0, 6.0])
     run = simulate(PAPER.replace(model='one_mass'), 6.0, dt=2.0)
