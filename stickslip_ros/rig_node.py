@@ -268,8 +268,16 @@ class RigNode(Node):
     def _log(self, level, text):
         self._log_lines.append((level, text))
 
+    def _live_logger(self):
+        """Return the node's logger; once the context is shut down, one without rosout."""
+        if self.context.ok():
+            return self.get_logger()
+        # After SIGINT the node's rosout publisher is gone and rcl would report every line
+        # as "Failed to publish log message to rosout".
+        return rclpy.logging.get_logger(f'{self.get_name()}_shutdown')
+
     def _flush_log(self):
-        logger = self.get_logger()
+        logger = self._live_logger()
         while self._log_lines:
             level, text = self._log_lines.popleft()
             # One call site per severity: rclpy ties a call site to one severity.
@@ -509,9 +517,9 @@ class RigNode(Node):
         stats = recorder.close()
         if stats.get('state') == 'error':
             self._recorder_error = stats.get('last_error') or 'recording failed'
-            self.get_logger().error(self._recorder_error)
+            self._live_logger().error(self._recorder_error)
         else:
-            self.get_logger().info(
+            self._live_logger().info(
                 f'recording finished: {self._recorder_path} ({stats.get("written")} messages, '
                 f'{stats.get("dropped")} dropped)')
 

@@ -378,6 +378,7 @@ def test_a_signal_finalizes_the_recording(tmp_path, signal_number):
             proc.kill()
     assert proc.returncode == 0, out
     assert 'recording finished' in out
+    assert 'Failed to publish log message to rosout' not in out
     with SessionReader(str(path)) as session:
         assert session.finalized
         counts = {c.topic: c.count for c in session.channels}
