@@ -80,13 +80,17 @@ class DriveState:
         eta_dot = np.array([self.w, acc, 0.0, 0.0, u * self.alpha])
         return eta, eta_dot
 
+    def with_velocity(self, w):
+        """Return the drive with mean velocity w (``replace`` without its generic overhead)."""
+        return DriveState(w, self.target, self.rate, self.running, self.u, self.alpha)
+
     def advanced(self, s, at_target=False):
         """State after s units of time within one phase (``at_target``: the ramp ended)."""
         if not self.running:
             return self
         if at_target:
             return replace(self, w=self.target)._settled()
-        return replace(self, w=self.w + self.acceleration * s)
+        return self.with_velocity(self.w + self.acceleration * s)
 
     def with_setpoint(self, target):
         """Set a new setpoint: ramp at |a| from the present mean velocity (steps if a == 0)."""

@@ -24,7 +24,13 @@ TAYLOR_ORDER = 4
 
 def first_significant(f, order=TAYLOR_ORDER, tol=ZERO_TOL):
     """Return (j, g^(j)(0)) of the first derivative beyond ``tol``; (None, 0.0) if none."""
-    for j, value in enumerate(f.derivatives_at_zero(order)):
+    single = getattr(f, 'derivative_at_zero', None)
+    if single is None:
+        values = f.derivatives_at_zero(order)
+    else:
+        # lazily: g(0) alone mostly decides
+        values = (single(j) for j in range(order + 1))
+    for j, value in enumerate(values):
         if abs(value) > tol:
             return j, value
     return None, 0.0
@@ -41,21 +47,47 @@ def start_exclusion(f, h):
     j, value = first_significant(f)
     if j is None or j == 0 or value < 0.0:
         return 0.0
-    bound = float(np.max(f.derivative_bound(j + 1, 0.0, h)))
+    bound = f.derivative_bound_scalar(j + 1, 0.0, float(h))
     if bound <= 0.0:
         return h
     # g(t) >= value t^j/j! - bound t^(j+1)/(j+1)!: positive for t < (j+1) value / bound
     return min(h, 0.5 * (j + 1) * value / bound)
 
 
+_RTOL = 4 * np.finfo(float).eps
+
+
+def _checked_solver():
+    """
+    Scipy's C Brent solver without ``brentq``'s per-call NaN wrapper, if it is the expected one.
+
+    The event functions are finite exponential polynomials, so the wrapper only costs time
+    (about a tenth of the event search).  Falls back to ``brentq`` if scipy's private entry
+    point is missing or behaves differently.
+    """
+    try:
+        from scipy.optimize._zeros import _brentq as solver
+
+        def c_brentq(f, a, b):
+            return solver(f, a, b, 1e-15, _RTOL, 200, (), False, True)
+        probe = (lambda s: s * s - 2.0), 0.0, 2.0
+        if c_brentq(*probe) == brentq(*probe, xtol=1e-15, rtol=_RTOL, maxiter=200):
+            return c_brentq
+    except Exception:  # noqa: B902 - any failure means: use the public API
+        pass
+    return lambda f, a, b: brentq(f, a, b, xtol=1e-15, rtol=_RTOL, maxiter=200)
+
+
+_brent = _checked_solver()
+
+
 def _root(f, a, b):
-    return brentq(f, a, b, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200)
+    return _brent(f, a, b)
 
 
 def _minimum(f, a, b):
     """Local minimum of g in [a, b] where g'(a) < 0 < g'(b)."""
-    return brentq(lambda s: f.value_and_derivative(s)[1], a, b, xtol=1e-15,
-                  rtol=4 * np.finfo(float).eps, maxiter=200)
+    return _brent(lambda s: f.value_and_derivative(s)[1], a, b)
 
 
 def _first_zero(f, a, b, ga, gb, da, db, depth=0):
@@ -63,7 +95,7 @@ def _first_zero(f, a, b, ga, gb, da, db, depth=0):
     if gb <= 0.0:
         return _root(f, a, b), False
     width = b - a
-    m2 = float(np.max(f.derivative_bound(2, a, b)))
+    m2 = f.derivative_bound_scalar(2, float(a), float(b))
     if min(ga, gb) > m2 * width * width / 8.0:
         return None
     if da < 0.0 < db:
@@ -89,6 +121,9 @@ def _first_zero(f, a, b, ga, gb, da, db, depth=0):
     return _first_zero(f, mid, b, gm, gb, dm, db, depth + 1)
 
 
+_STEPS = {}   # np.arange(n + 1) of the scan blocks (a few sizes recur)
+
+
 def first_event(functions, s_lo, s_hi, h):
     """
     Earliest zero in (s_lo, s_hi] of several event functions, scanned on s_lo + j h.
@@ -99,24 +134,39 @@ def first_event(functions, s_lo, s_hi, h):
     if s_hi <= s_lo or not functions:
         return None
     n = max(1, int(math.ceil((s_hi - s_lo) / h - 1e-12)))
-    grid = np.minimum(s_lo + np.arange(n + 1) * h, s_hi)
+    steps = _STEPS.get(n)
+    if steps is None:
+        steps = _STEPS[n] = np.arange(n + 1)
+    grid = np.minimum(s_lo + steps * h, s_hi)
     grid[-1] = s_hi
     flagged = []
     data = []
+    shared = {}
+    chord = {}
     for f in functions:
-        g, dg = f.values(grid)
-        start = grid[:-1].copy()
-        g_start, dg_start = g[:-1].copy(), dg[:-1].copy()
+        g, dg = f.values(grid, shared)
+        key = f.bound_key and (id(f.source), f.bound_key)
         if s_lo == 0.0 and abs(g[0]) <= ZERO_TOL:
+            start = grid[:-1].copy()
+            g_start, dg_start = g[:-1].copy(), dg[:-1].copy()
             delta = start_exclusion(f, grid[1])
             start[0] = delta
             g_start[0], dg_start[0] = f.value_and_derivative(delta)
-        width = grid[1:] - start
-        m2 = f.derivative_bound(2, start, grid[1:])
-        suspect = np.minimum(g_start, g[1:]) <= m2 * width * width / 8.0
+            key = None
+        else:
+            start, g_start, dg_start = grid[:-1], g[:-1], dg[:-1]
+        # +-F + 1 of a stick phase have the same |g''| bound: compute it once
+        limit = chord.get(key) if key else None
+        if limit is None:
+            width = grid[1:] - start
+            m2 = f.derivative_bound(2, start, grid[1:])
+            limit = m2 * width * width / 8.0
+            if key:
+                chord[key] = limit
+        suspect = np.minimum(g_start, g[1:]) <= limit
         flagged.append(suspect)
         data.append((start, g_start, dg_start, g, dg))
-    any_flag = np.logical_or.reduce(flagged)
+    any_flag = flagged[0] if len(flagged) == 1 else np.logical_or.reduce(flagged)
     for i in np.flatnonzero(any_flag):
         best = None
         for k, f in enumerate(functions):

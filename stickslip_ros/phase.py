@@ -32,7 +32,13 @@ def basis(s, theta0, alpha):
     """Evaluate the forcing basis phi(s), shape (5, len(s))."""
     s = np.asarray(s, dtype=float)
     theta = theta0 + alpha * s
-    return np.array([np.ones_like(s), s, s * s, np.sin(theta), np.cos(theta)])
+    out = np.empty((5,) + s.shape)
+    out[0] = 1.0
+    out[1] = s
+    np.multiply(s, s, out=out[2])
+    np.sin(theta, out=out[3])
+    np.cos(theta, out=out[4])
+    return out
 
 
 def basis_generator(alpha):
@@ -163,6 +169,35 @@ class ModeSystem:
             omega_max = p.alpha
         # Scan grid step: a fraction of the shortest period, so the chord bound is tight.
         self.grid_step = min(1.0, 0.5 / max(omega_max, 1e-3))
+        if self.modal:
+            self._linear_maps()
+
+    def _linear_maps(self):
+        """
+        Q and the columns 0, 3, 4 of P as matrices acting on f = [eta, eta', 1, xi2*].
+
+        Both are linear in the forcing coefficients, so each phase then costs two small
+        matrix-vector products instead of the column-by-column solution.
+        """
+        n = self.n
+        self.Q_map = np.zeros((N_OUT * 5, 12))
+        self.P_map = np.zeros((3 * n, 12))
+        for k in range(12):
+            f = np.zeros(12)
+            f[k] = 1.0
+            B = self.b_eta[:, None] * f[:5] + self.b_eta_dot[:, None] * f[5:10]
+            B[:, 0] += self.b_const * f[10] + self.b_star * f[11]
+            Dphi = self.d_eta[:, None] * f[:5] + self.d_eta_dot[:, None] * f[5:10]
+            Dphi[:, 0] += self.d_const * f[10] + self.d_star * f[11]
+            Q = Dphi
+            if n:
+                P = self._polynomial_particular(B)
+                W = self.harmonic_inverse @ (B[:, 3] + 1j * B[:, 4])
+                P[:, 3] = W.real
+                P[:, 4] = W.imag
+                Q = self.Cx @ P + Dphi
+                self.P_map[:, k] = P[:, [0, 3, 4]].T.ravel()
+            self.Q_map[:, k] = Q.ravel()
 
     def _polynomial_particular(self, B):
         """Columns 0-2 of P for the quadratic part of the forcing (A is never singular)."""
@@ -189,21 +224,21 @@ class ModeSystem:
 
     def phase(self, x0, eta_coef, eta_dot_coef, xi2_star, theta0):
         """Exact phase from state x0 with the given forcing coefficients."""
-        B, Dphi = self._forcing(eta_coef, eta_dot_coef, xi2_star)
         if self.n and not self.modal:
+            B, Dphi = self._forcing(eta_coef, eta_dot_coef, xi2_star)
             return AugmentedPhase(self.A, B, self.Cx, Dphi, x0, theta0, self.alpha, self.G)
+        f = np.empty(12)
+        f[:5] = eta_coef
+        f[5:10] = eta_dot_coef
+        f[10] = 1.0
+        f[11] = xi2_star
+        Q = (self.Q_map @ f).reshape(N_OUT, 5)
         if self.n:
-            P = self._polynomial_particular(B)
-            if B[:, 3].any() or B[:, 4].any():
-                W = self.harmonic_inverse @ (B[:, 3] + 1j * B[:, 4])
-                P[:, 3] = W.real
-                P[:, 4] = W.imag
-            phi0 = np.array([1.0, 0.0, 0.0, math.sin(theta0), math.cos(theta0)])
-            c = self.Vinv_modes @ (np.asarray(x0, float) - P @ phi0)
-            Q = self.Cx @ P + Dphi
-            Gamma = self.CV_modes * c
+            # P phi(0) with phi(0) = [1, 0, 0, sin theta0, cos theta0]
+            P_phi0 = np.array([1.0, math.sin(theta0), math.cos(theta0)]) @ (
+                self.P_map @ f).reshape(3, self.n)
+            Gamma = self.CV_modes * (self.Vinv_modes @ (x0 - P_phi0))
         else:
-            Q = Dphi
             Gamma = self.CV_modes
         return Phase(Q, Gamma, self.modes, theta0, self.alpha, self.G)
 
@@ -211,11 +246,14 @@ class ModeSystem:
 class Phase:
     """Outputs y(s) = Q phi(s) + Re(Gamma exp(lambda s)) of one phase."""
 
-    __slots__ = ('Q', 'Gamma', 'lam', 'theta0', 'alpha', 'G')
+    __slots__ = ('Q', 'Gamma', 'lam', 'theta0', 'alpha', 'G', '_functions')
 
     def __init__(self, Q, Gamma, lam, theta0, alpha, G):
         self.Q, self.Gamma, self.lam = Q, Gamma, lam
         self.theta0, self.alpha, self.G = theta0, alpha, G
+        # the same phase is asked for its event functions by the admissibility check and
+        # by the event search: build each once
+        self._functions = {}
 
     def outputs(self, s, rows=slice(None)):
         """Evaluate the outputs at local times s: array (rows, len(s))."""
@@ -225,12 +263,28 @@ class Phase:
             y = y + (self.Gamma[rows] @ np.exp(self.lam[:, None] * s)).real
         return y
 
+    def point(self, s):
+        """Evaluate all outputs at one local time s: array (N_OUT,), the per-switch case."""
+        theta = self.theta0 + self.alpha * s
+        y = self.Q @ np.array([1.0, s, s * s, math.sin(theta), math.cos(theta)])
+        if self.lam.size:
+            y = y + (self.Gamma @ np.exp(self.lam * s)).real
+        return y
+
     def function(self, row, sign=1.0, const=0.0):
         """Return the event function sign*y_row + const as a ScalarFunction."""
-        q = sign * self.Q[row].copy()
-        q[0] += const
-        return ScalarFunction(q, sign * self.Gamma[row], self.lam, self.theta0, self.alpha,
-                              self.G)
+        key = (row, sign, const)
+        f = self._functions.get(key)
+        if f is None:
+            q = sign * self.Q[row].copy()
+            q[0] += const
+            f = ScalarFunction(q, sign * self.Gamma[row], self.lam, self.theta0, self.alpha,
+                               self.G)
+            # +-y_row + const share |q[1:]|, |gamma| and so every bound of order >= 1
+            f.source = self
+            f.bound_key = (row, abs(sign)) if abs(sign) == 1.0 else None
+            self._functions[key] = f
+        return f
 
 
 class ScalarFunction:
@@ -244,32 +298,51 @@ class ScalarFunction:
         self._abs_gamma = np.abs(gamma)
         self._re_lam = lam.real
         self._harm = math.hypot(q[3], q[4])
-        self._scalar = None
+        self._gamma_lam = gamma * lam
+        # Plain Python copies for fast scalar evaluation inside root finding.
+        self._scalar = ([float(v) for v in q],
+                        [(complex(g), complex(la)) for g, la in zip(gamma, lam) if g != 0])
+        self._abs_q = [abs(v) for v in self._scalar[0]]
+        self._bound_terms = [(float(ag), abs(complex(la)), float(la.real))
+                             for ag, la in zip(self._abs_gamma, lam)]
+        self._at_zero = {}
+        self._m2 = None
+        self.source = None      # functions of one source share sin, cos and exp on a grid
+        self.bound_key = None
 
     def _python(self):
-        # Plain Python copies for fast scalar evaluation inside root finding.
-        if self._scalar is None:
-            self._scalar = ([float(v) for v in self.q],
-                            [(complex(g), complex(la)) for g, la in zip(self.gamma, self.lam)
-                             if g != 0])
         return self._scalar
 
-    def values(self, s):
-        """Vectorised g(s) and g'(s)."""
-        s = np.asarray(s, dtype=float)
+    def _kernels(self, s):
         theta = self.theta0 + self.alpha * s
-        sn, cs = np.sin(theta), np.cos(theta)
-        q = self.q
-        g = q[0] + s * (q[1] + s * q[2]) + q[3] * sn + q[4] * cs
-        dg = q[1] + 2.0 * q[2] * s + self.alpha * (q[3] * cs - q[4] * sn)
-        if self.lam.size:
-            e = np.exp(self.lam[:, None] * s)
+        e = np.exp(self.lam[:, None] * s) if self.lam.size else None
+        return np.sin(theta), np.cos(theta), e
+
+    def values(self, s, shared=None):
+        """
+        Vectorised g(s) and g'(s).
+
+        ``shared``: a dict kept by the caller for one grid s; functions of the same phase
+        then evaluate sin, cos and exp on it once.
+        """
+        s = np.asarray(s, dtype=float)
+        if shared is None or self.source is None:
+            sn, cs, e = self._kernels(s)
+        else:
+            kernels = shared.get(id(self.source))
+            if kernels is None:
+                kernels = shared[id(self.source)] = self._kernels(s)
+            sn, cs, e = kernels
+        q0, q1, q2, q3, q4 = self._python()[0]
+        g = q0 + s * (q1 + s * q2) + q3 * sn + q4 * cs
+        dg = q1 + 2.0 * q2 * s + self.alpha * (q3 * cs - q4 * sn)
+        if e is not None:
             g = g + (self.gamma @ e).real
-            dg = dg + ((self.gamma * self.lam) @ e).real
+            dg = dg + (self._gamma_lam @ e).real
         return g, dg
 
     def __call__(self, s):
-        q, terms = self._python()
+        q, terms = self._scalar
         theta = self.theta0 + self.alpha * s
         g = q[0] + s * (q[1] + s * q[2]) + q[3] * math.sin(theta) + q[4] * math.cos(theta)
         for gam, la in terms:
@@ -291,24 +364,62 @@ class ScalarFunction:
 
     def derivatives_at_zero(self, order):
         """Return g^(j)(0) for j = 0..order."""
-        q, terms = self._python()
-        poly = (q[0], q[1], 2.0 * q[2])
-        out = []
-        for j in range(order + 1):
+        out = self._at_zero.get(order)
+        if out is None:
+            out = self._at_zero[order] = self._derivatives_at_zero(order)
+        return out
+
+    def _derivatives_at_zero(self, order):
+        return [self.derivative_at_zero(j) for j in range(order + 1)]
+
+    def derivative_at_zero(self, j):
+        """Return g^(j)(0) alone (the search mostly needs only j = 0)."""
+        value = self._at_zero.get(-1 - j)
+        if value is None:
+            q, terms = self._python()
             # j-th derivative of q3 sin(theta) + q4 cos(theta) is the same rotated by j pi/2
             angle = self.theta0 + 0.5 * math.pi * j
+            poly = (q[0], q[1], 2.0 * q[2])
             value = (poly[j] if j < 3 else 0.0) + self.alpha ** j * (
                 q[3] * math.sin(angle) + q[4] * math.cos(angle))
             for gam, la in terms:
                 value += (gam * la ** j).real
-            out.append(value)
-        return out
+            self._at_zero[-1 - j] = value
+        return value
+
+    def derivative_bound_scalar(self, j, a, b):
+        """Upper bound of |g^(j)| on one interval [a, b], as a float (same bound, no arrays)."""
+        q = self._abs_q
+        m = max(abs(a), abs(b))
+        if j == 0:
+            poly = q[0] + m * (q[1] + q[2] * m)
+        elif j == 1:
+            poly = q[1] + 2.0 * q[2] * m
+        elif j == 2:
+            poly = 2.0 * q[2]
+        else:
+            poly = 0.0
+        bound = poly + self._harm * self.alpha ** j
+        for abs_gamma, abs_lam, re in self._bound_terms:
+            bound += abs_gamma * abs_lam ** j * math.exp(max(re * a, re * b))
+        return bound
 
     def derivative_bound(self, j, a, b):
         """Upper bound of |g^(j)| on [a, b] (vectorised in a, b)."""
         a = np.asarray(a, float)
         b = np.asarray(b, float)
         q = self.q
+        if j == 2:
+            # the chord bound's case, asked for on every scan block: constant parts kept
+            fixed = self._m2
+            if fixed is None:
+                fixed = self._m2 = (2.0 * abs(q[2]), self._harm * self.alpha ** 2,
+                                    self._abs_gamma * np.abs(self.lam) ** 2)
+            bound = (fixed[0] + 0.0 * a) + fixed[1]
+            if self.lam.size:
+                re = self._re_lam[:, None]
+                bound = bound + fixed[2] @ np.exp(np.maximum(re * a, re * b))
+            return bound
         if j == 0:
             poly = abs(q[0]) + np.maximum(abs(a), abs(b)) * (abs(q[1]) + abs(q[2]) * np.maximum(
                 abs(a), abs(b)))
@@ -354,6 +465,10 @@ class AugmentedPhase:
         """Evaluate the outputs at local times s: array (rows, len(s))."""
         return self.C[rows] @ self.states(s).T
 
+    def point(self, s):
+        """Evaluate all outputs at one local time s: array (N_OUT,)."""
+        return self.outputs(s)[:, 0]
+
     def function(self, row, sign=1.0, const=0.0):
         """Return the event function sign*y_row + const."""
         c = sign * self.C[row].copy()
@@ -367,7 +482,9 @@ class AugmentedFunction:
         self.phase, self.c, self.const = phase, c, const
         self.dc = c @ phase.M
 
-    def values(self, s):
+    source = bound_key = None
+
+    def values(self, s, shared=None):
         """Vectorised g(s) and g'(s)."""
         z = self.phase.states(s)
         return z @ self.c + self.const, z @ self.dc
@@ -387,6 +504,10 @@ class AugmentedFunction:
             out.append(float(c @ self.phase.z0) + (self.const if j == 0 else 0.0))
             c = c @ self.phase.M
         return out
+
+    def derivative_bound_scalar(self, j, a, b):
+        """Bound of |g^(j)| on one interval [a, b], as a float."""
+        return float(np.max(self.derivative_bound(j, a, b)))
 
     def derivative_bound(self, j, a, b):
         """Bound |g^(j)| on [a, b] by |c M^j| |z(a)| exp(|M| (b - a)) (vectorised)."""
