@@ -19,7 +19,7 @@ restart points depend only on the motion, never on how often ``advance`` is call
 do not depend on the caller's tick rate.
 """
 
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields
 import math
 
 import numpy as np
@@ -35,6 +35,9 @@ REBASE_STEPS = 512
 FIRST_BLOCK = 8
 X_ETA = 4  # index of the drive position in the full state [xi1, xi2, xi1_dot, xi2_dot, eta]
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(8)
+# phase output rows in the order of the rows of Samples.allocate
+_POSITION_ROWS = [XI1, XI2, ETA]
+_RATE_ROWS = [XI1_DOT, XI2_DOT, ETA_DOT, CONTACT_FORCE]
 
 
 def _two_sum(a, b):
@@ -125,11 +128,21 @@ class Samples:
         return cls(*([np.zeros(0)] * 8 + [np.zeros(0, dtype=np.int8)]))
 
     @classmethod
+    def allocate(cls, n):
+        """Uninitialised arrays for n samples, rows of one block filled in place."""
+        data = np.empty((8, n))
+        return cls(tau=data[0], xi1=data[1], xi2=data[2], eta=data[3], xi1_dot=data[4],
+                   xi2_dot=data[5], eta_dot=data[6], contact_force=data[7],
+                   mode=np.empty(n, dtype=np.int8))
+
+    @classmethod
     def concatenate(cls, parts):
         """Join several Samples in order."""
         parts = list(parts)
         if not parts:
             return cls.empty()
+        if len(parts) == 1:
+            return parts[0]
         return cls(*[np.concatenate([getattr(p, name) for p in parts])
                      for name in SAMPLE_FIELDS])
 
@@ -331,7 +344,7 @@ class HybridIntegrator:
 
     def snapshot(self):
         """Snapshot at the current tau."""
-        y = self._phase.outputs(self._s)[:, 0]
+        y = self._phase.point(self._s)
         return self._snapshot_from(y, self.tau, self._mode)
 
     def advance(self, tau_end, sample_at=None):
@@ -346,12 +359,13 @@ class HybridIntegrator:
         if tau_end < self.tau:
             raise ValueError(f'cannot advance backwards: tau_end={tau_end} < tau={self.tau}')
         events, self._pending = self._pending, []
-        parts = []
         if sample_at is not None:
             sample_at = np.asarray(sample_at, dtype=float)
             if sample_at.size and (np.any(np.diff(sample_at) < 0) or sample_at[0] < self.tau
                                    or sample_at[-1] > tau_end):
                 raise ValueError('sample_at must be sorted and lie within [tau, tau_end]')
+            # filled phase by phase: no list of pieces to join
+            samples = Samples.allocate(sample_at.size)
         pos = 0
         zero_length = 0
         while True:
@@ -363,7 +377,7 @@ class HybridIntegrator:
                 inside = (tau_end - ramp_end[0]) < ramp_end[1]
             if inside:
                 if sample_at is not None and pos < sample_at.size:
-                    parts.append(self._sample(sample_at[pos:]))
+                    self._sample(sample_at, pos, sample_at.size, samples)
                     pos = sample_at.size
                 self._move_to(max(s_target, self._s))
                 break
@@ -372,7 +386,7 @@ class HybridIntegrator:
                 window = sample_at[pos:]
                 k = int(np.searchsorted(window, _add(self._tau0, s_end)[0], side='left'))
                 if k:
-                    parts.append(self._sample(sample_at[pos:pos + k]))
+                    self._sample(sample_at, pos, pos + k, samples)
                     pos += k
             self._move_to(s_end)
             zero_length = zero_length + 1 if s_end <= 0.0 else 0
@@ -381,7 +395,7 @@ class HybridIntegrator:
             events.extend(self._finish())
         if sample_at is None:
             return events
-        return events, Samples.concatenate(parts)
+        return events, samples
 
     def stop_mass(self):
         """Sudden disturbance of section 6: xi2' := 0 now."""
@@ -488,7 +502,7 @@ class HybridIntegrator:
         d = self._drive
         acc = d.acceleration
         if acc:
-            self._drive = replace(d, w=self._ramp_w + acc * self._ramp_elapsed())
+            self._drive = d.with_velocity(self._ramp_w + acc * self._ramp_elapsed())
 
     def _ramp_end(self):
         """Absolute (hi, lo) time the ramp reaches its setpoint, or None."""
@@ -500,10 +514,17 @@ class HybridIntegrator:
 
     def _start(self):
         """Rebase and start a phase at the current state; find its end."""
+        self._begin()
+        self._search()
+
+    def _begin(self):
+        """Rebase and build the phase at the current state (its end not searched yet)."""
         self._rebase()
-        x = self._x
-        system, phase = self._build(self._mode, x)
-        self._phase = phase
+        self._phase = self._build(self._mode, self._x)[1]
+
+    def _search(self):
+        """Find the end of the phase built by ``_begin``: first event, rebase or setpoint."""
+        system, phase = self._build(self._mode, self._x)
         self._functions = self._event_functions(self._mode, phase)
         h = system.grid_step
         length = REBASE_STEPS * h
@@ -534,7 +555,7 @@ class HybridIntegrator:
             self._s = s
 
     def _state_at(self, s):
-        y = self._phase.outputs(s)[:, 0]
+        y = self._phase.point(s)
         return y, np.array([y[XI1], y[XI2], y[XI1_DOT], y[XI2_DOT], y[ETA]])
 
     def _finish(self):
@@ -607,9 +628,17 @@ class HybridIntegrator:
         if mode == STICK and before != STICK:
             self.stick_count += 1
             self._inadmissible_reported = False
-        self._start()
+        # The phase's start decides whether it is inadmissible from the outset, so its end is
+        # searched once, with the event functions that then remain.
+        self._begin()
         tau = self._tau0[0]
-        y = self._phase.outputs(0.0)[:, 0]
+        y = self._phase.point(0.0)
+        inadmissible = (mode == STICK and self._params.direction == 'forward_only'
+                        and not self._inadmissible_reported
+                        and y[CONTACT_FORCE] >= 1.0 - ZERO_TOL)
+        if inadmissible:
+            self._inadmissible_reported = True
+        self._search()
         snap = self._snapshot_from(y, tau, mode)
         events = []
         if mode != before:
@@ -621,10 +650,7 @@ class HybridIntegrator:
             events.append(Event(tau, kind, before, mode, snap, {'cause': cause, **info}))
         elif cause == 'zero_velocity':
             events.append(Event(tau, 'touch', before, mode, snap, {'cause': cause, **info}))
-        if mode == STICK and self._params.direction == 'forward_only' \
-                and not self._inadmissible_reported and y[CONTACT_FORCE] >= 1.0 - ZERO_TOL:
-            self._inadmissible_reported = True
-            self._start()
+        if inadmissible:
             events.append(Event(tau, 'inadmissible_stick', mode, mode, snap,
                                 {'contact_force': float(y[CONTACT_FORCE])}))
         return events
@@ -674,15 +700,19 @@ class HybridIntegrator:
                         eta_dot=float(y[ETA_DOT]), contact_force=float(y[CONTACT_FORCE]),
                         mode=int(mode))
 
-    def _sample(self, taus):
+    def _sample(self, sample_at, i, j, out):
+        """Fill out[i:j] with the exact state at the taus sample_at[i:j] of this phase."""
+        taus = sample_at[i:j]
         local = (taus - self._tau0[0]) - self._tau0[1]
         y = self._phase.outputs(local)
         hi, lo = self._offset
-        n = len(taus)
-        return Samples(tau=np.array(taus, dtype=float), xi1=(y[XI1] + lo) + hi,
-                       xi2=(y[XI2] + lo) + hi, xi1_dot=y[XI1_DOT], xi2_dot=y[XI2_DOT],
-                       eta=(y[ETA] + lo) + hi, eta_dot=y[ETA_DOT], contact_force=y[CONTACT_FORCE],
-                       mode=np.full(n, self._mode, dtype=np.int8))
+        block = out.tau.base[:, i:j]    # rows as laid out by Samples.allocate
+        block[0] = taus
+        positions = block[1:4]
+        np.add(y[_POSITION_ROWS], lo, out=positions)
+        positions += hi
+        block[4:] = y[_RATE_ROWS]
+        out.mode[i:j] = self._mode
 
     # ---------------------------------------------------------------- energy
 
@@ -700,7 +730,14 @@ class HybridIntegrator:
         # Panels short against the fastest oscillation (the integrands hold products of modes)
         panel = min(1.0, 2.0 * self._system(self._mode).grid_step)
         n = max(1, int(math.ceil((sb - sa) / panel)))
-        edges = np.linspace(sa, sb, n + 1)
+        # np.linspace(sa, sb, n + 1), the same arithmetic without its generic overhead
+        step = (sb - sa) / n
+        if step == 0.0:
+            edges = np.linspace(sa, sb, n + 1)
+        else:
+            edges = np.arange(n + 1, dtype=float) * step
+            edges += sa
+            edges[-1] = sb
         half = 0.5 * (edges[1:] - edges[:-1])
         mid = 0.5 * (edges[1:] + edges[:-1])
         nodes = (mid[:, None] + half[:, None] * _GAUSS_X[None, :]).ravel()
