@@ -470,14 +470,18 @@ class HybridIntegrator:
 
     def _event_functions(self, mode, phase):
         """Event functions of a phase: (function, name), each positive while admissible."""
+        return [(phase.function(*spec), name) for spec, name in self._event_specs(mode)]
+
+    def _event_specs(self, mode):
+        """(phase.function arguments, name) of the event functions of ``mode``."""
         if mode != STICK:
-            return [(phase.function(XI2_DOT, float(mode)), 'zero_velocity')]
-        funcs = [(phase.function(CONTACT_FORCE, 1.0, 1.0), 'breakaway_forward')]
+            return [((XI2_DOT, float(mode)), 'zero_velocity')]
+        specs = [((CONTACT_FORCE, 1.0, 1.0), 'breakaway_forward')]
         if self._params.direction == 'bidirectional':
-            funcs.append((phase.function(CONTACT_FORCE, -1.0, 1.0), 'breakaway_backward'))
+            specs.append(((CONTACT_FORCE, -1.0, 1.0), 'breakaway_backward'))
         elif not self._inadmissible_reported:
-            funcs.append((phase.function(CONTACT_FORCE, -1.0, 1.0), 'inadmissible'))
-        return funcs
+            specs.append(((CONTACT_FORCE, -1.0, 1.0), 'inadmissible'))
+        return specs
 
     def _rebase(self):
         """Move the position offset to xi2 so that relative positions stay of order one."""
@@ -599,10 +603,10 @@ class HybridIntegrator:
     def _admissible(self, mode, x):
         """Whether ``mode`` can start from x; returns (ok, name of the violated function)."""
         _, phase = self._build(mode, x)
-        for f, name in self._event_functions(mode, phase):
+        for spec, name in self._event_specs(mode):
             if name == 'inadmissible':
                 continue
-            if not starts_admissible(f):
+            if not starts_admissible(phase.function(*spec)):
                 return False, name
         return True, None
 

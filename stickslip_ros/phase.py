@@ -298,13 +298,10 @@ class ScalarFunction:
         self._abs_gamma = np.abs(gamma)
         self._re_lam = lam.real
         self._harm = math.hypot(q[3], q[4])
-        self._gamma_lam = gamma * lam
         # Plain Python copies for fast scalar evaluation inside root finding.
-        self._scalar = ([float(v) for v in q],
-                        [(complex(g), complex(la)) for g, la in zip(gamma, lam) if g != 0])
-        self._abs_q = [abs(v) for v in self._scalar[0]]
-        self._bound_terms = [(float(ag), abs(complex(la)), float(la.real))
-                             for ag, la in zip(self._abs_gamma, lam)]
+        self._scalar = (q.tolist(), [(g, la) for g, la in zip(gamma.tolist(), lam.tolist())
+                                     if g != 0])
+        self._gamma_lam = self._bound_terms = None    # built on first use
         self._at_zero = {}
         self._m2 = None
         self.source = None      # functions of one source share sin, cos and exp on a grid
@@ -337,6 +334,8 @@ class ScalarFunction:
         g = q0 + s * (q1 + s * q2) + q3 * sn + q4 * cs
         dg = q1 + 2.0 * q2 * s + self.alpha * (q3 * cs - q4 * sn)
         if e is not None:
+            if self._gamma_lam is None:
+                self._gamma_lam = self.gamma * self.lam
             g = g + (self.gamma @ e).real
             dg = dg + (self._gamma_lam @ e).real
         return g, dg
@@ -389,6 +388,10 @@ class ScalarFunction:
 
     def derivative_bound_scalar(self, j, a, b):
         """Upper bound of |g^(j)| on one interval [a, b], as a float (same bound, no arrays)."""
+        if self._bound_terms is None:
+            self._abs_q = [abs(v) for v in self._scalar[0]]
+            self._bound_terms = [(ag, abs(la), la.real) for ag, la in
+                                 zip(self._abs_gamma.tolist(), self.lam.tolist())]
         q = self._abs_q
         m = max(abs(a), abs(b))
         if j == 0:
