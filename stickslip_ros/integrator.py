@@ -277,6 +277,7 @@ class HybridIntegrator:
         self.perturbation = perturbation
         self.audit_energy = audit_energy
         self._systems = {}
+        self._system_params, self._systems_now = None, {}
         self._last_build = None
         self.reset()
 
@@ -437,12 +438,20 @@ class HybridIntegrator:
     # ------------------------------------------------------------- phase handling
 
     def _system(self, mode):
+        if self._params is self._system_params:
+            # the same Parameters object: skip hashing all its fields
+            system = self._systems_now.get(mode)
+            if system is not None:
+                return system
+        else:
+            self._system_params, self._systems_now = self._params, {}
         key = (self._params, mode)
         system = self._systems.get(key)
         if system is None:
             if len(self._systems) > 32:
                 self._systems.clear()
             system = self._systems[key] = ModeSystem(self._params, mode, self.phase_method)
+        self._systems_now[mode] = system
         return system
 
     def _build(self, mode, x):
@@ -524,7 +533,10 @@ class HybridIntegrator:
     def _begin(self):
         """Rebase and build the phase at the current state (its end not searched yet)."""
         self._rebase()
-        self._phase = self._build(self._mode, self._x)[1]
+        system, self._phase = self._build(self._mode, self._x)
+        # Audit panels short against the fastest oscillation (the integrands hold products
+        # of modes)
+        self._panel = min(1.0, 2.0 * system.grid_step)
 
     def _search(self):
         """Find the end of the phase built by ``_begin``: first event, rebase or setpoint."""
@@ -731,21 +743,25 @@ class HybridIntegrator:
     def _audit(self, sa, sb):
         """Integrate drive power and dissipation over [sa, sb] by Gauss-Legendre panels."""
         p = self._params
-        # Panels short against the fastest oscillation (the integrands hold products of modes)
-        panel = min(1.0, 2.0 * self._system(self._mode).grid_step)
-        n = max(1, int(math.ceil((sb - sa) / panel)))
-        # np.linspace(sa, sb, n + 1), the same arithmetic without its generic overhead
-        step = (sb - sa) / n
-        if step == 0.0:
-            edges = np.linspace(sa, sb, n + 1)
+        n = max(1, int(math.ceil((sb - sa) / self._panel)))
+        if n == 1:
+            # one panel (most phases of a fast stick-slip): the same numbers, as floats
+            half = 0.5 * (sb - sa)
+            nodes = 0.5 * (sb + sa) + half * _GAUSS_X
+            weights = half * _GAUSS_W
         else:
-            edges = np.arange(n + 1, dtype=float) * step
-            edges += sa
-            edges[-1] = sb
-        half = 0.5 * (edges[1:] - edges[:-1])
-        mid = 0.5 * (edges[1:] + edges[:-1])
-        nodes = (mid[:, None] + half[:, None] * _GAUSS_X[None, :]).ravel()
-        weights = (half[:, None] * _GAUSS_W[None, :]).ravel()
+            # np.linspace(sa, sb, n + 1), the same arithmetic without its generic overhead
+            step = (sb - sa) / n
+            if step == 0.0:
+                edges = np.linspace(sa, sb, n + 1)
+            else:
+                edges = np.arange(n + 1, dtype=float) * step
+                edges += sa
+                edges[-1] = sb
+            half = 0.5 * (edges[1:] - edges[:-1])
+            mid = 0.5 * (edges[1:] + edges[:-1])
+            nodes = (mid[:, None] + half[:, None] * _GAUSS_X[None, :]).ravel()
+            weights = (half[:, None] * _GAUSS_W[None, :]).ravel()
         y = self._phase.outputs(nodes)
         eta_dot = y[ETA_DOT]
         if p.model == 'one_mass':

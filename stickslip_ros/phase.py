@@ -26,6 +26,7 @@ OUTPUTS = ('xi1', 'xi2', 'xi1_dot', 'xi2_dot', 'contact_force', 'eta', 'eta_dot'
 N_OUT = len(OUTPUTS)
 
 STICK, SLIP_FORWARD, SLIP_BACKWARD = 0, 1, -1
+_ALL_ROWS = slice(None)
 
 
 def basis(s, theta0, alpha):
@@ -255,12 +256,15 @@ class Phase:
         # by the event search: build each once
         self._functions = {}
 
-    def outputs(self, s, rows=slice(None)):
+    def outputs(self, s, rows=_ALL_ROWS):
         """Evaluate the outputs at local times s: array (rows, len(s))."""
         s = np.atleast_1d(np.asarray(s, dtype=float))
-        y = self.Q[rows] @ basis(s, self.theta0, self.alpha)
+        Q, Gamma = self.Q, self.Gamma
+        if rows is not _ALL_ROWS:
+            Q, Gamma = Q[rows], Gamma[rows]
+        y = Q @ basis(s, self.theta0, self.alpha)
         if self.lam.size:
-            y = y + (self.Gamma[rows] @ np.exp(self.lam[:, None] * s)).real
+            y += (Gamma @ np.exp(self.lam[:, None] * s)).real
         return y
 
     def point(self, s):
