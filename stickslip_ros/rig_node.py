@@ -31,6 +31,7 @@ import datetime
 import json
 import math
 import os
+import signal
 import sys
 import threading
 import time
@@ -42,12 +43,12 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 SetParametersResult)
 import rclpy
 from rclpy.clock import Clock as RclpyClock, ClockType
-from rclpy.executors import ExternalShutdownException
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
+from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -71,6 +72,7 @@ def qos():
 MODEL_FIELDS = tuple(Parameters().as_dict())
 SCALE_FIELDS = ('m', 'k', 'R_S')
 DIAGNOSTICS_PERIOD_NS = 1_000_000_000
+SIGNAL_POLL_S = 0.05  # longest wait before the main thread sees SIGINT/SIGTERM
 
 
 def _range(lo, hi):
@@ -593,10 +595,10 @@ class RigNode(Node):
             return
         try:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-            self.get_logger().info(f'tick thread runs SCHED_FIFO priority {priority}')
+            self._log('info', f'tick thread runs SCHED_FIFO priority {priority}')
         except (AttributeError, OSError) as exc:
-            self.get_logger().warning(f'realtime_priority {priority} not available: {exc}; '
-                                      'normal scheduling')
+            self._log('warning', f'realtime_priority {priority} not available: {exc}; '
+                      'normal scheduling')
 
     def _tick_locked(self, target):
         """Apply queued inputs, advance to ``target`` (None: hold), publish; False on failure."""
@@ -833,26 +835,49 @@ def parse_arguments(args=None):
 
 
 def main(args=None):
-    """Run the rig node until SIGINT or SIGTERM (both finalize a recording)."""
+    """
+    Run the rig node until SIGINT or SIGTERM (both finalize a recording).
+
+    The signals are ours, not rclpy's: rclpy's handler shuts the context down from its own
+    thread while the tick thread may be publishing and the main thread shutting down too
+    (ros2/rclpy#1352), which crashed the process now and then.  Here a signal only sets a
+    flag; the main thread then stops the tick thread, finalizes the recording, destroys the
+    node and shuts down, in that order and alone.
+    """
     overrides = parse_arguments(args)
     # The tick thread must get the interpreter promptly when its sleep ends, also while the
     # executor thread runs Python; the default switch interval is 5 ms.
     sys.setswitchinterval(0.0002)
-    rclpy.init(args=args)
+    stop = threading.Event()
+    handlers = {number: signal.signal(number, _shutdown_request(stop))
+                for number in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
-        node = RigNode(parameter_overrides=overrides)
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        if not stop.is_set():
+            node = RigNode(parameter_overrides=overrides)
+            executor = SingleThreadedExecutor()
+            executor.add_node(node)
+            # The wait returns at least every SIGNAL_POLL_S so that the flag is seen.
+            while not stop.is_set() and rclpy.ok():
+                executor.spin_once(timeout_sec=SIGNAL_POLL_S)
+    except ExternalShutdownException:
         pass
-    except _rclpy.RCLError:
-        # A signal can shut the context down while the executor builds its wait set.
-        if rclpy.ok():
-            raise
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        for number, handler in handlers.items():
+            signal.signal(number, handler)
+
+
+def _shutdown_request(stop):
+    """Return a signal handler: the first signal asks for shutdown, a second one insists."""
+    def handler(number, frame):
+        if stop.is_set():
+            raise KeyboardInterrupt
+        stop.set()
+    return handler
 
 
 if __name__ == '__main__':

@@ -386,6 +386,43 @@ def test_a_signal_finalizes_the_recording(tmp_path, signal_number):
     assert counts['/rig/joint_states'] == counts['/clock'] == counts['/rig/xi2_dot']
 
 
+# A SIGINT that lands while the node is still being built (here: right after the tick
+# thread started) must still stop that thread and destroy the node before shutdown.
+SIGNAL_DURING_CONSTRUCTION = """
+import os, signal, sys, threading
+from stickslip_ros import rig_node
+built = rig_node.RigNode.__init__
+def build_then_signal(self, **kwargs):
+    built(self, **kwargs)
+    os.kill(os.getpid(), signal.SIGINT)
+    self.get_logger().info('constructed')
+rig_node.RigNode.__init__ = build_then_signal
+rig_node.main(sys.argv)
+alive = [t.name for t in threading.enumerate() if t.name == 'rig_ticks' and t.is_alive()]
+print('tick thread alive after main:', alive)
+sys.exit(1 if alive else 0)
+"""
+
+
+def test_a_signal_during_construction_still_shuts_down_in_order():
+    proc = subprocess.run(
+        [sys.executable, '-c', SIGNAL_DURING_CONSTRUCTION, '--ros-args', '-p', 'tick_rate:=100.0'],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stdout
+    assert 'constructed' in proc.stdout and 'Traceback' not in proc.stdout
+
+
+def test_a_second_signal_insists():
+    import threading
+    from stickslip_ros.rig_node import _shutdown_request
+    stop = threading.Event()
+    handler = _shutdown_request(stop)
+    handler(signal.SIGINT, None)
+    assert stop.is_set()
+    with pytest.raises(KeyboardInterrupt):
+        handler(signal.SIGINT, None)
+
+
 def test_record_service_writes_a_session(make_rig, tmp_path):
     from stickslip_ros.mcap_io import SessionReader
     path = tmp_path / 'session.mcap'
