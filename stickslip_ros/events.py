@@ -184,3 +184,68 @@ def first_event(functions, s_lo, s_hi, h):
         if best is not None:
             return best
     return None
+
+
+def first_event_on_grid(functions, grid, length):
+    """
+    Earliest zero in (0, length] of the event functions of one modal phase, on its ScanGrid.
+
+    The search of ``first_event`` over the whole phase in one pass: every function and its
+    derivative at every grid point come from one matrix product with the system's tabulated
+    basis, the |g''| bounds of all intervals from one more.  Returns (s, index, touch) or None.
+    """
+    if length <= 0.0 or not functions:
+        return None
+    h = grid.h
+    n = min(grid.steps, max(1, int(math.ceil(length / h - 1e-12))))
+    rows = [f.scan_coefficients() for f in functions]
+    values = np.array([r[i] for r in rows for i in (0, 1)]) @ grid.table[:, :n + 1]
+    if grid.s[n] != length:
+        # the phase ends between grid points (the ramp reaches its setpoint): end exactly there
+        for k, f in enumerate(functions):
+            values[2 * k, n], values[2 * k + 1, n] = f.value_and_derivative(length)
+    m2 = np.array([r[3] for r in rows])[:, None]
+    if grid.growth.shape[0]:
+        m2 = m2 + np.array([r[2] for r in rows]) @ grid.growth[:, :n]
+    else:
+        m2 = np.repeat(m2, n, axis=1)
+    width = np.full(n, h)
+    width[-1] = length - (n - 1) * h
+    limit = m2 * (width * width / 8.0)
+    s_grid = grid.s[:n + 1].copy()
+    s_grid[n] = length
+    flagged, starts = [], []
+    for k, f in enumerate(functions):
+        g, dg = values[2 * k], values[2 * k + 1]
+        start = None
+        if abs(g[0]) <= ZERO_TOL:
+            # starts on its boundary (admissibly): skip the provably positive start
+            delta = start_exclusion(f, s_grid[1])
+            g0, dg0 = f.value_and_derivative(delta)
+            start = (delta, g0, dg0)
+            g = g.copy()
+            g[0] = g0
+            limit[k, 0] = m2[k, 0] * (s_grid[1] - delta) ** 2 / 8.0
+        flagged.append(np.minimum(g[:-1], g[1:]) <= limit[k])
+        starts.append((start, g))
+    any_flag = flagged[0] if len(flagged) == 1 else np.logical_or.reduce(flagged)
+    for i in np.flatnonzero(any_flag).tolist():
+        best = None
+        for k, f in enumerate(functions):
+            if not flagged[k][i]:
+                continue
+            start, g = starts[k]
+            dg = values[2 * k + 1]
+            a, ga, da = s_grid[i], g[i], dg[i]
+            if i == 0 and start is not None:
+                a, ga, da = start
+            if ga <= 0.0:
+                # only possible right after an exclusion that was too optimistic
+                hit = (a, False)
+            else:
+                hit = _first_zero(f, a, s_grid[i + 1], ga, g[i + 1], da, dg[i + 1])
+            if hit is not None and (best is None or hit[0] < best[0]):
+                best = (hit[0], k, hit[1])
+        if best is not None:
+            return best
+    return None

@@ -25,14 +25,16 @@ import math
 import numpy as np
 
 from .drive import DriveState
-from .events import first_event, starts_admissible, ZERO_TOL
+from .events import first_event, first_event_on_grid, starts_admissible, ZERO_TOL
 from .model import Parameters
-from .phase import (CONTACT_FORCE, ETA, ETA_DOT, ModeSystem, SLIP_BACKWARD, SLIP_FORWARD,
-                    STICK, XI1, XI1_DOT, XI2, XI2_DOT)
+from .phase import (CONTACT_FORCE, ETA, ETA_DOT, ModeSystem, piecewise_outputs,
+                    SLIP_BACKWARD, SLIP_FORWARD, STICK, XI1, XI1_DOT, XI2, XI2_DOT)
 
 MODE_NAMES = {SLIP_FORWARD: 'slip_forward', STICK: 'stick', SLIP_BACKWARD: 'slip_backward'}
 REBASE_STEPS = 512
 FIRST_BLOCK = 8
+# Audit intervals integrated together (vectorised); bounds what a long-running rig holds.
+AUDIT_BATCH = 1024
 X_ETA = 4  # index of the drive position in the full state [xi1, xi2, xi1_dot, xi2_dot, eta]
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(8)
 # phase output rows in the order of the rows of Samples.allocate
@@ -313,6 +315,7 @@ class HybridIntegrator:
         self._restart_ramp()
         self.stick_count = 0
         self._energy = EnergyAudit()
+        self._audit_pending = []
         self._inadmissible_reported = False
         if p.v != 0.0:
             c = trivial_solution(p)
@@ -339,6 +342,7 @@ class HybridIntegrator:
     @property
     def energy(self):
         """Energy audit from tau = 0 (or the last reset) to now."""
+        self._flush_audit()
         _, x = self._state_at(self._s)
         self._energy.stored_change = self._stored_energy(x) - self._energy0
         return self._energy
@@ -365,8 +369,7 @@ class HybridIntegrator:
             if sample_at.size and (np.any(np.diff(sample_at) < 0) or sample_at[0] < self.tau
                                    or sample_at[-1] > tau_end):
                 raise ValueError('sample_at must be sorted and lie within [tau, tau_end]')
-            # filled phase by phase: no list of pieces to join
-            samples = Samples.allocate(sample_at.size)
+        pieces = []     # (phase, samples, tau0, offset, mode), evaluated together at the end
         pos = 0
         zero_length = 0
         while True:
@@ -378,7 +381,7 @@ class HybridIntegrator:
                 inside = (tau_end - ramp_end[0]) < ramp_end[1]
             if inside:
                 if sample_at is not None and pos < sample_at.size:
-                    self._sample(sample_at, pos, sample_at.size, samples)
+                    pieces.append(self._piece(sample_at.size - pos))
                     pos = sample_at.size
                 self._move_to(max(s_target, self._s))
                 break
@@ -387,7 +390,7 @@ class HybridIntegrator:
                 window = sample_at[pos:]
                 k = int(np.searchsorted(window, _add(self._tau0, s_end)[0], side='left'))
                 if k:
-                    self._sample(sample_at, pos, pos + k, samples)
+                    pieces.append(self._piece(k))
                     pos += k
             self._move_to(s_end)
             zero_length = zero_length + 1 if s_end <= 0.0 else 0
@@ -396,7 +399,7 @@ class HybridIntegrator:
             events.extend(self._finish())
         if sample_at is None:
             return events
-        return events, samples
+        return events, self._samples(sample_at, pieces)
 
     def stop_mass(self):
         """Sudden disturbance of section 6: xi2' := 0 now."""
@@ -552,16 +555,20 @@ class HybridIntegrator:
                 length, reason = max(t_target, 0.0), 'setpoint'
         self._end = (length, reason, False)
         funcs = [f for f, _ in self._functions]
-        # Scan in growing blocks: frequent switching costs short scans, quiet sliding long ones.
-        lo, steps = 0.0, FIRST_BLOCK
-        while lo < length:
-            hi = min(lo + steps * h, length)
-            hit = first_event(funcs, lo, hi, h)
-            if hit is not None:
-                s, k, touch = hit
-                self._end = (s, self._functions[k][1], touch)
-                break
-            lo, steps = hi, 2 * steps
+        grid = system.scan_grid(REBASE_STEPS)
+        if grid is not None:
+            # modal phase: the whole phase on the system's tabulated grid at once
+            hit = first_event_on_grid(funcs, grid, length)
+        else:
+            # Scan in growing blocks: frequent switching costs short scans, quiet sliding long.
+            lo, steps, hit = 0.0, FIRST_BLOCK, None
+            while lo < length and hit is None:
+                hi = min(lo + steps * h, length)
+                hit = first_event(funcs, lo, hi, h)
+                lo, steps = hi, 2 * steps
+        if hit is not None:
+            s, k, touch = hit
+            self._end = (s, self._functions[k][1], touch)
         self._s = 0.0
 
     def _move_to(self, s):
@@ -716,19 +723,30 @@ class HybridIntegrator:
                         eta_dot=float(y[ETA_DOT]), contact_force=float(y[CONTACT_FORCE]),
                         mode=int(mode))
 
-    def _sample(self, sample_at, i, j, out):
-        """Fill out[i:j] with the exact state at the taus sample_at[i:j] of this phase."""
-        taus = sample_at[i:j]
-        local = (taus - self._tau0[0]) - self._tau0[1]
-        y = self._phase.outputs(local)
-        hi, lo = self._offset
-        block = out.tau.base[:, i:j]    # rows as laid out by Samples.allocate
-        block[0] = taus
+    def _piece(self, count):
+        """Assign the next ``count`` samples to the current phase."""
+        return self._phase, count, self._tau0, self._offset, self._mode
+
+    @staticmethod
+    def _samples(sample_at, pieces):
+        """Exact states at the taus sample_at, piece by piece (see ``_piece``)."""
+        out = Samples.allocate(sample_at.size)
+        if not pieces:
+            return out
+        phases, counts, tau0, offset, modes = zip(*pieces)
+        counts = np.asarray(counts, dtype=np.intp)
+        tau0 = np.repeat(np.array(tau0), counts, axis=0)
+        offset = np.repeat(np.array(offset), counts, axis=0)
+        local = (sample_at - tau0[:, 0]) - tau0[:, 1]
+        y = piecewise_outputs(phases, local, counts)
+        block = out.tau.base    # rows as laid out by Samples.allocate
+        block[0] = sample_at
         positions = block[1:4]
-        np.add(y[_POSITION_ROWS], lo, out=positions)
-        positions += hi
+        np.add(y[_POSITION_ROWS], offset[:, 1], out=positions)
+        positions += offset[:, 0]
         block[4:] = y[_RATE_ROWS]
-        out.mode[i:j] = self._mode
+        out.mode[:] = np.repeat(np.array(modes, dtype=np.int8), counts)
+        return out
 
     # ---------------------------------------------------------------- energy
 
@@ -741,35 +759,38 @@ class HybridIntegrator:
                 + 0.5 * p.sigma * (x[XI1] - x[X_ETA]) ** 2 + 0.5 * (x[XI2] - x[XI1]) ** 2)
 
     def _audit(self, sa, sb):
-        """Integrate drive power and dissipation over [sa, sb] by Gauss-Legendre panels."""
-        p = self._params
-        n = max(1, int(math.ceil((sb - sa) / self._panel)))
-        if n == 1:
-            # one panel (most phases of a fast stick-slip): the same numbers, as floats
-            half = 0.5 * (sb - sa)
-            nodes = 0.5 * (sb + sa) + half * _GAUSS_X
-            weights = half * _GAUSS_W
-        else:
-            # np.linspace(sa, sb, n + 1), the same arithmetic without its generic overhead
-            step = (sb - sa) / n
-            if step == 0.0:
-                edges = np.linspace(sa, sb, n + 1)
-            else:
-                edges = np.arange(n + 1, dtype=float) * step
-                edges += sa
-                edges[-1] = sb
-            half = 0.5 * (edges[1:] - edges[:-1])
-            mid = 0.5 * (edges[1:] + edges[:-1])
-            nodes = (mid[:, None] + half[:, None] * _GAUSS_X[None, :]).ravel()
-            weights = (half[:, None] * _GAUSS_W[None, :]).ravel()
-        y = self._phase.outputs(nodes)
+        """Queue [sa, sb] of the current phase for the energy integrals (see ``_flush_audit``)."""
+        self._audit_pending.append((self._phase, sa, sb, self._panel, self._params))
+        if len(self._audit_pending) >= AUDIT_BATCH:
+            self._flush_audit()
+
+    def _flush_audit(self):
+        """Integrate drive power and dissipation over the queued intervals (Gauss panels)."""
+        pending, self._audit_pending = self._audit_pending, []
+        if not pending:
+            return
+        phases, sa, sb, panel, params = zip(*pending)
+        sa, sb, panel = np.array(sa), np.array(sb), np.array(panel)
+        panels = np.maximum(1, np.ceil((sb - sa) / panel)).astype(np.intp)
+        owner = np.repeat(np.arange(len(pending)), panels)
+        j = np.arange(owner.size) - np.repeat(np.cumsum(panels) - panels, panels)
+        step = ((sb - sa) / panels)[owner]
+        left = sa[owner] + j * step
+        right = np.where(j == panels[owner] - 1, sb[owner], left + step)
+        half = 0.5 * (right - left)
+        nodes = (0.5 * (right + left))[:, None] + half[:, None] * _GAUSS_X
+        weights = (half[:, None] * _GAUSS_W).ravel()
+        y = piecewise_outputs(phases, nodes.ravel(), panels * _GAUSS_X.size)
+        per_node = np.repeat(owner, _GAUSS_X.size)
+        sigma = np.array([q.sigma for q in params])[per_node]
+        damping = 2.0 * np.array([q.D for q in params])[per_node]
         eta_dot = y[ETA_DOT]
-        if p.model == 'one_mass':
-            spring = (y[ETA] - y[XI2]) + 2.0 * p.D * (eta_dot - y[XI2_DOT])
-            damper = 2.0 * p.D * (eta_dot - y[XI2_DOT]) ** 2
+        if params[0].model == 'one_mass':
+            spring = (y[ETA] - y[XI2]) + damping * (eta_dot - y[XI2_DOT])
+            damper = damping * (eta_dot - y[XI2_DOT]) ** 2
         else:
-            spring = p.sigma * (y[ETA] - y[XI1])
-            damper = 2.0 * p.D * (y[XI1_DOT] - y[XI2_DOT]) ** 2
+            spring = sigma * (y[ETA] - y[XI1])
+            damper = damping * (y[XI1_DOT] - y[XI2_DOT]) ** 2
         e = self._energy
         e.drive_work += float(weights @ (spring * eta_dot))
         e.damper_dissipation += float(weights @ damper)

@@ -52,6 +52,35 @@ def basis_generator(alpha):
     return G
 
 
+class ScanGrid:
+    """
+    The forcing and modal basis of one mode system tabulated on the scan grid s_j = j h.
+
+    Every phase of a system is scanned on the same local grid, so the basis (1, s, s**2,
+    cos(alpha s), sin(alpha s), exp(sigma_k s) cos(omega_k s), exp(sigma_k s) sin(omega_k s)) is
+    computed once; an event function and its derivative on the whole grid are then one small
+    matrix product (``ScalarFunction.scan_coefficients``).  ``growth[k, j]`` is the largest
+    exp(sigma_k s) on [s_j, s_(j+1)], for the chord bound of ``events``.
+    """
+
+    def __init__(self, lam, alpha, h, steps):
+        self.h, self.steps = h, steps
+        s = h * np.arange(steps + 1)
+        table = np.empty((5 + 2 * lam.size, steps + 1))
+        table[0] = 1.0
+        table[1] = s
+        table[2] = s * s
+        table[3] = np.cos(alpha * s)
+        table[4] = np.sin(alpha * s)
+        growth = np.empty((lam.size, steps))
+        for k, mode in enumerate(lam.tolist()):
+            decay = np.exp(mode.real * s)
+            table[5 + 2 * k] = decay * np.cos(mode.imag * s)
+            table[6 + 2 * k] = decay * np.sin(mode.imag * s)
+            growth[k] = np.maximum(decay[:-1], decay[1:])
+        self.s, self.table, self.growth = s, table, growth
+
+
 class ModeSystem:
     """
     The constant matrices of one mode (stick, slip forward or backward) of one model.
@@ -173,6 +202,14 @@ class ModeSystem:
         if self.modal:
             self._linear_maps()
 
+    def scan_grid(self, steps):
+        """Return the ScanGrid with ``steps`` intervals of grid_step (None if augmented)."""
+        grid = getattr(self, '_scan', None)
+        if grid is None or grid.steps != steps:
+            grid = self._scan = (ScanGrid(self.modes, self.alpha, self.grid_step, steps)
+                                 if self.modal else None)
+        return grid
+
     def _linear_maps(self):
         """
         Q and the columns 0, 3, 4 of P as matrices acting on f = [eta, eta', 1, xi2*].
@@ -247,7 +284,7 @@ class ModeSystem:
 class Phase:
     """Outputs y(s) = Q phi(s) + Re(Gamma exp(lambda s)) of one phase."""
 
-    __slots__ = ('Q', 'Gamma', 'lam', 'theta0', 'alpha', 'G', '_functions')
+    __slots__ = ('Q', 'Gamma', 'lam', 'theta0', 'alpha', 'G', '_functions', '_real')
 
     def __init__(self, Q, Gamma, lam, theta0, alpha, G):
         self.Q, self.Gamma, self.lam = Q, Gamma, lam
@@ -255,6 +292,7 @@ class Phase:
         # the same phase is asked for its event functions by the admissibility check and
         # by the event search: build each once
         self._functions = {}
+        self._real = None
 
     def outputs(self, s, rows=_ALL_ROWS):
         """Evaluate the outputs at local times s: array (rows, len(s))."""
@@ -275,6 +313,16 @@ class Phase:
             y = y + (self.Gamma @ np.exp(self.lam * s)).real
         return y
 
+    def real_coefficients(self):
+        """[Q | Re G_0, -Im G_0, Re G_1, ...]: the rows of ``piecewise_outputs``' real form."""
+        c = self._real
+        if c is None:
+            c = self._real = np.empty((N_OUT, 5 + 2 * self.lam.size))
+            c[:, :5] = self.Q
+            c[:, 5::2] = self.Gamma.real
+            c[:, 6::2] = -self.Gamma.imag
+        return c
+
     def function(self, row, sign=1.0, const=0.0):
         """Return the event function sign*y_row + const as a ScalarFunction."""
         key = (row, sign, const)
@@ -289,6 +337,64 @@ class Phase:
             f.bound_key = (row, abs(sign)) if abs(sign) == 1.0 else None
             self._functions[key] = f
         return f
+
+
+def piecewise_outputs(phases, s, counts):
+    """
+    Evaluate the outputs of many phases at once: phase k at the next counts[k] local times s.
+
+    What sampling and the energy audit need after a run of many short phases.  The samples
+    of all phases of one mode system are evaluated in one vectorised pass, in real form
+
+        y(s) = Q phi(s) + sum_k exp(sigma_k s) (Re g_k cos(omega_k s) - Im g_k sin(omega_k s)),
+
+    the same numbers as ``Phase.outputs``; each phase then costs one small matrix product.
+    Returns an array (N_OUT, len(s)).
+    """
+    s = np.asarray(s, dtype=float)
+    counts = np.asarray(counts, dtype=np.intp)
+    ends = np.cumsum(counts)
+    starts = ends - counts
+    y = np.empty((N_OUT, s.size))
+    groups = {}
+    for k, phase in enumerate(phases):
+        if not counts[k]:
+            continue
+        if isinstance(phase, Phase):
+            groups.setdefault(id(phase.lam), []).append(k)
+        else:
+            y[:, starts[k]:ends[k]] = phase.outputs(s[starts[k]:ends[k]])
+    for members in groups.values():
+        n = counts[members]
+        first = np.cumsum(n) - n
+        if len(members) == len(phases):
+            index = None
+            local = s
+        else:
+            index = np.repeat(starts[members] - first, n) + np.arange(int(n.sum()))
+            local = s[index]
+        lam = phases[members[0]].lam
+        alpha = phases[members[0]].alpha
+        theta0 = np.array([phases[k].theta0 for k in members])
+        basis_rows = np.empty((5 + 2 * lam.size, local.size))
+        theta = np.repeat(theta0, n)
+        theta += alpha * local
+        basis_rows[0] = 1.0
+        basis_rows[1] = local
+        np.multiply(local, local, out=basis_rows[2])
+        np.sin(theta, out=basis_rows[3])
+        np.cos(theta, out=basis_rows[4])
+        for j, mode in enumerate(lam.tolist()):
+            decay = np.exp(mode.real * local)
+            angle = mode.imag * local
+            np.multiply(decay, np.cos(angle), out=basis_rows[5 + 2 * j])
+            np.multiply(decay, np.sin(angle), out=basis_rows[6 + 2 * j])
+        out = y if index is None else np.empty((N_OUT, local.size))
+        for k, a, b in zip(members, first.tolist(), (first + n).tolist()):
+            out[:, a:b] = phases[k].real_coefficients() @ basis_rows[:, a:b]
+        if index is not None:
+            y[:, index] = out
+    return y
 
 
 class ScalarFunction:
@@ -308,11 +414,42 @@ class ScalarFunction:
         self._gamma_lam = self._bound_terms = None    # built on first use
         self._at_zero = {}
         self._m2 = None
+        self._scan = None
         self.source = None      # functions of one source share sin, cos and exp on a grid
         self.bound_key = None
 
     def _python(self):
         return self._scalar
+
+    def scan_coefficients(self):
+        """
+        Return (c, c', w, w0) for a ScanGrid.
+
+        On the grid g = c @ table, g' = c' @ table and |g''| <= w0 + w @ growth.
+
+        The harmonic is re-expressed from sin/cos(theta0 + alpha s) by the angle sum.
+        """
+        out = self._scan
+        if out is None:
+            q = self._scalar[0]
+            sn, cs = math.sin(self.theta0), math.cos(self.theta0)
+            a_cos = q[3] * sn + q[4] * cs
+            a_sin = q[3] * cs - q[4] * sn
+            k = self.lam.size
+            c = np.empty(5 + 2 * k)
+            dc = np.empty(5 + 2 * k)
+            c[:5] = q[0], q[1], q[2], a_cos, a_sin
+            dc[:5] = q[1], 2.0 * q[2], 0.0, self.alpha * a_sin, -self.alpha * a_cos
+            if k:
+                gl = self.gamma * self.lam
+                c[5::2] = self.gamma.real
+                c[6::2] = -self.gamma.imag
+                dc[5::2] = gl.real
+                dc[6::2] = -gl.imag
+            w = self._abs_gamma * np.abs(self.lam) ** 2
+            w0 = 2.0 * abs(q[2]) + self._harm * self.alpha ** 2
+            out = self._scan = (c, dc, w, w0)
+        return out
 
     def _kernels(self, s):
         theta = self.theta0 + self.alpha * s

@@ -309,3 +309,47 @@ def test_harmonic_phase_angle_is_reduced_exactly():
         d = abs(exact - mp.mpf(phase_angle(alpha, (hi, lo))) % (2 * mp.pi))
         worst = max(worst, float(min(d, 2 * mp.pi - d)))
     assert worst < 1e-14      # the plain product alpha * tau is off by up to ~1e-12
+
+
+def test_piecewise_outputs_equal_each_phase_evaluated_alone():
+    # Sampling and the energy audit evaluate many phases in one vectorised pass; it must give
+    # what each phase gives alone, for stick and slip systems and augmented phases mixed.
+    from stickslip_ros.phase import piecewise_outputs
+    p = Parameters.paper(law='III', D=0.03, u=0.1, v=0.06 * PI)
+    phases = []
+    for method in ('auto', 'augmented'):
+        rig = HybridIntegrator(p, phase_method=method)
+        for k in range(1, 40):
+            rig.advance(k * 1.7)
+            phases.append(rig._phase)
+    assert {len(ph.lam) for ph in phases if hasattr(ph, 'lam')} == {1, 2}   # stick and slip
+    rng = np.random.default_rng(7)
+    counts = rng.integers(0, 12, len(phases))
+    counts[::5] = 0
+    local = rng.uniform(0.0, 3.0, int(counts.sum()))
+    together = piecewise_outputs(phases, local, counts)
+    start = np.cumsum(counts) - counts
+    alone = np.concatenate([ph.outputs(local[a:a + c]) for ph, a, c in zip(phases, start, counts)
+                            if c], axis=1)
+    np.testing.assert_allclose(together, alone, rtol=1e-12, atol=1e-12)
+
+
+def test_grid_search_finds_the_same_switches_as_the_block_scan():
+    # The modal fast path (tabulated basis, whole phase at once) against the generic scan.
+    from stickslip_ros.events import first_event, first_event_on_grid
+    from stickslip_ros.integrator import REBASE_STEPS
+    p = Parameters.paper(law='III', D=0.03, u=0.1, v=0.06 * PI)
+    rig = HybridIntegrator(p)
+    found = 0
+    for k in range(1, 120):
+        rig.advance(k * 0.9)
+        system, phase = rig._build(rig.mode, rig._x)
+        funcs = [f for f, _ in rig._event_functions(rig.mode, phase)]
+        length = REBASE_STEPS * system.grid_step
+        fast = first_event_on_grid(funcs, system.scan_grid(REBASE_STEPS), length)
+        slow = first_event(funcs, 0.0, length, system.grid_step)
+        assert (fast is None) == (slow is None)
+        if fast is not None:
+            found += 1
+            assert fast[1:] == slow[1:] and fast[0] == pytest.approx(slow[0], abs=1e-12)
+    assert found > 50
