@@ -7,8 +7,8 @@ every dtau = 0.05 on [0, 2400 pi], computed by
 
 * the core, ``stickslip_ros.integrator.simulate`` (best of ``--repeat`` wall times);
 * the independent scipy ``solve_ivp`` + events reference (test/oracles/scipy_reference.py)
-  at rtol 1e-10, atol 1e-12 (``--method``, DOP853 by default: the fastest scipy method at
-  this tolerance; RK45 is scipy's default and about 3x slower);
+  at rtol 1e-10, atol 1e-12, once per ``--methods`` entry: DOP853 (the fastest scipy method
+  at this tolerance, the stricter baseline) and RK45 (``solve_ivp``'s default);
 
 and prints the wall-time ratio, the stick-phase counts, and the largest switching-time error
 of each against the exact solution recomputed at 40 digits (test/oracles/high_precision.py).
@@ -71,7 +71,8 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--laws', nargs='+', default=['I', 'II', 'III', 'IV'])
     parser.add_argument('--repeat', type=int, default=3, help='core runs (best time kept)')
-    parser.add_argument('--method', default='DOP853', help='solve_ivp method')
+    parser.add_argument('--methods', nargs='+', default=['DOP853', 'RK45'],
+                        help='solve_ivp methods to compare against (each is a baseline)')
     parser.add_argument('--rtol', type=float, default=1e-10)
     parser.add_argument('--atol', type=float, default=1e-12)
     parser.add_argument('--hp-last', type=int, default=0,
@@ -80,7 +81,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
 
     print(f'section 7: tau in [0, 2400 pi], u = 0.1, alpha = 0.85, output every {DT}; '
-          f'scipy {args.method} rtol={args.rtol:g} atol={args.atol:g}')
+          f'scipy {", ".join(args.methods)} at rtol={args.rtol:g} atol={args.atol:g}')
     rows = []
     for law in args.laws:
         scenario = section7(law)
@@ -91,57 +92,68 @@ def main(argv=None):
             t0 = time.perf_counter()
             run = simulate(p, tau_end, dt=DT)
             t_core = min(t_core, time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        ref = simulate_reference(p, tau_end, dt=DT, rtol=args.rtol, atol=args.atol,
-                                 method=args.method)
-        t_ref = time.perf_counter() - t0
-        assert len(run.samples) == len(ref.tau)
         core_sticks = sum(1 for e in run.events if e.kind == 'stick')
-        row = {'law': law, 'core_s': t_core, 'scipy_s': t_ref, 'ratio': t_ref / t_core,
-               'core_sticks': core_sticks, 'scipy_sticks': ref.stick_count,
-               'core_events': len(run.events), 'scipy_events': len(ref.events),
-               'first_diff': _first_difference(run.events, ref.events),
-               'samples': len(ref.tau), 'energy': run.energy.relative_residual}
-        print(f'law {law:>3}: core {t_core:7.3f} s  scipy {t_ref:7.2f} s  '
-              f'ratio {row["ratio"]:6.1f}x  sticks core {core_sticks} scipy {ref.stick_count}  '
-              f'events {len(run.events)}/{len(ref.events)}  samples {len(ref.tau)}  '
-              f'energy residual {row["energy"]:.1e}', flush=True)
-        if row['first_diff'] is not None:
-            i = row['first_diff']
-            a = run.events[i] if i < len(run.events) else None
-            b = ref.events[i] if i < len(ref.events) else None
-            print(f'         sequences differ from event {i}: core '
-                  f'{(a.tau, a.kind) if a else None} scipy {(b.tau, b.kind) if b else None}')
+        row = {'law': law, 'core_s': t_core, 'core_sticks': core_sticks,
+               'energy': run.energy.relative_residual, 'methods': {}}
+        print(f'law {law:>3}: core {t_core:7.3f} s  sticks {core_sticks}  events '
+              f'{len(run.events)}  samples {len(run.samples)}  energy residual '
+              f'{row["energy"]:.1e}', flush=True)
+        refs = []
+        for method in args.methods:
+            t0 = time.perf_counter()
+            ref = simulate_reference(p, tau_end, dt=DT, rtol=args.rtol, atol=args.atol,
+                                     method=method)
+            t_ref = time.perf_counter() - t0
+            assert len(run.samples) == len(ref.tau)
+            row['methods'][method] = m = {'s': t_ref, 'ratio': t_ref / t_core,
+                                          'sticks': ref.stick_count}
+            refs.append((method, ref))
+            print(f'         scipy {method:>6}: {t_ref:7.2f} s  ratio {m["ratio"]:6.1f}x  '
+                  f'sticks {ref.stick_count}  events {len(ref.events)}', flush=True)
+            i = _first_difference(run.events, ref.events)
+            if i is not None:
+                a = run.events[i] if i < len(run.events) else None
+                b = ref.events[i] if i < len(ref.events) else None
+                print(f'         sequences differ from event {i}: core '
+                      f'{(a.tau, a.kind) if a else None} {method} '
+                      f'{(b.tau, b.kind) if b else None}')
         if not args.no_hp:
-            for name, events in (('core', run.events), ('scipy', ref.events)):
+            for name, events in [('core', run.events)] + [(m, r.events) for m, r in refs]:
                 t0 = time.perf_counter()
                 err, i, kind, n, missed = _hp_errors(p, events, args.hp_last)
-                row[f'{name}_err'] = err
+                target = row if name == 'core' else row['methods'][name]
+                target['err'], target['missed'] = err, missed
                 where = f'#{i} {kind} at tau={events[i].tau:.6f}' if i >= 0 else ''
                 miss = f'; MISSED a switch before tau={missed:.6f}' if missed else ''
-                print(f'         {name:>5} vs 40 digits: max |dtau| {err:.2e} over {n} '
+                print(f'         {name:>6} vs 40 digits: max |dtau| {err:.2e} over {n} '
                       f'events ({where}){miss}  [{time.perf_counter() - t0:.0f} s]',
                       flush=True)
-                row[f'{name}_missed'] = missed
         rows.append(row)
 
+    def err(entry):
+        if 'err' not in entry:
+            return '-'
+        text = f'{entry["err"]:.1e}'
+        if entry.get('missed'):
+            text += f' (missed a switch at {entry["missed"]:.2f})'
+        return text
+
     print()
-    print('| law | core [s] | scipy [s] | ratio | sticks core / scipy | max err core | '
-          'max err scipy |')
-    print('|---|---|---|---|---|---|---|')
+    head = ''.join(f' {m} [s] | ratio | sticks | max err |' for m in args.methods)
+    print(f'| law | core [s] | sticks | max err |{head}')
+    print('|---' * (4 + 4 * len(args.methods)) + '|')
     for r in rows:
-        ce = f'{r["core_err"]:.1e}' if 'core_err' in r else '-'
-        se = f'{r["scipy_err"]:.1e}' if 'scipy_err' in r else '-'
-        if r.get('scipy_missed'):
-            se += f' (missed a switch at {r["scipy_missed"]:.2f})'
-        print(f'| {r["law"]} | {r["core_s"]:.3f} | {r["scipy_s"]:.2f} | {r["ratio"]:.0f}x | '
-              f'{r["core_sticks"]} / {r["scipy_sticks"]} | {ce} | {se} |')
+        cells = ''.join(f' {m["s"]:.2f} | {m["ratio"]:.0f}x | {m["sticks"]} | {err(m)} |'
+                        for m in r['methods'].values())
+        print(f'| {r["law"]} | {r["core_s"]:.3f} | {r["core_sticks"]} | {err(r)} |{cells}')
     total_core = sum(r['core_s'] for r in rows)
-    total_ref = sum(r['scipy_s'] for r in rows)
-    print(f'\nall laws: core {total_core:.3f} s, scipy {total_ref:.2f} s, '
-          f'ratio {total_ref / total_core:.1f}x (target >= 100x)')
+    print(f'\nall laws: core {total_core:.3f} s')
+    for method in args.methods:
+        total_ref = sum(r['methods'][method]['s'] for r in rows)
+        print(f'  vs scipy {method}: {total_ref:.2f} s, ratio {total_ref / total_core:.1f}x '
+              '(target >= 100x)')
     if not args.no_hp:
-        worst = max(r['core_err'] for r in rows)
+        worst = max(r['err'] for r in rows)
         print(f'core switching times: worst {worst:.2e} (target <= 1e-10)')
 
 

@@ -42,6 +42,21 @@ _POSITION_ROWS = [XI1, XI2, ETA]
 _RATE_ROWS = [XI1_DOT, XI2_DOT, ETA_DOT, CONTACT_FORCE]
 
 
+def _uniform_step(taus):
+    """
+    Step of a uniform grid (to a few ulp of its largest tau), else None.
+
+    On such a grid the samples of a phase are evaluated at its first sample plus j * step,
+    which differs from the stored tau by no more than the rounding of tau itself.
+    """
+    if taus.size < 16:
+        return None
+    step = (taus[-1] - taus[0]) / (taus.size - 1)
+    ideal = taus[0] + step * np.arange(taus.size)
+    tolerance = 8.0 * np.finfo(float).eps * max(abs(taus[0]), abs(taus[-1]), step)
+    return step if np.max(np.abs(taus - ideal)) <= tolerance else None
+
+
 def _two_sum(a, b):
     s = a + b
     bb = s - a
@@ -735,15 +750,15 @@ class HybridIntegrator:
             return out
         phases, counts, tau0, offset, modes = zip(*pieces)
         counts = np.asarray(counts, dtype=np.intp)
-        tau0 = np.repeat(np.array(tau0), counts, axis=0)
-        offset = np.repeat(np.array(offset), counts, axis=0)
-        local = (sample_at - tau0[:, 0]) - tau0[:, 1]
-        y = piecewise_outputs(phases, local, counts)
+        tau0, offset = np.array(tau0).T, np.array(offset).T
+        local = sample_at - np.repeat(tau0[0], counts)
+        local -= np.repeat(tau0[1], counts)
+        y = piecewise_outputs(phases, local, counts, step=_uniform_step(sample_at))
         block = out.tau.base    # rows as laid out by Samples.allocate
         block[0] = sample_at
         positions = block[1:4]
-        np.add(y[_POSITION_ROWS], offset[:, 1], out=positions)
-        positions += offset[:, 0]
+        np.add(y[_POSITION_ROWS], np.repeat(offset[1], counts), out=positions)
+        positions += np.repeat(offset[0], counts)
         block[4:] = y[_RATE_ROWS]
         out.mode[:] = np.repeat(np.array(modes, dtype=np.int8), counts)
         return out

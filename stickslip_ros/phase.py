@@ -339,7 +339,7 @@ class Phase:
         return f
 
 
-def piecewise_outputs(phases, s, counts):
+def piecewise_outputs(phases, s, counts, step=None):
     """
     Evaluate the outputs of many phases at once: phase k at the next counts[k] local times s.
 
@@ -349,7 +349,10 @@ def piecewise_outputs(phases, s, counts):
         y(s) = Q phi(s) + sum_k exp(sigma_k s) (Re g_k cos(omega_k s) - Im g_k sin(omega_k s)),
 
     the same numbers as ``Phase.outputs``; each phase then costs one small matrix product.
-    Returns an array (N_OUT, len(s)).
+    ``step``: the local times of each phase are its first one plus j * step (a uniform
+    output grid); exp(lambda s) and the harmonic then come from a table of exp(lambda j step)
+    times one value per phase, without a transcendental function per sample.  Returns an
+    array (N_OUT, len(s)).
     """
     s = np.asarray(s, dtype=float)
     counts = np.asarray(counts, dtype=np.intp)
@@ -377,18 +380,33 @@ def piecewise_outputs(phases, s, counts):
         alpha = phases[members[0]].alpha
         theta0 = np.array([phases[k].theta0 for k in members])
         basis_rows = np.empty((5 + 2 * lam.size, local.size))
-        theta = np.repeat(theta0, n)
-        theta += alpha * local
         basis_rows[0] = 1.0
         basis_rows[1] = local
         np.multiply(local, local, out=basis_rows[2])
-        np.sin(theta, out=basis_rows[3])
-        np.cos(theta, out=basis_rows[4])
-        for j, mode in enumerate(lam.tolist()):
-            decay = np.exp(mode.real * local)
-            angle = mode.imag * local
-            np.multiply(decay, np.cos(angle), out=basis_rows[5 + 2 * j])
-            np.multiply(decay, np.sin(angle), out=basis_rows[6 + 2 * j])
+        if step is None:
+            theta = np.repeat(theta0, n)
+            theta += alpha * local
+            np.sin(theta, out=basis_rows[3])
+            np.cos(theta, out=basis_rows[4])
+            for j, mode in enumerate(lam.tolist()):
+                decay = np.exp(mode.real * local)
+                angle = mode.imag * local
+                np.multiply(decay, np.cos(angle), out=basis_rows[5 + 2 * j])
+                np.multiply(decay, np.sin(angle), out=basis_rows[6 + 2 * j])
+        else:
+            s0 = local[first]
+            j_of = np.arange(local.size) - np.repeat(first, n)
+            powers = step * np.arange(int(n.max()))
+            rates = np.concatenate(([1j * alpha], lam))
+            starts_of = np.exp(rates[:, None] * s0)      # one exp per phase and rate
+            starts_of[0] *= np.exp(1j * theta0)
+            for r, rate in enumerate(rates.tolist()):
+                z = np.repeat(starts_of[r], n)
+                z *= np.exp(rate * powers)[j_of]
+                if r == 0:
+                    basis_rows[3], basis_rows[4] = z.imag, z.real
+                else:
+                    basis_rows[3 + 2 * r], basis_rows[4 + 2 * r] = z.real, z.imag
         out = y if index is None else np.empty((N_OUT, local.size))
         for k, a, b in zip(members, first.tolist(), (first + n).tolist()):
             out[:, a:b] = phases[k].real_coefficients() @ basis_rows[:, a:b]

@@ -332,6 +332,14 @@ def test_piecewise_outputs_equal_each_phase_evaluated_alone():
     alone = np.concatenate([ph.outputs(local[a:a + c]) for ph, a, c in zip(phases, start, counts)
                             if c], axis=1)
     np.testing.assert_allclose(together, alone, rtol=1e-12, atol=1e-12)
+    # On a uniform output grid (local times s0 + j * step in each phase) exp(lambda s) comes
+    # from a table instead: the same values.
+    step = 0.05
+    local = np.concatenate([rng.uniform(0.0, step) + step * np.arange(c) for c in counts])
+    together = piecewise_outputs(phases, local, counts, step=step)
+    alone = np.concatenate([ph.outputs(local[a:a + c]) for ph, a, c in zip(phases, start, counts)
+                            if c], axis=1)
+    np.testing.assert_allclose(together, alone, rtol=1e-12, atol=1e-12)
 
 
 def test_grid_search_finds_the_same_switches_as_the_block_scan():
