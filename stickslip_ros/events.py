@@ -199,51 +199,52 @@ def first_event_on_grid(functions, grid, length):
     h = grid.h
     n = min(grid.steps, max(1, int(math.ceil(length / h - 1e-12))))
     rows = [f.scan_coefficients() for f in functions]
-    values = np.array([r[i] for r in rows for i in (0, 1)]) @ grid.table[:, :n + 1]
-    if grid.s[n] != length:
-        # the phase ends between grid points (the ramp reaches its setpoint): end exactly there
-        for k, f in enumerate(functions):
-            values[2 * k, n], values[2 * k + 1, n] = f.value_and_derivative(length)
-    m2 = np.array([r[3] for r in rows])[:, None]
-    if grid.growth.shape[0]:
-        m2 = m2 + np.array([r[2] for r in rows]) @ grid.growth[:, :n]
+    if len(rows) == 1:
+        values_rows, weights, w0 = rows[0][4], rows[0][2][None, :], rows[0][3]
     else:
-        m2 = np.repeat(m2, n, axis=1)
-    width = np.full(n, h)
-    width[-1] = length - (n - 1) * h
-    limit = m2 * (width * width / 8.0)
-    s_grid = grid.s[:n + 1].copy()
-    s_grid[n] = length
-    flagged, starts = [], []
-    for k, f in enumerate(functions):
-        g, dg = values[2 * k], values[2 * k + 1]
-        start = None
-        if abs(g[0]) <= ZERO_TOL:
-            # starts on its boundary (admissibly): skip the provably positive start
-            delta = start_exclusion(f, s_grid[1])
-            g0, dg0 = f.value_and_derivative(delta)
-            start = (delta, g0, dg0)
-            g = g.copy()
-            g[0] = g0
-            limit[k, 0] = m2[k, 0] * (s_grid[1] - delta) ** 2 / 8.0
-        flagged.append(np.minimum(g[:-1], g[1:]) <= limit[k])
-        starts.append((start, g))
-    any_flag = flagged[0] if len(flagged) == 1 else np.logical_or.reduce(flagged)
-    for i in np.flatnonzero(any_flag).tolist():
-        best = None
+        values_rows = np.concatenate([r[4] for r in rows])
+        weights = np.array([r[2] for r in rows])
+        w0 = np.array([r[3] for r in rows])[:, None]
+    values = values_rows @ grid.table[:, :n + 1]
+    g, dg = values[0::2], values[1::2]
+    s_grid = grid.s
+    if s_grid[n] != length:
+        # the phase ends between grid points (the ramp reaches its setpoint): end exactly there
+        s_grid = s_grid[:n + 1].copy()
+        s_grid[n] = length
         for k, f in enumerate(functions):
-            if not flagged[k][i]:
+            g[k, n], dg[k, n] = f.value_and_derivative(length)
+    m2 = weights @ grid.growth[:, :n] + w0 if weights.shape[1] else np.repeat(
+        np.broadcast_to(w0, (len(rows), 1)), n, axis=1)
+    limit = m2 * (h * h / 8.0)
+    last = length - (n - 1) * h
+    limit[:, -1] = m2[:, -1] * (last * last / 8.0)
+    starts = [None] * len(functions)
+    for k, g_start in enumerate(g[:, 0].tolist()):
+        if abs(g_start) > ZERO_TOL:
+            continue
+        # starts on its boundary (admissibly): skip the provably positive start
+        f = functions[k]
+        delta = start_exclusion(f, s_grid[1])
+        g0, dg0 = f.value_and_derivative(delta)
+        starts[k] = (delta, g0, dg0)
+        g[k, 0] = g0
+        limit[k, 0] = m2[k, 0] * (s_grid[1] - delta) ** 2 / 8.0
+    flagged = np.minimum(g[:, :-1], g[:, 1:]) <= limit
+    for i in flagged.any(axis=0).nonzero()[0].tolist():
+        best = None
+        for k, flag in enumerate(flagged[:, i].tolist()):
+            if not flag:
                 continue
-            start, g = starts[k]
-            dg = values[2 * k + 1]
-            a, ga, da = s_grid[i], g[i], dg[i]
-            if i == 0 and start is not None:
-                a, ga, da = start
+            f = functions[k]
+            a, ga, da = s_grid[i], g[k, i], dg[k, i]
+            if i == 0 and starts[k] is not None:
+                a, ga, da = starts[k]
             if ga <= 0.0:
                 # only possible right after an exclusion that was too optimistic
                 hit = (a, False)
             else:
-                hit = _first_zero(f, a, s_grid[i + 1], ga, g[i + 1], da, dg[i + 1])
+                hit = _first_zero(f, a, s_grid[i + 1], ga, g[k, i + 1], da, dg[k, i + 1])
             if hit is not None and (best is None or hit[0] < best[0]):
                 best = (hit[0], k, hit[1])
         if best is not None:

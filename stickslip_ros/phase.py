@@ -441,7 +441,7 @@ class ScalarFunction:
 
     def scan_coefficients(self):
         """
-        Return (c, c', w, w0) for a ScanGrid.
+        Return (c, c', w, w0, [c; c']) for a ScanGrid.
 
         On the grid g = c @ table, g' = c' @ table and |g''| <= w0 + w @ growth.
 
@@ -453,20 +453,18 @@ class ScalarFunction:
             sn, cs = math.sin(self.theta0), math.cos(self.theta0)
             a_cos = q[3] * sn + q[4] * cs
             a_sin = q[3] * cs - q[4] * sn
-            k = self.lam.size
-            c = np.empty(5 + 2 * k)
-            dc = np.empty(5 + 2 * k)
-            c[:5] = q[0], q[1], q[2], a_cos, a_sin
-            dc[:5] = q[1], 2.0 * q[2], 0.0, self.alpha * a_sin, -self.alpha * a_cos
-            if k:
-                gl = self.gamma * self.lam
-                c[5::2] = self.gamma.real
-                c[6::2] = -self.gamma.imag
-                dc[5::2] = gl.real
-                dc[6::2] = -gl.imag
+            alpha = self.alpha
+            c = [q[0], q[1], q[2], a_cos, a_sin]
+            dc = [q[1], 2.0 * q[2], 0.0, alpha * a_sin, -alpha * a_cos]
+            for g, la in zip(self.gamma.tolist(), self.lam.tolist()):
+                gl = g * la
+                c += [g.real, -g.imag]
+                dc += [gl.real, -gl.imag]
             w = self._abs_gamma * np.abs(self.lam) ** 2
-            w0 = 2.0 * abs(q[2]) + self._harm * self.alpha ** 2
-            out = self._scan = (c, dc, w, w0)
+            w0 = 2.0 * abs(q[2]) + self._harm * alpha ** 2
+            both = np.array([c, dc])
+            c, dc = both
+            out = self._scan = (c, dc, w, w0, both)
         return out
 
     def _kernels(self, s):
