@@ -32,6 +32,7 @@ A file that cannot be read gives one line on stderr and exit code 2.
 import argparse
 import heapq
 import sys
+import threading
 import time
 import warnings
 
@@ -44,6 +45,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
+from stickslip_ros import shutdown
 from stickslip_ros.mcap_io import message_class, parse_offered_qos, SessionError, SessionReader
 
 NS = 1_000_000_000
@@ -227,10 +229,11 @@ def make_parser():
 class Replay(Node):
     """The node 'replay': one publisher per replayed topic, and /clock with --clock."""
 
-    def __init__(self, reader, options, **kwargs):
+    def __init__(self, reader, options, stop=None, **kwargs):
         super().__init__('replay', **kwargs)
         self._reader = reader
         self._options = options
+        self._stop = stop or threading.Event()    # set by SIGINT/SIGTERM (see main)
         channels = {c.topic: c for c in reader.channels}
         selected = list(options.topics) if options.topics else list(channels)
         if options.clock and '/clock' in selected:
@@ -259,6 +262,10 @@ class Replay(Node):
         """Return the recorded topics that are replayed."""
         return list(self._replay_pubs)
 
+    def stopping(self):
+        """Whether a signal asked to stop or the context is shut down."""
+        return self._stop.is_set() or not self.context.ok()
+
     def wait_for_subscribers(self, timeout):
         """Wait until every publisher has a subscription; False after ``timeout`` seconds."""
         publishers = list(self._replay_pubs.values())
@@ -266,7 +273,7 @@ class Replay(Node):
             publishers.append(self._replay_clock)
         end = time.monotonic() + timeout
         while not all(p.get_subscription_count() > 0 for p in publishers):
-            if time.monotonic() > end or not self.context.ok():
+            if time.monotonic() > end or self.stopping():
                 return False
             time.sleep(0.01)
         return True
@@ -284,7 +291,7 @@ class Replay(Node):
         options, reader = self._options, self._reader
         first = reader.log_time_range[0]
         player = Player(rate=options.rate, start_ns=round(options.start * NS),
-                        ok=self.context.ok)
+                        ok=lambda: not self.stopping())
         topics = set(self._replay_pubs)
         passes = 0
         while True:
@@ -351,24 +358,29 @@ def main(args=None):
 
 
 def _run(reader, options, args):
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = Replay(reader, options)
-        if options.wait_for_subscribers and not node.wait_for_subscribers(
-                options.wait_for_subscribers):
-            node.get_logger().warning('not every topic has a subscriber; playing anyway')
-        node.play()
-        node.wait_for_delivery()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except SessionError as exc:      # a corrupt chunk, found when it is reached
-        code = _error(exc)
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    # A signal asks the player to stop; this thread then destroys the node and shuts down.
+    with shutdown.requested_by_signals() as stop:
+        shutdown.init(args)
+        node = None
+        code = 0
+        try:
+            node = Replay(reader, options, stop=stop)
+            if options.wait_for_subscribers and not node.wait_for_subscribers(
+                    options.wait_for_subscribers):
+                if not node.stopping():
+                    node.get_logger().warning('not every topic has a subscriber; playing anyway')
+            if not node.stopping():
+                node.play()
+            if not node.stopping():
+                node.wait_for_delivery()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        except SessionError as exc:      # a corrupt chunk, found when it is reached
+            code = _error(exc)
+        finally:
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
     return code
 
 

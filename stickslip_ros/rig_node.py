@@ -31,7 +31,6 @@ import datetime
 import json
 import math
 import os
-import signal
 import sys
 import threading
 import time
@@ -48,13 +47,13 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
-from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty, Float64, String
 from std_srvs.srv import SetBool, Trigger
 
+from stickslip_ros import shutdown
 from stickslip_ros.integrator import HybridIntegrator, MODE_NAMES, Perturbation
 from stickslip_ros.model import (DIRECTIONS, LAW_NAMES, MODELS, Parameters, PhysicalParameters,
                                  Scales)
@@ -838,46 +837,30 @@ def main(args=None):
     """
     Run the rig node until SIGINT or SIGTERM (both finalize a recording).
 
-    The signals are ours, not rclpy's: rclpy's handler shuts the context down from its own
-    thread while the tick thread may be publishing and the main thread shutting down too
-    (ros2/rclpy#1352), which crashed the process now and then.  Here a signal only sets a
-    flag; the main thread then stops the tick thread, finalizes the recording, destroys the
-    node and shuts down, in that order and alone.
+    A signal only asks for shutdown (``stickslip_ros.shutdown``); the main thread then stops
+    the tick thread, finalizes the recording, destroys the node and shuts down, in that order.
     """
     overrides = parse_arguments(args)
     # The tick thread must get the interpreter promptly when its sleep ends, also while the
     # executor thread runs Python; the default switch interval is 5 ms.
     sys.setswitchinterval(0.0002)
-    stop = threading.Event()
-    handlers = {number: signal.signal(number, _shutdown_request(stop))
-                for number in (signal.SIGINT, signal.SIGTERM)}
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node = None
-    try:
-        if not stop.is_set():
-            node = RigNode(parameter_overrides=overrides)
-            executor = SingleThreadedExecutor()
-            executor.add_node(node)
-            # The wait returns at least every SIGNAL_POLL_S so that the flag is seen.
-            while not stop.is_set() and rclpy.ok():
-                executor.spin_once(timeout_sec=SIGNAL_POLL_S)
-    except ExternalShutdownException:
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        for number, handler in handlers.items():
-            signal.signal(number, handler)
-
-
-def _shutdown_request(stop):
-    """Return a signal handler: the first signal asks for shutdown, a second one insists."""
-    def handler(number, frame):
-        if stop.is_set():
-            raise KeyboardInterrupt
-        stop.set()
-    return handler
+    with shutdown.requested_by_signals() as stop:
+        shutdown.init(args)
+        node = None
+        try:
+            if not stop.is_set():
+                node = RigNode(parameter_overrides=overrides)
+                executor = SingleThreadedExecutor()
+                executor.add_node(node)
+                # The wait returns at least every SIGNAL_POLL_S so that the request is seen.
+                while not stop.is_set() and rclpy.ok():
+                    executor.spin_once(timeout_sec=SIGNAL_POLL_S)
+        except ExternalShutdownException:
+            pass
+        finally:
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
 
 
 if __name__ == '__main__':

@@ -331,7 +331,8 @@ def test_clock_is_the_recorded_simulation_time(session, make_subscriber):
     assert all(c.sec != BOGUS_CLOCK_S for c in clocks)     # not the recorded /clock
 
 
-def test_sigint_ends_a_looping_replay_cleanly(session):
+@pytest.mark.parametrize('signal_number', [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_ends_a_looping_replay_cleanly(session, signal_number):
     env = dict(os.environ, RCUTILS_LOGGING_BUFFERED_STREAM='0')   # each log line at once
     proc = subprocess.Popen(
         [sys.executable, '-m', 'stickslip_ros.replay', str(session), '--loop', '--rate', '5'],
@@ -344,7 +345,7 @@ def test_sigint_ends_a_looping_replay_cleanly(session):
             lines.append(line)
             if 'pass 2' in line:
                 break
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(signal_number)
         out, _ = proc.communicate(timeout=TIMEOUT)
     finally:
         watchdog.cancel()

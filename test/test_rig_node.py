@@ -414,9 +414,9 @@ def test_a_signal_during_construction_still_shuts_down_in_order():
 
 def test_a_second_signal_insists():
     import threading
-    from stickslip_ros.rig_node import _shutdown_request
+    from stickslip_ros.shutdown import shutdown_handler
     stop = threading.Event()
-    handler = _shutdown_request(stop)
+    handler = shutdown_handler(stop)
     handler(signal.SIGINT, None)
     assert stop.is_set()
     with pytest.raises(KeyboardInterrupt):

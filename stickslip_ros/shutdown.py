@@ -1,0 +1,58 @@
+# Copyright 2025 stickslip_ros contributors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+SIGINT and SIGTERM as a request to shut down, handled by the main thread alone.
+
+rclpy's own handlers shut the context down from the signal path while the program's threads
+may still publish and its main thread calls ``try_shutdown`` too (ros2/rclpy#1352): now and
+then that crashed the rig (SIGSEGV) or ended it with "rcl_shutdown already called".  With
+``requested_by_signals`` a signal only sets an Event; the program stops its work, destroys
+its nodes and shuts rclpy down itself, in that order.
+"""
+
+import contextlib
+import signal
+import threading
+
+import rclpy
+from rclpy.signals import SignalHandlerOptions
+
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+def shutdown_handler(stop):
+    """Return a signal handler: the first signal sets ``stop``, a second one insists."""
+    def handler(number, frame):
+        if stop.is_set():
+            raise KeyboardInterrupt
+        stop.set()
+    return handler
+
+
+@contextlib.contextmanager
+def requested_by_signals():
+    """Yield an Event set by SIGINT or SIGTERM; the previous handlers come back on exit."""
+    stop = threading.Event()
+    previous = {number: signal.signal(number, shutdown_handler(stop)) for number in SIGNALS}
+    try:
+        yield stop
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, handler)
+
+
+def init(args=None):
+    """``rclpy.init`` without rclpy's signal handlers (see the module docstring)."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
