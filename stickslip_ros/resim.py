@@ -492,6 +492,15 @@ class _Resimulation:
                 self.report.complete = False
                 self.stopped = True
                 return
+        if 'perturbation' in event:
+            # the perturbation in force at the reset (changed since the start, perhaps)
+            given = event['perturbation']
+            try:
+                self.perturbation = None if not given else Perturbation(
+                    size=float(given['size']), seed=int(given['seed']))
+            except (KeyError, TypeError, ValueError) as exc:
+                self.report.notes.append(f'{kind}: unreadable perturbation {given!r}: {exc}')
+                self.report.complete = False
         self.rig = HybridIntegrator(self.node_params, perturbation=self.perturbation)
         self.anchor = 0.0
         self.resim_events.append({'kind': kind, 'tau': 0.0,

@@ -266,6 +266,12 @@ class RigNode(Node):
             return None
         return Perturbation(size=size, seed=self.get_parameter('perturbation_seed').value)
 
+    def _perturbation_record(self):
+        """The perturbation a new rig starts with, for the session (re-simulation needs it)."""
+        perturbation = self._rig.perturbation
+        return None if perturbation is None else {'size': perturbation.size,
+                                                  'seed': perturbation.seed}
+
     def _log(self, level, text):
         self._log_lines.append((level, text))
 
@@ -441,6 +447,7 @@ class RigNode(Node):
             # Not a core event: a node-level one, so that a session shows where tau restarts.
             events.append({'tau': 0.0, 'kind': 'reset', 'mode_before': before.mode_name,
                            'mode_after': after.mode_name, 'tau_before': before.tau,
+                           'perturbation': self._perturbation_record(),
                            'state': after.as_dict()})
             self._publish_locked(after, events)
         self.get_logger().info('reset: back to the trivial solution at tau=0')
@@ -655,7 +662,8 @@ class RigNode(Node):
                       'the trivial solution at tau=0')
             # Node-level, like 'reset': a session shows where tau restarts and with what.
             return [{'tau': 0.0, 'kind': 'model', 'tau_before': tau_before,
-                     'parameters': params.as_dict(), 'state': self._rig.snapshot().as_dict()}]
+                     'parameters': params.as_dict(), 'perturbation': self._perturbation_record(),
+                     'state': self._rig.snapshot().as_dict()}]
         if changed == ('setpoint',):
             return self._rig.set_setpoint(params.setpoint)
         if 'v' in changed:

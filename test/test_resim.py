@@ -269,6 +269,27 @@ def test_a_recording_started_late_is_compared_from_the_first_reset(make_rig, tmp
     assert any('not at 0' in note for note in report.notes)
 
 
+def test_a_perturbation_changed_during_the_session_is_resimulated(make_rig, tmp_path):
+    # perturbation_size/seed take effect at the next reset; the reset event carries them,
+    # so the re-simulation starts its new rig with the same kick.
+    path = tmp_path / 'perturbed.mcap'
+    rig = make_rig(units='dimensionless', record=True, record_path=str(path))
+    rig.step(3)
+    assert all(r.successful for r in rig.set_parameters(perturbation_size=1e-2,
+                                                        perturbation_seed=5))
+    rig.step(2)
+    assert rig.call(rig.srv_reset, Trigger.Request()).success
+    rig.step(6)
+    finish(rig)
+    report = resimulate(path)
+    assert report.ok, str(report)
+    assert report.actions.get('reset') == 1 and report.samples >= 10
+    with SessionReader(str(path)) as session:
+        resets = [e for e in map(event_of, session.messages(topics={'/rig/events'}, raw=True))
+                  if e and e.get('kind') == 'reset']
+    assert resets and resets[0]['perturbation'] == {'size': 1e-2, 'seed': 5}
+
+
 def test_a_batch_session_is_read_by_the_same_tools(tmp_path):
     from stickslip_ros.batch_session import write_session
     from stickslip_ros.mcap_io import info, load_session
