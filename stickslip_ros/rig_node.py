@@ -267,7 +267,7 @@ class RigNode(Node):
         return Perturbation(size=size, seed=self.get_parameter('perturbation_seed').value)
 
     def _perturbation_record(self):
-        """The perturbation a new rig starts with, for the session (re-simulation needs it)."""
+        """Return the perturbation a new rig starts with, for the session (resim needs it)."""
         perturbation = self._rig.perturbation
         return None if perturbation is None else {'size': perturbation.size,
                                                   'seed': perturbation.seed}
