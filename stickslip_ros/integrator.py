@@ -632,7 +632,15 @@ class HybridIntegrator:
             return events
         if reason == 'zero_velocity':
             x[XI2_DOT] = 0.0
-        return self._settle(cause=reason, touch=touch)
+        leaving = None
+        if reason.startswith('breakaway') and not touch:
+            # The stick that would restart here is this one continued: if its threshold
+            # function crosses with a clear slope, sticking is inadmissible (eq. 6) without
+            # building that phase again.
+            f = next(f for f, name in self._functions if name == reason)
+            if f.value_and_derivative(s_end)[1] < -ZERO_TOL:
+                leaving = reason
+        return self._settle(cause=reason, touch=touch, leaving=leaving)
 
     def _admissible(self, mode, x):
         """Whether ``mode`` can start from x; returns (ok, name of the violated function)."""
@@ -644,8 +652,12 @@ class HybridIntegrator:
                 return False, name
         return True, None
 
-    def _settle(self, cause, touch=False):
-        """Choose the mode at the current state (eqs. 5, 6, 9) and start it."""
+    def _settle(self, cause, touch=False, leaving=None):
+        """
+        Choose the mode at the current state (eqs. 5, 6, 9) and start it.
+
+        ``leaving``: the name of the stick's event function already known to be violated here.
+        """
         self._rebase()
         x = self._x
         before = self._mode
@@ -653,7 +665,7 @@ class HybridIntegrator:
             mode = SLIP_FORWARD if x[XI2_DOT] > 0 else SLIP_BACKWARD
             info = {}
         else:
-            ok, violated = self._admissible(STICK, x)
+            ok, violated = (False, leaving) if leaving else self._admissible(STICK, x)
             mode = STICK
             info = {}
             if not ok:
