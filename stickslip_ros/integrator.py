@@ -552,9 +552,10 @@ class HybridIntegrator:
         """Rebase and build the phase at the current state (its end not searched yet)."""
         self._rebase()
         system, self._phase = self._build(self._mode, self._x)
-        # Audit panels short against the fastest oscillation (the integrands hold products
-        # of modes)
-        self._panel = min(1.0, 2.0 * system.grid_step)
+        # Audit panels short against the fastest oscillation: the integrands hold products of
+        # modes (frequency up to 2 omega_max), and 8-point Gauss on a half-width of
+        # 1 / omega_max integrates cos(2 omega_max s) to 1.4e-13 relative.
+        self._panel = min(2.0, 4.0 * system.grid_step)
 
     def _search(self):
         """Find the end of the phase built by ``_begin``: first event, rebase or setpoint."""
