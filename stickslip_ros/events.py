@@ -186,18 +186,21 @@ def first_event(functions, s_lo, s_hi, h):
     return None
 
 
-def first_event_on_grid(functions, grid, length):
+def first_event_on_grid(functions, grid, length, s_lo=0.0):
     """
-    Earliest zero in (0, length] of the event functions of one modal phase, on its ScanGrid.
+    Earliest zero in (s_lo, length] of the event functions of one modal phase, on its ScanGrid.
 
     The search of ``first_event`` over the whole phase in one pass: every function and its
     derivative at every grid point come from one matrix product with the system's tabulated
-    basis, the |g''| bounds of all intervals from one more.  Returns (s, index, touch) or None.
+    basis, the |g''| bounds of all intervals from one more.  ``s_lo`` > 0 continues a search
+    (the functions must be positive there).  Returns (s, index, touch) or None.
     """
-    if length <= 0.0 or not functions:
+    if length <= s_lo or not functions:
         return None
     h = grid.h
     n = min(grid.steps, max(1, int(math.ceil(length / h - 1e-12))))
+    if s_lo > 0.0:
+        return _continue_on_grid(functions, grid, length, s_lo, n)
     rows = [f.scan_coefficients() for f in functions]
     if len(rows) == 1:
         values_rows, weights, w0 = rows[0][4], rows[0][2][None, :], rows[0][3]
@@ -245,6 +248,46 @@ def first_event_on_grid(functions, grid, length):
                 hit = (a, False)
             else:
                 hit = _first_zero(f, a, s_grid[i + 1], ga, g[k, i + 1], da, dg[k, i + 1])
+            if hit is not None and (best is None or hit[0] < best[0]):
+                best = (hit[0], k, hit[1])
+        if best is not None:
+            return best
+    return None
+
+
+def _continue_on_grid(functions, grid, length, s_lo, n):
+    """``first_event_on_grid`` from s_lo > 0: the grid intervals after s_lo, the first cut."""
+    h = grid.h
+    i0 = min(int(s_lo // h), n - 1)
+    sub = [f.scan_coefficients() for f in functions]
+    rows = np.concatenate([r[4] for r in sub])
+    values = rows @ grid.table[:, i0:n + 1]
+    g, dg = values[0::2], values[1::2]
+    s_grid = grid.s[i0:n + 1].copy()
+    s_grid[0] = s_lo
+    s_grid[-1] = length
+    for k, f in enumerate(functions):
+        g[k, 0], dg[k, 0] = f.value_and_derivative(s_lo)
+        if grid.s[n] != length:
+            g[k, -1], dg[k, -1] = f.value_and_derivative(length)
+    weights = np.array([r[2] for r in sub])
+    w0 = np.array([r[3] for r in sub])[:, None]
+    m2 = (weights @ grid.growth[:, i0:n] + w0 if weights.shape[1]
+          else np.repeat(w0, n - i0, axis=1))
+    width = np.diff(s_grid)
+    limit = m2 * (width * width / 8.0)
+    flagged = np.minimum(g[:, :-1], g[:, 1:]) <= limit
+    for i in flagged.any(axis=0).nonzero()[0].tolist():
+        best = None
+        for k, flag in enumerate(flagged[:, i].tolist()):
+            if not flag:
+                continue
+            f = functions[k]
+            if g[k, i] <= 0.0:
+                hit = (s_grid[i], False)
+            else:
+                hit = _first_zero(f, s_grid[i], s_grid[i + 1], g[k, i], g[k, i + 1], dg[k, i],
+                                  dg[k, i + 1])
             if hit is not None and (best is None or hit[0] < best[0]):
                 best = (hit[0], k, hit[1])
         if best is not None:

@@ -557,8 +557,12 @@ class HybridIntegrator:
         # 1 / omega_max integrates cos(2 omega_max s) to 1.4e-13 relative.
         self._panel = min(2.0, 4.0 * system.grid_step)
 
-    def _search(self):
-        """Find the end of the phase built by ``_begin``: first event, rebase or setpoint."""
+    def _search(self, s_from=0.0):
+        """
+        Find the end of the phase built by ``_begin``: first event, rebase or setpoint.
+
+        ``s_from`` > 0 goes on with the same phase from there (one of its events ended).
+        """
         system, phase = self._build(self._mode, self._x)
         self._functions = self._event_functions(self._mode, phase)
         h = system.grid_step
@@ -574,10 +578,10 @@ class HybridIntegrator:
         grid = system.scan_grid(REBASE_STEPS)
         if grid is not None:
             # modal phase: the whole phase on the system's tabulated grid at once
-            hit = first_event_on_grid(funcs, grid, length)
+            hit = first_event_on_grid(funcs, grid, length, s_from)
         else:
             # Scan in growing blocks: frequent switching costs short scans, quiet sliding long.
-            lo, steps, hit = 0.0, FIRST_BLOCK, None
+            lo, steps, hit = s_from, FIRST_BLOCK, None
             while lo < length and hit is None:
                 hi = min(lo + steps * h, length)
                 hit = first_event(funcs, lo, hi, h)
@@ -585,7 +589,7 @@ class HybridIntegrator:
         if hit is not None:
             s, k, touch = hit
             self._end = (s, self._functions[k][1], touch)
-        self._s = 0.0
+        self._s = s_from
 
     def _move_to(self, s):
         if s > self._s:
@@ -600,6 +604,16 @@ class HybridIntegrator:
     def _finish(self):
         """End the current phase at its end point and start the next one."""
         s_end, reason, touch = self._end
+        if reason == 'inadmissible':
+            # forward_only: report once that the passive force reached +1 (section 3) and
+            # go on with the same stick phase, now without that check
+            self._inadmissible_reported = True
+            y = self._phase.point(s_end)
+            tau = _add(self._tau0, s_end)[0]
+            self._search(s_from=s_end)
+            return [Event(tau, 'inadmissible_stick', STICK, STICK,
+                          self._snapshot_from(y, tau, STICK),
+                          {'contact_force': float(y[CONTACT_FORCE])})]
         y, x = self._state_at(s_end)
         # the ramp's end is kept exact in absolute time, not as tau0 + s
         self._tau0 = self._ramp_end() if reason == 'setpoint' else _add(self._tau0, s_end)
@@ -623,13 +637,6 @@ class HybridIntegrator:
                 events.extend(self._settle(cause=kind))
             else:
                 self._start()
-            return events
-        if reason == 'inadmissible':
-            self._inadmissible_reported = True
-            self._start()
-            events.append(Event(tau, 'inadmissible_stick', STICK, STICK,
-                                self._snapshot_from(y, tau, STICK),
-                                {'contact_force': float(y[CONTACT_FORCE])}))
             return events
         if reason == 'zero_velocity':
             x[XI2_DOT] = 0.0
