@@ -79,6 +79,10 @@ class ScanGrid:
             table[6 + 2 * k] = decay * np.sin(mode.imag * s)
             growth[k] = np.maximum(decay[:-1], decay[1:])
         self.s, self.table, self.growth = s, table, growth
+        # [table; growth; 1] with growth padded by one column: one product gives g, g' and the
+        # |g''| bound of every interval (see ScalarFunction.scan_coefficients)
+        self.extended = np.vstack([table, np.hstack([growth, growth[:, -1:]]),
+                                   np.ones((1, steps + 1))])
 
 
 class ModeSystem:
@@ -441,9 +445,10 @@ class ScalarFunction:
 
     def scan_coefficients(self):
         """
-        Return (c, c', w, w0, [c; c']) for a ScanGrid.
+        Return (c, c', w, w0, [c; c'], block) for a ScanGrid.
 
-        On the grid g = c @ table, g' = c' @ table and |g''| <= w0 + w @ growth.
+        On the grid g = c @ table, g' = c' @ table and |g''| <= w0 + w @ growth; the three
+        rows of ``block`` give all three at once from ``ScanGrid.extended``.
 
         The harmonic is re-expressed from sin/cos(theta0 + alpha s) by the angle sum.
         """
@@ -464,7 +469,12 @@ class ScalarFunction:
             w0 = 2.0 * abs(q[2]) + self._harm * alpha ** 2
             both = np.array([c, dc])
             c, dc = both
-            out = self._scan = (c, dc, w, w0, both)
+            k = self.lam.size
+            block = np.zeros((3, 6 + 3 * k))
+            block[:2, :5 + 2 * k] = both
+            block[2, 5 + 2 * k:5 + 3 * k] = w
+            block[2, -1] = w0
+            out = self._scan = (c, dc, w, w0, both, block)
         return out
 
     def _kernels(self, s):
