@@ -232,25 +232,9 @@ def first_event_on_grid(functions, grid, length, s_lo=0.0):
         starts[k] = (delta, g0, dg0)
         g[k, 0] = g0
         limit[k, 0] = m2[k, 0] * (s_grid[1] - delta) ** 2 / 8.0
-    flagged = np.minimum(g[:, :-1], g[:, 1:]) <= limit
-    for i in flagged.any(axis=0).nonzero()[0].tolist():
-        best = None
-        for k, flag in enumerate(flagged[:, i].tolist()):
-            if not flag:
-                continue
-            f = functions[k]
-            a, ga, da = s_grid[i], g[k, i], dg[k, i]
-            if i == 0 and starts[k] is not None:
-                a, ga, da = starts[k]
-            if ga <= 0.0:
-                # only possible right after an exclusion that was too optimistic
-                hit = (a, False)
-            else:
-                hit = _first_zero(f, a, s_grid[i + 1], ga, g[k, i + 1], da, dg[k, i + 1])
-            if hit is not None and (best is None or hit[0] < best[0]):
-                best = (hit[0], k, hit[1])
-        if best is not None:
-            return best
+    hit = _first_flagged_zero(functions, s_grid, g, dg, limit, starts)
+    if hit is not None:
+        return hit
     if not whole:
         return _continue_on_grid(functions, grid, length, s_grid[n], n_all)
     return None
@@ -276,18 +260,31 @@ def _continue_on_grid(functions, grid, length, s_lo, n):
     m2 = (weights @ grid.growth[:, i0:n] + w0 if weights.shape[1]
           else np.repeat(w0, n - i0, axis=1))
     width = np.diff(s_grid)
-    limit = m2 * (width * width / 8.0)
+    return _first_flagged_zero(functions, s_grid, g, dg, m2 * (width * width / 8.0))
+
+
+def _first_flagged_zero(functions, s_grid, g, dg, limit, starts=None):
+    """
+    First zero over the grid intervals the chord bound cannot clear, in order.
+
+    g, dg: (functions, points) on s_grid; limit: (functions, intervals), m2 width**2 / 8;
+    starts[k]: (s, g, g') replacing the first point of function k (its excluded start).
+    Returns (s, index, touch) or None.
+    """
     flagged = np.minimum(g[:, :-1], g[:, 1:]) <= limit
     for i in flagged.any(axis=0).nonzero()[0].tolist():
         best = None
         for k, flag in enumerate(flagged[:, i].tolist()):
             if not flag:
                 continue
-            f = functions[k]
-            if g[k, i] <= 0.0:
-                hit = (s_grid[i], False)
+            a, ga, da = s_grid[i], g[k, i], dg[k, i]
+            if i == 0 and starts and starts[k] is not None:
+                a, ga, da = starts[k]
+            if ga <= 0.0:
+                # only possible right after an exclusion that was too optimistic
+                hit = (a, False)
             else:
-                hit = _first_zero(f, s_grid[i], s_grid[i + 1], g[k, i], g[k, i + 1], dg[k, i],
+                hit = _first_zero(functions[k], a, s_grid[i + 1], ga, g[k, i + 1], da,
                                   dg[k, i + 1])
             if hit is not None and (best is None or hit[0] < best[0]):
                 best = (hit[0], k, hit[1])
