@@ -854,7 +854,7 @@ def main(args=None):
     sys.setswitchinterval(0.0002)
     with shutdown.requested_by_signals() as stop:
         shutdown.init(args)
-        node = None
+        node = executor = None
         try:
             if not stop.is_set():
                 node = RigNode(parameter_overrides=overrides)
@@ -866,6 +866,8 @@ def main(args=None):
         except ExternalShutdownException:
             pass
         finally:
+            if executor is not None:
+                executor.shutdown()
             if node is not None:
                 node.destroy_node()
             rclpy.try_shutdown()
