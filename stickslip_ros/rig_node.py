@@ -28,6 +28,7 @@ thread and applied at the next tick boundary, in order of arrival.
 import argparse
 import collections
 import datetime
+import gc
 import json
 import math
 import os
@@ -860,6 +861,10 @@ def main(args=None):
                 node = RigNode(parameter_overrides=overrides)
                 executor = SingleThreadedExecutor()
                 executor.add_node(node)
+                # The interpreter, rclpy, numpy and scipy make ~60k long-lived objects; a full
+                # cyclic collection over them holds the GIL for ~35 ms and stalls the ticks.
+                # Frozen, the collector only ever scans what the running rig allocates.
+                gc.freeze()
                 # The wait returns at least every SIGNAL_POLL_S so that the request is seen.
                 while not stop.is_set() and rclpy.ok():
                     executor.spin_once(timeout_sec=SIGNAL_POLL_S)
