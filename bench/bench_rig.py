@@ -27,15 +27,17 @@ on ~/disturbance/impulse.  Figures:
   histogram of every period since its start;
 * CPU % of the rig process (utime + stime from /proc over the window);
 * disturbance latency: wall time from publishing the impulse here to
-  receiving the first ~/xi2_dot sample that shows it, here (a round trip with
-  both DDS hops), and from publishing it to the deadline of the tick that
-  applied it, from the stamps (sim time = wall time - C on the node's
-  schedule; C is bounded by the fastest delivery seen).
+  receiving, here, the state of the tick that applied it (the node names that
+  tick on ~/events; a round trip with both DDS hops), and from publishing it to
+  the deadline of that tick, from the stamps (sim time = wall time - C on the
+  node's schedule; C is bounded by the fastest delivery seen).
 
   python bench/bench_rig.py [--tick-rate 1000] [--duration 20] [--subscribe-all]
 """
 
 import argparse
+import bisect
+import json
 import os
 import random
 import statistics
@@ -137,6 +139,14 @@ def main():
                 diags.append((time.monotonic(), {kv.key: kv.value for kv in status.values}))
 
     node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, qos)
+    impulses = []         # stamp ns of the tick that applied each impulse, from ~/events
+
+    def on_event(msg):
+        event = json.loads(msg.data)
+        if event.get('kind') == 'disturbance' and event.get('type') == 'impulse':
+            impulses.append(round(event['t'] * 1e9))
+
+    node.create_subscription(String, '/rig/events', on_event, qos)
     node.create_subscription(Float64, '/rig/xi2_dot',
                              lambda m: xi2_dot.append((time.monotonic_ns(), m.data)), qos)
     node.create_subscription(
@@ -151,7 +161,6 @@ def main():
             node.create_subscription(Float64, '/rig/' + name, count, qos)
         node.create_subscription(WrenchStamped, '/rig/contact_wrench', count, qos)
         node.create_subscription(String, '/rig/phase', count, qos)
-        node.create_subscription(String, '/rig/events', count, qos)
         node.create_subscription(Clock, '/clock', count, qos)
     kick_pub = node.create_publisher(Vector3, '/rig/disturbance/impulse', qos)
 
@@ -208,39 +217,27 @@ def main():
     late = [f(d, 'lateness_max_ms') for d in windows]
     rates = [f(d, 'tick_rate_achieved') for d in windows]
 
-    # Disturbance latency: first xi2_dot sample after each send that jumps by > kick/2.
-    # (A kick whose effect is not seen before the next one, e.g. swallowed by a stall that
-    # was caught up over several ticks, is counted as not seen.)
-    latencies = []
-    samples = xi2_dot
-    bounds = sends[1:] + [float('inf')]
-    j = 0
-    for t_send, t_next in zip(sends, bounds):
-        while j < len(samples) and samples[j][0] < t_send:
-            j += 1
-        for i in range(max(j, 1), len(samples)):
-            if samples[i][0] >= t_next:
-                break
-            if samples[i][1] - samples[i - 1][1] > args.kick / 2:
-                latencies.append((samples[i][0] - t_send) / 1e9)
-                break
-    tick_s = 1.0 / args.tick_rate
-
-    # The same from the stamps: sim time = wall time - C on the node's schedule (tick k is
-    # due at its deadline and carries tau(k)); C <= min(receive - stamp), so the tick that
-    # applied a kick was due at most at its stamp + min(receive - stamp).
-    applied = []
+    # Disturbance latency. The node reports each impulse on ~/events with the tau it took
+    # effect at, the tick boundary where the applying tick starts (reliable, in order: the
+    # k-th report is the k-th send); that tick publishes its state, the effect in ~/xi2_dot,
+    # stamped with its end: the first joint_states stamp after the report's. (A jump in
+    # xi2_dot is no detector: late in a long run the spring decelerates a kicked mass by
+    # more than half the kick within its tick.)
+    latencies, applied = [], []
     offset = min(r - st for r, st, _ in joints) if joints else 0
-    j = 0
-    for t_send, t_next in zip(sends, bounds):
-        while j < len(joints) and joints[j][0] < t_send:
-            j += 1
-        for i in range(max(j, 1), len(joints)):
-            if joints[i][0] >= t_next:
-                break
-            if joints[i][2] - joints[i - 1][2] > args.kick / 2:
-                applied.append((joints[i][1] + offset - t_send) / 1e9)
-                break
+    by_stamp = sorted((st, r) for r, st, _ in joints)
+    stamps = [st for st, _ in by_stamp]
+    for t_send, boundary in zip(sends, impulses):
+        i = bisect.bisect_right(stamps, boundary)
+        if i == len(stamps):
+            continue
+        stamp, received = by_stamp[i]
+        latencies.append((received - t_send) / 1e9)
+        # sim time = wall time - C on the node's schedule (tick k is due at its deadline and
+        # carries tau(k)); C <= min(receive - stamp): the applying tick was due at most at
+        # its stamp + that minimum
+        applied.append((stamp + offset - t_send) / 1e9)
+    tick_s = 1.0 / args.tick_rate
 
     print(f'rig bench: tick_rate {args.tick_rate:g} Hz, {args.duration:g} s window after '
           f'{args.warmup:g} s warm-up, every topic published'
@@ -265,8 +262,8 @@ def main():
         lat = sorted(latencies)
         print(f'  disturbance latency    {1e3 * statistics.median(lat):9.3f} ms median, '
               f'{1e3 * lat[-1]:.3f} ms max = {statistics.median(lat) / tick_s:.2f} / '
-              f'{lat[-1] / tick_s:.2f} ticks ({len(lat)}/{len(sends)} impulses seen; '
-              'send -> observed back here)')
+              f'{lat[-1] / tick_s:.2f} ticks ({len(lat)}/{len(sends)} impulses; '
+              "send -> its tick's state received back here)")
     else:
         print(f'  disturbance latency    no effect seen for {len(sends)} impulses')
     if applied:
@@ -280,7 +277,7 @@ def main():
               f'{delays[int(0.99 * len(delays))] / 1e6:.3f} ms p99 above the fastest sample '
               '(the return hop in the round trip above)')
     if args.subscribe_all:
-        print(f'  messages received here {counts["all"] + len(samples)}')
+        print(f'  messages received here {counts["all"] + len(xi2_dot)}')
     fifo = [line.split(']: ')[-1] for line in log if 'SCHED_FIFO' in line or
             'realtime_priority' in line]
     print('  scheduling             ' + (fifo[0] if fifo else 'normal (realtime_priority 0)'))
