@@ -193,8 +193,8 @@ def first_event_on_grid(functions, grid, length, s_lo=0.0):
     Earliest zero in (s_lo, length] of the event functions of one modal phase, on its ScanGrid.
 
     The search of ``first_event`` over the whole phase in one pass: every function and its
-    derivative at every grid point come from one matrix product with the system's tabulated
-    basis, the |g''| bounds of all intervals from one more.  ``s_lo`` > 0 continues a search
+    derivative at every grid point and the |g''| bound of every interval come from one matrix
+    product with the system's tabulated basis.  ``s_lo`` > 0 continues a search
     (the functions must be positive there).  Returns (s, index, touch) or None.
     """
     if length <= s_lo or not functions:
@@ -206,9 +206,7 @@ def first_event_on_grid(functions, grid, length, s_lo=0.0):
     # Most switches come early (stick-slip): the first GRID_PREFIX intervals first.
     whole = n <= GRID_PREFIX
     n_all, n = n, min(n, GRID_PREFIX)
-    blocks = [f.scan_coefficients()[5] for f in functions]
-    values = (blocks[0] if len(blocks) == 1 else np.concatenate(blocks)) @ grid.extended[
-        :, :n + 1]
+    values = _grid_values(functions, grid, 0, n)
     g, dg, m2 = values[0::3], values[1::3], values[2::3, :n]
     s_grid = grid.s
     if whole and s_grid[n] != length:
@@ -242,12 +240,9 @@ def first_event_on_grid(functions, grid, length, s_lo=0.0):
 
 def _continue_on_grid(functions, grid, length, s_lo, n):
     """``first_event_on_grid`` from s_lo > 0: the grid intervals after s_lo, the first cut."""
-    h = grid.h
-    i0 = min(int(s_lo // h), n - 1)
-    sub = [f.scan_coefficients() for f in functions]
-    rows = np.concatenate([r[4] for r in sub])
-    values = rows @ grid.table[:, i0:n + 1]
-    g, dg = values[0::2], values[1::2]
+    i0 = min(int(s_lo // grid.h), n - 1)
+    values = _grid_values(functions, grid, i0, n)
+    g, dg, m2 = values[0::3], values[1::3], values[2::3, :-1]
     s_grid = grid.s[i0:n + 1].copy()
     s_grid[0] = s_lo
     s_grid[-1] = length
@@ -255,12 +250,15 @@ def _continue_on_grid(functions, grid, length, s_lo, n):
         g[k, 0], dg[k, 0] = f.value_and_derivative(s_lo)
         if grid.s[n] != length:
             g[k, -1], dg[k, -1] = f.value_and_derivative(length)
-    weights = np.array([r[2] for r in sub])
-    w0 = np.array([r[3] for r in sub])[:, None]
-    m2 = (weights @ grid.growth[:, i0:n] + w0 if weights.shape[1]
-          else np.repeat(w0, n - i0, axis=1))
     width = np.diff(s_grid)
     return _first_flagged_zero(functions, s_grid, g, dg, m2 * (width * width / 8.0))
+
+
+def _grid_values(functions, grid, i0, n):
+    """Rows g, g', |g''| bound of each function at the grid points i0..n (one product)."""
+    blocks = [f.scan_coefficients() for f in functions]
+    rows = blocks[0] if len(blocks) == 1 else np.concatenate(blocks)
+    return rows @ grid.extended[:, i0:n + 1]
 
 
 def _first_flagged_zero(functions, s_grid, g, dg, limit, starts=None):

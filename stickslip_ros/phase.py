@@ -59,8 +59,9 @@ class ScanGrid:
     Every phase of a system is scanned on the same local grid, so the basis (1, s, s**2,
     cos(alpha s), sin(alpha s), exp(sigma_k s) cos(omega_k s), exp(sigma_k s) sin(omega_k s)) is
     computed once; an event function and its derivative on the whole grid are then one small
-    matrix product (``ScalarFunction.scan_coefficients``).  ``growth[k, j]`` is the largest
-    exp(sigma_k s) on [s_j, s_(j+1)], for the chord bound of ``events``.
+    matrix product (``ScalarFunction.scan_coefficients``).  Below the basis, ``extended`` holds
+    growth[k, j], the largest exp(sigma_k s) on [s_j, s_(j+1)], for the chord bound of
+    ``events``, and a row of ones.
     """
 
     def __init__(self, lam, alpha, h, steps):
@@ -78,7 +79,7 @@ class ScanGrid:
             table[5 + 2 * k] = decay * np.cos(mode.imag * s)
             table[6 + 2 * k] = decay * np.sin(mode.imag * s)
             growth[k] = np.maximum(decay[:-1], decay[1:])
-        self.s, self.table, self.growth = s, table, growth
+        self.s = s
         # [table; growth; 1] with growth padded by one column: one product gives g, g' and the
         # |g''| bound of every interval (see ScalarFunction.scan_coefficients)
         self.extended = np.vstack([table, np.hstack([growth, growth[:, -1:]]),
@@ -445,15 +446,14 @@ class ScalarFunction:
 
     def scan_coefficients(self):
         """
-        Return (c, c', w, w0, [c; c'], block) for a ScanGrid.
+        Return the rows [c; c'; m] with which ``ScanGrid.extended`` gives g, g' and |g''|.
 
-        On the grid g = c @ table, g' = c' @ table and |g''| <= w0 + w @ growth; the three
-        rows of ``block`` give all three at once from ``ScanGrid.extended``.
-
-        The harmonic is re-expressed from sin/cos(theta0 + alpha s) by the angle sum.
+        On the grid g = c @ table and g' = c' @ table, the harmonic re-expressed from
+        sin/cos(theta0 + alpha s) by the angle sum; m @ [growth; 1] = w @ growth + w0 bounds
+        |g''| on each interval.
         """
-        out = self._scan
-        if out is None:
+        block = self._scan
+        if block is None:
             q = self._scalar[0]
             sn, cs = math.sin(self.theta0), math.cos(self.theta0)
             a_cos = q[3] * sn + q[4] * cs
@@ -465,17 +465,13 @@ class ScalarFunction:
                 gl = g * la
                 c += [g.real, -g.imag]
                 dc += [gl.real, -gl.imag]
-            w = self._abs_gamma * np.abs(self.lam) ** 2
-            w0 = 2.0 * abs(q[2]) + self._harm * alpha ** 2
-            both = np.array([c, dc])
-            c, dc = both
             k = self.lam.size
-            block = np.zeros((3, 6 + 3 * k))
-            block[:2, :5 + 2 * k] = both
-            block[2, 5 + 2 * k:5 + 3 * k] = w
-            block[2, -1] = w0
-            out = self._scan = (c, dc, w, w0, both, block)
-        return out
+            block = self._scan = np.zeros((3, 6 + 3 * k))
+            block[0, :5 + 2 * k] = c
+            block[1, :5 + 2 * k] = dc
+            block[2, 5 + 2 * k:5 + 3 * k] = self._abs_gamma * np.abs(self.lam) ** 2
+            block[2, -1] = 2.0 * abs(q[2]) + self._harm * alpha ** 2
+        return block
 
     def _kernels(self, s):
         theta = self.theta0 + self.alpha * s
