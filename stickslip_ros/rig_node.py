@@ -178,7 +178,7 @@ class RigNode(Node):
         self._publish_clock = self.get_parameter('publish_clock').value
         self._input_limit = self.get_parameter('input_limit').value
         # Events of the initial state (a perturbation) come out of the first advance().
-        self._rig = HybridIntegrator(self._params, perturbation=self._perturbation())
+        self._rig = self._new_integrator(self._params)
         self._pending_events = []
 
         self._inputs = collections.deque()   # filled by the executor thread, drained per tick
@@ -260,6 +260,12 @@ class RigNode(Node):
             self.create_service(Trigger, '~/step', self._on_step),
             self.create_service(SetBool, '~/record', self._on_record),
         ]
+
+    def _new_integrator(self, params):
+        """Return a rig in the trivial solution with the perturbation now in force."""
+        # No energy audit: the node never reports it, and its batched integration would
+        # cost one tick ~3 ms every 1024 ticks.
+        return HybridIntegrator(params, perturbation=self._perturbation(), audit_energy=False)
 
     def _perturbation(self):
         size = self.get_parameter('perturbation_size').value
@@ -441,7 +447,7 @@ class RigNode(Node):
         with self._lock:
             events = self._apply_inputs_locked()
             before = self._rig.snapshot()
-            self._rig = HybridIntegrator(self._params, perturbation=self._perturbation())
+            self._rig = self._new_integrator(self._params)
             self._step_anchor = (0.0, 0)
             self._rebase = True
             after = self._rig.snapshot()
@@ -656,7 +662,7 @@ class RigNode(Node):
     def _set_rig_parameters(self, params, changed):
         if 'model' in changed:
             tau_before = self._rig.tau
-            self._rig = HybridIntegrator(params, perturbation=self._perturbation())
+            self._rig = self._new_integrator(params)
             self._step_anchor = (0.0, 0)
             self._rebase = True
             self._log('warning', f'model changed to {params.model}: the state was reset to '
