@@ -60,6 +60,12 @@ def samples_state(samples, i):
                      samples.contact_force[i]])
 
 
+def assert_published_as_batch(rig, tau, samples, i):
+    """Assert that the state the rig published at ``tau`` is batch sample i, to 1e-9."""
+    np.testing.assert_allclose(state_of(rig.joint_at(ns(tau))), samples_state(samples, i),
+                               rtol=0, atol=1e-9)
+
+
 def test_pause_and_step_follow_the_batch_integrator(make_rig):
     rig = make_rig()
     n, dtau = 20, 2.0
@@ -67,8 +73,7 @@ def test_pause_and_step_follow_the_batch_integrator(make_rig):
     assert taus == pytest.approx(dtau * np.arange(1, n + 1), rel=1e-12)
     run = simulate(PAPER, n * dtau, dt=dtau)
     for k, tau in enumerate(taus, start=1):
-        np.testing.assert_allclose(state_of(rig.joint_at(ns(tau))),
-                                   samples_state(run.samples, k), rtol=0, atol=1e-9)
+        assert_published_as_batch(rig, tau, run.samples, k)
     # Paused, the state keeps being published with tau frozen.
     before = len(rig.joints)
     rig.spin_until(lambda: len(rig.joints) >= before + 3, what='paused publishing')
@@ -129,8 +134,7 @@ def test_stop_sticks_the_mass_at_the_next_tick(make_rig):
     taus = [rig.step() for _ in range(10)]
     run = simulate(PAPER, taus[-1], dt=2.0, disturbances=[Stop(tau=tau)])
     for k, t in enumerate(taus, start=6):
-        np.testing.assert_allclose(state_of(rig.joint_at(ns(t))), samples_state(run.samples, k),
-                                   rtol=0, atol=1e-9)
+        assert_published_as_batch(rig, t, run.samples, k)
 
 
 def test_impulse_and_displacement_apply_at_the_tick_boundary(make_rig):
@@ -156,8 +160,7 @@ def test_impulse_and_displacement_apply_at_the_tick_boundary(make_rig):
         Impulse(tau=tau1, d_xi1_dot=0.1, d_xi2_dot=0.2),
         Displacement(tau=tau2, d_xi1=-0.05, d_xi2=0.03)])
     for k, t in enumerate(taus, start=6):
-        np.testing.assert_allclose(state_of(rig.joint_at(ns(t))), samples_state(run.samples, k),
-                                   rtol=0, atol=1e-9)
+        assert_published_as_batch(rig, t, run.samples, k)
 
 
 def test_bad_inputs_are_rejected_counted_and_change_nothing(make_rig):
@@ -195,8 +198,7 @@ def test_reset_returns_to_the_trivial_solution(make_rig):
     tau = rig.step(2)
     assert tau == pytest.approx(4.0)
     run = simulate(PAPER, 4.0, dt=2.0)
-    np.testing.assert_allclose(state_of(rig.joint_at(ns(4.0))), samples_state(run.samples, 2),
-                               rtol=0, atol=1e-9)
+    assert_published_as_batch(rig, 4.0, run.samples, 2)
 
 
 @pytest.mark.parametrize('name, value, why', [
@@ -224,8 +226,7 @@ def test_bad_parameters_are_rejected_with_a_reason(make_rig, name, value, why):
     # Nothing changed in the physics either: the run still follows the paper's parameters.
     tau = rig.step(3)
     run = simulate(PAPER, tau, dt=2.0)
-    np.testing.assert_allclose(state_of(rig.joint_at(ns(tau))), samples_state(run.samples, 3),
-                               rtol=0, atol=1e-9)
+    assert_published_as_batch(rig, tau, run.samples, 3)
     assert not rig.events_of('disturbance', type='parameters')
 
 
@@ -271,8 +272,7 @@ def test_a_model_change_resets_the_state_and_says_so(make_rig):
     taus = [rig.step() for _ in range(3)]
     assert taus == pytest.approx([2.0, 4.0, 6.0])
     run = simulate(PAPER.replace(model='one_mass'), 6.0, dt=2.0)
-    np.testing.assert_allclose(state_of(rig.joint_at(ns(6.0))), samples_state(run.samples, 3),
-                               rtol=0, atol=1e-9)
+    assert_published_as_batch(rig, 6.0, run.samples, 3)
     # Kicking mass M is refused in the one-mass model, and counted.
     rig.pub_impulse.publish(Vector3(x=0.1, y=0.0, z=0.0))
     rig.spin_until(lambda: int(rig.diagnostics_after()['inputs_rejected']) == 1,
@@ -492,5 +492,4 @@ def test_tick_rate_and_real_time_factor_change_the_tick_not_the_trajectory(make_
     assert rig.set_parameters(real_time_factor=0.5)[0].successful
     assert rig.step() == pytest.approx(tau + 1.5)       # omega0 * 0.5 / tick_rate
     run = simulate(PAPER, 5.5, dt=5.5)
-    np.testing.assert_allclose(state_of(rig.joint_at(ns(tau + 1.5))),
-                               samples_state(run.samples, 1), rtol=0, atol=1e-9)
+    assert_published_as_batch(rig, tau + 1.5, run.samples, 1)
