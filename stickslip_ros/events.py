@@ -143,28 +143,18 @@ def first_event(functions, s_lo, s_hi, h):
     grid[-1] = s_hi
     flagged = []
     data = []
-    shared = {}
-    chord = {}
     for f in functions:
-        g, dg = f.values(grid, shared)
-        key = f.bound_key and (id(f.source), f.bound_key)
+        g, dg = f.values(grid)
         if s_lo == 0.0 and abs(g[0]) <= ZERO_TOL:
             start = grid[:-1].copy()
             g_start, dg_start = g[:-1].copy(), dg[:-1].copy()
             delta = start_exclusion(f, grid[1])
             start[0] = delta
             g_start[0], dg_start[0] = f.value_and_derivative(delta)
-            key = None
         else:
             start, g_start, dg_start = grid[:-1], g[:-1], dg[:-1]
-        # +-F + 1 of a stick phase have the same |g''| bound: compute it once
-        limit = chord.get(key) if key else None
-        if limit is None:
-            width = grid[1:] - start
-            m2 = f.derivative_bound(2, start, grid[1:])
-            limit = m2 * width * width / 8.0
-            if key:
-                chord[key] = limit
+        width = grid[1:] - start
+        limit = f.derivative_bound(2, start, grid[1:]) * width * width / 8.0
         suspect = np.minimum(g_start, g[1:]) <= limit
         flagged.append(suspect)
         data.append((start, g_start, dg_start, g, dg))

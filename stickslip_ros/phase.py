@@ -337,9 +337,6 @@ class Phase:
             q[0] += const
             f = ScalarFunction(q, sign * self.Gamma[row], self.lam, self.theta0, self.alpha,
                                self.G)
-            # +-y_row + const share |q[1:]|, |gamma| and so every bound of order >= 1
-            f.source = self
-            f.bound_key = (row, abs(sign)) if abs(sign) == 1.0 else None
             self._functions[key] = f
         return f
 
@@ -434,12 +431,9 @@ class ScalarFunction:
         # Plain Python copies for fast scalar evaluation inside root finding.
         self._scalar = (q.tolist(), [(g, la) for g, la in zip(gamma.tolist(), lam.tolist())
                                      if g != 0])
-        self._gamma_lam = self._bound_terms = None    # built on first use
+        self._bound_terms = None    # built on first use
         self._at_zero = {}
-        self._m2 = None
         self._scan = None
-        self.source = None      # functions of one source share sin, cos and exp on a grid
-        self.bound_key = None
 
     def _python(self):
         return self._scalar
@@ -473,34 +467,18 @@ class ScalarFunction:
             block[2, -1] = 2.0 * abs(q[2]) + self._harm * alpha ** 2
         return block
 
-    def _kernels(self, s):
-        theta = self.theta0 + self.alpha * s
-        e = np.exp(self.lam[:, None] * s) if self.lam.size else None
-        return np.sin(theta), np.cos(theta), e
-
-    def values(self, s, shared=None):
-        """
-        Vectorised g(s) and g'(s).
-
-        ``shared``: a dict kept by the caller for one grid s; functions of the same phase
-        then evaluate sin, cos and exp on it once.
-        """
+    def values(self, s):
+        """Vectorised g(s) and g'(s)."""
         s = np.asarray(s, dtype=float)
-        if shared is None or self.source is None:
-            sn, cs, e = self._kernels(s)
-        else:
-            kernels = shared.get(id(self.source))
-            if kernels is None:
-                kernels = shared[id(self.source)] = self._kernels(s)
-            sn, cs, e = kernels
+        theta = self.theta0 + self.alpha * s
+        sn, cs = np.sin(theta), np.cos(theta)
         q0, q1, q2, q3, q4 = self._python()[0]
         g = q0 + s * (q1 + s * q2) + q3 * sn + q4 * cs
         dg = q1 + 2.0 * q2 * s + self.alpha * (q3 * cs - q4 * sn)
-        if e is not None:
-            if self._gamma_lam is None:
-                self._gamma_lam = self.gamma * self.lam
+        if self.lam.size:
+            e = np.exp(self.lam[:, None] * s)
             g = g + (self.gamma @ e).real
-            dg = dg + (self._gamma_lam @ e).real
+            dg = dg + ((self.gamma * self.lam) @ e).real
         return g, dg
 
     def __call__(self, s):
@@ -575,17 +553,6 @@ class ScalarFunction:
         a = np.asarray(a, float)
         b = np.asarray(b, float)
         q = self.q
-        if j == 2:
-            # the chord bound's case, asked for on every scan block: constant parts kept
-            fixed = self._m2
-            if fixed is None:
-                fixed = self._m2 = (2.0 * abs(q[2]), self._harm * self.alpha ** 2,
-                                    self._abs_gamma * np.abs(self.lam) ** 2)
-            bound = (fixed[0] + 0.0 * a) + fixed[1]
-            if self.lam.size:
-                re = self._re_lam[:, None]
-                bound = bound + fixed[2] @ np.exp(np.maximum(re * a, re * b))
-            return bound
         if j == 0:
             poly = abs(q[0]) + np.maximum(abs(a), abs(b)) * (abs(q[1]) + abs(q[2]) * np.maximum(
                 abs(a), abs(b)))
@@ -648,9 +615,7 @@ class AugmentedFunction:
         self.phase, self.c, self.const = phase, c, const
         self.dc = c @ phase.M
 
-    source = bound_key = None
-
-    def values(self, s, shared=None):
+    def values(self, s):
         """Vectorised g(s) and g'(s)."""
         z = self.phase.states(s)
         return z @ self.c + self.const, z @ self.dc
