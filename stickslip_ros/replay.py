@@ -312,7 +312,7 @@ class Replay(Node):
     def wait_for_delivery(self, timeout=5.0):
         """Wait until the reliable subscribers acknowledged what was published."""
         for publisher in list(self._replay_pubs.values()) + [self._replay_clock]:
-            if publisher is not None and self.context.ok():
+            if publisher is not None and not self.stopping():
                 publisher.wait_for_all_acked(Duration(seconds=timeout))
 
 
@@ -366,12 +366,10 @@ def _run(reader, options, args):
         try:
             node = Replay(reader, options, stop=stop)
             if options.wait_for_subscribers and not node.wait_for_subscribers(
-                    options.wait_for_subscribers):
-                if not node.stopping():
-                    node.get_logger().warning('not every topic has a subscriber; playing anyway')
+                    options.wait_for_subscribers) and not node.stopping():
+                node.get_logger().warning('not every topic has a subscriber; playing anyway')
             if not node.stopping():
                 node.play()
-            if not node.stopping():
                 node.wait_for_delivery()
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
