@@ -360,11 +360,17 @@ def build_parser():
         'sliding" on the exact hybrid integrator: scenarios, figures, report, sweeps.')
     sub = parser.add_subparsers(dest='command', metavar='COMMAND')
     sub.required = True
+    # options several commands share
+    plots = argparse.ArgumentParser(add_help=False)
+    plots.add_argument('--dpi', type=int, default=110, help='PNG resolution (default 110)')
+    progress = argparse.ArgumentParser(add_help=False)
+    progress.add_argument('--no-progress', action='store_true', help='no progress bar')
 
     p = sub.add_parser('list', help='list the shipped scenarios')
     p.set_defaults(func=cmd_list)
 
-    p = sub.add_parser('run', help='run one scenario: sessions (MCAP), NPZ, PNGs')
+    p = sub.add_parser('run', parents=[plots, progress],
+                       help='run one scenario: sessions (MCAP), NPZ, PNGs')
     p.add_argument('scenario', help='scenario file, name (fig06_sudden_stop) or figure (fig6)')
     p.add_argument('--out', help='output folder (default out/<scenario>)')
     p.add_argument('--laws', nargs='+', metavar='LAW', help='only these laws of the scenario')
@@ -372,28 +378,26 @@ def build_parser():
     p.add_argument('--units', choices=('dimensionless', 'si'), default='dimensionless',
                    help='units of the session values (default dimensionless)')
     p.add_argument('--no-session', action='store_true', help='do not write MCAP sessions')
-    p.add_argument('--dpi', type=int, default=110)
-    p.add_argument('--no-progress', action='store_true')
     p.set_defaults(func=cmd_run)
 
-    p = sub.add_parser('figures', help='all scenarios, with report.md and PNGs')
+    p = sub.add_parser('figures', parents=[plots, progress],
+                       help='all scenarios, with report.md and PNGs')
     p.add_argument('--out', help='output folder (default out/figures)')
     p.add_argument('--quick', action='store_true',
                    help='coarser samples (dt 0.5) and small PNGs; the counts are the same')
     p.add_argument('--scenarios', nargs='+', metavar='SCENARIO', help='only these scenarios')
     p.add_argument('--sessions', action='store_true', help='also write the MCAP sessions')
-    p.add_argument('--dpi', type=int, default=110)
-    p.add_argument('--no-progress', action='store_true')
     p.set_defaults(func=cmd_figures)
 
-    p = sub.add_parser('stability', help='eigenvalues and the D(D*) stability boundary')
+    p = sub.add_parser('stability', parents=[plots],
+                       help='eigenvalues and the D(D*) stability boundary')
     p.add_argument('--out', help='output folder (default out/stability)')
     p.add_argument('--D-star-max', dest='D_star_max', type=float, default=0.1)
     p.add_argument('--points', type=int, default=101)
-    p.add_argument('--dpi', type=int, default=110)
     p.set_defaults(func=cmd_stability)
 
-    p = sub.add_parser('sweep', help='maps of stick-phase count and onset (section 8)')
+    p = sub.add_parser('sweep', parents=[plots, progress],
+                       help='maps of stick-phase count and onset (section 8)')
     p.add_argument('--param', required=True, choices=('D', 'D_star', 'a', 'u', 'alpha', 'eta0'))
     p.add_argument('--values', required=True,
                    help="values: 'x1,x2,...' or 'start:stop:num', pi allowed ('0.05pi:0.3pi:6'); "
@@ -407,8 +411,6 @@ def build_parser():
     p.add_argument('--workers', type=int, default=1, help='processes (default 1)')
     p.add_argument('--scheduler', help='Dask scheduler address (needs dask.distributed)')
     p.add_argument('--out', help='output folder (default out/sweep)')
-    p.add_argument('--dpi', type=int, default=110)
-    p.add_argument('--no-progress', action='store_true')
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser('info', help='summary of a session file (MCAP)')
