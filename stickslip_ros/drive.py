@@ -17,8 +17,6 @@ phi(s) = [1, s, s**2, sin(alpha (tau0 + s)), cos(alpha (tau0 + s))].
 from dataclasses import dataclass, replace
 import math
 
-import numpy as np
-
 
 @dataclass(frozen=True)
 class DriveState:
@@ -70,14 +68,14 @@ class DriveState:
         Coefficients of eta(s) and eta'(s) in the basis phi(s) over a phase.
 
         ``theta0`` is alpha * tau0 and ``eta0`` the drive position at s = 0 (relative to the
-        phase's offset).  Returns two arrays of length 5.
+        phase's offset).  Returns two lists of length 5 (built once per phase: plain floats).
         """
         if not self.running:
-            return np.array([eta0, 0.0, 0.0, 0.0, 0.0]), np.zeros(5)
+            return [eta0, 0.0, 0.0, 0.0, 0.0], [0.0] * 5
         acc = self.acceleration
         u = self.u
-        eta = np.array([eta0 - u * math.sin(theta0), self.w, 0.5 * acc, u, 0.0])
-        eta_dot = np.array([self.w, acc, 0.0, 0.0, u * self.alpha])
+        eta = [eta0 - u * math.sin(theta0), self.w, 0.5 * acc, u, 0.0]
+        eta_dot = [self.w, acc, 0.0, 0.0, u * self.alpha]
         return eta, eta_dot
 
     def with_velocity(self, w):

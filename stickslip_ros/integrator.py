@@ -40,6 +40,7 @@ _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(8)
 # phase output rows in the order of the rows of Samples.allocate
 _POSITION_ROWS = [XI1, XI2, ETA]
 _RATE_ROWS = [XI1_DOT, XI2_DOT, ETA_DOT, CONTACT_FORCE]
+_STATE_ROWS = np.array([XI1, XI2, XI1_DOT, XI2_DOT, ETA])   # outputs -> full state
 
 
 def _uniform_step(taus):
@@ -599,7 +600,7 @@ class HybridIntegrator:
 
     def _state_at(self, s):
         y = self._phase.point(s)
-        return y, np.array([y[XI1], y[XI2], y[XI1_DOT], y[XI2_DOT], y[ETA]])
+        return y, y[_STATE_ROWS]
 
     def _finish(self):
         """End the current phase at its end point and start the next one."""
@@ -752,11 +753,10 @@ class HybridIntegrator:
 
     def _snapshot_from(self, y, tau, mode):
         hi, lo = self._offset
-        return Snapshot(tau=float(tau), xi1=float((y[XI1] + lo) + hi),
-                        xi2=float((y[XI2] + lo) + hi), xi1_dot=float(y[XI1_DOT]),
-                        xi2_dot=float(y[XI2_DOT]), eta=float((y[ETA] + lo) + hi),
-                        eta_dot=float(y[ETA_DOT]), contact_force=float(y[CONTACT_FORCE]),
-                        mode=int(mode))
+        xi1, xi2, xi1_dot, xi2_dot, force, eta, eta_dot = y.tolist()   # the order of OUTPUTS
+        return Snapshot(tau=float(tau), xi1=(xi1 + lo) + hi, xi2=(xi2 + lo) + hi,
+                        xi1_dot=xi1_dot, xi2_dot=xi2_dot, eta=(eta + lo) + hi,
+                        eta_dot=eta_dot, contact_force=force, mode=int(mode))
 
     def _piece(self, count):
         """Assign the next ``count`` samples to the current phase."""

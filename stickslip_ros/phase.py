@@ -241,6 +241,7 @@ class ModeSystem:
                 Q = self.Cx @ P + Dphi
                 self.P_map[:, k] = P[:, [0, 3, 4]].T.ravel()
             self.Q_map[:, k] = Q.ravel()
+        self.QP_map = np.vstack([self.Q_map, self.P_map])
 
     def _polynomial_particular(self, B):
         """Columns 0-2 of P for the quadratic part of the forcing (A is never singular)."""
@@ -270,16 +271,14 @@ class ModeSystem:
         if self.n and not self.modal:
             B, Dphi = self._forcing(eta_coef, eta_dot_coef, xi2_star)
             return AugmentedPhase(self.A, B, self.Cx, Dphi, x0, theta0, self.alpha, self.G)
-        f = np.empty(12)
-        f[:5] = eta_coef
-        f[5:10] = eta_dot_coef
-        f[10] = 1.0
-        f[11] = xi2_star
-        Q = (self.Q_map @ f).reshape(N_OUT, 5)
+        f = np.array([*eta_coef, *eta_dot_coef, 1.0, xi2_star])
+        # one product gives Q and the columns of P that phi(0) needs
+        r = self.QP_map @ f
+        Q = r[:5 * N_OUT].reshape(N_OUT, 5)
         if self.n:
             # P phi(0) with phi(0) = [1, 0, 0, sin theta0, cos theta0]
-            P_phi0 = np.array([1.0, math.sin(theta0), math.cos(theta0)]) @ (
-                self.P_map @ f).reshape(3, self.n)
+            P_phi0 = np.array([1.0, math.sin(theta0), math.cos(theta0)]) @ r[5 * N_OUT:].reshape(
+                3, self.n)
             Gamma = self.CV_modes * (self.Vinv_modes @ (x0 - P_phi0))
         else:
             Gamma = self.CV_modes
@@ -289,10 +288,11 @@ class ModeSystem:
 class Phase:
     """Outputs y(s) = Q phi(s) + Re(Gamma exp(lambda s)) of one phase."""
 
-    __slots__ = ('Q', 'Gamma', 'lam', 'theta0', 'alpha', 'G', '_functions', '_real')
+    __slots__ = ('Q', 'Gamma', 'lam', 'theta0', 'alpha', 'G', '_functions', '_real', '_rates')
 
     def __init__(self, Q, Gamma, lam, theta0, alpha, G):
         self.Q, self.Gamma, self.lam = Q, Gamma, lam
+        self._rates = lam.tolist()
         self.theta0, self.alpha, self.G = theta0, alpha, G
         # the same phase is asked for its event functions by the admissibility check and
         # by the event search: build each once
@@ -312,11 +312,14 @@ class Phase:
 
     def point(self, s):
         """Evaluate all outputs at one local time s: array (N_OUT,), the per-switch case."""
+        # the basis of ``real_coefficients`` from scalar math: one small product, no arrays of
+        # exponentials (twice as fast for the few modes of a phase)
         theta = self.theta0 + self.alpha * s
-        y = self.Q @ np.array([1.0, s, s * s, math.sin(theta), math.cos(theta)])
-        if self.lam.size:
-            y = y + (self.Gamma @ np.exp(self.lam * s)).real
-        return y
+        b = [1.0, s, s * s, math.sin(theta), math.cos(theta)]
+        for rate in self._rates:
+            z = cmath.exp(rate * s)
+            b += (z.real, z.imag)
+        return self.real_coefficients() @ np.array(b)
 
     def real_coefficients(self):
         """[Q | Re G_0, -Im G_0, Re G_1, ...]: the rows of ``piecewise_outputs``' real form."""
