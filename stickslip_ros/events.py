@@ -28,11 +28,12 @@ def first_significant(f, order=TAYLOR_ORDER, tol=ZERO_TOL):
     """Return (j, g^(j)(0)) of the first derivative beyond ``tol``; (None, 0.0) if none."""
     single = getattr(f, 'derivative_at_zero', None)
     if single is None:
-        values = f.derivatives_at_zero(order)
-    else:
-        # lazily: g(0) alone mostly decides
-        values = (single(j) for j in range(order + 1))
-    for j, value in enumerate(values):
+        for j, value in enumerate(f.derivatives_at_zero(order)):
+            if abs(value) > tol:
+                return j, value
+        return None, 0.0
+    for j in range(order + 1):
+        value = single(j)    # lazily: g(0) alone mostly decides
         if abs(value) > tol:
             return j, value
     return None, 0.0

@@ -27,7 +27,7 @@ import numpy as np
 from .drive import DriveState
 from .events import first_event, first_event_on_grid, starts_admissible, ZERO_TOL
 from .model import Parameters
-from .phase import (CONTACT_FORCE, ETA, ETA_DOT, ModeSystem, piecewise_outputs,
+from .phase import (CONTACT_FORCE, ETA, ETA_DOT, ModeSystem, N_OUT, OUTPUTS, piecewise_outputs,
                     SLIP_BACKWARD, SLIP_FORWARD, STICK, XI1, XI1_DOT, XI2, XI2_DOT)
 
 MODE_NAMES = {SLIP_FORWARD: 'slip_forward', STICK: 'stick', SLIP_BACKWARD: 'slip_backward'}
@@ -37,9 +37,8 @@ FIRST_BLOCK = 8
 AUDIT_BATCH = 1024
 X_ETA = 4  # index of the drive position in the full state [xi1, xi2, xi1_dot, xi2_dot, eta]
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(8)
-# phase output rows in the order of the rows of Samples.allocate
+# the outputs that are positions (the offset is added to them when sampled)
 _POSITION_ROWS = [XI1, XI2, ETA]
-_RATE_ROWS = [XI1_DOT, XI2_DOT, ETA_DOT, CONTACT_FORCE]
 _STATE_ROWS = np.array([XI1, XI2, XI1_DOT, XI2_DOT, ETA])   # outputs -> full state
 
 
@@ -147,11 +146,14 @@ class Samples:
 
     @classmethod
     def allocate(cls, n):
-        """Uninitialised arrays for n samples, rows of one block filled in place."""
-        data = np.empty((8, n))
-        return cls(tau=data[0], xi1=data[1], xi2=data[2], eta=data[3], xi1_dot=data[4],
-                   xi2_dot=data[5], eta_dot=data[6], contact_force=data[7],
-                   mode=np.empty(n, dtype=np.int8))
+        """
+        Uninitialised arrays for n samples: rows of one block, tau then the phase outputs.
+
+        The outputs in the order of ``phase.OUTPUTS``, so that they are evaluated in place.
+        """
+        data = np.empty((1 + N_OUT, n))
+        rows = dict(zip(OUTPUTS, data[1:]))
+        return cls(tau=data[0], mode=np.empty(n, dtype=np.int8), **rows)
 
     @classmethod
     def concatenate(cls, parts):
@@ -773,13 +775,14 @@ class HybridIntegrator:
         tau0, offset = np.array(tau0).T, np.array(offset).T
         local = sample_at - np.repeat(tau0[0], counts)
         local -= np.repeat(tau0[1], counts)
-        y = piecewise_outputs(phases, local, counts, step=_uniform_step(sample_at))
         block = out.tau.base    # rows as laid out by Samples.allocate
         block[0] = sample_at
-        positions = block[1:4]
-        np.add(y[_POSITION_ROWS], np.repeat(offset[1], counts), out=positions)
-        positions += np.repeat(offset[0], counts)
-        block[4:] = y[_RATE_ROWS]
+        piecewise_outputs(phases, local, counts, step=_uniform_step(sample_at), out=block[1:])
+        offset_lo, offset_hi = np.repeat(offset[1], counts), np.repeat(offset[0], counts)
+        for row in _POSITION_ROWS:
+            positions = block[1 + row]
+            positions += offset_lo
+            positions += offset_hi
         out.mode[:] = np.repeat(np.array(modes, dtype=np.int8), counts)
         return out
 

@@ -344,7 +344,7 @@ class Phase:
         return f
 
 
-def piecewise_outputs(phases, s, counts, step=None):
+def piecewise_outputs(phases, s, counts, step=None, out=None):
     """
     Evaluate the outputs of many phases at once: phase k at the next counts[k] local times s.
 
@@ -357,13 +357,13 @@ def piecewise_outputs(phases, s, counts, step=None):
     ``step``: the local times of each phase are its first one plus j * step (a uniform
     output grid); exp(lambda s) and the harmonic then come from a table of exp(lambda j step)
     times one value per phase, without a transcendental function per sample.  Returns an
-    array (N_OUT, len(s)).
+    array (N_OUT, len(s)), ``out`` if given.
     """
     s = np.asarray(s, dtype=float)
     counts = np.asarray(counts, dtype=np.intp)
     ends = np.cumsum(counts)
     starts = ends - counts
-    y = np.empty((N_OUT, s.size))
+    y = np.empty((N_OUT, s.size)) if out is None else out
     groups = {}
     for k, phase in enumerate(phases):
         if not counts[k]:
@@ -412,11 +412,11 @@ def piecewise_outputs(phases, s, counts, step=None):
                     basis_rows[3], basis_rows[4] = z.imag, z.real
                 else:
                     basis_rows[3 + 2 * r], basis_rows[4 + 2 * r] = z.real, z.imag
-        out = y if index is None else np.empty((N_OUT, local.size))
-        for k, a, b in zip(members, first.tolist(), (first + n).tolist()):
-            out[:, a:b] = phases[k].real_coefficients() @ basis_rows[:, a:b]
-        if index is not None:
-            y[:, index] = out
+        # each phase's samples are contiguous in s: its product goes straight to its columns
+        for k, a, b, start in zip(members, first.tolist(), (first + n).tolist(),
+                                  starts[members].tolist()):
+            np.matmul(phases[k].real_coefficients(), basis_rows[:, a:b],
+                      out=y[:, start:start + b - a])
     return y
 
 
@@ -428,12 +428,11 @@ class ScalarFunction:
         self.gamma = gamma
         self.lam = lam
         self.theta0, self.alpha, self.G = theta0, alpha, G
-        self._abs_gamma = np.abs(gamma)
-        self._re_lam = lam.real
-        self._harm = math.hypot(q[3], q[4])
         # Plain Python copies for fast scalar evaluation inside root finding.
-        self._scalar = (q.tolist(), [(g, la) for g, la in zip(gamma.tolist(), lam.tolist())
-                                     if g != 0])
+        q_list = q.tolist()
+        self._terms = list(zip(gamma.tolist(), lam.tolist()))
+        self._scalar = (q_list, [term for term in self._terms if term[0] != 0])
+        self._harm = math.hypot(q_list[3], q_list[4])
         self._bound_terms = None    # built on first use
         self._at_zero = {}
         self._scan = None
@@ -458,16 +457,16 @@ class ScalarFunction:
             alpha = self.alpha
             c = [q[0], q[1], q[2], a_cos, a_sin]
             dc = [q[1], 2.0 * q[2], 0.0, alpha * a_sin, -alpha * a_cos]
-            for g, la in zip(self.gamma.tolist(), self.lam.tolist()):
+            m = [0.0] * len(c)
+            for g, la in self._terms:
                 gl = g * la
-                c += [g.real, -g.imag]
-                dc += [gl.real, -gl.imag]
-            k = self.lam.size
-            block = self._scan = np.zeros((3, 6 + 3 * k))
-            block[0, :5 + 2 * k] = c
-            block[1, :5 + 2 * k] = dc
-            block[2, 5 + 2 * k:5 + 3 * k] = self._abs_gamma * np.abs(self.lam) ** 2
-            block[2, -1] = 2.0 * abs(q[2]) + self._harm * alpha ** 2
+                c += (g.real, -g.imag)
+                dc += (gl.real, -gl.imag)
+                m += (0.0, 0.0)
+            m += [abs(g) * abs(la) ** 2 for g, la in self._terms]
+            m.append(2.0 * abs(q[2]) + self._harm * alpha ** 2)
+            pad = [0.0] * (len(self._terms) + 1)
+            block = self._scan = np.array([c + pad, dc + pad, m])
         return block
 
     def values(self, s):
@@ -534,8 +533,7 @@ class ScalarFunction:
         """Upper bound of |g^(j)| on one interval [a, b], as a float (same bound, no arrays)."""
         if self._bound_terms is None:
             self._abs_q = [abs(v) for v in self._scalar[0]]
-            self._bound_terms = [(ag, abs(la), la.real) for ag, la in
-                                 zip(self._abs_gamma.tolist(), self.lam.tolist())]
+            self._bound_terms = [(abs(g), abs(la), la.real) for g, la in self._terms]
         q = self._abs_q
         m = max(abs(a), abs(b))
         if j == 0:
@@ -567,9 +565,9 @@ class ScalarFunction:
             poly = 0.0 * a
         bound = poly + self._harm * self.alpha ** j
         if self.lam.size:
-            re = self._re_lam[:, None]
+            re = self.lam.real[:, None]
             growth = np.exp(np.maximum(re * a, re * b))
-            bound = bound + (self._abs_gamma * np.abs(self.lam) ** j) @ growth
+            bound = bound + (np.abs(self.gamma) * np.abs(self.lam) ** j) @ growth
         return bound
 
 
