@@ -554,7 +554,10 @@ class HybridIntegrator:
     def _begin(self):
         """Rebase and build the phase at the current state (its end not searched yet)."""
         self._rebase()
+        ended = getattr(self, '_phase', None)
         system, self._phase = self._build(self._mode, self._x)
+        if ended is not None and ended is not self._phase:
+            ended.release()
         # Audit panels short against the fastest oscillation: the integrands hold products of
         # modes (frequency up to 2 omega_max), and 8-point Gauss on a half-width of
         # 1 / omega_max integrates cos(2 omega_max s) to 1.4e-13 relative.

@@ -299,6 +299,10 @@ class Phase:
         self._functions = {}
         self._real = None
 
+    def release(self):
+        """Drop the event functions (the phase has ended; it is only sampled from now on)."""
+        self._functions = {}
+
     def outputs(self, s, rows=_ALL_ROWS):
         """Evaluate the outputs at local times s: array (rows, len(s))."""
         s = np.atleast_1d(np.asarray(s, dtype=float))
@@ -589,6 +593,9 @@ class AugmentedPhase:
         self.z0 = np.concatenate([np.asarray(x0, float),
                                   [1.0, 0.0, 0.0, math.sin(theta0), math.cos(theta0)]])
         self.norm = float(np.linalg.norm(self.M, 2))
+
+    def release(self):
+        """Nothing to drop: an augmented phase caches no event functions."""
 
     def states(self, s):
         """Return the augmented states z(s), shape (len(s), n + 5)."""
