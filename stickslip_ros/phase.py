@@ -241,7 +241,27 @@ class ModeSystem:
                 Q = self.Cx @ P + Dphi
                 self.P_map[:, k] = P[:, [0, 3, 4]].T.ravel()
             self.Q_map[:, k] = Q.ravel()
-        self.QP_map = np.vstack([self.Q_map, self.P_map])
+        if n:
+            self.R_map = self._real_coefficient_map()
+
+    def _real_coefficient_map(self):
+        """
+        Return the matrix that maps z = [x0, f, sin(theta0) f, cos(theta0) f] to a phase's R.
+
+        R = [Q | Re Gamma_0, -Im Gamma_0, ...] (see ``Phase``) is linear in z: Q = Q_map f,
+        and Gamma = CV (Vinv (x0 - P phi(0))) with P phi(0) = P_0 f + sin(theta0) P_3 f
+        + cos(theta0) P_4 f.  One real product per phase then gives all its coefficients.
+        """
+        n, k = self.n, self.modes.size
+        P0, P3, P4 = self.P_map.reshape(3, n, 12)
+        Vinv = self.Vinv_modes
+        Cz = np.hstack([Vinv, -Vinv @ P0, -Vinv @ P3, -Vinv @ P4])    # modal coefficients
+        prod = self.CV_modes[:, :, None] * Cz[None, :, :]
+        R_map = np.zeros((N_OUT, 5 + 2 * k, n + 36))
+        R_map[:, :5, n:n + 12] = self.Q_map.reshape(N_OUT, 5, 12)
+        R_map[:, 5::2, :] = prod.real
+        R_map[:, 6::2, :] = -prod.imag
+        return R_map.reshape(N_OUT * (5 + 2 * k), n + 36)
 
     def _polynomial_particular(self, B):
         """Columns 0-2 of P for the quadratic part of the forcing (A is never singular)."""
@@ -271,33 +291,43 @@ class ModeSystem:
         if self.n and not self.modal:
             B, Dphi = self._forcing(eta_coef, eta_dot_coef, xi2_star)
             return AugmentedPhase(self.A, B, self.Cx, Dphi, x0, theta0, self.alpha, self.G)
-        f = np.array([*eta_coef, *eta_dot_coef, 1.0, xi2_star])
-        # one product gives Q and the columns of P that phi(0) needs
-        r = self.QP_map @ f
-        Q = r[:5 * N_OUT].reshape(N_OUT, 5)
-        if self.n:
-            # P phi(0) with phi(0) = [1, 0, 0, sin theta0, cos theta0]
-            P_phi0 = np.array([1.0, math.sin(theta0), math.cos(theta0)]) @ r[5 * N_OUT:].reshape(
-                3, self.n)
-            Gamma = self.CV_modes * (self.Vinv_modes @ (x0 - P_phi0))
+        f = [*eta_coef, *eta_dot_coef, 1.0, float(xi2_star)]
+        if not self.n:
+            R = (self.Q_map @ np.array(f)).reshape(N_OUT, 5)
         else:
-            Gamma = self.CV_modes
-        return Phase(Q, Gamma, self.modes, theta0, self.alpha, self.G)
+            sn, cs = math.sin(theta0), math.cos(theta0)
+            z = np.array([*x0.tolist(), *f, *[sn * v for v in f], *[cs * v for v in f]])
+            R = (self.R_map @ z).reshape(N_OUT, 5 + 2 * self.modes.size)
+        return Phase(R, self.modes, theta0, self.alpha, self.G)
 
 
 class Phase:
-    """Outputs y(s) = Q phi(s) + Re(Gamma exp(lambda s)) of one phase."""
+    """
+    Outputs y(s) = Q phi(s) + Re(Gamma exp(lambda s)) of one phase.
 
-    __slots__ = ('Q', 'Gamma', 'lam', 'theta0', 'alpha', 'G', '_functions', '_real', '_rates')
+    Held in real form, R = [Q | Re Gamma_0, -Im Gamma_0, Re Gamma_1, ...], so that
+    y(s) = R [phi(s); Re e^(lambda_0 s), Im e^(lambda_0 s), ...] (see ``piecewise_outputs``).
+    """
 
-    def __init__(self, Q, Gamma, lam, theta0, alpha, G):
-        self.Q, self.Gamma, self.lam = Q, Gamma, lam
+    __slots__ = ('R', 'lam', 'theta0', 'alpha', 'G', '_functions', '_rates')
+
+    def __init__(self, R, lam, theta0, alpha, G):
+        self.R, self.lam = R, lam
         self._rates = lam.tolist()
         self.theta0, self.alpha, self.G = theta0, alpha, G
         # the same phase is asked for its event functions by the admissibility check and
         # by the event search: build each once
         self._functions = {}
-        self._real = None
+
+    @property
+    def Q(self):
+        """Coefficients of phi(s), (N_OUT, 5)."""
+        return self.R[:, :5]
+
+    @property
+    def Gamma(self):
+        """Complex modal coefficients, (N_OUT, len(lam))."""
+        return self.R[:, 5::2] - 1j * self.R[:, 6::2]
 
     def release(self):
         """Drop the event functions (the phase has ended; it is only sampled from now on)."""
@@ -326,24 +356,20 @@ class Phase:
         return self.real_coefficients() @ np.array(b)
 
     def real_coefficients(self):
-        """[Q | Re G_0, -Im G_0, Re G_1, ...]: the rows of ``piecewise_outputs``' real form."""
-        c = self._real
-        if c is None:
-            c = self._real = np.empty((N_OUT, 5 + 2 * self.lam.size))
-            c[:, :5] = self.Q
-            c[:, 5::2] = self.Gamma.real
-            c[:, 6::2] = -self.Gamma.imag
-        return c
+        """R = [Q | Re G_0, -Im G_0, Re G_1, ...]: the rows of ``piecewise_outputs``' real form."""
+        return self.R
 
     def function(self, row, sign=1.0, const=0.0):
         """Return the event function sign*y_row + const as a ScalarFunction."""
         key = (row, sign, const)
         f = self._functions.get(key)
         if f is None:
-            q = sign * self.Q[row].copy()
+            r = [sign * v for v in self.R[row].tolist()]
+            q = r[:5]
             q[0] += const
-            f = ScalarFunction(q, sign * self.Gamma[row], self.lam, self.theta0, self.alpha,
-                               self.G)
+            gamma = [complex(a, -b) for a, b in zip(r[5::2], r[6::2])]
+            f = ScalarFunction(q, gamma, self.lam, self.theta0, self.alpha, self.G,
+                               rates=self._rates)
             self._functions[key] = f
         return f
 
@@ -427,14 +453,18 @@ def piecewise_outputs(phases, s, counts, step=None, out=None):
 class ScalarFunction:
     """g(s) = q . phi(s) + Re sum gamma_k exp(lambda_k s), with derivatives and bounds."""
 
-    def __init__(self, q, gamma, lam, theta0, alpha, G):
-        self.q = q
-        self.gamma = gamma
+    def __init__(self, q, gamma, lam, theta0, alpha, G, rates=None):
+        """
+        Build from q (5,) and gamma (len(lam),), arrays or lists; ``rates``: lam as a list.
+
+        Kept as Python floats (the scalar evaluation inside root finding, and the one scan
+        per phase, run on them); the arrays ``q`` and ``gamma`` are made when asked for.
+        """
         self.lam = lam
         self.theta0, self.alpha, self.G = theta0, alpha, G
-        # Plain Python copies for fast scalar evaluation inside root finding.
-        q_list = q.tolist()
-        self._terms = list(zip(gamma.tolist(), lam.tolist()))
+        q_list = q.tolist() if isinstance(q, np.ndarray) else list(q)
+        gamma = gamma.tolist() if isinstance(gamma, np.ndarray) else gamma
+        self._terms = list(zip(gamma, lam.tolist() if rates is None else rates))
         self._scalar = (q_list, [term for term in self._terms if term[0] != 0])
         self._harm = math.hypot(q_list[3], q_list[4])
         self._bound_terms = None    # built on first use
@@ -443,6 +473,16 @@ class ScalarFunction:
 
     def _python(self):
         return self._scalar
+
+    @property
+    def q(self):
+        """Coefficients of phi(s) (array (5,))."""
+        return np.array(self._scalar[0])
+
+    @property
+    def gamma(self):
+        """Modal coefficients (complex array, one per lambda)."""
+        return np.array([g for g, _ in self._terms], dtype=complex)
 
     def scan_coefficients(self):
         """
