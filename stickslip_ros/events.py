@@ -198,29 +198,32 @@ def first_event_on_grid(functions, grid, length, s_lo=0.0):
     whole = n <= GRID_PREFIX
     n_all, n = n, min(n, GRID_PREFIX)
     values = _grid_values(functions, grid, 0, n)
-    g, dg, m2 = values[0::3], values[1::3], values[2::3, :n]
+    g, dg = values[0::3], values[1::3]
+    limit = values[2::3, :n]
+    limit *= h * h / 8.0
     s_grid = grid.s
     if whole and s_grid[n] != length:
         # the phase ends between grid points (the ramp reaches its setpoint): end exactly there
         s_grid = s_grid[:n + 1].copy()
         s_grid[n] = length
+        last = length - (n - 1) * h
+        limit[:, -1] *= (last / h) ** 2
         for k, f in enumerate(functions):
             g[k, n], dg[k, n] = f.value_and_derivative(length)
-    limit = m2 * (h * h / 8.0)
-    if whole:
-        last = length - (n - 1) * h
-        limit[:, -1] = m2[:, -1] * (last * last / 8.0)
-    starts = [None] * len(functions)
+    starts = None
     for k, g_start in enumerate(g[:, 0].tolist()):
         if abs(g_start) > ZERO_TOL:
             continue
         # starts on its boundary (admissibly): skip the provably positive start
         f = functions[k]
-        delta = start_exclusion(f, s_grid[1])
+        h1 = float(s_grid[1])
+        delta = start_exclusion(f, h1)
         g0, dg0 = f.value_and_derivative(delta)
+        if starts is None:
+            starts = [None] * len(functions)
         starts[k] = (delta, g0, dg0)
         g[k, 0] = g0
-        limit[k, 0] = m2[k, 0] * (s_grid[1] - delta) ** 2 / 8.0
+        limit[k, 0] *= ((h1 - delta) / h1) ** 2
     hit = _first_flagged_zero(functions, s_grid, g, dg, limit, starts)
     if hit is not None:
         return hit
@@ -261,20 +264,22 @@ def _first_flagged_zero(functions, s_grid, g, dg, limit, starts=None):
     Returns (s, index, touch) or None.
     """
     flagged = np.minimum(g[:, :-1], g[:, 1:]) <= limit
-    for i in flagged.any(axis=0).nonzero()[0].tolist():
+    columns = flagged[0] if len(functions) == 1 else np.logical_or.reduce(flagged)
+    for i in np.flatnonzero(columns).tolist():
         best = None
-        for k, flag in enumerate(flagged[:, i].tolist()):
+        a0, b = s_grid[i:i + 2].tolist()
+        for k, (flag, ga, gb, da, db) in enumerate(zip(
+                flagged[:, i].tolist(), *g[:, i:i + 2].T.tolist(), *dg[:, i:i + 2].T.tolist())):
             if not flag:
                 continue
-            a, ga, da = s_grid[i], g[k, i], dg[k, i]
+            a = a0
             if i == 0 and starts and starts[k] is not None:
                 a, ga, da = starts[k]
             if ga <= 0.0:
                 # only possible right after an exclusion that was too optimistic
                 hit = (a, False)
             else:
-                hit = _first_zero(functions[k], a, s_grid[i + 1], ga, g[k, i + 1], da,
-                                  dg[k, i + 1])
+                hit = _first_zero(functions[k], a, b, ga, gb, da, db)
             if hit is not None and (best is None or hit[0] < best[0]):
                 best = (hit[0], k, hit[1])
         if best is not None:
