@@ -406,7 +406,7 @@ class HybridIntegrator:
             if sample_at is not None and pos < sample_at.size:
                 # O(log n): the samples before this phase's end (which belong to the next)
                 window = sample_at[pos:]
-                k = int(np.searchsorted(window, _add(self._tau0, s_end)[0], side='left'))
+                k = int(window.searchsorted(_add(self._tau0, s_end)[0], side='left'))
                 if k:
                     pieces.append(self._piece(k))
                     pos += k
@@ -555,13 +555,13 @@ class HybridIntegrator:
         """Rebase and build the phase at the current state (its end not searched yet)."""
         self._rebase()
         ended = getattr(self, '_phase', None)
-        system, self._phase = self._build(self._mode, self._x)
+        self._phase_system, self._phase = self._build(self._mode, self._x)
         if ended is not None and ended is not self._phase:
             ended.release()
         # Audit panels short against the fastest oscillation: the integrands hold products of
         # modes (frequency up to 2 omega_max), and 8-point Gauss on a half-width of
         # 1 / omega_max integrates cos(2 omega_max s) to 1.4e-13 relative.
-        self._panel = min(2.0, 4.0 * system.grid_step)
+        self._panel = min(2.0, 4.0 * self._phase_system.grid_step)
 
     def _search(self, s_from=0.0):
         """
@@ -569,7 +569,7 @@ class HybridIntegrator:
 
         ``s_from`` > 0 goes on with the same phase from there (one of its events ended).
         """
-        system, phase = self._build(self._mode, self._x)
+        system, phase = self._phase_system, self._phase
         self._functions = self._event_functions(self._mode, phase)
         h = system.grid_step
         length = REBASE_STEPS * h

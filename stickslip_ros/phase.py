@@ -194,12 +194,14 @@ class ModeSystem:
                 if sel.size == self.n:
                     weight = np.ones(self.n)
                 self.modes = lam[sel]
+                self.mode_rates = self.modes.tolist()
                 self.Vinv_modes = Vinv[sel]
                 self.CV_modes = (Cx @ V)[:, sel] * weight
             omega_max = max(float(np.max(np.abs(lam))), p.alpha)
         else:
             self.lam = np.zeros(0, complex)
             self.modes = self.lam
+            self.mode_rates = []
             self.CV_modes = np.zeros((N_OUT, 0), complex)
             omega_max = p.alpha
         # Scan grid step: a fraction of the shortest period, so the chord bound is tight.
@@ -298,7 +300,7 @@ class ModeSystem:
             sn, cs = math.sin(theta0), math.cos(theta0)
             z = np.array([*x0.tolist(), *f, *[sn * v for v in f], *[cs * v for v in f]])
             R = (self.R_map @ z).reshape(N_OUT, 5 + 2 * self.modes.size)
-        return Phase(R, self.modes, theta0, self.alpha, self.G)
+        return Phase(R, self.modes, theta0, self.alpha, self.G, self.mode_rates)
 
 
 class Phase:
@@ -311,9 +313,9 @@ class Phase:
 
     __slots__ = ('R', 'lam', 'theta0', 'alpha', 'G', '_functions', '_rates')
 
-    def __init__(self, R, lam, theta0, alpha, G):
+    def __init__(self, R, lam, theta0, alpha, G, rates=None):
         self.R, self.lam = R, lam
-        self._rates = lam.tolist()
+        self._rates = lam.tolist() if rates is None else rates    # lam as a list
         self.theta0, self.alpha, self.G = theta0, alpha, G
         # the same phase is asked for its event functions by the admissibility check and
         # by the event search: build each once
