@@ -5,7 +5,8 @@ Benchmark the exact core against scipy on the paper's permanent-disturbance stud
 For each friction law: 2400 pi with u = 0.1, alpha = 0.85 (v = 2.4 pi, a = -0.001), output
 every dtau = 0.05 on [0, 2400 pi], computed by
 
-* the core, ``stickslip_ros.integrator.simulate`` (best of ``--repeat`` wall times);
+* the core, ``stickslip_ros.integrator.simulate`` (best of ``--repeat`` wall times), with
+  its energy audit (the ratio reported) and without it (scipy integrates no energy);
 * the independent scipy ``solve_ivp`` + events reference (test/oracles/scipy_reference.py)
   at rtol 1e-10, atol 1e-12, once per ``--methods`` entry: DOP853 (the fastest scipy method
   at this tolerance, the stricter baseline) and RK45 (``solve_ivp``'s default);
@@ -92,10 +93,16 @@ def main(argv=None):
             t0 = time.perf_counter()
             run = simulate(p, tau_end, dt=DT)
             t_core = min(t_core, time.perf_counter() - t0)
+        t_plain = math.inf      # the same run without the energy audit (scipy has none)
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            simulate(p, tau_end, dt=DT, audit_energy=False)
+            t_plain = min(t_plain, time.perf_counter() - t0)
         core_sticks = sum(1 for e in run.events if e.kind == 'stick')
-        row = {'law': law, 'core_s': t_core, 'core_sticks': core_sticks,
+        row = {'law': law, 'core_s': t_core, 'plain_s': t_plain, 'core_sticks': core_sticks,
                'energy': run.energy.relative_residual, 'methods': {}}
-        print(f'law {law:>3}: core {t_core:7.3f} s  sticks {core_sticks}  events '
+        print(f'law {law:>3}: core {t_core:7.3f} s (without its energy audit {t_plain:.3f} s)  '
+              f'sticks {core_sticks}  events '
               f'{len(run.events)}  samples {len(run.samples)}  energy residual '
               f'{row["energy"]:.1e}', flush=True)
         refs = []
@@ -147,11 +154,12 @@ def main(argv=None):
                         for m in r['methods'].values())
         print(f'| {r["law"]} | {r["core_s"]:.3f} | {r["core_sticks"]} | {err(r)} |{cells}')
     total_core = sum(r['core_s'] for r in rows)
-    print(f'\nall laws: core {total_core:.3f} s')
+    total_plain = sum(r['plain_s'] for r in rows)
+    print(f'\nall laws: core {total_core:.3f} s (without its energy audit {total_plain:.3f} s)')
     for method in args.methods:
         total_ref = sum(r['methods'][method]['s'] for r in rows)
         print(f'  vs scipy {method}: {total_ref:.2f} s, ratio {total_ref / total_core:.1f}x '
-              '(target >= 100x)')
+              f'(without the audit {total_ref / total_plain:.1f}x; target >= 100x)')
     if not args.no_hp:
         worst = max(r['err'] for r in rows)
         print(f'core switching times: worst {worst:.2e} (target <= 1e-10)')

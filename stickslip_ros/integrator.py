@@ -35,6 +35,7 @@ REBASE_STEPS = 512
 FIRST_BLOCK = 8
 # Audit intervals integrated together (vectorised); bounds what a long-running rig holds.
 AUDIT_BATCH = 1024
+SAMPLE_CHUNK = 32768   # samples evaluated together
 X_ETA = 4  # index of the drive position in the full state [xi1, xi2, xi1_dot, xi2_dot, eta]
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(8)
 # the outputs that are positions (the offset is added to them when sampled)
@@ -780,7 +781,17 @@ class HybridIntegrator:
         local -= np.repeat(tau0[1], counts)
         block = out.tau.base    # rows as laid out by Samples.allocate
         block[0] = sample_at
-        piecewise_outputs(phases, local, counts, step=_uniform_step(sample_at), out=block[1:])
+        step = _uniform_step(sample_at)
+        # in chunks of whole phases: the temporaries (basis rows, exponentials) then stay in
+        # the cache instead of being fresh, page-faulting memory as large as the result
+        ends = np.cumsum(counts)
+        k0, a = 0, 0
+        while k0 < len(phases):
+            k1 = max(k0 + 1, int(ends.searchsorted(a + SAMPLE_CHUNK, side='right')))
+            b = int(ends[k1 - 1])
+            piecewise_outputs(phases[k0:k1], local[a:b], counts[k0:k1], step=step,
+                              out=block[1:, a:b])
+            k0, a = k1, b
         offset_lo, offset_hi = np.repeat(offset[1], counts), np.repeat(offset[0], counts)
         for row in _POSITION_ROWS:
             positions = block[1 + row]
