@@ -265,7 +265,7 @@ def _first_flagged_zero(functions, s_grid, g, dg, limit, starts=None):
     """
     flagged = np.minimum(g[:, :-1], g[:, 1:]) <= limit
     columns = flagged[0] if len(functions) == 1 else np.logical_or.reduce(flagged)
-    for i in np.flatnonzero(columns).tolist():
+    for i in columns.nonzero()[0].tolist():
         best = None
         a0, b = s_grid[i:i + 2].tolist()
         for k, (flag, ga, gb, da, db) in enumerate(zip(
