@@ -297,7 +297,7 @@ class _Resimulation:
         if not self.active:
             report.notes.append(f'recording started at tau={tau_start!r}, not at 0: the state '
                                 'then is not in the file; compared from the first reset')
-        self.rig = HybridIntegrator(self.params, perturbation=self.perturbation)
+        self.rig = self._integrator(self.params)
         self.node_params = self.params
         self.pending = []
         self.recorded_events = []
@@ -501,11 +501,15 @@ class _Resimulation:
             except (KeyError, TypeError, ValueError) as exc:
                 self.report.notes.append(f'{kind}: unreadable perturbation {given!r}: {exc}')
                 self.report.complete = False
-        self.rig = HybridIntegrator(self.node_params, perturbation=self.perturbation)
+        self.rig = self._integrator(self.node_params)
         self.anchor = 0.0
         self.resim_events.append({'kind': kind, 'tau': 0.0,
                                   'state': self.rig.snapshot().as_dict()})
         self.report.actions[kind] = self.report.actions.get(kind, 0) + 1
+
+    def _integrator(self, params):
+        """A fresh integrator as the node builds it: no energy audit (the node reports none)."""
+        return HybridIntegrator(params, perturbation=self.perturbation, audit_energy=False)
 
     def _retime(self, event):
         """Change of tick_rate or real_time_factor: the tick grid starts again at its tau."""
