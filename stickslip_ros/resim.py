@@ -508,7 +508,7 @@ class _Resimulation:
         self.report.actions[kind] = self.report.actions.get(kind, 0) + 1
 
     def _integrator(self, params):
-        """A fresh integrator as the node builds it: no energy audit (the node reports none)."""
+        """Return a fresh integrator as the node builds it: no energy audit (none is reported)."""
         return HybridIntegrator(params, perturbation=self.perturbation, audit_energy=False)
 
     def _retime(self, event):
