@@ -288,6 +288,25 @@ def test_augmented_exponential_agrees_with_modal_form():
     assert np.max(np.abs(np.concatenate([s1.xi2_dot, s2.xi2_dot]) - modal.samples.xi2_dot)) < 1e-8
 
 
+@pytest.mark.parametrize('variant', [
+    {'law': 'II', 'D': 1.5},                               # overdamped: real eigenvalues
+    {'law': 'IV', 'model': 'one_mass'},                    # 2-state slip, state-free stick
+    {'law': 'III', 'direction': 'bidirectional', 'u': 0.3},
+])
+def test_modal_real_form_agrees_with_augmented_exponential(variant):
+    # The per-system map to a phase's real coefficients, against the independent augmented
+    # exponential, on the branches of the modal form (complex or real modes, 2 or 4 states).
+    p = Parameters.paper(**{'u': 0.1, **variant}, v=0.06 * PI)
+    modal = simulate(p, p.stop_time + 30, dt=0.25)
+    rig = HybridIntegrator(p, phase_method='augmented')
+    events, samples = rig.advance(modal.samples.tau[-1], sample_at=modal.samples.tau)
+    assert len(modal.events) > 10
+    assert [e.kind for e in events] == [e.kind for e in modal.events]
+    assert max(abs(a.tau - b.tau) for a, b in zip(events, modal.events)) < 1e-9
+    for name in ('xi1', 'xi2', 'xi2_dot', 'contact_force'):
+        assert np.max(np.abs(getattr(samples, name) - getattr(modal.samples, name))) < 1e-9
+
+
 def test_undamped_resonance_is_integrated():
     # one-mass model, D = D* = 0: eigenvalues +-i, the harmonic at alpha = 1 resonates
     p = Parameters.paper(law='I', model='one_mass', D=0.0, u=0.05, alpha=1.0)
