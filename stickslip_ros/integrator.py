@@ -299,7 +299,6 @@ class HybridIntegrator:
         self.audit_energy = audit_energy
         self._systems = {}
         self._system_params, self._systems_now = None, {}
-        self._last_build = None
         self.reset()
 
     # ---------------------------------------------------------------- public API
@@ -477,15 +476,7 @@ class HybridIntegrator:
         return system
 
     def _build(self, mode, x):
-        """Phase of ``mode`` starting from the full relative state x (last one cached)."""
-        key = (mode, x.tobytes(), self._tau0, self._drive, self._params)
-        if self._last_build is not None and self._last_build[0] == key:
-            return self._last_build[1]
-        built = self._build_new(mode, x)
-        self._last_build = (key, built)
-        return built
-
-    def _build_new(self, mode, x):
+        """Return (system, phase) of ``mode`` starting from the full relative state x."""
         system = self._system(mode)
         theta0 = phase_angle(self._params.alpha, self._tau0)
         eta, eta_dot = self._drive.coefficients(theta0, x[X_ETA])
@@ -552,11 +543,15 @@ class HybridIntegrator:
         self._begin()
         self._search()
 
-    def _begin(self):
-        """Rebase and build the phase at the current state (its end not searched yet)."""
+    def _begin(self, built=None):
+        """
+        Rebase and build the phase at the current state (its end not searched yet).
+
+        ``built``: the (system, phase) of the current mode already built from this state.
+        """
         self._rebase()
         ended = getattr(self, '_phase', None)
-        self._phase_system, self._phase = self._build(self._mode, self._x)
+        self._phase_system, self._phase = built or self._build(self._mode, self._x)
         if ended is not None and ended is not self._phase:
             ended.release()
         # Audit panels short against the fastest oscillation: the integrands hold products of
@@ -658,14 +653,18 @@ class HybridIntegrator:
         return self._settle(cause=reason, touch=touch, leaving=leaving)
 
     def _admissible(self, mode, x):
-        """Whether ``mode`` can start from x; returns (ok, name of the violated function)."""
-        _, phase = self._build(mode, x)
+        """
+        Whether ``mode`` can start from x.
+
+        Returns (ok, name of the violated function, the (system, phase) built to decide).
+        """
+        built = self._build(mode, x)
         for spec, name in self._event_specs(mode):
             if name == 'inadmissible':
                 continue
-            if not starts_admissible(phase.function(*spec)):
-                return False, name
-        return True, None
+            if not starts_admissible(built[1].function(*spec)):
+                return False, name, built
+        return True, None, built
 
     def _settle(self, cause, touch=False, leaving=None):
         """
@@ -676,26 +675,29 @@ class HybridIntegrator:
         self._rebase()
         x = self._x
         before = self._mode
+        built = None
         if abs(x[XI2_DOT]) > 0.0:
             mode = SLIP_FORWARD if x[XI2_DOT] > 0 else SLIP_BACKWARD
             info = {}
         else:
-            ok, violated = (False, leaving) if leaving else self._admissible(STICK, x)
+            ok, violated = False, leaving
+            if not leaving:
+                ok, violated, built = self._admissible(STICK, x)
             mode = STICK
             info = {}
             if not ok:
                 mode = SLIP_FORWARD if violated == 'breakaway_forward' else SLIP_BACKWARD
-                slide_ok, _ = self._admissible(mode, x)
+                slide_ok, _, built = self._admissible(mode, x)
                 if not slide_ok:
                     # Neither phase can start: a numerically degenerate corner; keep sticking.
-                    mode, info = STICK, {'degenerate': True}
+                    mode, info, built = STICK, {'degenerate': True}, None
         self._mode = mode
         if mode == STICK and before != STICK:
             self.stick_count += 1
             self._inadmissible_reported = False
         # The phase's start decides whether it is inadmissible from the outset, so its end is
         # searched once, with the event functions that then remain.
-        self._begin()
+        self._begin(built)
         tau = self._tau0[0]
         y = self._phase.point(0.0)
         inadmissible = (mode == STICK and self._params.direction == 'forward_only'
