@@ -355,7 +355,7 @@ class Phase:
         for rate in self._rates:
             z = cmath.exp(rate * s)
             b += (z.real, z.imag)
-        return self.real_coefficients() @ np.array(b)
+        return self.R @ np.array(b)
 
     def real_coefficients(self):
         """R = [Q | Re G_0, -Im G_0, Re G_1, ...]: the rows of ``piecewise_outputs``' real form."""
