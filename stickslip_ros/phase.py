@@ -550,19 +550,9 @@ class ScalarFunction:
             dg += (e * la).real
         return g, dg
 
-    def derivatives_at_zero(self, order):
-        """Return g^(j)(0) for j = 0..order."""
-        out = self._at_zero.get(order)
-        if out is None:
-            out = self._at_zero[order] = self._derivatives_at_zero(order)
-        return out
-
-    def _derivatives_at_zero(self, order):
-        return [self.derivative_at_zero(j) for j in range(order + 1)]
-
     def derivative_at_zero(self, j):
         """Return g^(j)(0) alone (the search mostly needs only j = 0)."""
-        value = self._at_zero.get(-1 - j)
+        value = self._at_zero.get(j)
         if value is None:
             q, terms = self._python()
             # j-th derivative of q3 sin(theta) + q4 cos(theta) is the same rotated by j pi/2
@@ -572,7 +562,7 @@ class ScalarFunction:
                 q[3] * math.sin(angle) + q[4] * math.cos(angle))
             for gam, la in terms:
                 value += (gam * la ** j).real
-            self._at_zero[-1 - j] = value
+            self._at_zero[j] = value
         return value
 
     def derivative_bound_scalar(self, j, a, b):
