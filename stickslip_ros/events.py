@@ -85,7 +85,17 @@ _brent = _checked_solver()
 
 
 def _root(f, a, b):
-    return _brent(f, a, b)
+    """
+    Zero of g in [a, b], where the caller saw g(a) > 0 >= g(b); None if g's own values disagree.
+
+    The caller's values may come from the scan grid's matrix product, which differs from g's own
+    evaluation in the last bits: a zero at an end point (a slide that stops exactly when the
+    drive does) can then fall on either side of it.
+    """
+    try:
+        return _brent(f, a, b)
+    except ValueError:  # g(a), g(b) of one sign
+        return a if f.value_and_derivative(a)[0] <= 0.0 else None
 
 
 def _minimum(f, a, b):
@@ -96,7 +106,11 @@ def _minimum(f, a, b):
 def _first_zero(f, a, b, ga, gb, da, db, depth=0):
     """First zero of g in (a, b] given g(a) > 0; returns (s, touch) or None."""
     if gb <= 0.0:
-        return _root(f, a, b), False
+        s = _root(f, a, b)
+        if s is not None:
+            return s, False
+        # g(b) <= 0 was the grid's rounding, g's own value is > 0: go on with that
+        gb, db = f.value_and_derivative(b)
     width = b - a
     m2 = f.derivative_bound_scalar(2, float(a), float(b))
     if min(ga, gb) > m2 * width * width / 8.0:

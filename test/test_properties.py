@@ -81,6 +81,12 @@ def _stick_phases(run):
 STIFF_KICKED = (Parameters(mu=0.5, sigma=30.0, D=0.0625, v=1.0, a=-0.05, law='I'), 20.0,
                 [Impulse(1.0, 1.0, 0.0)])
 
+# Law I without ripple slides with the drive (Fig. 4), so xi2' reaches 0 exactly at the drive
+# stop: found by hypothesis (the event search met g(b) <= 0 on the grid, > 0 evaluated alone).
+STOPS_WITH_THE_DRIVE = (Parameters(mu=16.3973134355427, sigma=16.3973134355427, D=0.001,
+                                   v=0.98, a=-0.0098, u=0.0, alpha=2.0, law='I'), 100.0,
+                        [Stop(tau=1.0)])
+
 
 @EXAMPLES
 @given(scenarios())
@@ -118,6 +124,7 @@ def test_stick_slip_invariants_and_energy(case):
 
 @EXAMPLES
 @given(scenarios(), st.floats(0.05, 0.5), st.integers(0, 2 ** 32 - 1))
+@example(STOPS_WITH_THE_DRIVE, 0.5, 0)
 def test_many_small_steps_equal_one_big_step(case, mean_step, seed):
     p, tau_end, disturbances = case
     rng = np.random.default_rng(seed)
