@@ -57,6 +57,13 @@ class DriveState:
             return math.inf
         return abs(self.target - self.w) / self.rate
 
+    def reaches_target(self, s):
+        """Whether the mean velocity is on or past the setpoint after s (in floating point)."""
+        if not self.running or self.w == self.target:
+            return False
+        w = self.w + self.acceleration * s
+        return (self.target - w) * (self.target - self.w) <= 0.0
+
     def velocity(self, tau):
         """Drive velocity eta'(tau) at absolute time tau (ramp plus harmonic)."""
         if not self.running:

@@ -36,6 +36,7 @@ FIRST_BLOCK = 8
 # Audit intervals integrated together (vectorised); bounds what a long-running rig holds.
 AUDIT_BATCH = 1024
 SAMPLE_CHUNK = 32768   # samples evaluated together
+SETPOINT_TIE = 1e-12   # an event this close before the ramp's end is left to the next phase
 X_ETA = 4  # index of the drive position in the full state [xi1, xi2, xi1_dot, xi2_dot, eta]
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(8)
 # the outputs that are positions (the offset is added to them when sampled)
@@ -591,7 +592,12 @@ class HybridIntegrator:
                 lo, steps = hi, 2 * steps
         if hit is not None:
             s, k, touch = hit
-            self._end = (s, self._functions[k][1], touch)
+            if not (reason == 'setpoint' and (length - s <= SETPOINT_TIE
+                                              or self._drive.reaches_target(s))):
+                self._end = (s, self._functions[k][1], touch)
+            # else the event coincides with the ramp's end (a slide that stops with the
+            # drive): the ramp ends first, so the drive stop is reported and the drive
+            # switched off, and the next phase starts on the event's boundary and decides it
         self._s = s_from
 
     def _move_to(self, s):

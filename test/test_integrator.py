@@ -1,5 +1,6 @@
 """The exact hybrid integrator: invariants, switching logic, tick independence."""
 
+import itertools
 import math
 
 import numpy as np
@@ -8,6 +9,7 @@ import pytest
 from stickslip_ros.integrator import (HybridIntegrator, Impulse, Perturbation, Setpoint,
                                       simulate, Stop)
 from stickslip_ros.model import Parameters
+from stickslip_ros.phase import STICK
 
 PI = math.pi
 
@@ -97,6 +99,25 @@ def test_drive_stops_and_holds_its_position():
     assert np.all(s.eta_dot[after] == 0.0)
     stops = [e for e in run.events if e.kind == 'drive_stop']
     assert len(stops) == 1 and stops[0].tau == pytest.approx(p.stop_time, abs=1e-9)
+
+
+@pytest.mark.parametrize('law', ['I', 'II'])
+@pytest.mark.parametrize('direction', ['forward_only', 'bidirectional'])
+def test_a_slide_that_stops_with_the_drive_reports_the_stop_and_the_stick(law, direction):
+    # Without ripple, laws I and II slide with the drive (Fig. 4): xi2' reaches 0 exactly at
+    # the stop, and rounding may put the zero a hair before or after the ramp's end.
+    for mu, v, stop_time in itertools.product([0.5, 5.0, 16.3973134355427],
+                                              [0.2, 0.98, 0.3 * PI, 1.7],
+                                              [20.0, 47.3, 100.0, 117.0]):
+        p = Parameters(mu=mu, sigma=mu, D=0.001, v=v, a=-v / stop_time, u=0.0, law=law,
+                       direction=direction)
+        rig = HybridIntegrator(p)
+        events = rig.advance(stop_time + 30.0)
+        case = (mu, v, stop_time)
+        assert sorted(e.kind for e in events) == ['drive_stop', 'stick'], case
+        assert all(abs(e.tau - stop_time) < 1e-9 for e in events), case
+        assert not rig.drive.running and rig.mode == STICK, case
+        assert rig.snapshot().xi2_dot == 0.0
 
 
 def test_setpoint_ramps_at_rate_a():
