@@ -313,7 +313,7 @@ class HybridIntegrator:
     @property
     def tau(self):
         """Return the current dimensionless time."""
-        return _add(self._tau0, self._s)[0]
+        return self._now
 
     @property
     def mode(self):
@@ -331,6 +331,9 @@ class HybridIntegrator:
         self._tau0 = (0.0, 0.0)
         self._offset = (0.0, 0.0)
         self._s = 0.0
+        # the reported time: exactly the tau last advanced to, which the pair tau0 + s may
+        # not round to (at a tie it rounds to even), so advance(t) leaves tau == t
+        self._now = 0.0
         self._drive = DriveState.initial(p)
         self._restart_ramp()
         self.stick_count = 0
@@ -404,6 +407,7 @@ class HybridIntegrator:
                     pieces.append(self._piece(sample_at.size - pos))
                     pos = sample_at.size
                 self._move_to(max(s_target, self._s))
+                self._now = tau_end
                 break
             if sample_at is not None and pos < sample_at.size:
                 # O(log n): the samples before this phase's end (which belong to the next)
@@ -618,7 +622,7 @@ class HybridIntegrator:
             # go on with the same stick phase, now without that check
             self._inadmissible_reported = True
             y = self._phase.point(s_end)
-            tau = _add(self._tau0, s_end)[0]
+            tau = self._now = _add(self._tau0, s_end)[0]
             self._search(s_from=s_end)
             return [Event(tau, 'inadmissible_stick', STICK, STICK,
                           self._snapshot_from(y, tau, STICK),
@@ -627,12 +631,13 @@ class HybridIntegrator:
         # the ramp's end is kept exact in absolute time, not as tau0 + s
         self._tau0 = self._ramp_end() if reason == 'setpoint' else _add(self._tau0, s_end)
         self._s = 0.0
+        self._now = self._tau0[0]
         self._drive = self._drive.advanced(s_end, at_target=(reason == 'setpoint'))
         self._sync_drive()
         if self._params.model == 'one_mass':
             x[XI1_DOT] = self._drive.velocity(self._tau0[0])
         self._x = x
-        tau = self._tau0[0]
+        tau = self._now
         before = self._mode
         events = []
         if reason == 'rebase':
@@ -705,7 +710,7 @@ class HybridIntegrator:
         # The phase's start decides whether it is inadmissible from the outset, so its end is
         # searched once, with the event functions that then remain.
         self._begin(built)
-        tau = self._tau0[0]
+        tau = self._now
         y = self._phase.point(0.0)
         inadmissible = (mode == STICK and self._params.direction == 'forward_only'
                         and not self._inadmissible_reported
@@ -756,7 +761,7 @@ class HybridIntegrator:
         if self._params.model == 'one_mass':
             x[XI1_DOT] = self._drive.velocity(self._tau0[0])
         self._energy.disturbance_work += self._stored_energy(x) - energy_before
-        tau = self._tau0[0]
+        tau = self._now
         before = self._mode
         snap_before = self._snapshot_from(y, tau, before)
         events = [Event(tau, 'disturbance', before, before, snap_before,

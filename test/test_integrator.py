@@ -120,6 +120,26 @@ def test_a_slide_that_stops_with_the_drive_reports_the_stop_and_the_stick(law, d
         assert rig.snapshot().xi2_dot == 0.0
 
 
+def test_advance_lands_exactly_on_the_requested_tau():
+    # The node ticks at arbitrary times and applies disturbances between ticks: the rig must
+    # report the tau it was asked for, accept it again, and stamp a disturbance with it.  A
+    # phase that starts at an odd tau and runs long is where tau0 + s rounds off the target.
+    rng = np.random.default_rng(7)
+    rig = HybridIntegrator(Parameters.paper(law='II'))
+    t = 1.7005448094170301
+    rig.advance(t)
+    rig.kick(d_xi2_dot=1e-3)
+    for i in range(3000):
+        t += rng.uniform(0.0, 2.0) * 10.0 ** rng.uniform(-3.0, 0.0)
+        rig.advance(t)
+        assert rig.tau == t and rig.snapshot().tau == t
+        if i % 100 == 0:
+            assert rig.advance(t) == []
+            kick = rig.kick(d_xi2_dot=1e-6)
+            assert kick[0].kind == 'disturbance' and all(e.tau == t for e in kick)
+            assert rig.tau == t
+
+
 def test_setpoint_ramps_at_rate_a():
     p = Parameters.paper(law='II').replace(setpoint=0.3 * PI)   # constant drive velocity
     run = simulate(p, 600.0, dt=1.0, disturbances=[Setpoint(tau=100.0, velocity=0.5)])

@@ -87,10 +87,17 @@ STOPS_WITH_THE_DRIVE = (Parameters(mu=16.3973134355427, sigma=16.3973134355427, 
                                    v=0.98, a=-0.0098, u=0.0, alpha=2.0, law='I'), 100.0,
                         [Stop(tau=1.0)])
 
+# Two stops at one tau, the second after advancing to where the first left the rig: the pair
+# tau0 + s rounded (to even, at a tie) an ulp past the requested tau. Found by hypothesis.
+TWO_STOPS_AT_ONE_TAU = (Parameters(mu=10.0, sigma=1.0, D=0.0625, v=1.0, a=-0.05, law='I'), 20.0,
+                        [Stop(tau=1.7005448094170301), Stop(tau=18.145528798202715),
+                         Stop(tau=18.145528798202715)])
+
 
 @EXAMPLES
 @given(scenarios())
 @example(STIFF_KICKED)
+@example(TWO_STOPS_AT_ONE_TAU)
 def test_stick_slip_invariants_and_energy(case):
     p, tau_end, disturbances = case
     run = simulate(p, tau_end, dt=0.05, disturbances=disturbances)
