@@ -396,23 +396,26 @@ class HybridIntegrator:
         pos = 0
         zero_length = 0
         while True:
-            s_target = (tau_end - self._tau0[0]) - self._tau0[1]
             s_end = self._end[0]
-            inside = s_target < s_end
+            # the phase ends at the time its end event will report (the ramp's end is kept
+            # exact): the same time decides whether tau_end is inside and splits the samples,
+            # so a sample at an event's time shows the state after it
             if self._end[1] == 'setpoint':
-                ramp_end = self._ramp_end()
-                inside = (tau_end - ramp_end[0]) < ramp_end[1]
-            if inside:
+                tau_at_end = self._ramp_end()[0]
+            else:
+                tau_at_end = _add(self._tau0, s_end)[0]
+            if tau_end < tau_at_end:
                 if sample_at is not None and pos < sample_at.size:
                     pieces.append(self._piece(sample_at.size - pos))
                     pos = sample_at.size
-                self._move_to(max(s_target, self._s))
+                s_target = (tau_end - self._tau0[0]) - self._tau0[1]
+                self._move_to(min(max(s_target, self._s), s_end))
                 self._now = tau_end
                 break
             if sample_at is not None and pos < sample_at.size:
                 # O(log n): the samples before this phase's end (which belong to the next)
                 window = sample_at[pos:]
-                k = int(window.searchsorted(_add(self._tau0, s_end)[0], side='left'))
+                k = int(window.searchsorted(tau_at_end, side='left'))
                 if k:
                     pieces.append(self._piece(k))
                     pos += k

@@ -111,13 +111,36 @@ def test_a_slide_that_stops_with_the_drive_reports_the_stop_and_the_stick(law, d
                                               [20.0, 47.3, 100.0, 117.0]):
         p = Parameters(mu=mu, sigma=mu, D=0.001, v=v, a=-v / stop_time, u=0.0, law=law,
                        direction=direction)
+        case = (mu, v, stop_time)
         rig = HybridIntegrator(p)
         events = rig.advance(stop_time + 30.0)
-        case = (mu, v, stop_time)
         assert sorted(e.kind for e in events) == ['drive_stop', 'stick'], case
         assert all(abs(e.tau - stop_time) < 1e-9 for e in events), case
         assert not rig.drive.running and rig.mode == STICK, case
         assert rig.snapshot().xi2_dot == 0.0
+
+
+def test_a_sample_at_the_ramps_end_shows_the_state_after_its_events():
+    # Found by hypothesis: after a (null) kick at an odd tau the pair tau0 + s of the ramp's
+    # end rounded past the exact end, so the batch put a sample at the drive stop (and the
+    # stick there) into the slide before it, while ticking showed the stick.
+    p = Parameters(mu=1.0, sigma=2.0, D=0.0625, v=1.0, a=-0.04970759810119844, law='I')
+    runs = []
+    for sampled in (True, False):
+        rig = HybridIntegrator(p)
+        rig.advance(1.4973425737763488)
+        rig.kick(0.0, 0.0)
+        if sampled:
+            events, samples = rig.advance(p.stop_time, sample_at=[p.stop_time])
+            runs.append((events, samples.mode[0], samples.contact_force[0]))
+        else:
+            events = rig.advance(p.stop_time)
+            runs.append((events, rig.snapshot().mode, rig.snapshot().contact_force))
+    for events, mode, force in runs:
+        assert [(e.kind, e.tau) for e in events] == [('drive_stop', p.stop_time),
+                                                     ('stick', p.stop_time)]
+        assert mode == STICK and force > -1.0      # the passive force, not the sliding -rho
+    assert runs[0][2] == pytest.approx(runs[1][2], abs=1e-12)
 
 
 def test_advance_lands_exactly_on_the_requested_tau():

@@ -93,6 +93,12 @@ TWO_STOPS_AT_ONE_TAU = (Parameters(mu=10.0, sigma=1.0, D=0.0625, v=1.0, a=-0.05,
                         [Stop(tau=1.7005448094170301), Stop(tau=18.145528798202715),
                          Stop(tau=18.145528798202715)])
 
+# A null kick at an odd tau, then the run ends exactly at the drive stop, where m sticks: the
+# batch split its samples at the rounded tau0 + s instead of the ramp's exact end.
+KICKED_TO_THE_STOP = (Parameters(mu=1.0, sigma=2.0, D=0.0625, v=1.0, a=-0.04970759810119844,
+                                 law='I'), 20.11764877401892,
+                      [Impulse(1.4973425737763488, 0.0, 0.0)])
+
 
 @EXAMPLES
 @given(scenarios())
@@ -132,6 +138,7 @@ def test_stick_slip_invariants_and_energy(case):
 @EXAMPLES
 @given(scenarios(), st.floats(0.05, 0.5), st.integers(0, 2 ** 32 - 1))
 @example(STOPS_WITH_THE_DRIVE, 0.5, 0)
+@example(KICKED_TO_THE_STOP, 0.5, 0)
 def test_many_small_steps_equal_one_big_step(case, mean_step, seed):
     p, tau_end, disturbances = case
     rng = np.random.default_rng(seed)
