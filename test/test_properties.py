@@ -2,8 +2,8 @@
 Property tests of the core over random parameters and disturbances (hypothesis).
 
 For any admissible parameter set (system mu, sigma, D; drive v, a, u, alpha; friction law
-presets I-IV or a custom rho, D*; both direction modes) and any few stops, velocity kicks and
-displacement kicks at random times:
+presets I-IV or a custom rho, D*; both direction modes) and any few stops, velocity kicks,
+displacement kicks and new drive setpoints at random times:
 
 * while sticking xi2' = 0 and the passive force is admissible (eq. 9): F >= -1, and
   |F| <= 1 in the bidirectional mode (forward_only reports a stick beyond +1);
@@ -16,8 +16,8 @@ import math
 
 from hypothesis import example, given, HealthCheck, settings, strategies as st
 import numpy as np
-from stickslip_ros.integrator import (Displacement, HybridIntegrator, Impulse,
-                                      SAMPLE_FIELDS, simulate, Stop)
+from stickslip_ros.integrator import (apply_disturbance, Displacement, HybridIntegrator, Impulse,
+                                      SAMPLE_FIELDS, Setpoint, simulate, Stop)
 from stickslip_ros.model import Parameters
 
 EXAMPLES = settings(max_examples=60, deadline=None,
@@ -44,16 +44,19 @@ def parameters(draw):
 
 @st.composite
 def scenarios(draw):
-    """Parameters, a horizon and one to three disturbances inside it."""
+    """Parameters, a horizon and one to three disturbances (or setpoints) inside it."""
     p = draw(parameters())
     tau_end = p.stop_time + draw(st.floats(0.0, 20.0))
     tau = st.floats(1.0, tau_end - 1.0)
     kick = st.floats(-1.0, 1.0)
     shift = st.floats(-2.5, 2.5)       # beyond the static threshold: forces a slip or reversal
+    # a new drive setpoint (a restart after the stop, a reversal where m may slide backwards)
+    lowest = -1.0 if p.direction == 'bidirectional' else 0.0
     one = st.one_of(
         st.builds(lambda t: Stop(tau=t), tau),
         st.builds(Impulse, tau, kick, kick),
-        st.builds(Displacement, tau, shift, shift))
+        st.builds(Displacement, tau, shift, shift),
+        st.builds(Setpoint, tau, st.floats(lowest, 2.0)))
     disturbances = draw(st.lists(one, min_size=1, max_size=3))
     disturbances.sort(key=lambda d: d.tau)
     return p, tau_end, disturbances
@@ -163,14 +166,8 @@ def test_many_small_steps_equal_one_big_step(case, mean_step, seed):
         ev_big += ev
         times.append(samples)
         if i < len(disturbances):
-            d = disturbances[i]
-            for rig, out in ((small, ev_small), (big, ev_big)):
-                if isinstance(d, Stop):
-                    out += rig.stop_mass()
-                elif isinstance(d, Impulse):
-                    out += rig.kick(d.d_xi1_dot, d.d_xi2_dot)
-                else:
-                    out += rig.displace(d.d_xi1, d.d_xi2)
+            ev_small += apply_disturbance(small, disturbances[i])
+            ev_big += apply_disturbance(big, disturbances[i])
     assert [e.kind for e in ev_small] == [e.kind for e in ev_big]
     for a, b in zip(ev_small, ev_big):
         assert abs(a.tau - b.tau) <= 1e-9
