@@ -625,7 +625,7 @@ class HybridIntegrator:
             # go on with the same stick phase, now without that check
             self._inadmissible_reported = True
             y = self._phase.point(s_end)
-            tau = self._now = _add(self._tau0, s_end)[0]
+            tau = self._now = max(self._now, _add(self._tau0, s_end)[0])
             self._search(s_from=s_end)
             return [Event(tau, 'inadmissible_stick', STICK, STICK,
                           self._snapshot_from(y, tau, STICK),
@@ -634,7 +634,8 @@ class HybridIntegrator:
         # the ramp's end is kept exact in absolute time, not as tau0 + s
         self._tau0 = self._ramp_end() if reason == 'setpoint' else _add(self._tau0, s_end)
         self._s = 0.0
-        self._now = self._tau0[0]
+        # never an ulp before the time already reported (advance(t) may have rounded up)
+        self._now = max(self._now, self._tau0[0])
         self._drive = self._drive.advanced(s_end, at_target=(reason == 'setpoint'))
         self._sync_drive()
         if self._params.model == 'one_mass':

@@ -153,8 +153,9 @@ def test_advance_lands_exactly_on_the_requested_tau():
     rig.advance(t)
     rig.kick(d_xi2_dot=1e-3)
     for i in range(3000):
+        before = t
         t += rng.uniform(0.0, 2.0) * 10.0 ** rng.uniform(-3.0, 0.0)
-        rig.advance(t)
+        assert all(before < e.tau <= t for e in rig.advance(t))
         assert rig.tau == t and rig.snapshot().tau == t
         if i % 100 == 0:
             assert rig.advance(t) == []
