@@ -1,9 +1,10 @@
 """
 Property tests of the core over random parameters and disturbances (hypothesis).
 
-For any admissible parameter set (system mu, sigma, D; drive v, a, u, alpha; friction law
-presets I-IV or a custom rho, D*; both direction modes) and any few stops, velocity kicks,
-displacement kicks and new drive setpoints at random times:
+For any admissible parameter set (the two-mass model or the one-mass model of Fig. 12;
+system mu, sigma, D; drive v, a, u, alpha; friction law presets I-IV or a custom rho, D*; both
+direction modes) and any few stops, velocity kicks, displacement kicks and new drive setpoints at
+random times:
 
 * while sticking xi2' = 0 and the passive force is admissible (eq. 9): F >= -1, and
   |F| <= 1 in the bidirectional mode (forward_only reports a stick beyond +1);
@@ -34,7 +35,8 @@ def parameters(draw):
         extra = {'rho': draw(st.floats(0.3, 1.0)), 'D_star': draw(st.floats(-0.05, 0.05))}
     v = draw(st.floats(0.2, 2.0))
     stop_time = draw(st.floats(20.0, 120.0))
-    return Parameters(mu=draw(st.floats(0.5, 20.0)), sigma=draw(st.floats(0.5, 30.0)),
+    return Parameters(model=draw(st.sampled_from(['two_mass', 'one_mass'])),
+                      mu=draw(st.floats(0.5, 20.0)), sigma=draw(st.floats(0.5, 30.0)),
                       D=draw(st.floats(0.001, 0.1)), v=v, a=-v / stop_time,
                       u=draw(st.one_of(st.just(0.0), st.floats(0.0, 0.3))),
                       alpha=draw(st.floats(0.2, 2.0)), law=law,
@@ -52,10 +54,14 @@ def scenarios(draw):
     shift = st.floats(-2.5, 2.5)       # beyond the static threshold: forces a slip or reversal
     # a new drive setpoint (a restart after the stop, a reversal where m may slide backwards)
     lowest = -1.0 if p.direction == 'bidirectional' else 0.0
+    if p.model == 'one_mass':   # Fig. 12: m alone on the drive spring, no xi1 to kick
+        kick1, shift1 = st.just(0.0), st.just(0.0)
+    else:
+        kick1, shift1 = kick, shift
     one = st.one_of(
         st.builds(lambda t: Stop(tau=t), tau),
-        st.builds(Impulse, tau, kick, kick),
-        st.builds(Displacement, tau, shift, shift),
+        st.builds(Impulse, tau, kick1, kick),
+        st.builds(Displacement, tau, shift1, shift),
         st.builds(Setpoint, tau, st.floats(lowest, 2.0)))
     disturbances = draw(st.lists(one, min_size=1, max_size=3))
     disturbances.sort(key=lambda d: d.tau)
