@@ -10,7 +10,8 @@ random times:
   |F| <= 1 in the bidirectional mode (forward_only reports a stick beyond +1);
 * while sliding the contact force follows the law, F = -rho sgn(xi2') + 2 D* xi2' (eq. 10);
 * nothing is NaN; the energy audit closes to 1e-8;
-* advancing in many small steps gives the events and trajectory of one big step (1e-9).
+* advancing in many small steps gives the events and trajectory of one big step (1e-9), also
+  across new parameters set mid-run (what the node does on a parameter change).
 """
 
 import math
@@ -184,3 +185,41 @@ def test_many_small_steps_equal_one_big_step(case, mean_step, seed):
     assert got.shape == want.shape
     assert np.max(np.abs(got - want)) <= 1e-9
     assert small.stick_count == big.stick_count
+
+
+@EXAMPLES
+@given(parameters(), parameters(), st.floats(1.0, 100.0), st.floats(0.05, 0.5),
+       st.integers(0, 2 ** 32 - 1))
+def test_new_parameters_mid_run_are_tick_independent(p, q, tau_change, mean_step, seed):
+    # What the node does when a parameter is set: the state is kept, the model goes on with q.
+    q = q.replace(model=p.model)
+    rng = np.random.default_rng(seed)
+    small, big = HybridIntegrator(p), HybridIntegrator(p)
+    ev_small, ev_big, snaps, parts = [], [], [], []
+    for mark in (tau_change, tau_change + 60.0):
+        ticks = list(small.tau + np.cumsum(rng.uniform(0.2, 1.8, 4000) * mean_step))
+        ticks = [t for t in ticks if t < mark] + [mark]
+        for t in ticks:
+            ev_small += small.advance(t)
+            snaps.append(small.snapshot())
+        ev, samples = big.advance(mark, sample_at=np.array(ticks))
+        ev_big += ev
+        parts.append(samples)
+        if mark == tau_change:
+            ev_small += small.set_parameters(q)
+            ev_big += big.set_parameters(q)
+            changed = len(snaps)
+    assert [e.kind for e in ev_small] == [e.kind for e in ev_big]
+    assert any(e.kind == 'disturbance' and e.info['type'] == 'parameters' for e in ev_big)
+    for a, b in zip(ev_small, ev_big):
+        assert abs(a.tau - b.tau) <= 1e-9
+    got = np.array([[x.xi1, x.xi2, x.xi2_dot, x.contact_force] for x in snaps])
+    want = np.concatenate([np.array([s.xi1, s.xi2, s.xi2_dot, s.contact_force]).T
+                           for s in parts])
+    assert np.max(np.abs(got - want)) <= 1e-9
+    for x in snaps[changed:]:       # q's friction law in force
+        if x.mode == 0:
+            assert x.xi2_dot == 0.0 and x.contact_force >= -1.0 - F_TOL
+        else:
+            law = -q.rho * x.mode + 2.0 * q.D_star * x.xi2_dot           # eq. (10)
+            assert abs(x.contact_force - law) <= 1e-12
