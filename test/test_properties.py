@@ -145,6 +145,25 @@ def test_stick_slip_invariants_and_energy(case):
     assert run.energy.relative_residual <= 1e-8
 
 
+def _advance_both(small, big, mark, rng, mean_step, snaps, parts):
+    """Small: irregular ticks up to mark (snapshots kept); big: one call, sampled at the ticks."""
+    ticks = []
+    t = small.tau
+    while True:
+        t += rng.uniform(0.2, 1.8) * mean_step
+        if t >= mark:
+            break
+        ticks.append(t)
+    ticks.append(mark)
+    events_small = []
+    for t in ticks:
+        events_small += small.advance(t)
+        snaps.append(small.snapshot())
+    events_big, samples = big.advance(mark, sample_at=np.array(ticks))
+    parts.append(samples)
+    return events_small, events_big
+
+
 @EXAMPLES
 @given(scenarios(), st.floats(0.05, 0.5), st.integers(0, 2 ** 32 - 1))
 @example(STOPS_WITH_THE_DRIVE, 0.5, 0)
@@ -157,21 +176,9 @@ def test_many_small_steps_equal_one_big_step(case, mean_step, seed):
     ev_small, ev_big, snaps, times = [], [], [], []
     marks = [d.tau for d in disturbances] + [tau_end]
     for i, mark in enumerate(marks):
-        # small: irregular ticks up to the mark; big: one call up to it, sampled at the ticks
-        ticks = []
-        t = small.tau
-        while True:
-            t += rng.uniform(0.2, 1.8) * mean_step
-            if t >= mark:
-                break
-            ticks.append(t)
-        ticks.append(mark)
-        for t in ticks:
-            ev_small += small.advance(t)
-            snaps.append(small.snapshot())
-        ev, samples = big.advance(mark, sample_at=np.array(ticks))
-        ev_big += ev
-        times.append(samples)
+        ev, ev2 = _advance_both(small, big, mark, rng, mean_step, snaps, times)
+        ev_small += ev
+        ev_big += ev2
         if i < len(disturbances):
             ev_small += apply_disturbance(small, disturbances[i])
             ev_big += apply_disturbance(big, disturbances[i])
@@ -197,14 +204,9 @@ def test_new_parameters_mid_run_are_tick_independent(p, q, tau_change, mean_step
     small, big = HybridIntegrator(p), HybridIntegrator(p)
     ev_small, ev_big, snaps, parts = [], [], [], []
     for mark in (tau_change, tau_change + 60.0):
-        ticks = list(small.tau + np.cumsum(rng.uniform(0.2, 1.8, 4000) * mean_step))
-        ticks = [t for t in ticks if t < mark] + [mark]
-        for t in ticks:
-            ev_small += small.advance(t)
-            snaps.append(small.snapshot())
-        ev, samples = big.advance(mark, sample_at=np.array(ticks))
-        ev_big += ev
-        parts.append(samples)
+        ev, ev2 = _advance_both(small, big, mark, rng, mean_step, snaps, parts)
+        ev_small += ev
+        ev_big += ev2
         if mark == tau_change:
             ev_small += small.set_parameters(q)
             ev_big += big.set_parameters(q)
