@@ -99,6 +99,7 @@ class ModeSystem:
             raise ValueError(f"method must be 'auto', 'modal' or 'augmented', got {method!r}")
         self.params = params
         self.mode = mode
+        self._scan = None    # the ScanGrid, tabulated on first use
         p = params
         mu, sigma, D, Ds, rho = p.mu, p.sigma, p.D, p.D_star, p.rho
         two_mass = p.model == 'two_mass'
@@ -211,7 +212,7 @@ class ModeSystem:
 
     def scan_grid(self, steps):
         """Return the ScanGrid with ``steps`` intervals of grid_step (None if augmented)."""
-        grid = getattr(self, '_scan', None)
+        grid = self._scan
         if grid is None or grid.steps != steps:
             grid = self._scan = (ScanGrid(self.modes, self.alpha, self.grid_step, steps)
                                  if self.modal else None)
@@ -348,7 +349,7 @@ class Phase:
 
     def point(self, s):
         """Evaluate all outputs at one local time s: array (N_OUT,), the per-switch case."""
-        # the basis of ``real_coefficients`` from scalar math: one small product, no arrays of
+        # the basis of the real form R from scalar math: one small product, no arrays of
         # exponentials (twice as fast for the few modes of a phase)
         theta = self.theta0 + self.alpha * s
         b = [1.0, s, s * s, math.sin(theta), math.cos(theta)]
@@ -356,10 +357,6 @@ class Phase:
             z = cmath.exp(rate * s)
             b += (z.real, z.imag)
         return self.R @ np.array(b)
-
-    def real_coefficients(self):
-        """R = [Q | Re G_0, -Im G_0, Re G_1, ...]: the rows of ``piecewise_outputs``' real form."""
-        return self.R
 
     def function(self, row, sign=1.0, const=0.0):
         """Return the event function sign*y_row + const as a ScalarFunction."""
@@ -447,7 +444,7 @@ def piecewise_outputs(phases, s, counts, step=None, out=None):
         # each phase's samples are contiguous in s: its product goes straight to its columns
         for k, a, b, start in zip(members, first.tolist(), (first + n).tolist(),
                                   starts[members].tolist()):
-            np.matmul(phases[k].real_coefficients(), basis_rows[:, a:b],
+            np.matmul(phases[k].R, basis_rows[:, a:b],
                       out=y[:, start:start + b - a])
     return y
 
@@ -472,9 +469,6 @@ class ScalarFunction:
         self._bound_terms = None    # built on first use
         self._at_zero = {}
         self._scan = None
-
-    def _python(self):
-        return self._scalar
 
     @property
     def q(self):
@@ -520,7 +514,7 @@ class ScalarFunction:
         s = np.asarray(s, dtype=float)
         theta = self.theta0 + self.alpha * s
         sn, cs = np.sin(theta), np.cos(theta)
-        q0, q1, q2, q3, q4 = self._python()[0]
+        q0, q1, q2, q3, q4 = self._scalar[0]
         g = q0 + s * (q1 + s * q2) + q3 * sn + q4 * cs
         dg = q1 + 2.0 * q2 * s + self.alpha * (q3 * cs - q4 * sn)
         if self.lam.size:
@@ -539,7 +533,7 @@ class ScalarFunction:
 
     def value_and_derivative(self, s):
         """Scalar g(s), g'(s)."""
-        q, terms = self._python()
+        q, terms = self._scalar
         theta = self.theta0 + self.alpha * s
         sn, cs = math.sin(theta), math.cos(theta)
         g = q[0] + s * (q[1] + s * q[2]) + q[3] * sn + q[4] * cs
@@ -554,7 +548,7 @@ class ScalarFunction:
         """Return g^(j)(0) alone (the search mostly needs only j = 0)."""
         value = self._at_zero.get(j)
         if value is None:
-            q, terms = self._python()
+            q, terms = self._scalar
             # j-th derivative of q3 sin(theta) + q4 cos(theta) is the same rotated by j pi/2
             angle = self.theta0 + 0.5 * math.pi * j
             poly = (q[0], q[1], 2.0 * q[2])
@@ -568,9 +562,9 @@ class ScalarFunction:
     def derivative_bound_scalar(self, j, a, b):
         """Upper bound of |g^(j)| on one interval [a, b], as a float (same bound, no arrays)."""
         if self._bound_terms is None:
-            self._abs_q = [abs(v) for v in self._scalar[0]]
-            self._bound_terms = [(abs(g), abs(la), la.real) for g, la in self._terms]
-        q = self._abs_q
+            self._bound_terms = ([abs(v) for v in self._scalar[0]],
+                                 [(abs(g), abs(la), la.real) for g, la in self._terms])
+        q, terms = self._bound_terms
         m = max(abs(a), abs(b))
         if j == 0:
             poly = q[0] + m * (q[1] + q[2] * m)
@@ -581,7 +575,7 @@ class ScalarFunction:
         else:
             poly = 0.0
         bound = poly + self._harm * self.alpha ** j
-        for abs_gamma, abs_lam, re in self._bound_terms:
+        for abs_gamma, abs_lam, re in terms:
             bound += abs_gamma * abs_lam ** j * math.exp(max(re * a, re * b))
         return bound
 
