@@ -156,41 +156,26 @@ def first_event(functions, s_lo, s_hi, h):
         steps = _STEPS[n] = np.arange(n + 1)
     grid = np.minimum(s_lo + steps * h, s_hi)
     grid[-1] = s_hi
-    flagged = []
-    data = []
-    for f in functions:
+    g_rows, dg_rows, limits, starts = [], [], [], None
+    for k, f in enumerate(functions):
         g, dg = f.values(grid)
+        start = grid[:-1]
         if s_lo == 0.0 and abs(g[0]) <= ZERO_TOL:
-            start = grid[:-1].copy()
-            g_start, dg_start = g[:-1].copy(), dg[:-1].copy()
+            # starts on its boundary (admissibly): skip the provably positive start
             delta = start_exclusion(f, grid[1])
+            g0, dg0 = f.value_and_derivative(delta)
+            if starts is None:
+                starts = [None] * len(functions)
+            starts[k] = (delta, g0, dg0)
+            g[0] = g0
+            start = start.copy()
             start[0] = delta
-            g_start[0], dg_start[0] = f.value_and_derivative(delta)
-        else:
-            start, g_start, dg_start = grid[:-1], g[:-1], dg[:-1]
         width = grid[1:] - start
-        limit = f.derivative_bound(2, start, grid[1:]) * width * width / 8.0
-        suspect = np.minimum(g_start, g[1:]) <= limit
-        flagged.append(suspect)
-        data.append((start, g_start, dg_start, g, dg))
-    any_flag = flagged[0] if len(flagged) == 1 else np.logical_or.reduce(flagged)
-    for i in np.flatnonzero(any_flag):
-        best = None
-        for k, f in enumerate(functions):
-            if not flagged[k][i]:
-                continue
-            start, g_start, dg_start, g, dg = data[k]
-            if g_start[i] <= 0.0:
-                # only possible right after an exclusion that was too optimistic
-                hit = (start[i], False)
-            else:
-                hit = _first_zero(f, start[i], grid[i + 1], g_start[i], g[i + 1],
-                                  dg_start[i], dg[i + 1])
-            if hit is not None and (best is None or hit[0] < best[0]):
-                best = (hit[0], k, hit[1])
-        if best is not None:
-            return best
-    return None
+        limits.append(f.derivative_bound(2, start, grid[1:]) * width * width / 8.0)
+        g_rows.append(g)
+        dg_rows.append(dg)
+    return _first_flagged_zero(functions, grid, np.array(g_rows), np.array(dg_rows),
+                               np.array(limits), starts)
 
 
 def first_event_on_grid(functions, grid, length, s_lo=0.0):
