@@ -29,9 +29,9 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'rig = stickslip_ros.rig_node:main',
-            'replay = stickslip_ros.replay:main',
-            'stickslip = stickslip_ros.cli:main',
+            'rig = stickslip_ros.ros.rig_node:main',
+            'replay = stickslip_ros.ros.replay:main',
+            'stickslip = stickslip_ros.studies.cli:main',
         ],
     },
 )

@@ -5,7 +5,7 @@ Benchmark the exact core against scipy on the paper's permanent-disturbance stud
 For each friction law: 2400 pi with u = 0.1, alpha = 0.85 (v = 2.4 pi, a = -0.001), output
 every dtau = 0.05 on [0, 2400 pi], computed by
 
-* the core, ``stickslip_ros.integrator.simulate`` (best of ``--repeat`` wall times), with
+* the core, ``stickslip_ros.core.integrator.simulate`` (best of ``--repeat`` wall times), with
   its energy audit (the ratio reported) and without it (scipy integrates no energy);
 * the independent scipy ``solve_ivp`` + events reference (test/oracles/scipy_reference.py)
   at rtol 1e-10, atol 1e-12, once per ``--methods`` entry: DOP853 (the fastest scipy method
@@ -37,7 +37,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(HERE), 'test'))
 from oracles.high_precision import MissedSwitch, recompute  # noqa: E402
 from oracles.scenarios import section7  # noqa: E402
 from oracles.scipy_reference import simulate_reference  # noqa: E402
-from stickslip_ros.integrator import simulate  # noqa: E402
+from stickslip_ros.core.integrator import simulate  # noqa: E402
 
 DT = 0.05
 

@@ -48,12 +48,12 @@ from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
-from stickslip_ros.batch_session import write_session  # noqa: E402
-from stickslip_ros.integrator import Impulse, simulate, Stop  # noqa: E402
-from stickslip_ros.mcap_io import SessionReader  # noqa: E402
-from stickslip_ros.model import Parameters  # noqa: E402
-from stickslip_ros.replay import log_time_order, Player  # noqa: E402
-from stickslip_ros.resim import resimulate  # noqa: E402
+from stickslip_ros.core.integrator import Impulse, simulate, Stop  # noqa: E402
+from stickslip_ros.core.model import Parameters  # noqa: E402
+from stickslip_ros.ros.replay import log_time_order, Player  # noqa: E402
+from stickslip_ros.sessions.batch_session import write_session  # noqa: E402
+from stickslip_ros.sessions.mcap_io import SessionReader  # noqa: E402
+from stickslip_ros.sessions.resim import resimulate  # noqa: E402
 
 OMEGA0 = 100.0      # the node's default scales: tau 0.1 per 1 ms tick
 
@@ -69,7 +69,7 @@ def make_session(path, seconds):
 
 
 def replay_command(path, *args):
-    return [sys.executable, '-m', 'stickslip_ros.replay', str(path), *args]
+    return [sys.executable, '-m', 'stickslip_ros.ros.replay', str(path), *args]
 
 
 def bench_fast(path):
@@ -136,7 +136,7 @@ def bench_resim(directory, seconds):
     from std_msgs.msg import Empty
     path = os.path.join(directory, 'live.mcap')
     proc = subprocess.Popen(
-        [sys.executable, '-m', 'stickslip_ros.rig_node', '--ros-args', '-p', 'record:=true',
+        [sys.executable, '-m', 'stickslip_ros.ros.rig_node', '--ros-args', '-p', 'record:=true',
          '-p', f'record_path:={path}'], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
         cwd=ROOT)
     context = Context()

@@ -32,18 +32,18 @@ sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.join(ROOT, 'test'))
 
 import numpy as np  # noqa: E402
-from stickslip_ros.integrator import disturbance_time, Stop  # noqa: E402
-from stickslip_ros.scenarios import list_scenarios, load_scenario  # noqa: E402
-from stickslip_ros.studies import run_scenario, simulate_law  # noqa: E402
-from stickslip_ros.sweep import point_setup, run_sweep  # noqa: E402
+from stickslip_ros.core.integrator import disturbance_time, Stop  # noqa: E402
+from stickslip_ros.studies.report import run_scenario, simulate_law  # noqa: E402
+from stickslip_ros.studies.scenarios import list_scenarios, load_scenario  # noqa: E402
+from stickslip_ros.studies.sweep import point_setup, run_sweep  # noqa: E402
 
 
 def _cli(args, out):
     """Wall time of one `stickslip` invocation in a fresh interpreter."""
     env = dict(os.environ, OPENBLAS_NUM_THREADS='1')
     start = time.perf_counter()
-    subprocess.run([sys.executable, '-m', 'stickslip_ros.cli'] + args + ['--out', out,
-                                                                         '--no-progress'],
+    subprocess.run([sys.executable, '-m', 'stickslip_ros.studies.cli', *args,
+                    '--out', out, '--no-progress'],
                    check=True, cwd=ROOT, env=env, stdout=subprocess.DEVNULL)
     return time.perf_counter() - start
 

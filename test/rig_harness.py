@@ -37,7 +37,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty, Float64, String
 from std_srvs.srv import SetBool, Trigger
 
-from stickslip_ros.rig_node import RigNode
+from stickslip_ros.ros.rig_node import RigNode
 
 QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 TIMEOUT = 15.0

@@ -1,7 +1,7 @@
 """
 The ``stickslip`` command: run, figures, stability, sweep, info, and its errors.
 
-The commands are called through ``stickslip_ros.cli.main`` (in-process, fast); the error
+The commands are called through ``stickslip_ros.studies.cli.main`` (in-process, fast); the error
 path is also checked through the installed console script, as a user meets it.
 """
 
@@ -17,11 +17,11 @@ import numpy as np
 from PIL import Image
 import pytest
 
-from stickslip_ros import cli
-from stickslip_ros.mcap_io import load_session, SessionReader
-from stickslip_ros.model import Parameters
-from stickslip_ros.scenarios import list_scenarios, load_scenario
-from stickslip_ros.stability import critical_damping, growth_rate
+from stickslip_ros.core.model import Parameters
+from stickslip_ros.core.stability import critical_damping, growth_rate
+from stickslip_ros.sessions.mcap_io import load_session, SessionReader
+from stickslip_ros.studies import cli
+from stickslip_ros.studies.scenarios import list_scenarios, load_scenario
 
 PI = math.pi
 
@@ -119,7 +119,7 @@ def test_run_restricts_laws(tmp_path):
 
 def test_batch_session_matches_the_live_rig_node(tmp_path, fig7):
     # the same topics, types, frame ids and joint names as a recording of the node
-    rig_node = pytest.importorskip('stickslip_ros.rig_node')
+    rig_node = pytest.importorskip('stickslip_ros.ros.rig_node')
     import rclpy
     from rclpy.context import Context
     from rclpy.parameter import Parameter
@@ -228,7 +228,7 @@ def test_resim_of_a_batch_session_reproduces_it(fig7, capsys, tmp_path):
     assert run_cli('resim', str(session)) == 0
     assert 'xi2_dot' in capsys.readouterr().out
     # a copy whose recorded law differs cannot reproduce the trajectory
-    from stickslip_ros.mcap_io import SessionReader, SessionWriter
+    from stickslip_ros.sessions.mcap_io import SessionReader, SessionWriter
     tampered = tmp_path / 'tampered.mcap'
     with SessionReader(str(session)) as reader, SessionWriter(str(tampered)) as writer:
         for name, data in reader.metadata.items():

@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from stickslip_ros.integrator import (HybridIntegrator, Impulse, Perturbation, Setpoint,
-                                      simulate, Stop)
-from stickslip_ros.model import Parameters
-from stickslip_ros.phase import STICK
+from stickslip_ros.core.integrator import (HybridIntegrator, Impulse, Perturbation, Setpoint,
+                                           simulate, Stop)
+from stickslip_ros.core.model import Parameters
+from stickslip_ros.core.phase import STICK
 
 PI = math.pi
 
@@ -383,7 +383,7 @@ def test_undamped_resonance_is_integrated():
 
 def test_harmonic_phase_angle_is_reduced_exactly():
     import mpmath as mp
-    from stickslip_ros.integrator import phase_angle
+    from stickslip_ros.core.integrator import phase_angle
     mp.mp.dps = 40
     rng = np.random.default_rng(1)
     worst = 0.0
@@ -398,7 +398,7 @@ def test_harmonic_phase_angle_is_reduced_exactly():
 def test_piecewise_outputs_equal_each_phase_evaluated_alone():
     # Sampling and the energy audit evaluate many phases in one vectorised pass; it must give
     # what each phase gives alone, for stick and slip systems and augmented phases mixed.
-    from stickslip_ros.phase import piecewise_outputs
+    from stickslip_ros.core.phase import piecewise_outputs
     p = Parameters.paper(law='III', D=0.03, u=0.1, v=0.06 * PI)
     phases = []
     for method in ('auto', 'augmented'):
@@ -428,8 +428,8 @@ def test_piecewise_outputs_equal_each_phase_evaluated_alone():
 
 def test_grid_search_finds_the_same_switches_as_the_block_scan():
     # The modal fast path (tabulated basis, whole phase at once) against the generic scan.
-    from stickslip_ros.events import first_event, first_event_on_grid
-    from stickslip_ros.integrator import REBASE_STEPS
+    from stickslip_ros.core.events import first_event, first_event_on_grid
+    from stickslip_ros.core.integrator import REBASE_STEPS
     p = Parameters.paper(law='III', D=0.03, u=0.1, v=0.06 * PI)
     rig = HybridIntegrator(p)
     found = 0

@@ -12,14 +12,14 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Absolute-deadline pacing and tick statistics (stickslip_ros.pacing), no ROS."""
+"""Absolute-deadline pacing and tick statistics (stickslip_ros.rig.pacing), no ROS."""
 
 import math
 import random
 
 import pytest
 
-from stickslip_ros.pacing import Pacer, TickStats
+from stickslip_ros.rig.pacing import Pacer, TickStats
 
 MS = 1_000_000
 

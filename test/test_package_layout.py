@@ -26,7 +26,6 @@ import yaml
 REPO_ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = 'stickslip_ros'
 EXECUTABLES = ('rig', 'replay', 'stickslip')
-RIG_NODE = REPO_ROOT / PACKAGE / 'rig_node.py'
 
 
 def find_colcon():
@@ -155,9 +154,9 @@ def test_venv_route_console_scripts():
     points = {e.name: e.value for e in _distribution_in_interpreter().entry_points
               if e.group == 'console_scripts'}
     assert points == {
-        'rig': 'stickslip_ros.rig_node:main',
-        'replay': 'stickslip_ros.replay:main',
-        'stickslip': 'stickslip_ros.cli:main',
+        'rig': 'stickslip_ros.ros.rig_node:main',
+        'replay': 'stickslip_ros.ros.replay:main',
+        'stickslip': 'stickslip_ros.studies.cli:main',
     }
     scripts = Path(sysconfig.get_path('scripts'))
     for name in EXECUTABLES:
@@ -170,8 +169,6 @@ def _read_lines(stream, lines):
     lines.put(None)
 
 
-@pytest.mark.skipif(not RIG_NODE.exists(),
-                    reason='stickslip_ros/rig_node.py (the rig node, issue 3) does not exist yet')
 def test_installed_rig_starts_and_stops_on_sigint(workspace):
     params_file = workspace.share / 'config' / 'rig.yaml'
     process = subprocess.Popen(

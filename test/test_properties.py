@@ -18,9 +18,9 @@ import math
 
 from hypothesis import example, given, HealthCheck, settings, strategies as st
 import numpy as np
-from stickslip_ros.integrator import (apply_disturbance, Displacement, HybridIntegrator, Impulse,
-                                      SAMPLE_FIELDS, Setpoint, simulate, Stop)
-from stickslip_ros.model import Parameters
+from stickslip_ros.core.integrator import (apply_disturbance, Displacement, HybridIntegrator,
+                                           Impulse, SAMPLE_FIELDS, Setpoint, simulate, Stop)
+from stickslip_ros.core.model import Parameters
 
 EXAMPLES = settings(max_examples=60, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow])

@@ -15,9 +15,10 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
-from stickslip_ros import mcap_io
-from stickslip_ros.mcap_io import load_session, SessionError, SessionReader, SessionWarning
-from stickslip_ros.recorder import Recorder
+from stickslip_ros.sessions import mcap_io
+from stickslip_ros.sessions.mcap_io import (load_session, SessionError, SessionReader,
+                                            SessionWarning)
+from stickslip_ros.sessions.recorder import Recorder
 import yaml
 
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -126,7 +127,7 @@ CHILD_PRELUDE = textwrap.dedent("""
     import json, os, sys, time
     sys.path.insert(0, {root!r})
     from std_msgs.msg import Float64
-    from stickslip_ros.recorder import Recorder
+    from stickslip_ros.sessions.recorder import Recorder
     def out(**kw):
         print(json.dumps(kw), flush=True)
 """)

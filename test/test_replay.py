@@ -13,10 +13,10 @@
 # limitations under the License.
 
 """
-The ``replay`` executable (stickslip_ros.replay).
+The ``replay`` executable (stickslip_ros.ros.replay).
 
 The pacing is checked on a fake clock (deadlines exact, no drift, no sleep at --rate max).
-Over real DDS the replay runs as its own process (``python -m stickslip_ros.replay``, what
+Over real DDS the replay runs as its own process (``python -m stickslip_ros.ros.replay``, what
 ``ros2 run`` starts) and a subscriber node on the test's Context receives: every message,
 byte for byte, in order per topic; --topics, --prefix and --clock change what is published.
 The timing error over DDS is measured (printed here, and by bench/bench_replay.py), not
@@ -42,9 +42,9 @@ from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, String
 
-from stickslip_ros.mcap_io import SessionReader, SessionWriter
-from stickslip_ros.replay import (log_time_order, main, make_parser, Player, qos_from_offer,
-                                  REORDER_WINDOW_NS)
+from stickslip_ros.ros.replay import (log_time_order, main, make_parser, Player, qos_from_offer,
+                                      REORDER_WINDOW_NS)
+from stickslip_ros.sessions.mcap_io import SessionReader, SessionWriter
 
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 T0 = 1_765_000_000_000_000_000      # a wall time (ns) for log_time
@@ -226,7 +226,7 @@ class Subscriber:
     def run_replay(self, *args, until=None):
         """Run the replay process, spin until it ends (and ``until()`` holds); return it."""
         proc = subprocess.Popen(
-            [sys.executable, '-m', 'stickslip_ros.replay', *map(str, args),
+            [sys.executable, '-m', 'stickslip_ros.ros.replay', *map(str, args),
              '--wait-for-subscribers', '15'],
             cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         end = time.monotonic() + TIMEOUT
@@ -335,7 +335,7 @@ def test_clock_is_the_recorded_simulation_time(session, make_subscriber):
 def test_a_signal_ends_a_looping_replay_cleanly(session, signal_number):
     env = dict(os.environ, RCUTILS_LOGGING_BUFFERED_STREAM='0')   # each log line at once
     proc = subprocess.Popen(
-        [sys.executable, '-m', 'stickslip_ros.replay', str(session), '--loop', '--rate', '5'],
+        [sys.executable, '-m', 'stickslip_ros.ros.replay', str(session), '--loop', '--rate', '5'],
         cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
     watchdog = threading.Timer(TIMEOUT, proc.kill)      # never hang on a silent process
     watchdog.start()
@@ -398,7 +398,7 @@ def test_a_truncated_file_needs_recover(session, tmp_path, capsys):
     assert 'not finalized' in err and '--recover' in err
     # With --recover the complete chunks are played (nobody listens: it just runs).
     proc = subprocess.run(
-        [sys.executable, '-m', 'stickslip_ros.replay', str(cut), '--recover', '--rate', 'max'],
+        [sys.executable, '-m', 'stickslip_ros.ros.replay', str(cut), '--recover', '--rate', 'max'],
         cwd=REPO_ROOT, capture_output=True, text=True, timeout=TIMEOUT)
     assert proc.returncode == 0, proc.stderr
     assert 'not finalized' in proc.stderr and 'Traceback' not in proc.stderr
@@ -416,7 +416,7 @@ def test_a_corrupt_chunk_is_one_line_and_exit_2(tmp_path):
     data[inside:inside + 64] = bytes(64)
     path.write_bytes(bytes(data))
     proc = subprocess.run(
-        [sys.executable, '-m', 'stickslip_ros.replay', str(path), '--rate', 'max'],
+        [sys.executable, '-m', 'stickslip_ros.ros.replay', str(path), '--rate', 'max'],
         cwd=REPO_ROOT, capture_output=True, text=True, timeout=TIMEOUT)
     assert proc.returncode == 2, proc.stderr
     errors = [line for line in proc.stderr.splitlines() if 'error' in line]
@@ -430,9 +430,9 @@ def test_an_unknown_topic_is_refused(session, capsys):
 
 
 def test_resim_flag_prints_the_report(tmp_path, capsys):
-    from stickslip_ros.batch_session import write_session
-    from stickslip_ros.integrator import simulate, Stop
-    from stickslip_ros.model import Parameters
+    from stickslip_ros.sessions.batch_session import write_session
+    from stickslip_ros.core.integrator import simulate, Stop
+    from stickslip_ros.core.model import Parameters
     path = tmp_path / 'batch.mcap'
     write_session(path, simulate(Parameters.paper(law='II'), 60.0, dt=0.5,
                                  disturbances=[Stop(tau=20.0)]))

@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-Re-simulation of recorded sessions (stickslip_ros.resim).
+Re-simulation of recorded sessions (stickslip_ros.sessions.resim).
 
 Live sessions come from the rig node run in-process (test/rig_harness.py) with recording on,
 in lockstep and free-running, with disturbances, a setpoint change, a parameter change, a
@@ -32,10 +32,10 @@ from rclpy.serialization import deserialize_message
 from std_msgs.msg import Empty, Float64, String
 from std_srvs.srv import SetBool, Trigger
 
-from stickslip_ros.integrator import Impulse, simulate, Stop
-from stickslip_ros.mcap_io import SessionError, SessionReader, SessionWriter
-from stickslip_ros.model import Parameters, Scales
-from stickslip_ros.resim import main as resim_main, resimulate, TOLERANCE
+from stickslip_ros.core.integrator import Impulse, simulate, Stop
+from stickslip_ros.core.model import Parameters, Scales
+from stickslip_ros.sessions.mcap_io import SessionError, SessionReader, SessionWriter
+from stickslip_ros.sessions.resim import main as resim_main, resimulate, TOLERANCE
 
 SCALES = Scales(1.0, 1e4, 10.0)       # the node's defaults: omega0 = 100 rad/s, X0 = 1 mm
 TO_SI_VELOCITY = SCALES.X0 * SCALES.omega0
@@ -291,8 +291,8 @@ def test_a_perturbation_changed_during_the_session_is_resimulated(make_rig, tmp_
 
 
 def test_a_batch_session_is_read_by_the_same_tools(tmp_path):
-    from stickslip_ros.batch_session import write_session
-    from stickslip_ros.mcap_io import info, load_session
+    from stickslip_ros.sessions.batch_session import write_session
+    from stickslip_ros.sessions.mcap_io import info, load_session
     params = Parameters.paper(law='II')
     run = simulate(params, 120.0, dt=0.1, disturbances=[
         Stop(tau=37.3), Impulse(tau=80.125, d_xi1_dot=0.0, d_xi2_dot=0.3)])

@@ -16,7 +16,7 @@
 The rig node over real DDS, launch-free: a Context per test, the rig and a client node.
 
 The rig runs in lockstep (start_paused, ~/step) so that every check is deterministic;
-the expected values come from the batch integrator (stickslip_ros.integrator.simulate)
+the expected values come from the batch integrator (stickslip_ros.core.integrator.simulate)
 over the same tau, never from the node's own output.  Default scales: m = 1 kg,
 k = 1e4 N/m (omega0 = 100 rad/s), R_S = 10 N; tick_rate 50 Hz, so one step is
 tau = 2 (real_time_factor 1).
@@ -36,8 +36,8 @@ from rig_harness import all_finite
 from std_msgs.msg import Empty, Float64
 from std_srvs.srv import SetBool, Trigger
 
-from stickslip_ros.integrator import (Displacement, HybridIntegrator, Impulse, simulate, Stop)
-from stickslip_ros.model import Parameters, Scales
+from stickslip_ros.core.integrator import Displacement, HybridIntegrator, Impulse, simulate, Stop
+from stickslip_ros.core.model import Parameters, Scales
 
 OMEGA0 = 100.0
 PAPER = Parameters.paper(law='II')
@@ -358,10 +358,10 @@ def test_free_running_rig_publishes_diagnostics_and_increasing_stamps(make_rig):
 
 @pytest.mark.parametrize('signal_number', [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_finalizes_the_recording(tmp_path, signal_number):
-    from stickslip_ros.mcap_io import SessionReader
+    from stickslip_ros.sessions.mcap_io import SessionReader
     path = tmp_path / 'signalled.mcap'
     proc = subprocess.Popen(
-        [sys.executable, '-m', 'stickslip_ros.rig_node', '--ros-args',
+        [sys.executable, '-m', 'stickslip_ros.ros.rig_node', '--ros-args',
          '-p', 'tick_rate:=100.0', '-p', 'record:=true', '-p', f'record_path:={path}'],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
@@ -390,7 +390,7 @@ def test_a_signal_finalizes_the_recording(tmp_path, signal_number):
 # thread started) must still stop that thread and destroy the node before shutdown.
 SIGNAL_DURING_CONSTRUCTION = """
 import os, signal, sys, threading
-from stickslip_ros import rig_node
+from stickslip_ros.ros import rig_node
 built = rig_node.RigNode.__init__
 def build_then_signal(self, **kwargs):
     built(self, **kwargs)
@@ -414,7 +414,7 @@ def test_a_signal_during_construction_still_shuts_down_in_order():
 
 def test_a_second_signal_insists():
     import threading
-    from stickslip_ros.shutdown import shutdown_handler
+    from stickslip_ros.ros.shutdown import shutdown_handler
     stop = threading.Event()
     handler = shutdown_handler(stop)
     handler(signal.SIGINT, None)
@@ -424,7 +424,7 @@ def test_a_second_signal_insists():
 
 
 def test_record_service_writes_a_session(make_rig, tmp_path):
-    from stickslip_ros.mcap_io import SessionReader
+    from stickslip_ros.sessions.mcap_io import SessionReader
     path = tmp_path / 'session.mcap'
     rig = make_rig(record_path=str(path))
     response = rig.call(rig.srv_record, SetBool.Request(data=True))
@@ -475,7 +475,7 @@ def test_qos_can_be_overridden_by_parameters(make_rig):
 
 
 def test_the_record_flag_of_the_run_command():
-    from stickslip_ros.rig_node import parse_arguments
+    from stickslip_ros.ros.rig_node import parse_arguments
     assert parse_arguments(['rig', '--ros-args', '-p', 'tick_rate:=100.0']) == []
     flag = parse_arguments(['rig', '--ros-args', '-p', 'u:=0.1', '--', '--record'])
     assert [(p.name, p.value) for p in flag] == [('record', True)]

@@ -3,7 +3,7 @@ Scenario files and the paper's statements of sections 5-8, on the exact integrat
 
 Each scenario is run as shipped (config/scenarios) and its outcome compared with what the
 paper says about the figure.  The outcome rule (forced and terminal sticks are not
-stick-slip) is in stickslip_ros.studies and is tested on hand-made event sequences first.
+stick-slip) is in stickslip_ros.studies.report and is tested on hand-made event sequences first.
 """
 
 import math
@@ -11,14 +11,14 @@ import os
 
 import numpy as np
 import pytest
-from stickslip_ros.integrator import Event, Snapshot, Stop
-from stickslip_ros.model import Parameters
-from stickslip_ros.phase import SLIP_FORWARD, STICK
-from stickslip_ros.scenarios import (evaluate, list_scenarios, load_scenario, parse_scenario,
-                                     ScenarioError)
-from stickslip_ros.stability import critical_damping, growth_rate, is_stable
-from stickslip_ros.studies import classify, run_scenario
-from stickslip_ros.sweep import evaluate_point
+from stickslip_ros.core.integrator import Event, Snapshot, Stop
+from stickslip_ros.core.model import Parameters
+from stickslip_ros.core.phase import SLIP_FORWARD, STICK
+from stickslip_ros.core.stability import critical_damping, growth_rate, is_stable
+from stickslip_ros.studies.report import classify, run_scenario
+from stickslip_ros.studies.scenarios import (evaluate, list_scenarios, load_scenario,
+                                             parse_scenario, ScenarioError)
+from stickslip_ros.studies.sweep import evaluate_point
 import yaml
 
 PI = math.pi
@@ -71,7 +71,7 @@ def test_scenario_is_a_params_file_rcl_accepts(path):
 
 
 def test_rig_node_starts_from_a_scenario_file():
-    rig_node = pytest.importorskip('stickslip_ros.rig_node')
+    rig_node = pytest.importorskip('stickslip_ros.ros.rig_node')
     import rclpy
     from rclpy.context import Context
 
@@ -213,7 +213,7 @@ def test_fig4_stable_laws_stay_sliding_under_the_same_perturbation(results):
     # "stable in the small": the seeded kick that makes law III stick-slip dies out for the
     # other laws (no stick-slip cycle; at most the mass comes to rest with the drive).
     case = load_scenario('fig04_05_undisturbed').cases[0]
-    from stickslip_ros.integrator import simulate
+    from stickslip_ros.core.integrator import simulate
     for law in ('I', 'II', 'IV'):
         run = simulate(case.parameters(law), case.tau_end, dt=0.0,
                        perturbation=case.perturbation, audit_energy=False)
@@ -302,7 +302,7 @@ def test_fig11_is_the_slow_drive_scaled_so_coulomb_stick_slips_at_low_eta0_too()
     # Fig. 11 (a = -0.01, eta0' = 0.5 pi) is the paper's drive a = -0.001 with eta0' =
     # 0.05 pi, velocities and F + 1 ten times larger, so section 6's "except Coulomb's law"
     # cannot hold at low eta0'.
-    from stickslip_ros.integrator import simulate
+    from stickslip_ros.core.integrator import simulate
     fig11 = simulate(Parameters.paper(law='I', a=-0.01, v=3 * PI), 300 * PI + 60, dt=0.5,
                      disturbances=[Stop(drive_velocity=0.5 * PI)])
     slow = simulate(Parameters.paper(law='I'), 300 * PI + 60, dt=0.5,

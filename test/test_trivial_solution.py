@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from stickslip_ros.integrator import simulate, trivial_solution
-from stickslip_ros.model import Parameters
+from stickslip_ros.core.integrator import simulate, trivial_solution
+from stickslip_ros.core.model import Parameters
 
 
 def residual_eq8(p, c, tau):

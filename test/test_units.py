@@ -12,14 +12,14 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Units of the rig's topics and the checks on external input (stickslip_ros.units)."""
+"""Units of the rig's topics and the checks on external input (stickslip_ros.rig.units)."""
 
 import math
 
 import pytest
 
-from stickslip_ros.model import Scales
-from stickslip_ros.units import check_value, check_values, Units
+from stickslip_ros.core.model import Scales
+from stickslip_ros.rig.units import check_value, check_values, Units
 
 # The default rig: m = 1 kg, k = 1e4 N/m, R_S = 10 N: omega0 = 100 rad/s, X0 = 1 mm.
 RIG = Scales(m=1.0, k=1e4, R_S=10.0)

@@ -8,8 +8,8 @@ references' terms, so both sides simulate exactly the same thing.
 from dataclasses import dataclass
 import math
 
-from stickslip_ros.integrator import Displacement, Impulse, Stop
-from stickslip_ros.model import Parameters
+from stickslip_ros.core.integrator import Displacement, Impulse, Stop
+from stickslip_ros.core.model import Parameters
 
 from .scipy_reference import RefDisturbance
 
@@ -27,7 +27,7 @@ class Scenario:
     kicks: tuple = ()        # (kind, tau, d1, d2) with kind 'impulse', 'displacement', 'stop'
 
     def core_disturbances(self):
-        """Disturbances for ``stickslip_ros.integrator.simulate``."""
+        """Disturbances for ``stickslip_ros.core.integrator.simulate``."""
         out = []
         if self.stop_at_drive_velocity is not None:
             out.append(Stop(drive_velocity=self.stop_at_drive_velocity))

@@ -32,9 +32,9 @@ import math
 
 import numpy as np
 
-from .integrator import MODE_NAMES, SAMPLE_FIELDS, simulate
-from .phase import STICK
-from .topics import json_safe
+from stickslip_ros.core.integrator import MODE_NAMES, SAMPLE_FIELDS, simulate
+from stickslip_ros.core.phase import STICK
+from stickslip_ros.rig.topics import json_safe
 
 # Rules of the report, quoted in report.md.
 RULES = (
@@ -124,7 +124,7 @@ class LawRun:
     scenario: object
     case: object
     law: str
-    run: object                  # stickslip_ros.integrator.Run
+    run: object                  # stickslip_ros.core.integrator.Run
     stats: StickStats
     expected: str = None         # the paper's outcome, if the scenario states one
 
@@ -233,7 +233,7 @@ class ScenarioResult:
 
 
 def simulate_law(case, law, samples=True, audit_energy=True, dt=None):
-    """Simulate one law of a case: stickslip_ros.integrator.Run."""
+    """Simulate one law of a case: stickslip_ros.core.integrator.Run."""
     params = case.parameters(law)
     step = (dt or case.dt) if samples else 0.0
     return simulate(params, case.tau_end, dt=step, t_out_start=case.output_start,

@@ -24,11 +24,12 @@ import math
 
 import numpy as np
 
-from .drive import DriveState
-from .events import first_event, first_event_on_grid, starts_admissible, ZERO_TOL
-from .model import Parameters
-from .phase import (CONTACT_FORCE, ETA, ETA_DOT, ModeSystem, N_OUT, OUTPUTS, piecewise_outputs,
-                    SLIP_BACKWARD, SLIP_FORWARD, STICK, XI1, XI1_DOT, XI2, XI2_DOT)
+from stickslip_ros.core.drive import DriveState
+from stickslip_ros.core.events import first_event, first_event_on_grid, starts_admissible, ZERO_TOL
+from stickslip_ros.core.model import Parameters
+from stickslip_ros.core.phase import (CONTACT_FORCE, ETA, ETA_DOT, ModeSystem, N_OUT, OUTPUTS,
+                                      piecewise_outputs, SLIP_BACKWARD, SLIP_FORWARD, STICK, XI1,
+                                      XI1_DOT, XI2, XI2_DOT)
 
 MODE_NAMES = {SLIP_FORWARD: 'slip_forward', STICK: 'stick', SLIP_BACKWARD: 'slip_backward'}
 REBASE_STEPS = 512

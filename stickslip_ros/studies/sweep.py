@@ -3,7 +3,7 @@ Parameter studies of section 8: stick-phase count and stick-slip onset over a gr
 
 One or two of D, D*, a, u, alpha and eta0' (the drive velocity of a sudden stop, section 6)
 are varied around one law of one scenario case; every grid point is a full run of the exact
-integrator (no samples, only events), classified as in ``stickslip_ros.studies``.
+integrator (no samples, only events), classified as in ``stickslip_ros.studies.report``.
 
 Conventions:
 
@@ -23,9 +23,9 @@ import math
 
 import numpy as np
 
-from .integrator import Stop
-from .scenarios import evaluate
-from .studies import classify
+from stickslip_ros.core.integrator import Stop
+from stickslip_ros.studies.report import classify
+from stickslip_ros.studies.scenarios import evaluate
 
 PARAMETERS = ('D', 'D_star', 'a', 'u', 'alpha', 'eta0')
 OUTCOME_CODES = {'sliding': 0, 'stick_slip': 1}
@@ -99,7 +99,7 @@ def point_setup(case, law, assignment):
 
 def evaluate_point(case, law, terminal_fraction, assignment):
     """Stick statistics of one grid point as a tuple, or None when the point is invalid."""
-    from .integrator import disturbance_time, simulate
+    from stickslip_ros.core.integrator import disturbance_time, simulate
     try:
         params, disturbances = point_setup(case, law, assignment)
         for d in disturbances:

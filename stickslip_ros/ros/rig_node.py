@@ -16,10 +16,10 @@
 The ROS 2 node ``rig``: the friction rig of the paper as a real-time virtual device.
 
 A thin adapter over the ROS-free core: every physics call goes to
-:class:`stickslip_ros.integrator.HybridIntegrator`.  The dimensionless time
+:class:`stickslip_ros.core.integrator.HybridIntegrator`.  The dimensionless time
 tau advances at omega0 = sqrt(k/m) rad per wall second times
 ``real_time_factor``; a dedicated tick thread keeps absolute deadlines on the
-steady clock (:mod:`stickslip_ros.pacing`) and advances the integrator to the
+steady clock (:mod:`stickslip_ros.rig.pacing`) and advances the integrator to the
 tau of each due tick, so the trajectory does not depend on ``tick_rate``.
 Inputs (topics, services, parameter changes) are queued by the executor
 thread and applied at the next tick boundary, in order of arrival.
@@ -54,13 +54,13 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty, Float64, String
 from std_srvs.srv import SetBool, Trigger
 
-from stickslip_ros import shutdown
-from stickslip_ros.integrator import HybridIntegrator, MODE_NAMES, Perturbation
-from stickslip_ros.model import (DIRECTIONS, LAW_NAMES, MODELS, Parameters, PhysicalParameters,
-                                 Scales)
-from stickslip_ros.pacing import Pacer, TickStats
-from stickslip_ros.topics import FLOAT_TOPICS, JOINT_NAMES, json_safe
-from stickslip_ros.units import check_values, SYSTEMS, Units
+from stickslip_ros.core.integrator import HybridIntegrator, MODE_NAMES, Perturbation
+from stickslip_ros.core.model import (DIRECTIONS, LAW_NAMES, MODELS, Parameters,
+                                      PhysicalParameters, Scales)
+from stickslip_ros.rig.pacing import Pacer, TickStats
+from stickslip_ros.rig.topics import FLOAT_TOPICS, JOINT_NAMES, json_safe
+from stickslip_ros.rig.units import check_values, SYSTEMS, Units
+from stickslip_ros.ros import shutdown
 
 
 def qos():
@@ -100,7 +100,7 @@ PARAMETERS = {
           {**_range(1e-9, 1e12), 'read_only': True}),
     'R_S': (10.0, 'static friction threshold R_S [N]; forces are published in units of it '
                   'when units=dimensionless', {**_range(1e-12, 1e9), 'read_only': True}),
-    # Model: system, drive, friction (Parameters of stickslip_ros.model).
+    # Model: system, drive, friction (Parameters of stickslip_ros.core.model).
     'model': (_PAPER['model'], "'two_mass' (Fig. 2) or 'one_mass' (Fig. 12, M -> 0, "
                                'K -> inf); changing it resets the state', _choice(MODELS)),
     'mu': (_PAPER['mu'], 'mass ratio mu = M/m [1]', _range(1e-6, 1e6)),
@@ -309,7 +309,7 @@ class RigNode(Node):
         Pre-set: accept integers for floating-point parameters; keep law, rho, D* consistent.
 
         Naming a law I-IV sets rho and D* from its preset; naming rho or D* makes the law
-        'custom' (stickslip_ros.model.Parameters.replace).  The implied changes are added to
+        'custom' (stickslip_ros.core.model.Parameters.replace).  The implied changes are added to
         the request so that the ROS parameters always show what the rig uses.
         """
         out = []
@@ -503,7 +503,7 @@ class RigNode(Node):
     def _start_recording(self):
         if self._recorder is not None:
             return
-        from stickslip_ros.recorder import Recorder   # mcap only when recording
+        from stickslip_ros.sessions.recorder import Recorder   # mcap only when recording
         path = self.get_parameter('record_path').value or default_record_path()
         recorder = Recorder(path, self._session_metadata(),
                             queue_size=self.get_parameter('record_queue_size').value)
@@ -852,7 +852,7 @@ def main(args=None):
     """
     Run the rig node until SIGINT or SIGTERM (both finalize a recording).
 
-    A signal only asks for shutdown (``stickslip_ros.shutdown``); the main thread then stops
+    A signal only asks for shutdown (``stickslip_ros.ros.shutdown``); the main thread then stops
     the tick thread, finalizes the recording, destroys the node and shuts down, in that order.
     """
     overrides = parse_arguments(args)

@@ -25,7 +25,7 @@ applied them but stamped with their receipt time).
 
 ``--clock`` publishes /clock from the recorded simulation time (each message's
 publish_time) instead of the recorded /clock, so that use_sim_time nodes follow the replay;
-``--resim`` re-simulates the session instead (stickslip_ros.resim) and prints the report.
+``--resim`` re-simulates the session instead (stickslip_ros.sessions.resim) and prints the report.
 A file that cannot be read gives one line on stderr and exit code 2.
 """
 
@@ -45,8 +45,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
-from stickslip_ros import shutdown
-from stickslip_ros.mcap_io import message_class, parse_offered_qos, SessionError, SessionReader
+from stickslip_ros.ros import shutdown
+from stickslip_ros.sessions.mcap_io import (message_class, parse_offered_qos, SessionError,
+                                            SessionReader)
 
 NS = 1_000_000_000
 REORDER_WINDOW_NS = NS      # how far out of log_time order a recorded message may come
@@ -329,7 +330,7 @@ def main(args=None):
     except SystemExit as exc:        # --help (0) or a usage error (2, already printed)
         return exc.code
     if options.resim:
-        from stickslip_ros.resim import resimulate
+        from stickslip_ros.sessions.resim import resimulate
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter('ignore')      # the report carries the warning

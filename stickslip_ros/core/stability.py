@@ -9,8 +9,8 @@ the small when every root of its characteristic equation has a negative real par
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
-from .model import Parameters
-from .phase import ModeSystem, SLIP_FORWARD
+from stickslip_ros.core.model import Parameters
+from stickslip_ros.core.phase import ModeSystem, SLIP_FORWARD
 
 
 def sliding_eigenvalues(params):

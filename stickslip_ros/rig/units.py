@@ -31,7 +31,7 @@ class Units:
     """
     Conversion between the paper's dimensionless quantities and published values.
 
-    ``scales`` is a :class:`stickslip_ros.model.Scales` (anything with
+    ``scales`` is a :class:`stickslip_ros.core.model.Scales` (anything with
     ``omega0``, ``X0`` and ``R_S``); ``system`` is 'si' or 'dimensionless'.
     """
 

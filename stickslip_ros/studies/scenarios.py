@@ -34,16 +34,15 @@ import math
 import os
 import re
 
+from stickslip_ros.core.integrator import Displacement, Impulse, Perturbation, Stop
+from stickslip_ros.core.model import LAW_NAMES, Parameters
 import yaml
-
-from .integrator import Displacement, Impulse, Perturbation, Stop
-from .model import LAW_NAMES, Parameters
 
 OUTCOMES = ('sliding', 'stick_slip')
 QUANTITIES = ('xi2_dot', 'contact_force', 'eta_dot', 'xi1_dot', 'xi1', 'xi2', 'eta')
 DISTURBANCE_TYPES = ('none', 'stop', 'impulse', 'displacement')
 # Fraction of the plot's velocity scale below which a stick-slip onset counts as terminal
-# (see stickslip_ros.studies.classify).
+# (see stickslip_ros.studies.report.classify).
 DEFAULT_TERMINAL_FRACTION = 0.05
 DEFAULT_DT = 0.1
 
@@ -156,7 +155,7 @@ class Case:
     output_start: float      # samples before this tau are not kept (section 7: 2000 pi)
     tau_end: float           # end of the integration
     dt: float                # sample step of trajectories and sessions
-    disturbance: object      # Stop / Impulse / Displacement of stickslip_ros.integrator, or None
+    disturbance: object      # Stop / Impulse / Displacement (stickslip_ros.core), or None
     perturbation: Perturbation
     perturbed_laws: tuple    # laws the seeded perturbation applies to
     expect: dict             # law -> 'sliding' | 'stick_slip'
@@ -180,7 +179,7 @@ class Case:
         return None
 
     def disturbances(self):
-        """List of disturbance objects for stickslip_ros.integrator.simulate."""
+        """List of disturbance objects for stickslip_ros.core.integrator.simulate."""
         return [] if self.disturbance is None else [self.disturbance]
 
 
@@ -447,7 +446,7 @@ def _case(key, spec, study, rig, laws, path):
         raise ScenarioError(f'{where}.dt: must lie in (0, 10], got {dt}')
     disturbance = _disturbance(merged.get('disturbance'), f'{where}.disturbance', stop)
     if disturbance is not None:
-        from .integrator import disturbance_time
+        from stickslip_ros.core.integrator import disturbance_time
         try:
             tau_d = disturbance_time(disturbance, base)
         except ValueError as exc:

@@ -2,8 +2,8 @@
 Write a batch simulation to a session file in the live node's form (MCAP, rosbag2 layout).
 
 A session of ``stickslip run`` can be opened with the same tools as a recording of the rig node
-(``stickslip info``, ``stickslip_ros.mcap_io.load_session``, replay): the same topics, types,
-frame ids and joint names as ``stickslip_ros.rig_node`` publishes, one message set per sample:
+(``stickslip info``, ``stickslip_ros.load_session``, replay): the same topics, types, frame ids
+and joint names as ``stickslip_ros.ros.rig_node`` publishes, one message set per sample:
 
 * /rig/xi1, /rig/xi2, /rig/xi1_dot, /rig/xi2_dot, /rig/contact_force, /rig/drive,
   /rig/drive_velocity: std_msgs/Float64;
@@ -29,12 +29,12 @@ import time
 
 import numpy as np
 
-from .integrator import MODE_NAMES
-from .mcap_io import SessionWriter
-from .model import PhysicalParameters, Scales
-from .phase import STICK
-from .topics import FLOAT_TOPICS, JOINT_NAMES, json_safe, NAMESPACE
-from .units import Units
+from stickslip_ros.core.integrator import MODE_NAMES
+from stickslip_ros.core.model import PhysicalParameters, Scales
+from stickslip_ros.core.phase import STICK
+from stickslip_ros.rig.topics import FLOAT_TOPICS, JOINT_NAMES, json_safe, NAMESPACE
+from stickslip_ros.rig.units import Units
+from stickslip_ros.sessions.mcap_io import SessionWriter
 
 DEFAULT_SCALES = Scales(m=1.0, k=1e4, R_S=10.0)
 
@@ -70,7 +70,7 @@ def session_metadata(params, scales, units, perturbation=None, extra=None):
 def write_session(path, run, scales=None, units='dimensionless', start_wall_ns=None,
                   metadata=None, compression='zstd'):
     """
-    Write a stickslip_ros.integrator.Run to ``path``; returns the number of messages.
+    Write a stickslip_ros.core.integrator.Run to ``path``; returns the number of messages.
 
     Every sample of ``run.samples`` becomes one tick's message set; every event one
     /rig/events message at its own tau.

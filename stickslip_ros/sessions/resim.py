@@ -15,8 +15,8 @@
 """
 Re-simulation of a recorded session: rebuild the rig, feed it the inputs, compare.
 
-No ROS graph: the session is read with :mod:`stickslip_ros.mcap_io` and the rig rebuilt as a
-:class:`stickslip_ros.integrator.HybridIntegrator` from the recorded parameters
+No ROS graph: the session is read with :mod:`stickslip_ros.sessions.mcap_io` and the rig
+rebuilt as a :class:`stickslip_ros.core.integrator.HybridIntegrator` from the recorded parameters
 (``Parameters.from_dict`` of the ``stickslip_ros/parameters`` record).
 
 What a session gives, and what is taken from where:
@@ -35,7 +35,7 @@ What a session gives, and what is taken from where:
   their stamped tau (and says so).
 * Output times.  Stamps are integer ns too.  The node's ticks lie on the grid
   tau_anchor + k * dtau, dtau = omega0 * real_time_factor / tick_rate (deadlines and tau
-  targets from one anchor, stickslip_ros.pacing; pause and step re-anchor on grid points,
+  targets from one anchor, stickslip_ros.rig.pacing; pause and step re-anchor on grid points,
   reset and a model change at 0, a change of tick_rate or real_time_factor at the tau of its
   'timing' event, which carries the new dtau), so a sample's tau is the grid point whose stamp
   is the recorded one; that is checked per sample.  A sample that is not on the grid (a batch
@@ -55,11 +55,11 @@ import sys
 
 import numpy as np
 
-from stickslip_ros.integrator import HybridIntegrator, MODE_NAMES, Perturbation
-from stickslip_ros.mcap_io import SessionError, SessionReader
-from stickslip_ros.model import Parameters, Scales
-from stickslip_ros.topics import FLOAT_TOPICS
-from stickslip_ros.units import Units
+from stickslip_ros.core.integrator import HybridIntegrator, MODE_NAMES, Perturbation
+from stickslip_ros.core.model import Parameters, Scales
+from stickslip_ros.rig.topics import FLOAT_TOPICS
+from stickslip_ros.rig.units import Units
+from stickslip_ros.sessions.mcap_io import SessionError, SessionReader
 
 TOLERANCE = 1e-9
 UNIT_NAMES = {'position': 'X0', 'velocity': 'X0*omega0', 'force': 'R_S'}

@@ -27,7 +27,7 @@ class CliError(Exception):
 
 
 def _scenario(name):
-    from .scenarios import load_scenario
+    from stickslip_ros.studies.scenarios import load_scenario
     return load_scenario(name)
 
 
@@ -69,8 +69,8 @@ def _table(rows):
 
 def cmd_run(args):
     """Run one scenario: sessions, NPZ and PNGs into --out."""
-    from .plots import plot_scenario
-    from .studies import report_rows, run_scenario
+    from stickslip_ros.studies.plots import plot_scenario
+    from stickslip_ros.studies.report import report_rows, run_scenario
     scenario = _scenario(args.scenario)
     out = args.out or os.path.join('out', scenario.name)
     os.makedirs(out, exist_ok=True)
@@ -83,7 +83,7 @@ def cmd_run(args):
     for r in result.runs:
         written.append(_save_npz(os.path.join(out, f'{r.stem}.npz'), r))
         if not args.no_session:
-            from .batch_session import write_session
+            from stickslip_ros.sessions.batch_session import write_session
             path = os.path.join(out, f'{r.stem}.mcap')
             write_session(path, r.run, units=args.units,
                           metadata={'scenario': scenario.name, 'figure': scenario.figure,
@@ -100,7 +100,7 @@ def cmd_run(args):
 
 def _eta0_scan(progress):
     """Section 6's claims on eta0' for laws I, II, IV (a = -0.001): rows of the report."""
-    from .sweep import run_sweep
+    from stickslip_ros.studies.sweep import run_sweep
     scenario = _scenario('fig06_sudden_stop')
     values = np.array([0.02, 0.04, 0.06, 0.08, 0.1, 0.15, 0.2, 0.25]) * math.pi
     lines = ['## Drive velocity of the sudden disturbance (section 6)', '',
@@ -142,8 +142,8 @@ def _eta0_scan(progress):
 
 
 def _stability_summary():
-    from .model import Parameters
-    from .stability import critical_damping, growth_rate, natural_frequencies
+    from stickslip_ros.core.model import Parameters
+    from stickslip_ros.core.stability import critical_damping, growth_rate, natural_frequencies
     w = natural_frequencies(Parameters())
     d = critical_damping(0.02)
     rates = ', '.join(f'{law}: {growth_rate(Parameters.paper(law=law)):+.5f}'
@@ -157,9 +157,9 @@ def _stability_summary():
 
 def cmd_figures(args):
     """Every scenario (or --scenarios) into one folder with report.md."""
-    from .plots import plot_scenario
-    from .scenarios import list_scenarios
-    from .studies import report_markdown, report_rows, run_scenario
+    from stickslip_ros.studies.plots import plot_scenario
+    from stickslip_ros.studies.report import report_markdown, report_rows, run_scenario
+    from stickslip_ros.studies.scenarios import list_scenarios
     out = args.out or os.path.join('out', 'figures')
     os.makedirs(out, exist_ok=True)
     scenarios = [_scenario(name) for name in (args.scenarios or list_scenarios())]
@@ -175,7 +175,7 @@ def cmd_figures(args):
             results.append(result)
             images += plot_scenario(result, out, dpi=dpi)
             if args.sessions:
-                from .batch_session import write_session
+                from stickslip_ros.sessions.batch_session import write_session
                 for r in result.runs:
                     write_session(os.path.join(out, f'{r.stem}.mcap'), r.run,
                                   metadata={'scenario': scenario.name, 'case': r.case.key})
@@ -222,8 +222,8 @@ _D_BRACKET = 0.4
 def _upper_boundary(D_star):
     """Large D where law III's trivial solution turns unstable again (nan if none < 1e6)."""
     from scipy.optimize import brentq
-    from .model import Parameters
-    from .stability import growth_rate
+    from stickslip_ros.core.model import Parameters
+    from stickslip_ros.core.stability import growth_rate
     base = Parameters().replace(law='custom', rho=1.0, D_star=float(D_star))
 
     def rate(D):
@@ -238,10 +238,10 @@ def _upper_boundary(D_star):
 
 def cmd_stability(args):
     """Eigenvalues, natural frequencies, growth rates and the D(D*) boundary."""
-    from .model import Parameters
-    from .plots import plot_stability
-    from .stability import (critical_damping, growth_rate, natural_frequencies,
-                            sliding_eigenvalues)
+    from stickslip_ros.core.model import Parameters
+    from stickslip_ros.core.stability import (critical_damping, growth_rate,
+                                              natural_frequencies, sliding_eigenvalues)
+    from stickslip_ros.studies.plots import plot_stability
     out = args.out or os.path.join('out', 'stability')
     os.makedirs(out, exist_ok=True)
     lines = ['# Stability in the small of the trivial solution (eq. 8)', '',
@@ -296,8 +296,8 @@ def cmd_stability(args):
 
 def cmd_sweep(args):
     """Map stick-phase count and onset over one or two parameters."""
-    from .plots import plot_sweep
-    from .sweep import parse_values, run_sweep
+    from stickslip_ros.studies.plots import plot_sweep
+    from stickslip_ros.studies.sweep import parse_values, run_sweep
     scenario = _scenario(args.scenario)
     law = args.law or scenario.laws[0]
     names, values = [args.param], [parse_values(args.values)]
@@ -328,14 +328,14 @@ def cmd_sweep(args):
 
 def cmd_info(args):
     """Print mcap_io's summary of a session file."""
-    from . import mcap_io
+    from stickslip_ros.sessions import mcap_io
     print(mcap_io.info(args.session, recover=args.recover))
     return 0
 
 
 def cmd_resim(args):
     """Re-simulate a session from its recorded parameters and inputs; exit 1 if it deviates."""
-    from .resim import resimulate
+    from stickslip_ros.sessions.resim import resimulate
     report = resimulate(args.session, recover=args.recover)
     print(report)
     return 0 if report.ok else 1
@@ -343,7 +343,7 @@ def cmd_resim(args):
 
 def cmd_list(args):
     """List the shipped scenarios."""
-    from .scenarios import list_scenarios
+    from stickslip_ros.studies.scenarios import list_scenarios
     for path in list_scenarios():
         s = _scenario(path)
         cases = f' cases {",".join(c.key for c in s.cases)}' if s.cases[0].key else ''
@@ -428,9 +428,9 @@ def build_parser():
 def main(argv=None):
     """Entry point; returns the exit code (0, or 2 after a one-line error)."""
     args = build_parser().parse_args(argv)
-    from .mcap_io import SessionError
-    from .scenarios import ScenarioError
-    from .sweep import SweepError
+    from stickslip_ros.sessions.mcap_io import SessionError
+    from stickslip_ros.studies.scenarios import ScenarioError
+    from stickslip_ros.studies.sweep import SweepError
     try:
         return args.func(args)
     except (CliError, ScenarioError, SweepError, SessionError) as exc:

@@ -14,7 +14,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 import numpy as np
 
-from .integrator import disturbance_time
+from stickslip_ros.core.integrator import disturbance_time
 
 LABELS = {
     'xi2_dot': r"$\xi_2'$  (velocity of $m$, dimensionless)",

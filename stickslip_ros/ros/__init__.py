@@ -1,0 +1,1 @@
+"""ROS 2 adapters: the ``rig`` node, ``replay`` and the shutdown handling they share."""
