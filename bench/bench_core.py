@@ -37,7 +37,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(HERE), 'test'))
 from oracles.high_precision import MissedSwitch, recompute  # noqa: E402
 from oracles.scenarios import section7  # noqa: E402
 from oracles.scipy_reference import simulate_reference  # noqa: E402
-from stickslip_ros.core.integrator import simulate  # noqa: E402
+from stickslip_ros.core import simulate  # noqa: E402
 
 DT = 0.05
 

@@ -48,8 +48,7 @@ from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
-from stickslip_ros.core.integrator import Impulse, simulate, Stop  # noqa: E402
-from stickslip_ros.core.model import Parameters  # noqa: E402
+from stickslip_ros.core import Impulse, Parameters, simulate, Stop  # noqa: E402
 from stickslip_ros.ros.replay import log_time_order, Player  # noqa: E402
 from stickslip_ros.sessions.batch_session import write_session  # noqa: E402
 from stickslip_ros.sessions.mcap_io import SessionReader  # noqa: E402

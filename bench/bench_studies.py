@@ -32,7 +32,7 @@ sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.join(ROOT, 'test'))
 
 import numpy as np  # noqa: E402
-from stickslip_ros.core.integrator import disturbance_time, Stop  # noqa: E402
+from stickslip_ros.core import Stop  # noqa: E402
 from stickslip_ros.studies.report import run_scenario, simulate_law  # noqa: E402
 from stickslip_ros.studies.scenarios import list_scenarios, load_scenario  # noqa: E402
 from stickslip_ros.studies.sweep import point_setup, run_sweep  # noqa: E402
@@ -50,7 +50,7 @@ def _cli(args, out):
 
 def _scipy_run(params, tau_end, dt, t_out_start, disturbances):
     from oracles.scipy_reference import RefDisturbance, simulate_reference
-    ref = [RefDisturbance('stop', disturbance_time(d, params)) for d in disturbances
+    ref = [RefDisturbance('stop', d.time(params)) for d in disturbances
            if isinstance(d, Stop)]
     return simulate_reference(params, tau_end, dt=dt, t_out_start=t_out_start,
                               disturbances=ref)

@@ -17,8 +17,7 @@ import numpy as np
 from PIL import Image
 import pytest
 
-from stickslip_ros.core.model import Parameters
-from stickslip_ros.core.stability import critical_damping, growth_rate
+from stickslip_ros.core import critical_damping, growth_rate, Parameters
 from stickslip_ros.sessions.mcap_io import load_session, SessionReader
 from stickslip_ros.studies import cli
 from stickslip_ros.studies.scenarios import list_scenarios, load_scenario

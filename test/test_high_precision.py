@@ -14,7 +14,7 @@ from mpmath import mp, mpf
 from oracles import scenarios as sc
 from oracles.high_precision import MissedSwitch, recompute
 import pytest
-from stickslip_ros.core.integrator import simulate
+from stickslip_ros.core import simulate
 
 PI = math.pi
 TOL = 1e-10          # issue 2: switching points to 1e-10 in tau

@@ -6,10 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from stickslip_ros.core.integrator import (HybridIntegrator, Impulse, Perturbation, Setpoint,
-                                           simulate, Stop)
-from stickslip_ros.core.model import Parameters
-from stickslip_ros.core.phase import STICK
+from stickslip_ros.core import (HybridIntegrator, Impulse, Parameters, Perturbation, Setpoint,
+                                simulate, STICK, Stop)
 
 PI = math.pi
 

@@ -19,7 +19,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty, Float64, String
-from stickslip_ros.core.model import Parameters
+from stickslip_ros.core import Parameters
 from stickslip_ros.sessions import mcap_io
 from stickslip_ros.sessions.mcap_io import (info, load_session, message_definition,
                                             offered_qos_yaml, serialize, SessionError,

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from stickslip_ros.core.model import LAWS, Parameters, PhysicalParameters, Scales
+from stickslip_ros.core import LAWS, Parameters, PhysicalParameters, Scales
 
 
 def test_presets_follow_sections_2_and_4():

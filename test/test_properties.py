@@ -18,9 +18,8 @@ import math
 
 from hypothesis import example, given, HealthCheck, settings, strategies as st
 import numpy as np
-from stickslip_ros.core.integrator import (apply_disturbance, Displacement, HybridIntegrator,
-                                           Impulse, SAMPLE_FIELDS, Setpoint, simulate, Stop)
-from stickslip_ros.core.model import Parameters
+from stickslip_ros.core import (Displacement, HybridIntegrator, Impulse, Parameters, SAMPLE_FIELDS,
+                                Setpoint, simulate, Stop)
 
 EXAMPLES = settings(max_examples=60, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow])
@@ -180,8 +179,8 @@ def test_many_small_steps_equal_one_big_step(case, mean_step, seed):
         ev_small += ev
         ev_big += ev2
         if i < len(disturbances):
-            ev_small += apply_disturbance(small, disturbances[i])
-            ev_big += apply_disturbance(big, disturbances[i])
+            ev_small += disturbances[i].apply(small)
+            ev_big += disturbances[i].apply(big)
     assert [e.kind for e in ev_small] == [e.kind for e in ev_big]
     for a, b in zip(ev_small, ev_big):
         assert abs(a.tau - b.tau) <= 1e-9

@@ -17,8 +17,7 @@ from oracles import scenarios as sc
 from oracles.high_precision import recompute
 from oracles.scipy_reference import Groups, simulate_reference
 import pytest
-from stickslip_ros.core.integrator import simulate
-from stickslip_ros.core.model import LAWS, Parameters
+from stickslip_ros.core import LAWS, Parameters, simulate
 
 PI = math.pi
 RTOL, ATOL = 1e-12, 1e-14

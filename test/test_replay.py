@@ -431,8 +431,8 @@ def test_an_unknown_topic_is_refused(session, capsys):
 
 def test_resim_flag_prints_the_report(tmp_path, capsys):
     from stickslip_ros.sessions.batch_session import write_session
-    from stickslip_ros.core.integrator import simulate, Stop
-    from stickslip_ros.core.model import Parameters
+    from stickslip_ros.core import simulate, Stop
+    from stickslip_ros.core import Parameters
     path = tmp_path / 'batch.mcap'
     write_session(path, simulate(Parameters.paper(law='II'), 60.0, dt=0.5,
                                  disturbances=[Stop(tau=20.0)]))

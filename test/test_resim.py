@@ -32,8 +32,7 @@ from rclpy.serialization import deserialize_message
 from std_msgs.msg import Empty, Float64, String
 from std_srvs.srv import SetBool, Trigger
 
-from stickslip_ros.core.integrator import Impulse, simulate, Stop
-from stickslip_ros.core.model import Parameters, Scales
+from stickslip_ros.core import Impulse, Parameters, Scales, simulate, Stop
 from stickslip_ros.sessions.mcap_io import SessionError, SessionReader, SessionWriter
 from stickslip_ros.sessions.resim import main as resim_main, resimulate, TOLERANCE
 

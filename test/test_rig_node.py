@@ -36,8 +36,8 @@ from rig_harness import all_finite
 from std_msgs.msg import Empty, Float64
 from std_srvs.srv import SetBool, Trigger
 
-from stickslip_ros.core.integrator import Displacement, HybridIntegrator, Impulse, simulate, Stop
-from stickslip_ros.core.model import Parameters, Scales
+from stickslip_ros.core import (Displacement, HybridIntegrator, Impulse, Parameters, Scales,
+                                simulate, Stop)
 
 OMEGA0 = 100.0
 PAPER = Parameters.paper(law='II')
@@ -262,6 +262,9 @@ def test_a_model_change_resets_the_state_and_says_so(make_rig):
     assert result.successful, result.reason
     # The one-mass model (Fig. 12) has another state: the rig restarts at tau = 0 with it.
     rig.spin_until(lambda: rig.joints[-1][0] == 0, what='state reset to tau = 0')
+    # Stamps restart at 0: forget the samples of the old model (in order on their topic, so
+    # all of them arrived before this one), or joint_at() could find an old one.
+    rig.joints.clear()
     # ... and says so on ~/events, with the new parameters and the state it restarts from.
     one_mass = PAPER.replace(model='one_mass')
     event = rig.wait_event('model')

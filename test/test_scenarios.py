@@ -11,10 +11,8 @@ import os
 
 import numpy as np
 import pytest
-from stickslip_ros.core.integrator import Event, Snapshot, Stop
-from stickslip_ros.core.model import Parameters
-from stickslip_ros.core.phase import SLIP_FORWARD, STICK
-from stickslip_ros.core.stability import critical_damping, growth_rate, is_stable
+from stickslip_ros.core import (critical_damping, Event, growth_rate, is_stable, Parameters,
+                                SLIP_FORWARD, Snapshot, STICK, Stop)
 from stickslip_ros.studies.report import classify, run_scenario
 from stickslip_ros.studies.scenarios import (evaluate, list_scenarios, load_scenario,
                                              parse_scenario, ScenarioError)
@@ -213,7 +211,7 @@ def test_fig4_stable_laws_stay_sliding_under_the_same_perturbation(results):
     # "stable in the small": the seeded kick that makes law III stick-slip dies out for the
     # other laws (no stick-slip cycle; at most the mass comes to rest with the drive).
     case = load_scenario('fig04_05_undisturbed').cases[0]
-    from stickslip_ros.core.integrator import simulate
+    from stickslip_ros.core import simulate
     for law in ('I', 'II', 'IV'):
         run = simulate(case.parameters(law), case.tau_end, dt=0.0,
                        perturbation=case.perturbation, audit_energy=False)
@@ -302,7 +300,7 @@ def test_fig11_is_the_slow_drive_scaled_so_coulomb_stick_slips_at_low_eta0_too()
     # Fig. 11 (a = -0.01, eta0' = 0.5 pi) is the paper's drive a = -0.001 with eta0' =
     # 0.05 pi, velocities and F + 1 ten times larger, so section 6's "except Coulomb's law"
     # cannot hold at low eta0'.
-    from stickslip_ros.core.integrator import simulate
+    from stickslip_ros.core import simulate
     fig11 = simulate(Parameters.paper(law='I', a=-0.01, v=3 * PI), 300 * PI + 60, dt=0.5,
                      disturbances=[Stop(drive_velocity=0.5 * PI)])
     slow = simulate(Parameters.paper(law='I'), 300 * PI + 60, dt=0.5,

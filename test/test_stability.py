@@ -3,9 +3,8 @@
 import numpy as np
 import pytest
 
-from stickslip_ros.core.model import Parameters
-from stickslip_ros.core.stability import (critical_damping, growth_rate, is_stable,
-                                          natural_frequencies, sliding_eigenvalues)
+from stickslip_ros.core import (critical_damping, growth_rate, is_stable, natural_frequencies,
+                                Parameters, sliding_eigenvalues)
 
 
 def test_lowest_natural_frequency_is_092():
@@ -32,7 +31,7 @@ def test_law_III_turns_stable_near_00277():
 
 def test_boundary_for_larger_slopes():
     # The growth rate is not monotone in D; the boundary must still be the first zero.
-    from stickslip_ros.core.stability import stability_boundary
+    from stickslip_ros.core import stability_boundary
     d_star = np.linspace(0.0, 0.1, 11)
     boundary = stability_boundary(d_star)
     assert np.all(np.diff(boundary) > 0)

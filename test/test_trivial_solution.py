@@ -5,8 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from stickslip_ros.core.integrator import simulate, trivial_solution
-from stickslip_ros.core.model import Parameters
+from stickslip_ros.core import Parameters, simulate, trivial_solution
 
 
 def residual_eq8(p, c, tau):

@@ -18,7 +18,7 @@ import math
 
 import pytest
 
-from stickslip_ros.core.model import Scales
+from stickslip_ros.core import Scales
 from stickslip_ros.rig.units import check_value, check_values, Units
 
 # The default rig: m = 1 kg, k = 1e4 N/m, R_S = 10 N: omega0 = 100 rad/s, X0 = 1 mm.

@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 
+from stickslip_ros.core.disturbances import Perturbation
 from stickslip_ros.core.drive import DriveState
 from stickslip_ros.core.events import first_event, first_event_on_grid, starts_admissible, ZERO_TOL
 from stickslip_ros.core.model import Parameters
@@ -218,61 +219,6 @@ class EnergyAudit:
         scale = max(abs(self.drive_work), abs(self.disturbance_work), abs(self.stored_change),
                     abs(self.damper_dissipation), abs(self.friction_dissipation), 1e-300)
         return abs(self.residual) / scale
-
-
-# Disturbances for ``simulate`` (section 6).
-@dataclass(frozen=True)
-class Stop:
-    """Sudden disturbance xi2' := 0 at tau, or when the mean drive velocity is drive_velocity."""
-
-    tau: float = None
-    drive_velocity: float = None
-
-
-@dataclass(frozen=True)
-class Impulse:
-    """Velocity kick at tau."""
-
-    tau: float
-    d_xi1_dot: float = 0.0
-    d_xi2_dot: float = 0.0
-
-
-@dataclass(frozen=True)
-class Displacement:
-    """Displacement kick at tau."""
-
-    tau: float
-    d_xi1: float = 0.0
-    d_xi2: float = 0.0
-
-
-@dataclass(frozen=True)
-class Setpoint:
-    """New drive velocity setpoint at tau."""
-
-    tau: float
-    velocity: float
-
-
-@dataclass(frozen=True)
-class Perturbation:
-    """
-    Seeded tiny kick of every state component at tau = 0.
-
-    The paper's law III instability (Fig. 4) grows from "unavoidable numerical disturbances";
-    an exact integrator has none, so the seed is made explicit and reproducible.
-    """
-
-    size: float = 1e-6
-    seed: int = 0
-
-    def kicks(self, model):
-        """(d_xi1, d_xi2, d_xi1_dot, d_xi2_dot) drawn from N(0, size**2)."""
-        draw = np.random.default_rng(self.seed).normal(0.0, self.size, 4)
-        if model == 'one_mass':
-            draw[[0, 2]] = 0.0
-        return tuple(float(x) for x in draw)
 
 
 def trivial_solution(params):
@@ -885,30 +831,6 @@ class Run:
         return [e for e in self.events if e.kind == 'stick']
 
 
-def disturbance_time(disturbance, params):
-    """Tau of a disturbance; Stop(drive_velocity=eta0') uses the mean drive v + a tau."""
-    if isinstance(disturbance, Stop) and disturbance.tau is None:
-        if disturbance.drive_velocity is None:
-            raise ValueError('Stop needs tau or drive_velocity')
-        if params.a == 0.0:
-            raise ValueError('Stop(drive_velocity=...) needs a decelerating drive (a < 0)')
-        return (disturbance.drive_velocity - params.v) / params.a
-    return disturbance.tau
-
-
-def apply_disturbance(rig, disturbance):
-    """Apply one disturbance object to a HybridIntegrator now."""
-    if isinstance(disturbance, Stop):
-        return rig.stop_mass()
-    if isinstance(disturbance, Impulse):
-        return rig.kick(disturbance.d_xi1_dot, disturbance.d_xi2_dot)
-    if isinstance(disturbance, Displacement):
-        return rig.displace(disturbance.d_xi1, disturbance.d_xi2)
-    if isinstance(disturbance, Setpoint):
-        return rig.set_setpoint(disturbance.velocity)
-    raise TypeError(f'unknown disturbance {disturbance!r}')
-
-
 def simulate(params, tau_end, dt=0.05, t_out_start=0.0, disturbances=(), perturbation=None,
              audit_energy=True):
     """Batch run: sampled trajectory every ``dt`` from ``t_out_start`` plus the exact events."""
@@ -916,7 +838,7 @@ def simulate(params, tau_end, dt=0.05, t_out_start=0.0, disturbances=(), perturb
     n = int(math.floor((tau_end - t_out_start) / dt + 1e-9)) + 1 if dt else 0
     grid = t_out_start + dt * np.arange(max(n, 0))
     grid = grid[(grid >= 0.0) & (grid <= tau_end)]
-    timed = sorted(((disturbance_time(d, rig.params), d) for d in disturbances),
+    timed = sorted(((d.time(rig.params), d) for d in disturbances),
                    key=lambda item: item[0])
     events, parts = [], []
     pos = 0
@@ -928,7 +850,7 @@ def simulate(params, tau_end, dt=0.05, t_out_start=0.0, disturbances=(), perturb
         events.extend(ev)
         parts.append(smp)
         pos = k
-        events.extend(apply_disturbance(rig, d))
+        events.extend(d.apply(rig))
     ev, smp = rig.advance(tau_end, sample_at=grid[pos:])
     events.extend(ev)
     parts.append(smp)

@@ -54,9 +54,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty, Float64, String
 from std_srvs.srv import SetBool, Trigger
 
-from stickslip_ros.core.integrator import HybridIntegrator, MODE_NAMES, Perturbation
-from stickslip_ros.core.model import (DIRECTIONS, LAW_NAMES, MODELS, Parameters,
-                                      PhysicalParameters, Scales)
+from stickslip_ros.core import (DIRECTIONS, HybridIntegrator, LAW_NAMES, MODE_NAMES, MODELS,
+                                Parameters, Perturbation, PhysicalParameters, Scales)
 from stickslip_ros.rig.pacing import Pacer, TickStats
 from stickslip_ros.rig.topics import FLOAT_TOPICS, JOINT_NAMES, json_safe
 from stickslip_ros.rig.units import check_values, SYSTEMS, Units

@@ -29,9 +29,7 @@ import time
 
 import numpy as np
 
-from stickslip_ros.core.integrator import MODE_NAMES
-from stickslip_ros.core.model import PhysicalParameters, Scales
-from stickslip_ros.core.phase import STICK
+from stickslip_ros.core import MODE_NAMES, PhysicalParameters, Scales, STICK
 from stickslip_ros.rig.topics import FLOAT_TOPICS, JOINT_NAMES, json_safe, NAMESPACE
 from stickslip_ros.rig.units import Units
 from stickslip_ros.sessions.mcap_io import SessionWriter

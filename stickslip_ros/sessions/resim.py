@@ -55,8 +55,7 @@ import sys
 
 import numpy as np
 
-from stickslip_ros.core.integrator import HybridIntegrator, MODE_NAMES, Perturbation
-from stickslip_ros.core.model import Parameters, Scales
+from stickslip_ros.core import HybridIntegrator, MODE_NAMES, Parameters, Perturbation, Scales
 from stickslip_ros.rig.topics import FLOAT_TOPICS
 from stickslip_ros.rig.units import Units
 from stickslip_ros.sessions.mcap_io import SessionError, SessionReader

@@ -142,8 +142,8 @@ def _eta0_scan(progress):
 
 
 def _stability_summary():
-    from stickslip_ros.core.model import Parameters
-    from stickslip_ros.core.stability import critical_damping, growth_rate, natural_frequencies
+    from stickslip_ros.core import Parameters
+    from stickslip_ros.core import critical_damping, growth_rate, natural_frequencies
     w = natural_frequencies(Parameters())
     d = critical_damping(0.02)
     rates = ', '.join(f'{law}: {growth_rate(Parameters.paper(law=law)):+.5f}'
@@ -222,8 +222,8 @@ _D_BRACKET = 0.4
 def _upper_boundary(D_star):
     """Large D where law III's trivial solution turns unstable again (nan if none < 1e6)."""
     from scipy.optimize import brentq
-    from stickslip_ros.core.model import Parameters
-    from stickslip_ros.core.stability import growth_rate
+    from stickslip_ros.core import Parameters
+    from stickslip_ros.core import growth_rate
     base = Parameters().replace(law='custom', rho=1.0, D_star=float(D_star))
 
     def rate(D):
@@ -238,9 +238,9 @@ def _upper_boundary(D_star):
 
 def cmd_stability(args):
     """Eigenvalues, natural frequencies, growth rates and the D(D*) boundary."""
-    from stickslip_ros.core.model import Parameters
-    from stickslip_ros.core.stability import (critical_damping, growth_rate,
-                                              natural_frequencies, sliding_eigenvalues)
+    from stickslip_ros.core import Parameters
+    from stickslip_ros.core import (critical_damping, growth_rate, natural_frequencies,
+                                    sliding_eigenvalues)
     from stickslip_ros.studies.plots import plot_stability
     out = args.out or os.path.join('out', 'stability')
     os.makedirs(out, exist_ok=True)

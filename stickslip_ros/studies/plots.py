@@ -14,7 +14,6 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 import numpy as np
 
-from stickslip_ros.core.integrator import disturbance_time
 
 LABELS = {
     'xi2_dot': r"$\xi_2'$  (velocity of $m$, dimensionless)",
@@ -68,7 +67,7 @@ def plot_quantity(result, quantity, path, dpi=110, runs=None):
         if lo <= tau_stop <= hi:
             ax.axvline(tau_stop, color='tab:blue', ls='--', lw=0.8)
         for d in r.case.disturbances():
-            tau_d = disturbance_time(d, r.params)
+            tau_d = d.time(r.params)
             if lo <= tau_d <= hi:
                 ax.axvline(tau_d, color='tab:red', ls=':', lw=1.0)
         if quantity == 'contact_force':

@@ -32,8 +32,7 @@ import math
 
 import numpy as np
 
-from stickslip_ros.core.integrator import MODE_NAMES, SAMPLE_FIELDS, simulate
-from stickslip_ros.core.phase import STICK
+from stickslip_ros.core import MODE_NAMES, SAMPLE_FIELDS, simulate, STICK
 from stickslip_ros.rig.topics import json_safe
 
 # Rules of the report, quoted in report.md.

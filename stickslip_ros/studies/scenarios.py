@@ -34,8 +34,7 @@ import math
 import os
 import re
 
-from stickslip_ros.core.integrator import Displacement, Impulse, Perturbation, Stop
-from stickslip_ros.core.model import LAW_NAMES, Parameters
+from stickslip_ros.core import Displacement, Impulse, LAW_NAMES, Parameters, Perturbation, Stop
 import yaml
 
 OUTCOMES = ('sliding', 'stick_slip')
@@ -446,9 +445,8 @@ def _case(key, spec, study, rig, laws, path):
         raise ScenarioError(f'{where}.dt: must lie in (0, 10], got {dt}')
     disturbance = _disturbance(merged.get('disturbance'), f'{where}.disturbance', stop)
     if disturbance is not None:
-        from stickslip_ros.core.integrator import disturbance_time
         try:
-            tau_d = disturbance_time(disturbance, base)
+            tau_d = disturbance.time(base)
         except ValueError as exc:
             raise ScenarioError(f'{where}.disturbance: {exc}') from None
         if not 0.0 <= tau_d <= tau_end:

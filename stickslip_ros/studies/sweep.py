@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from stickslip_ros.core.integrator import Stop
+from stickslip_ros.core import Stop
 from stickslip_ros.studies.report import classify
 from stickslip_ros.studies.scenarios import evaluate
 
@@ -99,11 +99,11 @@ def point_setup(case, law, assignment):
 
 def evaluate_point(case, law, terminal_fraction, assignment):
     """Stick statistics of one grid point as a tuple, or None when the point is invalid."""
-    from stickslip_ros.core.integrator import disturbance_time, simulate
+    from stickslip_ros.core import simulate
     try:
         params, disturbances = point_setup(case, law, assignment)
         for d in disturbances:
-            tau_d = disturbance_time(d, params)
+            tau_d = d.time(params)
             if not 0.0 <= tau_d <= case.tau_end:
                 return None
     except ValueError:

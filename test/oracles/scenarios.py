@@ -8,8 +8,7 @@ references' terms, so both sides simulate exactly the same thing.
 from dataclasses import dataclass
 import math
 
-from stickslip_ros.core.integrator import Displacement, Impulse, Stop
-from stickslip_ros.core.model import Parameters
+from stickslip_ros.core import Displacement, Impulse, Parameters, Stop
 
 from .scipy_reference import RefDisturbance
 
