@@ -25,8 +25,9 @@ from geometry_msgs.msg import WrenchStamped  # noqa: E402
 import numpy as np  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64, String  # noqa: E402
-from stickslip_ros.sessions.mcap_io import (  # noqa: E402
-    _rclpy_serialize, load_session, serialize, SessionReader, SessionWriter)
+from stickslip_ros.sessions import (  # noqa: E402
+    load_session, serialize, SessionReader, SessionWriter)
+from stickslip_ros.sessions.mcap_io import _rclpy_serialize  # noqa: E402
 from stickslip_ros.sessions.recorder import Recorder  # noqa: E402
 
 SCALARS = ('/rig/drive_velocity', '/rig/drive_position', '/rig/mass_velocity',
@@ -60,7 +61,7 @@ def bench_serialize(n=20000):
     print('\n== CDR serialization (per message, us) ==')
     sample = tick_messages(12345)
     from mcap_ros2._dynamic import serialize_dynamic
-    from stickslip_ros.sessions.mcap_io import message_definition, type_name
+    from stickslip_ros.sessions import message_definition, type_name
     for topic, msg in (sample[0], sample[7], sample[8], sample[9]):
         name = type_name(msg)
         enc = serialize_dynamic(name, message_definition(name))[name]

@@ -50,8 +50,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 from stickslip_ros.core import Impulse, Parameters, simulate, Stop  # noqa: E402
 from stickslip_ros.ros.replay import log_time_order, Player  # noqa: E402
+from stickslip_ros.sessions import SessionReader  # noqa: E402
 from stickslip_ros.sessions.batch_session import write_session  # noqa: E402
-from stickslip_ros.sessions.mcap_io import SessionReader  # noqa: E402
 from stickslip_ros.sessions.resim import resimulate  # noqa: E402
 
 OMEGA0 = 100.0      # the node's default scales: tau 0.1 per 1 ms tick

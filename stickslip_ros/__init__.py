@@ -28,8 +28,8 @@ _PUBLIC = {
     'Displacement': 'stickslip_ros.core',
     'Setpoint': 'stickslip_ros.core',
     'Perturbation': 'stickslip_ros.core',
-    'load_session': 'stickslip_ros.sessions.mcap_io',
-    'info': 'stickslip_ros.sessions.mcap_io',
+    'load_session': 'stickslip_ros.sessions',
+    'info': 'stickslip_ros.sessions',
 }
 
 __all__ = sorted(_PUBLIC)

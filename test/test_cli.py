@@ -18,7 +18,7 @@ from PIL import Image
 import pytest
 
 from stickslip_ros.core import critical_damping, growth_rate, Parameters
-from stickslip_ros.sessions.mcap_io import load_session, SessionReader
+from stickslip_ros.sessions import load_session, SessionReader
 from stickslip_ros.studies import cli
 from stickslip_ros.studies.scenarios import list_scenarios, load_scenario
 
@@ -227,7 +227,7 @@ def test_resim_of_a_batch_session_reproduces_it(fig7, capsys, tmp_path):
     assert run_cli('resim', str(session)) == 0
     assert 'xi2_dot' in capsys.readouterr().out
     # a copy whose recorded law differs cannot reproduce the trajectory
-    from stickslip_ros.sessions.mcap_io import SessionReader, SessionWriter
+    from stickslip_ros.sessions import SessionReader, SessionWriter
     tampered = tmp_path / 'tampered.mcap'
     with SessionReader(str(session)) as reader, SessionWriter(str(tampered)) as writer:
         for name, data in reader.metadata.items():

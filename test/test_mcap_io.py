@@ -20,10 +20,9 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty, Float64, String
 from stickslip_ros.core import Parameters
-from stickslip_ros.sessions import mcap_io
-from stickslip_ros.sessions.mcap_io import (info, load_session, message_definition,
-                                            offered_qos_yaml, serialize, SessionError,
-                                            SessionReader, SessionWarning, SessionWriter)
+from stickslip_ros.sessions import (info, load_session, mcap_io, message_definition,
+                                    offered_qos_yaml, serialize, SessionError, SessionReader,
+                                    SessionWarning, SessionWriter)
 import yaml
 
 T0 = 1_765_000_000_000_000_000      # a wall-clock epoch in ns

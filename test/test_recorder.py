@@ -15,9 +15,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
-from stickslip_ros.sessions import mcap_io
-from stickslip_ros.sessions.mcap_io import (load_session, SessionError, SessionReader,
-                                            SessionWarning)
+from stickslip_ros.sessions import (load_session, mcap_io, SessionError, SessionReader,
+                                    SessionWarning)
 from stickslip_ros.sessions.recorder import Recorder
 import yaml
 

@@ -33,7 +33,7 @@ from std_msgs.msg import Empty, Float64, String
 from std_srvs.srv import SetBool, Trigger
 
 from stickslip_ros.core import Impulse, Parameters, Scales, simulate, Stop
-from stickslip_ros.sessions.mcap_io import SessionError, SessionReader, SessionWriter
+from stickslip_ros.sessions import SessionError, SessionReader, SessionWriter
 from stickslip_ros.sessions.resim import main as resim_main, resimulate, TOLERANCE
 
 SCALES = Scales(1.0, 1e4, 10.0)       # the node's defaults: omega0 = 100 rad/s, X0 = 1 mm
@@ -291,7 +291,7 @@ def test_a_perturbation_changed_during_the_session_is_resimulated(make_rig, tmp_
 
 def test_a_batch_session_is_read_by_the_same_tools(tmp_path):
     from stickslip_ros.sessions.batch_session import write_session
-    from stickslip_ros.sessions.mcap_io import info, load_session
+    from stickslip_ros.sessions import info, load_session
     params = Parameters.paper(law='II')
     run = simulate(params, 120.0, dt=0.1, disturbances=[
         Stop(tau=37.3), Impulse(tau=80.125, d_xi1_dot=0.0, d_xi2_dot=0.3)])

@@ -361,7 +361,7 @@ def test_free_running_rig_publishes_diagnostics_and_increasing_stamps(make_rig):
 
 @pytest.mark.parametrize('signal_number', [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_finalizes_the_recording(tmp_path, signal_number):
-    from stickslip_ros.sessions.mcap_io import SessionReader
+    from stickslip_ros.sessions import SessionReader
     path = tmp_path / 'signalled.mcap'
     proc = subprocess.Popen(
         [sys.executable, '-m', 'stickslip_ros.ros.rig_node', '--ros-args',
@@ -427,7 +427,7 @@ def test_a_second_signal_insists():
 
 
 def test_record_service_writes_a_session(make_rig, tmp_path):
-    from stickslip_ros.sessions.mcap_io import SessionReader
+    from stickslip_ros.sessions import SessionReader
     path = tmp_path / 'session.mcap'
     rig = make_rig(record_path=str(path))
     response = rig.call(rig.srv_record, SetBool.Request(data=True))

@@ -6,14 +6,13 @@ layers (rig, sessions, ros, studies) import the core through the names exported 
 the modules behind them can be rearranged without touching those layers.
 """
 
-from stickslip_ros.core.disturbances import (Displacement, Disturbance, from_info, Impulse,
-                                             kinds, ParameterChange, Perturbation, Setpoint,
-                                             Stop)
-from stickslip_ros.core.integrator import (EnergyAudit, Event, HybridIntegrator, MODE_NAMES,
-                                           Run, SAMPLE_FIELDS, Samples, simulate, Snapshot,
+from stickslip_ros.core.disturbances import (Displacement, Disturbance, from_info, Impulse, kinds,
+                                             ParameterChange, Perturbation, Setpoint, Stop)
+from stickslip_ros.core.integrator import (EnergyAudit, Event, HybridIntegrator, MODE_NAMES, Run,
+                                           SAMPLE_FIELDS, Samples, simulate, Snapshot,
                                            trivial_solution)
-from stickslip_ros.core.model import (DIRECTIONS, FrictionLaw, LAW_NAMES, LAWS, MODELS,
-                                      Parameters, PhysicalParameters, Scales)
+from stickslip_ros.core.model import (DIRECTIONS, FrictionLaw, LAW_NAMES, LAWS, MODELS, Parameters,
+                                      PhysicalParameters, Scales)
 from stickslip_ros.core.phase import SLIP_BACKWARD, SLIP_FORWARD, STICK
 from stickslip_ros.core.stability import (critical_damping, growth_rate, is_stable,
                                           natural_frequencies, sliding_eigenvalues,

@@ -46,8 +46,7 @@ from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
 from stickslip_ros.ros import shutdown
-from stickslip_ros.sessions.mcap_io import (message_class, parse_offered_qos, SessionError,
-                                            SessionReader)
+from stickslip_ros.sessions import message_class, parse_offered_qos, SessionError, SessionReader
 
 NS = 1_000_000_000
 REORDER_WINDOW_NS = NS      # how far out of log_time order a recorded message may come

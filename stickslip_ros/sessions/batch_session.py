@@ -32,7 +32,7 @@ import numpy as np
 from stickslip_ros.core import MODE_NAMES, PhysicalParameters, Scales, STICK
 from stickslip_ros.rig.topics import FLOAT_TOPICS, JOINT_NAMES, json_safe, NAMESPACE
 from stickslip_ros.rig.units import Units
-from stickslip_ros.sessions.mcap_io import SessionWriter
+from stickslip_ros.sessions import SessionWriter
 
 DEFAULT_SCALES = Scales(m=1.0, k=1e4, R_S=10.0)
 

@@ -18,7 +18,7 @@ import os
 import threading
 import time
 
-from stickslip_ros.sessions.mcap_io import DEFAULT_CHUNK_SIZE, serialize, SessionWriter
+from stickslip_ros.sessions import DEFAULT_CHUNK_SIZE, serialize, SessionWriter
 
 _SLICE_S = 0.0003
 

@@ -58,7 +58,7 @@ import numpy as np
 from stickslip_ros.core import HybridIntegrator, MODE_NAMES, Parameters, Perturbation, Scales
 from stickslip_ros.rig.topics import FLOAT_TOPICS
 from stickslip_ros.rig.units import Units
-from stickslip_ros.sessions.mcap_io import SessionError, SessionReader
+from stickslip_ros.sessions import SessionError, SessionReader
 
 TOLERANCE = 1e-9
 UNIT_NAMES = {'position': 'X0', 'velocity': 'X0*omega0', 'force': 'R_S'}

@@ -428,7 +428,7 @@ def build_parser():
 def main(argv=None):
     """Entry point; returns the exit code (0, or 2 after a one-line error)."""
     args = build_parser().parse_args(argv)
-    from stickslip_ros.sessions.mcap_io import SessionError
+    from stickslip_ros.sessions import SessionError
     from stickslip_ros.studies.scenarios import ScenarioError
     from stickslip_ros.studies.sweep import SweepError
     try:
