@@ -40,6 +40,8 @@ from std_srvs.srv import SetBool, Trigger
 from stickslip_ros.ros.rig_node import RigNode
 
 QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+# The state streams are best effort (the rig's publishers); a reliable reader would not match.
+STATE_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
 TIMEOUT = 15.0
 FLOATS = ('xi1', 'xi2', 'xi1_dot', 'xi2_dot', 'contact_force', 'drive', 'drive_velocity')
 
@@ -72,18 +74,19 @@ class Harness:
         self.wrench = []
         self.diagnostics = []   # dict of key -> value
         c = self.client
-        c.create_subscription(JointState, '/rig/joint_states', self._on_joints, QOS)
+        c.create_subscription(JointState, '/rig/joint_states', self._on_joints, STATE_QOS)
         for name in FLOATS:
             c.create_subscription(Float64, '/rig/' + name,
-                                  lambda m, n=name: self.floats[n].append(m.data), QOS)
+                                  lambda m, n=name: self.floats[n].append(m.data), STATE_QOS)
         c.create_subscription(String, '/rig/events',
                               lambda m: self.events.append(json.loads(m.data)), QOS)
-        c.create_subscription(String, '/rig/phase', lambda m: self.phases.append(m.data), QOS)
+        c.create_subscription(String, '/rig/phase', lambda m: self.phases.append(m.data),
+                              STATE_QOS)
         c.create_subscription(Clock, '/clock',
-                              lambda m: self.clock.append(stamp_ns(m.clock)), QOS)
+                              lambda m: self.clock.append(stamp_ns(m.clock)), STATE_QOS)
         c.create_subscription(WrenchStamped, '/rig/contact_wrench',
                               lambda m: self.wrench.append((stamp_ns(m.header.stamp),
-                                                            m.wrench.force.x)), QOS)
+                                                            m.wrench.force.x)), STATE_QOS)
         c.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, QOS)
         self.pub_setpoint = c.create_publisher(Float64, '/rig/drive_setpoint', QOS)
         self.pub_stop = c.create_publisher(Empty, '/rig/disturbance/stop', QOS)

@@ -229,14 +229,16 @@ def test_resim_of_a_batch_session_reproduces_it(fig7, capsys, tmp_path):
     # a copy whose recorded law differs cannot reproduce the trajectory
     from stickslip_ros.sessions import SessionReader, SessionWriter
     tampered = tmp_path / 'tampered.mcap'
-    with SessionReader(str(session)) as reader, SessionWriter(str(tampered)) as writer:
-        for name, data in reader.metadata.items():
-            if name == 'stickslip_ros/parameters':
-                data = dict(data, D='0.02')
-            writer.add_metadata(name, data)
+    with SessionReader(str(session)) as reader:
+        metadata = {k: v for k, v in reader.session.items()
+                    if k not in ('format_version', 'package_version', 'start_time')}
+        metadata['parameters'] = dict(reader.parameters, D=0.02)
+        writer = SessionWriter(str(tampered), metadata)
+        for c in reader.channels:
+            writer.add_channel(c.topic, c.schema_name, c.metadata['offered_qos_profiles'])
         for m in reader.messages(raw=True):
-            writer.write_serialized(m.topic, m.message, m.log_time, m.publish_time,
-                                    msg_type=m.schema_name)
+            writer.write_serialized(m.topic, m.message, m.log_time, m.publish_time)
+        writer.close()
     assert run_cli('resim', str(tampered)) == 1
 
 

@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Absolute-deadline pacing and tick statistics (stickslip_ros.rig.pacing), no ROS."""
+"""Absolute-deadline pacing, the tick grid and tick statistics (stickslip_ros.rig), no ROS."""
 
 import math
 import random
@@ -20,73 +20,88 @@ import random
 import pytest
 
 from stickslip_ros.rig.pacing import Pacer, TickStats
+from stickslip_ros.rig.ticks import tick_dtau, TickGrid
 
 MS = 1_000_000
 
 
 def test_deadlines_and_tau_come_from_the_anchor_not_accumulated():
-    # 1 kHz, omega0 = 100 rad/s: 0.1 tau per tick.  After a million jittery
-    # ticks the target is still exactly index * 0.1 (no summed rounding).
-    pacer = Pacer(tick_rate=1000.0, tau_rate=100.0, start_ns=5 * MS)
+    # 1 kHz, omega0 = 100 rad/s: 0.1 tau per tick.  After 100 000 jittery ticks the
+    # deadline and the tau are still exactly index * period and index * 0.1.
+    pacer = Pacer(tick_rate=1000.0, start_ns=5 * MS)
+    grid = TickGrid(0.0, tick_dtau(100.0, 1.0, 1000.0))
     rng = random.Random(1)
+    index = 0
     for _ in range(100_000):
         now = pacer.next_deadline_ns + rng.randrange(0, 900_000)  # up to 0.9 ms late
         tick = pacer.catch_up(now)
-        assert tick.missed == 0
-    assert pacer.index == 100_000
-    assert tick.tau == pytest.approx(100_000 * 0.1, rel=1e-15, abs=0)
+        assert tick.missed == 0 and tick.steps == 1
+        index += tick.steps
+    assert pacer.index == index == 100_000
+    assert grid.tau(index) == pytest.approx(100_000 * 0.1, rel=1e-15, abs=0)
+    summed = 0.0
+    for _ in range(index):
+        summed += grid.dtau
+    assert abs(summed - 10_000.0) > abs(grid.tau(index) - 10_000.0)   # summing drifts
     assert pacer.deadline_ns(100_000) == 5 * MS + 100_000 * MS
 
 
 def test_simulated_time_stays_within_one_tick_of_wall_time():
-    pacer = Pacer(tick_rate=500.0, tau_rate=100.0, start_ns=0)
+    pacer = Pacer(tick_rate=500.0, start_ns=0)
+    grid = TickGrid(0.0, tick_dtau(100.0, 1.0, 500.0))
     rng = random.Random(2)
-    now = 0
+    now = index = 0
     for _ in range(20_000):
         now = max(now, pacer.next_deadline_ns) + rng.choice([0, 10_000, 1_500_000, 7 * MS])
-        tick = pacer.catch_up(now)
+        index += pacer.catch_up(now).steps
         wall_tau = now * 100.0 / 1e9
-        assert 0.0 <= wall_tau - tick.tau < pacer.tau_per_tick + 1e-9
+        assert -1e-9 <= wall_tau - grid.tau(index) < grid.dtau + 1e-9
 
 
 def test_a_late_tick_is_caught_up_and_the_skipped_deadlines_counted():
-    pacer = Pacer(tick_rate=1000.0, tau_rate=100.0, start_ns=0)
+    pacer = Pacer(tick_rate=1000.0, start_ns=0)
     pacer.catch_up(1 * MS)
     tick = pacer.catch_up(4 * MS + 300_000)   # deadlines 2, 3, 4 ms have passed
     assert tick.index == 4
-    assert tick.missed == 2
+    assert tick.missed == 2 and tick.steps == 3
     assert tick.lateness_ns == 2 * MS + 300_000
-    assert tick.tau == pytest.approx(0.4)
     assert pacer.next_deadline_ns == 5 * MS
 
 
 def test_an_early_wake_up_still_takes_exactly_the_next_tick():
-    pacer = Pacer(tick_rate=1000.0, tau_rate=100.0, start_ns=0)
+    pacer = Pacer(tick_rate=1000.0, start_ns=0)
     tick = pacer.catch_up(500_000)
     assert (tick.index, tick.missed) == (1, 0)
     assert tick.lateness_ns < 0
 
 
-def test_rebase_continues_from_the_given_tau_without_a_jump():
-    pacer = Pacer(tick_rate=1000.0, tau_rate=100.0, start_ns=0)
+def test_retime_keeps_the_phase_of_the_wall_clock_grid():
+    pacer = Pacer(tick_rate=1000.0, start_ns=0)
     for k in range(1, 11):
         pacer.catch_up(k * MS)
-    pacer.rebase(0.25)                # e.g. paused at tau = 0.25
-    assert pacer.next_deadline_ns == 11 * MS
-    tick = pacer.catch_up(11 * MS)
-    assert tick.tau == pytest.approx(0.35)
-    pacer.rebase(tick.tau, tick_rate=100.0, tau_rate=50.0)
-    assert pacer.next_deadline_ns == 21 * MS
-    tick = pacer.catch_up(21 * MS)
-    assert tick.tau == pytest.approx(0.85)
+    pacer.retime(100.0)                # 10 ms per tick from the current tick on
+    assert pacer.next_deadline_ns == 20 * MS
+    assert pacer.catch_up(20 * MS).index == 1
+    assert pacer.next_deadline_ns == 30 * MS
+
+
+def test_the_grid_starts_again_at_its_anchor():
+    grid = TickGrid(anchor=12.5, dtau=0.25)
+    assert grid.tau(0) == 12.5 and grid.tau(3) == 13.25
+    assert grid.nearest_index(13.26) == 3 and grid.nearest_index(1.0) == 0
 
 
 @pytest.mark.parametrize('bad', [0.0, -1.0, math.nan, math.inf, 'fast', True])
 def test_rates_must_be_finite_positive_numbers(bad):
     with pytest.raises(ValueError):
-        Pacer(tick_rate=bad, tau_rate=1.0, start_ns=0)
+        Pacer(tick_rate=bad, start_ns=0)
     with pytest.raises(ValueError):
-        Pacer(tick_rate=1.0, tau_rate=1.0, start_ns=0).rebase(0.0, tau_rate=bad)
+        Pacer(tick_rate=1.0, start_ns=0).retime(bad)
+    with pytest.raises(ValueError):
+        tick_dtau(100.0, bad, 1000.0)
+    if not isinstance(bad, (str, bool)):
+        with pytest.raises(ValueError):
+            TickGrid(0.0, bad)
 
 
 def test_tick_stats_rate_percentiles_lateness_and_overruns():

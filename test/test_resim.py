@@ -17,9 +17,10 @@ Re-simulation of recorded sessions (stickslip_ros.sessions.resim).
 
 Live sessions come from the rig node run in-process (test/rig_harness.py) with recording on,
 in lockstep and free-running, with disturbances, a setpoint change, a parameter change, a
-reset, and changes of tick rate, real-time factor and model; they must re-simulate within 1e-9
-(dimensionless).  Tampered copies of a session (a
-wrong parameter, an input left out) must not, so the comparison is not vacuous.
+reset, and changes of tick rate, real-time factor and model; they must re-simulate through the
+rig controller to 1e-12 (dimensionless), every recorded topic message by message.  Tampered
+copies of a session (a wrong parameter, an input left out) must not, so the comparison is not
+vacuous.
 """
 
 import json
@@ -69,7 +70,7 @@ def finish(rig):
     rig.destroy()
 
 
-def test_a_lockstep_session_resimulates_within_1e9(make_rig, tmp_path):
+def test_a_lockstep_session_resimulates_within_1e12(make_rig, tmp_path):
     path = tmp_path / 'lockstep.mcap'
     finish(lockstep_session(make_rig, path))
     report = resimulate(path)
@@ -81,8 +82,15 @@ def test_a_lockstep_session_resimulates_within_1e9(make_rig, tmp_path):
     assert report.actions.pop('parameters') in (1, 2)
     assert report.actions == {'impulse': 1, 'setpoint': 1, 'stop': 1, 'displacement': 1,
                               'reset': 1}
-    assert set(report.deviations) == {f'/rig/{n}' for n in (
-        'xi1', 'xi2', 'xi1_dot', 'xi2_dot', 'contact_force', 'drive', 'drive_velocity')}
+    # Every published topic is compared, every value of it, at every tick.
+    floats = {f'/rig/{n}' for n in ('xi1', 'xi2', 'xi1_dot', 'xi2_dot', 'contact_force',
+                                    'drive', 'drive_velocity')}
+    assert floats | {'/rig/joint_states', '/rig/contact_wrench', '/rig/phase',
+                     '/clock'} == set(report.topics)
+    assert all(c.compared == report.samples and not c.missing and not c.extra
+               for c in report.topics.values())
+    assert floats | {'/rig/joint_states x2 velocity', '/rig/contact_wrench force.x',
+                     '/clock'} <= set(report.deviations)
     assert all(d.count == report.samples for d in report.deviations.values())
     assert report.max_deviation <= TOLERANCE
     assert report.events.ok_kinds and report.events.matched == report.events.recorded > 6
@@ -90,7 +98,7 @@ def test_a_lockstep_session_resimulates_within_1e9(make_rig, tmp_path):
     assert 'OK' in str(report) and '/rig/contact_force' in str(report)
 
 
-def test_a_free_running_session_resimulates_within_1e9(make_rig, tmp_path):
+def test_a_free_running_session_resimulates_within_1e12(make_rig, tmp_path):
     path = tmp_path / 'free.mcap'
     rig = make_rig(units='si', start_paused=False, tick_rate=200.0, record=True,
                    record_path=str(path))
@@ -139,11 +147,12 @@ def test_a_rate_change_is_compared_on_the_new_tick_grid(make_rig, tmp_path):
     assert report.samples > 14 and report.samples_on_grid == report.samples
     assert report.inputs_matched == report.inputs_recorded == 1
     assert sum(e['kind'] == 'timing' for e in report_events(path)) == 2
-    # Without the events the new grids are not in the file: only the stamp windows are left.
+    # Without the events the new grids are not in the file: the ticks after the first change
+    # lie off the grid the re-simulation knows, and it says so.
     no_timing = tmp_path / 'no_timing.mcap'
     copy_session(path, no_timing, keep=not_kind('timing'))
     report = resimulate(no_timing)
-    assert report.ok, str(report)
+    assert not report.ok
     assert 0 < report.samples_on_grid < report.samples
 
 
@@ -301,8 +310,8 @@ def test_a_batch_session_is_read_by_the_same_tools(tmp_path):
     assert report.ok, str(report)
     assert report.samples == len(run.samples.tau)
     assert report.actions == {'stop': 1, 'impulse': 1}
-    # No tick grid in a batch file: compared within each stamp's 1 ns window.
-    assert report.samples_on_grid == 0
+    # The batch file carries its sample grid: every sample is compared at its exact tau.
+    assert report.samples_on_grid == report.samples
     assert report.events.recorded == len(run.events)
     session = load_session(path)
     np.testing.assert_allclose(session['/rig/xi2'].fields['data'] / SCALES.X0,

@@ -452,29 +452,34 @@ def test_record_service_writes_a_session(make_rig, tmp_path):
     assert stops[0].publish_time == ns(stick['tau'])
 
 
-def test_an_unwritable_record_path_is_reported_and_the_rig_keeps_running(make_rig, tmp_path):
+def test_an_unwritable_record_path_is_refused_and_the_rig_keeps_running(make_rig, tmp_path):
     blocker = tmp_path / 'not_a_directory'
     blocker.write_text('')
     rig = make_rig(record_path=str(blocker / 'session.mcap'))
     response = rig.call(rig.srv_record, SetBool.Request(data=True))
     assert not response.success
-    assert 'session.mcap' in response.message
-    rig.spin_until(lambda: rig.diagnostics_after()['recorder_state'] == 'error',
-                   what='recorder error in /diagnostics')
+    assert 'session.mcap' in response.message and 'not_a_directory' in response.message
+    # `record` says what the recorder does: it is not recording.
+    assert rig.get_parameters('record') == {'record': False}
+    assert rig.diagnostics_after()['recorder_state'] == 'off'
     assert rig.step(2) == pytest.approx(4.0)
 
 
 def test_qos_can_be_overridden_by_parameters(make_rig):
     from rclpy.qos import ReliabilityPolicy
-    rig = make_rig(**{'qos_overrides./rig/xi2_dot.publisher.reliability': 'best_effort',
+    from stickslip_ros.rig import messages
+    rig = make_rig(**{'qos_overrides./rig/xi2_dot.publisher.reliability': 'reliable',
                       'qos_overrides./rig/joint_states.publisher.depth': 3})
     # Reliability as the graph sees it; the depth (not on the graph) as the publisher has it.
     xi2_dot, = rig.client.get_publishers_info_by_topic('/rig/xi2_dot')
+    xi1_dot, = rig.client.get_publishers_info_by_topic('/rig/xi1_dot')
     events, = rig.client.get_publishers_info_by_topic('/rig/events')
-    assert xi2_dot.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
-    assert events.qos_profile.reliability == ReliabilityPolicy.RELIABLE   # the default
-    assert rig.rig._joint_pub.qos_profile.depth == 3
-    assert rig.rig._events_pub.qos_profile.depth == 10
+    assert xi2_dot.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+    # The defaults: state streams best effort, events reliable.
+    assert xi1_dot.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+    assert events.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+    assert rig.rig._pubs[messages.JOINT_STATES].qos_profile.depth == 3
+    assert rig.rig._pubs[messages.EVENTS_TOPIC].qos_profile.depth == 1000
 
 
 def test_the_record_flag_of_the_run_command():

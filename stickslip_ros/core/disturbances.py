@@ -69,7 +69,7 @@ def from_info(info: dict, tau: Optional[float] = None) -> Disturbance:
     cls = _KINDS.get(kind)
     if cls is None:
         raise ValueError(f'unknown disturbance type {kind!r}')
-    names = [f.name for f in fields(cls) if f.name != 'tau']
+    names = list(cls().info())      # exactly what such an event carries
     missing = [n for n in names if n not in info]
     if missing:
         raise ValueError(f'{kind} disturbance without {", ".join(missing)}')

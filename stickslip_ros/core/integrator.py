@@ -824,6 +824,7 @@ class Run:
     energy: EnergyAudit
     disturbances: tuple = ()
     perturbation: Perturbation = None
+    sample_grid: tuple = None     # (t0, dt): the samples lie on t0 + k dt, k = 0, 1, ...
 
     @property
     def stick_events(self):
@@ -855,4 +856,5 @@ def simulate(params, tau_end, dt=0.05, t_out_start=0.0, disturbances=(), perturb
     events.extend(ev)
     parts.append(smp)
     return Run(params=rig.params, samples=Samples.concatenate(parts), events=events,
-               energy=rig.energy, disturbances=tuple(disturbances), perturbation=perturbation)
+               energy=rig.energy, disturbances=tuple(disturbances), perturbation=perturbation,
+               sample_grid=(t_out_start, dt))

@@ -15,14 +15,12 @@
 """
 Real-time pacing of the rig: absolute tick deadlines and tick statistics.
 
-No ROS in here.  The rig node asks a :class:`Pacer` which tick is due on a
-steady clock (``time.monotonic_ns``) and which dimensionless time tau that
-tick must reach.  Deadlines and tau targets are computed from one anchor,
-never accumulated, so the simulated time cannot drift from wall time times
-the time scale: tick ``k`` is due at ``t0 + k / tick_rate`` and targets
-``tau0 + k * tau_rate / tick_rate``.  A tick that wakes up late jumps straight
-to the latest due index (it is caught up) and the skipped deadlines are
-counted as overruns.
+No ROS in here.  A :class:`Pacer` says which tick is due on a steady clock
+(``time.monotonic_ns``): tick ``k`` is due at ``t0 + k / tick_rate``, computed from the
+anchor, never accumulated.  A tick that wakes up late jumps straight to the latest due
+index (it is caught up, its tau advancing by as many grid steps) and the skipped deadlines
+are counted as overruns.  Which tau a tick reaches is the tick grid's business
+(:mod:`stickslip_ros.rig.ticks`); the pacer only keeps wall time.
 """
 
 import bisect
@@ -36,43 +34,29 @@ class Tick:
     """One tick as the pacer schedules it."""
 
     index: int          # ticks since the anchor
-    tau: float          # dimensionless time this tick must reach
     deadline_ns: int    # steady-clock time at which the first due tick was due
     lateness_ns: int    # how long after that deadline the tick started
     missed: int         # deadlines skipped to catch up (overruns)
 
+    @property
+    def steps(self) -> int:
+        """Return the grid steps this tick advances: itself and the ticks it caught up."""
+        return self.missed + 1
+
 
 class Pacer:
-    """
-    Absolute-deadline schedule of ticks and their tau targets.
+    """Absolute-deadline schedule of ticks at ``tick_rate`` per second of the steady clock."""
 
-    ``tau_rate`` is the number of dimensionless time units per wall second,
-    omega0 * real_time_factor.
-    """
-
-    def __init__(self, tick_rate, tau_rate, start_ns, tau=0.0):
+    def __init__(self, tick_rate, start_ns):
         check_rate('tick_rate', tick_rate)
-        check_rate('tau_rate', tau_rate)
         self._tick_rate = float(tick_rate)
-        self._tau_rate = float(tau_rate)
         self._t0_ns = int(start_ns)
-        self._tau0 = float(tau)
         self.index = 0
 
     @property
     def tick_rate(self):
         """Ticks per wall second."""
         return self._tick_rate
-
-    @property
-    def tau_rate(self):
-        """Dimensionless time per wall second (omega0 * real_time_factor)."""
-        return self._tau_rate
-
-    @property
-    def tau_per_tick(self):
-        """Dimensionless time one tick advances."""
-        return self._tau_rate / self._tick_rate
 
     @property
     def period_ns(self):
@@ -87,10 +71,6 @@ class Pacer:
     def next_deadline_ns(self):
         """Deadline of the next tick."""
         return self.deadline_ns(self.index + 1)
-
-    def tau_at(self, index):
-        """Tau target of tick ``index``, from the anchor (not accumulated)."""
-        return self._tau0 + index * self._tau_rate / self._tick_rate
 
     def due_index(self, now_ns):
         """Latest tick index whose deadline is not after ``now_ns``."""
@@ -114,28 +94,20 @@ class Pacer:
         index = max(first, self.due_index(now_ns))
         deadline = self.deadline_ns(first)
         self.index = index
-        return Tick(index=index, tau=self.tau_at(index), deadline_ns=deadline,
-                    lateness_ns=int(now_ns) - deadline, missed=index - first)
+        return Tick(index=index, deadline_ns=deadline, lateness_ns=int(now_ns) - deadline,
+                    missed=index - first)
 
-    def rebase(self, tau, tick_rate=None, tau_rate=None):
+    def retime(self, tick_rate):
         """
-        Re-anchor at the current tick: it has ``tau``; later ticks go on from it.
+        Tick at ``tick_rate`` from the current tick on.
 
-        Used when tau is changed by something other than the schedule (pause,
-        step, reset) and when the rates change.  The wall-clock grid keeps its
-        phase: the next deadline is one (new) period after the current one.
+        The wall-clock grid keeps its phase: the next deadline is one (new) period after the
+        current one.
         """
-        if tick_rate is not None:
-            check_rate('tick_rate', tick_rate)
-        if tau_rate is not None:
-            check_rate('tau_rate', tau_rate)
+        check_rate('tick_rate', tick_rate)
         self._t0_ns = self.deadline_ns(self.index)
-        self._tau0 = float(tau)
         self.index = 0
-        if tick_rate is not None:
-            self._tick_rate = float(tick_rate)
-        if tau_rate is not None:
-            self._tau_rate = float(tau_rate)
+        self._tick_rate = float(tick_rate)
 
 
 def check_rate(name, value):

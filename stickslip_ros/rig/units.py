@@ -57,6 +57,10 @@ class Units:
             return ('m', 'm/s', 'N')
         return ('1', '1', '1')
 
+    def label(self, kind):
+        """Return the unit name of 'position', 'velocity' or 'force'."""
+        return self.labels[('position', 'velocity', 'force').index(kind)]
+
     def position(self, xi):
         """Return the published value of a dimensionless position."""
         return xi * self._length

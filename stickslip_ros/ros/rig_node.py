@@ -15,150 +15,80 @@
 """
 The ROS 2 node ``rig``: the friction rig of the paper as a real-time virtual device.
 
-A thin adapter over the ROS-free core: every physics call goes to
-:class:`stickslip_ros.core.integrator.HybridIntegrator`.  The dimensionless time
-tau advances at omega0 = sqrt(k/m) rad per wall second times
-``real_time_factor``; a dedicated tick thread keeps absolute deadlines on the
-steady clock (:mod:`stickslip_ros.rig.pacing`) and advances the integrator to the
-tau of each due tick, so the trajectory does not depend on ``tick_rate``.
-Inputs (topics, services, parameter changes) are queued by the executor
-thread and applied at the next tick boundary, in order of arrival.
+ROS plumbing only.  What an input means, the tick grid and the node-level events live in
+:class:`stickslip_ros.rig.controller.RigController`; the tick thread in
+:class:`stickslip_ros.rig.realtime.TickLoop`; the messages in :mod:`stickslip_ros.rig.messages`.
+This node declares the parameters, turns topics, services and parameter changes into the
+controller's inputs, publishes and records each tick, and reports /diagnostics.
+
+The executor thread never waits for the tick thread longer than ``SERVICE_WAIT_S``: inputs are
+queued without a lock, and a service that must see its effect takes the controller's lock
+with that timeout.
 """
 
 import argparse
 import collections
 import datetime
+import functools
 import gc
-import json
-import math
-import os
 import sys
-import threading
 import time
 
-from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Vector3, WrenchStamped
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
+from rcl_interfaces.msg import SetParametersResult
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock as RclpyClock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from rclpy.utilities import remove_ros_args
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Empty, Float64, String
 from std_srvs.srv import SetBool, Trigger
 
-from stickslip_ros.core import (DIRECTIONS, HybridIntegrator, LAW_NAMES, MODE_NAMES, MODELS,
-                                Parameters, Perturbation, PhysicalParameters, Scales)
-from stickslip_ros.rig.pacing import Pacer, TickStats
-from stickslip_ros.rig.topics import FLOAT_TOPICS, JOINT_NAMES, json_safe
-from stickslip_ros.rig.units import check_values, SYSTEMS, Units
-from stickslip_ros.ros import shutdown
+from stickslip_ros.core import Parameters, Scales
+from stickslip_ros.rig import messages
+from stickslip_ros.rig.controller import realtime_reason, RigController
+from stickslip_ros.rig.health import Health
+from stickslip_ros.rig.inputs import (Disturb, Pause, Reject, Reset, SetParameters,
+                                      SetPerturbation, SetPublishClock, SetTiming, Source)
+from stickslip_ros.rig.messages import MessageBuilder
+from stickslip_ros.rig.narration import Narrator
+from stickslip_ros.rig.realtime import TickLoop
+from stickslip_ros.rig.ticks import tick_dtau
+from stickslip_ros.rig.units import Units
+from stickslip_ros.ros import rig_parameters as rp, shutdown
+from stickslip_ros.ros._interim import CdrError, check_record_path, decode_strict
+from stickslip_ros.ros.rig_diagnostics import diagnostics
+
+DIAGNOSTICS_PERIOD_S = 1.0
+SERVICE_WAIT_S = 0.5       # longest a service waits for the tick thread
+LOST_WARN_PERIOD_S = 5.0
+SIGNAL_POLL_S = 0.05       # longest wait before the main thread sees a signal
 
 
-def qos():
-    """Reliable, keep-last 10; a new profile per endpoint, as QoS overrides modify it."""
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                      reliability=ReliabilityPolicy.RELIABLE)
+def qos_profile(kind):
+    """
+    Return a new rclpy QoS profile for a topic class (``stickslip_ros.rig.messages.QOS``).
 
-
-MODEL_FIELDS = tuple(Parameters().as_dict())
-SCALE_FIELDS = ('m', 'k', 'R_S')
-DIAGNOSTICS_PERIOD_NS = 1_000_000_000
-SIGNAL_POLL_S = 0.05  # longest wait before the main thread sees SIGINT/SIGTERM
-
-
-def _range(lo, hi):
-    return {'floating_point_range': [FloatingPointRange(from_value=float(lo),
-                                                        to_value=float(hi), step=0.0)]}
-
-
-def _irange(lo, hi):
-    return {'integer_range': [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]}
-
-
-def _choice(options):
-    return {'additional_constraints': 'one of: ' + ', '.join(options)}
-
-
-_PAPER = Parameters.paper(law='II').as_dict()
-# name: (default, description, descriptor extras).  Defaults are the paper's (section 4);
-# config/rig.yaml states them again with units.
-PARAMETERS = {
-    # Scales of the dimensionless groups (section 3).  Read-only: they fix the meaning of
-    # every published number and of the stamps, which must not change under a subscriber.
-    'm': (1.0, 'mass m of the frictional device [kg]; omega0 = sqrt(k/m)',
-          {**_range(1e-9, 1e9), 'read_only': True}),
-    'k': (1e4, 'coupling spring stiffness k [N/m]; omega0 = sqrt(k/m), X0 = R_S/k',
-          {**_range(1e-9, 1e12), 'read_only': True}),
-    'R_S': (10.0, 'static friction threshold R_S [N]; forces are published in units of it '
-                  'when units=dimensionless', {**_range(1e-12, 1e9), 'read_only': True}),
-    # Model: system, drive, friction (Parameters of stickslip_ros.core.model).
-    'model': (_PAPER['model'], "'two_mass' (Fig. 2) or 'one_mass' (Fig. 12, M -> 0, "
-                               'K -> inf); changing it resets the state', _choice(MODELS)),
-    'mu': (_PAPER['mu'], 'mass ratio mu = M/m [1]', _range(1e-6, 1e6)),
-    'sigma': (_PAPER['sigma'], 'stiffness ratio sigma = K/k [1]', _range(1e-6, 1e6)),
-    'D': (_PAPER['D'], 'internal damping D = d/(2 m omega0) [1]', _range(0.0, 100.0)),
-    'v': (_PAPER['v'], 'initial drive velocity v = V/(X0 omega0) [1]; used at reset',
-          _range(-1e4, 1e4)),
-    'a': (_PAPER['a'], 'drive deceleration a = A/(X0 omega0^2) [1]; the drive velocity ramps '
-                       'towards the setpoint at |a|', _range(-1e3, 0.0)),
-    'u': (_PAPER['u'], 'harmonic permanent disturbance amplitude u = U/X0 [1], eq. (7)',
-          _range(0.0, 1e4)),
-    'alpha': (_PAPER['alpha'], 'harmonic frequency ratio alpha = Omega/omega0 [1], eq. (7)',
-              _range(0.0, 1e3)),
-    'setpoint': (_PAPER['setpoint'], 'target drive velocity [1, dimensionless]; also set by '
-                                     'the ~/drive_setpoint topic (in the published units)',
-                 _range(-1e4, 1e4)),
-    'law': (_PAPER['law'], "friction law: 'I'..'IV' set rho and D_star (section 2); 'custom' "
-                           'takes them as given', _choice(LAW_NAMES)),
-    'rho': (_PAPER['rho'], 'rho = R_D/R_S [1], dynamic friction at the origin (<= 1); '
-                           "setting it makes the law 'custom'", _range(0.0, 1.0)),
-    'D_star': (_PAPER['D_star'], 'friction slope D* = C/(2 m omega0) [1]; setting it makes the '
-                                 "law 'custom'", _range(-100.0, 100.0)),
-    'direction': (_PAPER['direction'], "'forward_only' (the paper's restriction, eqs. 8-9) or "
-                                       "'bidirectional' (the sgn law of eq. 1)",
-                  _choice(DIRECTIONS)),
-    'perturbation_size': (0.0, 'size of the seeded tiny kick of all four state components '
-                               'at reset (law III, Fig. 4); 0 for none; takes effect at reset',
-                          _range(0.0, 1.0)),
-    'perturbation_seed': (0, 'seed of that kick; takes effect at reset', _irange(0, 2**31 - 1)),
-    # Real time and interfaces.
-    'units': ('si', "units of the published values and of the inputs: 'si' (m, m/s, N) or "
-                    "'dimensionless' (the paper's xi, xi', F); stamps are seconds either way",
-              {**_choice(SYSTEMS), 'read_only': True}),
-    'tick_rate': (1000.0, 'integration and publishing tick [Hz]', _range(1.0, 5000.0)),
-    'real_time_factor': (1.0, 'simulated seconds per wall second', _range(1e-3, 1e3)),
-    'publish_clock': (True, 'publish the simulation time on /clock (for use_sim_time nodes)',
-                      {}),
-    'start_paused': (False, 'start paused (lockstep use through ~/step)', {'read_only': True}),
-    'realtime_priority': (0, 'SCHED_FIFO priority of the tick thread (1-99, needs the '
-                             'privilege); 0 keeps normal scheduling',
-                          {**_irange(0, 99), 'read_only': True}),
-    'input_limit': (1e4, 'largest accepted magnitude of a topic input, dimensionless; larger '
-                         'ones are rejected as absurd', _range(1e-6, 1e12)),
-    'record': (False, 'record the session to MCAP (also the ~/record service)', {}),
-    'record_path': ('', "MCAP file of the next recording; '' for sessions/<UTC timestamp>.mcap",
-                    {}),
-    'record_queue_size': (100000, 'messages the recorder may hold before it drops',
-                          {**_irange(16, 10_000_000), 'read_only': True}),
-}
-
-
-def _stamp(ns):
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    A new profile per endpoint: QoS overrides modify it.
+    """
+    qos = messages.QOS[kind]
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=qos.depth,
+                      reliability=ReliabilityPolicy.get_from_short_key(qos.reliability),
+                      durability=DurabilityPolicy.get_from_short_key(qos.durability))
 
 
 def default_record_path(now=None):
-    """sessions/<UTC timestamp>.mcap, relative to the working directory."""
+    """Return sessions/<UTC timestamp>.mcap, relative to the working directory."""
     now = now or datetime.datetime.now(datetime.timezone.utc)
     return f'sessions/{now.strftime("%Y%m%dT%H%M%S.%fZ")}.mcap'
+
+
+class StartupError(Exception):
+    """A parameter the rig cannot start with (one line: the parameter and the reason)."""
 
 
 class RigNode(Node):
@@ -166,117 +96,82 @@ class RigNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('rig', **kwargs)
-        self._lock = threading.RLock()
-        self._declare_parameters()
-        self._params = Parameters.from_dict(
-            {name: self.get_parameter(name).value for name in MODEL_FIELDS}).validate()
-        self._scales = Scales(*(self.get_parameter(n).value for n in SCALE_FIELDS))
-        self._units = Units(self._scales, self.get_parameter('units').value)
-        self._tick_rate = self.get_parameter('tick_rate').value
-        self._real_time_factor = self.get_parameter('real_time_factor').value
-        self._publish_clock = self.get_parameter('publish_clock').value
-        self._input_limit = self.get_parameter('input_limit').value
-        # Events of the initial state (a perturbation) come out of the first advance().
-        self._rig = self._new_integrator(self._params)
-        self._pending_events = []
-
-        self._inputs = collections.deque()   # filled by the executor thread, drained per tick
-        self._paused = self.get_parameter('start_paused').value
-        self._step_anchor = (self._rig.tau, 0)
-        self._rebase = False                  # tau or rates changed outside the schedule
-        self._stats = TickStats()
-        self._counts = collections.Counter()  # inputs applied/rejected, parameter rejections
-        self._recorder = None
-        self._recorder_path = ''
-        self._recorder_error = ''
+        for name, default, descriptor in rp.descriptors():
+            self.declare_parameter(name, default, descriptor)
+        value = self._value
+        try:
+            self._params = Parameters.from_dict(
+                {n: value(n) for n in rp.MODEL_FIELDS}).validate()
+            self._scales = Scales(*(value(n) for n in rp.SCALE_FIELDS))
+            self._units = Units(self._scales, value('units'))
+            dtau = tick_dtau(self._scales.omega0, value('real_time_factor'), value('tick_rate'))
+        except (TypeError, ValueError) as exc:
+            raise StartupError(str(exc)) from None
+        reason = realtime_reason(self._params, dtau * value('tick_rate'))
+        if reason:
+            raise StartupError(reason)
+        self.controller = RigController(
+            self._params, dtau, value('tick_rate'),
+            perturbation=rp.perturbation_of(value('perturbation_size'),
+                                            value('perturbation_seed')),
+            paused=value('start_paused'), input_limit=value('input_limit'),
+            input_budget_s=0.3 / value('tick_rate'), publish_clock=value('publish_clock'))
+        self._builder = MessageBuilder(self._units)
+        self._narrator = Narrator(self._units)
+        self._health = Health(DIAGNOSTICS_PERIOD_S)
+        self._counts = collections.Counter()    # the node's own: parameters, lost, malformed
+        self._request = None                    # (Candidate, reason) of the set in progress
+        self._internal = False                  # a set of the node's own (mirrors)
+        self._recorder, self._recorder_path = None, ''
         self._last_snapshot = None
-        self._diag_prev = None
+        self._lost_warned = 0.0
+        self._diagnostics_count = 0
 
-        self.add_pre_set_parameters_callback(self._complete_parameters)
-        self.add_on_set_parameters_callback(self._validate_parameters)
-        self.add_post_set_parameters_callback(self._apply_parameters)
-
+        self.add_pre_set_parameters_callback(self._complete_request)
+        self.add_on_set_parameters_callback(self._validate_request)
+        self.add_post_set_parameters_callback(self._apply_request)
         self._create_interfaces()
-        # rclpy's logger costs ~0.7 ms a line (it inspects the caller's frame): the tick
-        # thread queues its lines and the executor thread writes them.
+        # rclpy's logger costs ~1 ms a line: the tick thread queues its lines for the
+        # executor thread.
         self._log_lines = collections.deque()
-        self._log_timer = self.create_timer(0.05, self._flush_log,
-                                            clock=RclpyClock(clock_type=ClockType.STEADY_TIME))
-        if self.get_parameter('record').value:
+        steady = RclpyClock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.05, self._flush_log, clock=steady)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics, clock=steady)
+        if value('record'):
             self._start_recording()
-
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name='rig_ticks', daemon=True)
-        self._thread.start()
+        self._loop = TickLoop(self.controller, value('tick_rate'), self._on_tick, self._log,
+                              priority=value('realtime_priority'))
+        self._loop.start()
         p, s = self._params, self._scales
         self.get_logger().info(
             f'rig running: law {p.law} (rho={p.rho}, D*={p.D_star}), mu={p.mu}, sigma={p.sigma}, '
             f'D={p.D}, v={p.v:.6g}, a={p.a}, u={p.u}, alpha={p.alpha}; omega0={s.omega0:.6g} '
-            f'rad/s, X0={s.X0:.6g} m; {self._tick_rate:g} Hz ticks, real_time_factor '
-            f'{self._real_time_factor:g}, units {self._units.system}'
-            + (', paused' if self._paused else ''))
+            f'rad/s, X0={s.X0:.6g} m; {value("tick_rate"):g} Hz ticks, real_time_factor '
+            f'{value("real_time_factor"):g}, units {self._units.system}'
+            + (', paused' if self.controller.paused else ''))
+
+    def _value(self, name):
+        return self.get_parameter(name).value
 
     # ------------------------------------------------------------------ setup
 
-    def _declare_parameters(self):
-        for name, (default, description, extras) in PARAMETERS.items():
-            descriptor = ParameterDescriptor(name=name, description=description, **extras)
-            self.declare_parameter(name, default, descriptor)
-
     def _create_interfaces(self):
-        qos_options = QoSOverridingOptions.with_default_policies
-        self._float_pubs = [
-            (self.create_publisher(Float64, '~/' + topic, qos(),
-                                   qos_overriding_options=qos_options()), field, kind)
-            for topic, field, kind in FLOAT_TOPICS]
-        self._joint_pub = self.create_publisher(JointState, '~/joint_states', qos(),
-                                                qos_overriding_options=qos_options())
-        self._wrench_pub = self.create_publisher(WrenchStamped, '~/contact_wrench', qos(),
-                                                 qos_overriding_options=qos_options())
-        self._phase_pub = self.create_publisher(String, '~/phase', qos(),
-                                                qos_overriding_options=qos_options())
-        self._events_pub = self.create_publisher(String, '~/events', qos(),
-                                                 qos_overriding_options=qos_options())
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', qos(),
-                                               qos_overriding_options=qos_options())
-        self._clock_pub = self.create_publisher(Clock, '/clock', qos(),
-                                                qos_overriding_options=qos_options())
-
-        self._subs = [
-            self.create_subscription(Float64, '~/drive_setpoint', self._on_setpoint, qos(),
-                                     qos_overriding_options=qos_options()),
-            self.create_subscription(Empty, '~/disturbance/stop', self._on_stop, qos(),
-                                     qos_overriding_options=qos_options()),
-            self.create_subscription(Vector3, '~/disturbance/impulse', self._on_impulse, qos(),
-                                     qos_overriding_options=qos_options()),
-            self.create_subscription(Vector3, '~/disturbance/displacement',
-                                     self._on_displacement, qos(),
-                                     qos_overriding_options=qos_options()),
-        ]
-        self._srvs = [
-            self.create_service(Trigger, '~/reset', self._on_reset),
-            self.create_service(SetBool, '~/pause', self._on_pause),
-            self.create_service(Trigger, '~/step', self._on_step),
-            self.create_service(SetBool, '~/record', self._on_record),
-        ]
-
-    def _new_integrator(self, params):
-        """Return a rig in the trivial solution with the perturbation now in force."""
-        # No energy audit: the node never reports it, and its batched integration would
-        # cost one tick ~3 ms every 1024 ticks.
-        return HybridIntegrator(params, perturbation=self._perturbation(), audit_energy=False)
-
-    def _perturbation(self):
-        size = self.get_parameter('perturbation_size').value
-        if size == 0.0:
-            return None
-        return Perturbation(size=size, seed=self.get_parameter('perturbation_seed').value)
-
-    def _perturbation_record(self):
-        """Return the perturbation a new rig starts with, for the session (resim needs it)."""
-        perturbation = self._rig.perturbation
-        return None if perturbation is None else {'size': perturbation.size,
-                                                  'seed': perturbation.seed}
+        options = QoSOverridingOptions.with_default_policies
+        self._pubs = {t: self.create_publisher(t.type, t.name, qos_profile(t.qos),
+                                               qos_overriding_options=options())
+                      for t in messages.OUTPUT_TOPICS}
+        self._subs = {}
+        for spec in messages.INPUT_TOPICS:
+            events = SubscriptionEventCallbacks(
+                message_lost=functools.partial(self._on_lost, spec))
+            self._subs[spec.kind] = self.create_subscription(
+                spec.topic.type, spec.topic.name, functools.partial(self._on_input, spec),
+                qos_profile(messages.INPUT), raw=True, event_callbacks=events,
+                qos_overriding_options=options())
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.create_service(SetBool, '~/pause', self._on_pause)
+        self.create_service(Trigger, '~/step', self._on_step)
+        self.create_service(SetBool, '~/record', self._on_record)
 
     def _log(self, level, text):
         self._log_lines.append((level, text))
@@ -285,8 +180,7 @@ class RigNode(Node):
         """Return the node's logger; once the context is shut down, one without rosout."""
         if self.context.ok():
             return self.get_logger()
-        # After SIGINT the node's rosout publisher is gone and rcl would report every line
-        # as "Failed to publish log message to rosout".
+        # After SIGINT the rosout publisher is gone and rcl would report every line.
         return rclpy.logging.get_logger(f'{self.get_name()}_shutdown')
 
     def _flush_log(self):
@@ -301,529 +195,330 @@ class RigNode(Node):
             else:
                 logger.info(text)
 
-    # ------------------------------------------------------------- parameters
+    # -------------------------------------------------------------- parameters
 
-    def _complete_parameters(self, parameters):
-        """
-        Pre-set: accept integers for floating-point parameters; keep law, rho, D* consistent.
+    def _refused(self, reason):
+        self._counts['parameters_rejected'] += 1
+        self.get_logger().warning(f'parameter change refused: {reason}')
 
-        Naming a law I-IV sets rho and D* from its preset; naming rho or D* makes the law
-        'custom' (stickslip_ros.core.model.Parameters.replace).  The implied changes are added to
-        the request so that the ROS parameters always show what the rig uses.
-        """
-        out = []
-        for p in parameters:
-            declared = PARAMETERS.get(p.name)
-            if (declared is not None and isinstance(declared[0], float)
-                    and p.type_ == Parameter.Type.INTEGER):
-                p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
-            out.append(p)
-        changes = {p.name: p.value for p in out if p.name in MODEL_FIELDS}
-        if changes:
-            try:
-                candidate = self._params.replace(**changes)
-            except (TypeError, ValueError):
-                return out   # the validation step rejects it with the reason
-            for name in ('law', 'rho', 'D_star'):
-                value = getattr(candidate, name)
-                if name not in changes and value != getattr(self._params, name):
-                    out.append(Parameter(name, value=value))
+    def _complete_request(self, parameters):
+        """Pre-set: complete the request and build its one candidate (or its refusal)."""
+        if self._internal:
+            return parameters
+        out = rp.complete(parameters, self._params)
+        self._request = None
+        for p in out:
+            reason = rp.descriptor_reason(p)
+            if reason:          # rclpy's descriptor check refuses it before on-set
+                self._refused(reason)
+                return out
+        try:
+            request = rp.candidate(out, self._params, self._value)
+            reason = self._candidate_reason(request)
+        except ValueError as exc:
+            request, reason = None, str(exc)
+        self._request = (request, reason)
         return out
 
-    def _candidate(self, parameters):
-        """Parameters and node settings after a change; ValueError with the reason if invalid."""
-        model_changes = {}
-        for p in parameters:
-            if p.name not in PARAMETERS:
-                continue   # qos_overrides.*, use_sim_time: rclpy's own
-            value = p.value
-            if isinstance(value, float) and not math.isfinite(value):
-                raise ValueError(f'{p.name} must be finite, got {value!r}')
-            if p.name in MODEL_FIELDS:
-                model_changes[p.name] = value
-            elif p.name == 'record_path' and not isinstance(value, str):
-                raise ValueError('record_path must be a string')
-        if not model_changes:
-            return self._params
-        try:
-            return self._params.replace(**model_changes).validate()
-        except TypeError as exc:
-            raise ValueError(str(exc)) from exc
+    def _candidate_reason(self, request):
+        settings = request.settings
+        rate = settings.get('tick_rate', self._value('tick_rate'))
+        factor = settings.get('real_time_factor', self._value('real_time_factor'))
+        reason = None
+        if request.model_changed or 'tick_rate' in settings or 'real_time_factor' in settings:
+            reason = self.controller.check_parameters(request.params)
+            if reason is None:
+                reason = realtime_reason(request.params, self._scales.omega0 * factor)
+            if reason is None and rate <= 0:
+                reason = f'tick_rate must be > 0, got {rate!r}'
+        path = None
+        if settings.get('record') and self._recorder is None:
+            path = settings.get('record_path', self._value('record_path')) or \
+                default_record_path()
+        elif settings.get('record_path') and self._recorder is None:
+            path = settings['record_path']
+        if reason is None and path is not None:
+            why = check_record_path(path)
+            reason = f'cannot record to {path}: {why}' if why else None
+        return reason
 
-    def _validate_parameters(self, parameters):
-        """On-set: the one place where a change is checked; nothing changes if it is refused."""
-        try:
-            self._candidate(parameters)
-        except ValueError as exc:
-            self._counts['parameters_rejected'] += 1
-            self.get_logger().warning(f'parameter change rejected: {exc}')
-            return SetParametersResult(successful=False, reason=str(exc))
+    def _validate_request(self, parameters):
+        """On-set: accept or refuse the request's candidate; nothing changes if refused."""
+        if self._internal or self._request is None:
+            return SetParametersResult(successful=True)
+        request, reason = self._request
+        if reason is not None:
+            self._refused(reason)
+            return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
 
-    def _apply_parameters(self, parameters):
-        """Post-set: queue model changes for the next tick; apply node settings."""
-        names = {p.name for p in parameters}
-        candidate = self._candidate(parameters)
-        with self._lock:
-            if candidate != self._params:
-                changed = tuple(n for n in MODEL_FIELDS
-                                if getattr(candidate, n) != getattr(self._params, n))
-                self._params = candidate
-                self._inputs.append(('parameters', candidate, changed, None))
-            if names & {'tick_rate', 'real_time_factor'}:
-                self._tick_rate = self.get_parameter('tick_rate').value
-                self._real_time_factor = self.get_parameter('real_time_factor').value
-                self._step_anchor = (self._rig.tau, 0)
-                self._rebase = True
-                # Node-level, published with the next tick: where the new tick grid starts.
-                self._pending_events.append({
-                    'tau': self._rig.tau, 'kind': 'timing', 'tick_rate': self._tick_rate,
-                    'real_time_factor': self._real_time_factor, 'dtau': self._tau_per_tick()})
-            self._publish_clock = self.get_parameter('publish_clock').value
-            self._input_limit = self.get_parameter('input_limit').value
-        if names & {'perturbation_size', 'perturbation_seed'}:
+    def _apply_request(self, parameters):
+        """Post-set: hand the candidate to the rig (applied at the next tick)."""
+        if self._internal or self._request is None:
+            return
+        request, _ = self._request
+        self._request = None
+        settings = request.settings
+        if request.params != self._params:
+            if request.params.v != self._params.v:
+                self.get_logger().info('v is the drive velocity at tau=0: takes effect at '
+                                       '~/reset')
+            self._params = request.params
+            self.controller.submit(SetParameters(request.params))
+        if 'tick_rate' in settings or 'real_time_factor' in settings:
+            rate, factor = self._value('tick_rate'), self._value('real_time_factor')
+            self.controller.submit(SetTiming(tick_dtau(self._scales.omega0, factor, rate),
+                                             rate, factor))
+        if request.perturbation_changed:
+            self.controller.submit(SetPerturbation(request.perturbation))
             self.get_logger().info('perturbation changed: takes effect at the next ~/reset')
-        if 'record' in names:
-            if self.get_parameter('record').value:
+        if 'publish_clock' in settings:
+            self.controller.submit(SetPublishClock(settings['publish_clock']))
+        if 'input_limit' in settings:
+            self.controller.input_limit = settings['input_limit']
+        if 'record' in settings:
+            if settings['record']:
                 self._start_recording()
             else:
                 self._stop_recording()
 
+    def _mirror(self, name, value):
+        """Set a parameter to what the rig already does (no input of its own)."""
+        self._internal = True
+        try:
+            self.set_parameters([Parameter(name, value=value)])
+        finally:
+            self._internal = False
+
     # ------------------------------------------------------------------ inputs
 
-    def _reject(self, what, reason):
-        self._counts['inputs_rejected'] += 1
-        self._log('warning', f'{what} rejected: {reason}')
-
-    def _on_setpoint(self, msg):
-        velocity = self._units.to_velocity(msg.data)
-        reason = check_values(self._input_limit, setpoint=velocity)
-        if reason is None:
-            # Through the parameter, so that `setpoint` shows what the drive heads for.
-            result = self.set_parameters([Parameter('setpoint', Parameter.Type.DOUBLE,
-                                                    float(velocity))])[0]
-            reason = None if result.successful else result.reason
-        if reason is not None:
-            self._reject('drive setpoint', reason)
-            return
-        self._record_input_later('~/drive_setpoint', msg)
-
-    def _on_stop(self, msg):
-        self._inputs.append(('stop', {}, None, ('~/disturbance/stop', msg, time.time_ns())))
-
-    def _on_impulse(self, msg):
-        values = {'d_xi1_dot': self._units.to_velocity(msg.x),
-                  'd_xi2_dot': self._units.to_velocity(msg.y)}
-        self._queue_kick('impulse', '~/disturbance/impulse', msg, values)
-
-    def _on_displacement(self, msg):
-        values = {'d_xi1': self._units.to_position(msg.x),
-                  'd_xi2': self._units.to_position(msg.y)}
-        self._queue_kick('displacement', '~/disturbance/displacement', msg, values)
-
-    def _queue_kick(self, kind, topic, msg, values):
-        reason = check_values(self._input_limit, **values) or check_values(math.inf, z=msg.z)
-        if reason is None and self._params.model == 'one_mass' and any(
-                values[n] for n in values if n.startswith('d_xi1')):
-            reason = 'the one-mass model (Fig. 12) has no xi1 degree of freedom'
-        if reason is not None:
-            self._reject(kind, reason)
-            return
-        self._inputs.append((kind, values, None, (topic, msg, time.time_ns())))
-
-    def _record_input_later(self, topic, msg):
-        # The setpoint's parameter change is already queued; attach the message to it.
-        with self._lock:
-            for i in range(len(self._inputs) - 1, -1, -1):
-                kind, a, b, record = self._inputs[i]
-                if kind == 'parameters' and record is None:
-                    self._inputs[i] = (kind, a, b, (topic, msg, time.time_ns()))
+    def _on_input(self, spec, data):
+        """Take this message and every other one waiting on the topic (bursts drain fast)."""
+        self._input(spec, data)
+        sub = self._subs[spec.kind]
+        with sub.handle:
+            while True:
+                taken = sub.handle.take_message(sub.msg_type, True)
+                if taken is None:
                     break
+                self._input(spec, taken[0])
+
+    def _input(self, spec, data):
+        receipt_ns = time.time_ns()
+        try:
+            msg = decode_strict(data, spec.topic.type)
+        except CdrError as exc:
+            self._counts['inputs_malformed'] += 1
+            self.controller.submit(Reject(spec.kind, f'malformed message: {exc}'))
+            return
+        source = Source(spec.topic.name, data, receipt_ns)
+        disturbance = spec.convert(msg, self._units)
+        if isinstance(disturbance, str):
+            self.controller.submit(Reject(spec.kind, disturbance, source))
+            return
+        self.controller.submit(Disturb(disturbance, source))
+        if spec.kind == 'setpoint':
+            # `setpoint` shows what the drive heads for once the input is applied.
+            self._params = self._params.replace(setpoint=disturbance.velocity)
+            self._mirror('setpoint', disturbance.velocity)
+
+    def _on_lost(self, spec, info):
+        self._counts['inputs_lost'] += info.total_count_change
+        now = time.monotonic()
+        if now - self._lost_warned > LOST_WARN_PERIOD_S:
+            self._lost_warned = now
+            self.get_logger().warning(
+                f'{info.total_count_change} {spec.kind} inputs lost in transport '
+                f'({self._counts["inputs_lost"]} in all): the sender outpaces the rig')
 
     # ---------------------------------------------------------------- services
 
-    def _on_reset(self, request, response):
-        with self._lock:
-            events = self._apply_inputs_locked()
-            before = self._rig.snapshot()
-            self._rig = self._new_integrator(self._params)
-            self._step_anchor = (0.0, 0)
-            self._rebase = True
-            after = self._rig.snapshot()
-            # Not a core event: a node-level one, so that a session shows where tau restarts.
-            events.append({'tau': 0.0, 'kind': 'reset', 'mode_before': before.mode_name,
-                           'mode_after': after.mode_name, 'tau_before': before.tau,
-                           'perturbation': self._perturbation_record(),
-                           'state': after.as_dict()})
-            self._publish_locked(after, events)
-        self.get_logger().info('reset: back to the trivial solution at tau=0')
-        response.success = True
-        response.message = 'tau=0.0'
+    def _with_rig(self, response, action):
+        """Run ``action()`` holding the rig, or answer busy after SERVICE_WAIT_S."""
+        if not self.controller.lock.acquire(timeout=SERVICE_WAIT_S):
+            response.success = False
+            response.message = (f'rig busy: a tick has held it for over {SERVICE_WAIT_S} '
+                                'seconds; try again')
+            return response
+        try:
+            return action()
+        finally:
+            self.controller.lock.release()
+
+    def _answer(self, response, success, tau):
+        response.success = success
+        response.message = f'tau={tau:.12g}'
         return response
+
+    def _on_reset(self, request, response):
+        self.controller.submit(Reset())
+        self._params = self._params.replace(setpoint=self.controller.start_setpoint)
+        self._mirror('setpoint', self.controller.start_setpoint)
+
+        def reset():
+            self._on_tick(self.controller.tick(0))
+            return self._answer(response, True, self.controller.tau)
+        return self._with_rig(response, reset)
 
     def _on_pause(self, request, response):
-        with self._lock:
-            changed = self._paused != request.data
-            self._paused = request.data
-            self._step_anchor = (self._rig.tau, 0)
-            self._rebase = True
-            tau = self._rig.tau
-        if changed:
-            self.get_logger().info(f'{"paused" if request.data else "resumed"} at tau={tau!r}')
-        response.success = True
-        response.message = f'tau={tau!r}'
-        return response
+        self.controller.submit(Pause(bool(request.data)))
+
+        def pause():
+            self._on_tick(self.controller.tick(0))
+            return self._answer(response, self.controller.paused == request.data,
+                                self.controller.tau)
+        return self._with_rig(response, pause)
 
     def _on_step(self, request, response):
-        with self._lock:
-            if not self._paused:
+        def step():
+            if not self.controller.paused:
                 response.success = False
                 response.message = 'not paused: ~/step advances one tick only while paused'
                 return response
-            tau0, n = self._step_anchor
-            self._step_anchor = (tau0, n + 1)
-            target = tau0 + (n + 1) * self._tau_per_tick()
-            ok = self._tick_locked(target)
-            tau = self._rig.tau
-        response.success = ok
-        response.message = f'tau={tau!r}'
-        return response
+            result = self.controller.tick(1, while_paused=True)
+            self._on_tick(result)
+            return self._answer(response, result.snapshot is not None, result.tau)
+        return self._with_rig(response, step)
 
     def _on_record(self, request, response):
         # Through the parameter so that `record` shows the state.
         result = self.set_parameters([Parameter('record', value=bool(request.data))])[0]
         response.success = result.successful and (self._recorder is not None) == request.data
-        response.message = self._recorder_path if response.success else (
-            result.reason or self._recorder_error)
+        response.message = self._recorder_path if response.success else result.reason
         return response
 
+    # ------------------------------------------------------------------- ticks
+
+    def _on_tick(self, result):
+        """Publish and record one tick (called under the controller's lock)."""
+        if result.timing is not None:
+            self._loop.retime(result.timing.tick_rate)
+        if result.snapshot is None:
+            out = [(messages.EVENTS_TOPIC, self._builder.event(e)) for e in result.events]
+        else:
+            self._last_snapshot = result.snapshot
+            out = self._builder.tick(result.snapshot, self.controller.params, result.events,
+                                     clock=self.controller.publish_clock)
+        for topic, msg in out:
+            self._pubs[topic].publish(msg)
+        recorder = self._recorder
+        if recorder is not None:   # after publishing: a tick is recorded whole or not at all
+            wall_ns = time.time_ns()
+            for source, tau in result.applied:
+                recorder.record_serialized(self.resolve_topic_name(source.topic),
+                                           self._subs_type(source.topic), source.message,
+                                           source.receipt_ns, self._units.stamp_ns(tau))
+            sim_ns = self._units.stamp_ns(result.tau)
+            for topic, msg in out:
+                recorder.record(self._pubs[topic].topic_name, msg, wall_ns, sim_ns)
+        self._log_lines.extend(self._narrator.lines(result.events))
+
+    def _subs_type(self, topic_name):
+        return next(s.topic.type for s in messages.INPUT_TOPICS if s.topic.name == topic_name)
+
+    # ------------------------------------------------------------- diagnostics
+
+    def _publish_diagnostics(self):
+        loop = self._loop
+        window, total = loop.stats.window(), loop.stats.total()
+        assessment = self._health.assess(window, time.monotonic_ns(), loop.last_tick_ns,
+                                         self.controller.tau_advanced, self._scales.omega0,
+                                         self.controller.paused)
+        if assessment.message:
+            self._log(*assessment.message)
+        self._check_recorder()
+        counts = {**self.controller.counts, **self._counts}
+        sim_ns = self._units.stamp_ns(self.controller.tau)
+        array = diagnostics(self.get_name(), self._diagnostics_count, sim_ns, window, total,
+                            assessment, self.controller, self._last_snapshot, counts,
+                            self._recorder_diagnostics(), self._value('tick_rate'),
+                            self._value('real_time_factor'))
+        topic = messages.DIAGNOSTICS_TOPIC
+        self._pubs[topic].publish(array)
+        recorder = self._recorder
+        if recorder is not None:
+            recorder.record(self._pubs[topic].topic_name, array, time.time_ns(), sim_ns)
+        self._diagnostics_count += 1
+        if self._diagnostics_count == 2:   # discovery has had a second
+            self._warn_if_named_twice()
+        self._flush_log()
+
+    def _warn_if_named_twice(self):
+        me = (self.get_name(), self.get_namespace())
+        count = sum(1 for n in self.get_node_names_and_namespaces() if n == me)
+        if count > 1:
+            self.get_logger().warning(
+                f'{count} nodes named {self.get_fully_qualified_name()} on this graph: their '
+                'topics, services and parameters mix; give this rig another name '
+                '(--ros-args -r __node:=NAME) or namespace')
+
+    def _recorder_diagnostics(self):
+        recorder = self._recorder
+        if recorder is None:
+            return 'off', {}
+        stats = recorder.stats()
+        state = stats.pop('state')
+        return state, {f'recorder_{k}': ('' if v is None else v) for k, v in stats.items()}
+
     # --------------------------------------------------------------- recording
+
+    def _check_recorder(self):
+        """Stop a recorder that failed while recording (disk full); `record` reads false."""
+        recorder = self._recorder
+        if recorder is not None and recorder.state == 'error':
+            self._stop_recording()
 
     def _start_recording(self):
         if self._recorder is not None:
             return
         from stickslip_ros.sessions.recorder import Recorder   # mcap only when recording
-        path = self.get_parameter('record_path').value or default_record_path()
+        path = self._value('record_path') or default_record_path()
         recorder = Recorder(path, self._session_metadata(),
-                            queue_size=self.get_parameter('record_queue_size').value)
+                            queue_size=self._value('record_queue_size'))
         if recorder.state == 'error':   # unwritable path: say so, keep running
-            self._recorder_error = recorder.last_error or f'cannot record to {path}'
-            self.get_logger().error(self._recorder_error)
+            self.get_logger().error(recorder.last_error or f'cannot record to {path}')
+            self._mirror('record', False)
             return
         # Channels first, with the QoS each endpoint offers (rosbag2 keeps it per channel).
-        for pub, _, _ in self._float_pubs:
-            recorder.add_channel(pub.topic_name, Float64, pub.qos_profile)
-        for pub, msg_type in ((self._joint_pub, JointState), (self._wrench_pub, WrenchStamped),
-                              (self._phase_pub, String), (self._events_pub, String),
-                              (self._clock_pub, Clock), (self._diag_pub, DiagnosticArray)):
-            recorder.add_channel(pub.topic_name, msg_type, pub.qos_profile)
-        for sub in self._subs:
+        for topic, pub in self._pubs.items():
+            recorder.add_channel(pub.topic_name, topic.type, pub.qos_profile)
+        for sub in self._subs.values():
             recorder.add_channel(sub.topic_name, sub.msg_type, sub.qos_profile)
-        with self._lock:
-            self._recorder, self._recorder_path, self._recorder_error = recorder, path, ''
+        with self.controller.lock:
+            self._recorder, self._recorder_path = recorder, path
         self.get_logger().info(f'recording to {path}')
 
     def _stop_recording(self):
-        with self._lock:
+        with self.controller.lock:
             recorder, self._recorder = self._recorder, None
         if recorder is None:
             return
         stats = recorder.close()
+        logger = self._live_logger()
         if stats.get('state') == 'error':
-            self._recorder_error = stats.get('last_error') or 'recording failed'
-            self._live_logger().error(self._recorder_error)
+            logger.error(f'recording to {self._recorder_path} failed: '
+                         f'{stats.get("last_error") or "unknown error"}; recording stopped')
         else:
-            self._live_logger().info(
-                f'recording finished: {self._recorder_path} ({stats.get("written")} messages, '
-                f'{stats.get("dropped")} dropped)')
+            logger.info(f'recording finished: {self._recorder_path} ({stats.get("written")} '
+                        f'messages, {stats.get("dropped")} dropped)')
+        if self.context.ok() and self._value('record'):
+            self._mirror('record', False)
 
     def _session_metadata(self):
-        metadata = {'parameters': {name: self.get_parameter(name).value
-                                   for name in PARAMETERS}}
-        physical = PhysicalParameters.from_dimensionless(self._params, self._scales)
-        metadata.update({
-            'node': self.get_fully_qualified_name(),
-            'units': self._units.system,
-            'omega0': repr(self._scales.omega0),
-            'X0': repr(self._scales.X0),
-            'tau_at_start': repr(self._rig.tau),
-            'physical_parameters': json.dumps(json_safe(vars(physical))),
-            'time': 'log time = wall time of publish/receipt; publish time = simulation time',
-        })
-        return metadata
-
-    def _record(self, topic, msg, log_ns, sim_ns):
-        recorder = self._recorder
-        if recorder is not None:
-            recorder.record(topic, msg, log_ns, sim_ns)
-
-    # ------------------------------------------------------------------- ticks
-
-    def _tau_rate(self):
-        return self._scales.omega0 * self._real_time_factor
-
-    def _tau_per_tick(self):
-        return self._tau_rate() / self._tick_rate
-
-    def _run(self):
-        """Tick thread: sleep to each absolute deadline, then tick."""
-        self._set_realtime_priority(self.get_parameter('realtime_priority').value)
-        with self._lock:
-            pacer = Pacer(self._tick_rate, self._tau_rate(), time.monotonic_ns(),
-                          tau=self._rig.tau)
-        next_diag = time.monotonic_ns() + DIAGNOSTICS_PERIOD_NS
-        while not self._stop.is_set():
-            with self._lock:
-                if self._rebase:
-                    pacer.rebase(self._rig.tau, self._tick_rate, self._tau_rate())
-                    self._rebase = False
-                deadline = pacer.next_deadline_ns
-            now = time.monotonic_ns()
-            if deadline > now:
-                time.sleep(min(deadline - now, 100_000_000) / 1e9)
-                now = time.monotonic_ns()
-                if now < deadline:
-                    continue
-            try:
-                with self._lock:
-                    if self._rebase:
-                        continue   # a change arrived while sleeping: plan again
-                    tick = pacer.catch_up(now)
-                    self._stats.record(now, tick.lateness_ns, tick.missed, pacer.period_ns)
-                    self._tick_locked(None if self._paused else tick.tau)
-                    if self._paused:
-                        pacer.rebase(self._rig.tau)
-                if now >= next_diag:
-                    next_diag = max(next_diag + DIAGNOSTICS_PERIOD_NS, now)
-                    self._publish_diagnostics()
-            except Exception as exc:  # never let the tick thread die silently
-                if not self.context.ok():
-                    break
-                self._log('error', f'tick failed: {exc!r}')
-                time.sleep(0.1)
-
-    def _set_realtime_priority(self, priority):
-        if not priority:
-            return
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-            self._log('info', f'tick thread runs SCHED_FIFO priority {priority}')
-        except (AttributeError, OSError) as exc:
-            self._log('warning', f'realtime_priority {priority} not available: {exc}; '
-                      'normal scheduling')
-
-    def _tick_locked(self, target):
-        """Apply queued inputs, advance to ``target`` (None: hold), publish; False on failure."""
-        try:
-            rig = self._rig
-            events = self._apply_inputs_locked()
-            # After a model change the tick holds at tau=0: its target was on the old grid.
-            if target is not None and self._rig is rig and target > rig.tau:
-                events.extend(self._rig.advance(target))
-            snapshot = self._rig.snapshot()
-        except (ValueError, RuntimeError, ArithmeticError) as exc:
-            self._paused = True
-            self._counts['integrator_errors'] += 1
-            self._log('error', f'integrator failed at tau={self._rig.tau!r}: {exc}; '
-                      'paused (call ~/reset)')
-            return False
-        return self._publish_locked(snapshot, events)
-
-    def _apply_inputs_locked(self):
-        """Apply the queued inputs in arrival order at the current tau (a tick boundary)."""
-        events, self._pending_events = self._pending_events, []
-        while self._inputs:
-            kind, values, changed, record = self._inputs.popleft()
-            tau = self._rig.tau
-            try:
-                if kind == 'stop':
-                    events.extend(self._rig.stop_mass())
-                elif kind == 'impulse':
-                    events.extend(self._rig.kick(**values))
-                elif kind == 'displacement':
-                    events.extend(self._rig.displace(**values))
-                elif kind == 'parameters':
-                    events.extend(self._set_rig_parameters(values, changed))
-            except ValueError as exc:
-                self._reject(kind, f'{exc} (at tau={tau!r})')
-                continue
-            self._counts['inputs_applied'] += 1
-            detail = f' {values}' if kind in ('impulse', 'displacement') else ''
-            if kind == 'parameters':
-                detail = ' ' + ', '.join(f'{n}={getattr(values, n)!r}' for n in changed)
-            self._log('info', f'{kind}{detail} applied at tau={tau!r}')
-            if record is not None:
-                topic, msg, receipt_ns = record
-                self._record(self.resolve_topic_name(topic), msg, receipt_ns,
-                             self._units.stamp_ns(tau))
-        return events
-
-    def _set_rig_parameters(self, params, changed):
-        if 'model' in changed:
-            tau_before = self._rig.tau
-            self._rig = self._new_integrator(params)
-            self._step_anchor = (0.0, 0)
-            self._rebase = True
-            self._log('warning', f'model changed to {params.model}: the state was reset to '
-                      'the trivial solution at tau=0')
-            # Node-level, like 'reset': a session shows where tau restarts and with what.
-            return [{'tau': 0.0, 'kind': 'model', 'tau_before': tau_before,
-                     'parameters': params.as_dict(), 'perturbation': self._perturbation_record(),
-                     'state': self._rig.snapshot().as_dict()}]
-        if changed == ('setpoint',):
-            return self._rig.set_setpoint(params.setpoint)
-        if 'v' in changed:
-            self._log('info', 'v is the drive velocity at tau=0: takes effect at ~/reset')
-        return self._rig.set_parameters(params)
-
-    def _publish_locked(self, s, events):
-        """Publish one snapshot (and the events up to it); never a non-finite value."""
-        u = self._units
-        values = [s.xi1, s.xi2, s.xi1_dot, s.xi2_dot, s.contact_force, s.eta, s.eta_dot]
-        if not all(math.isfinite(x) for x in values):
-            self._paused = True
-            self._counts['integrator_errors'] += 1
-            self._log('error', f'non-finite state at tau={s.tau!r}: {s}; not published, '
-                      'paused (call ~/reset)')
-            return False
-        wall_ns = time.time_ns()
-        sim_ns = u.stamp_ns(s.tau)
-        stamp = _stamp(sim_ns)
-        out = []
-        convert = {'position': u.position, 'velocity': u.velocity, 'force': u.force}
-        for pub, field, kind in self._float_pubs:
-            out.append((pub, Float64(data=float(convert[kind](getattr(s, field))))))
-        joints = JointState()
-        joints.header.stamp = stamp
-        joints.header.frame_id = 'rig'
-        joints.name = list(JOINT_NAMES)
-        joints.position = [u.position(s.xi1), u.position(s.xi2)]
-        joints.velocity = [u.velocity(s.xi1_dot), u.velocity(s.xi2_dot)]
-        if self._params.model == 'two_mass':
-            drive_force = self._params.sigma * (s.eta - s.xi1)   # K (y - x1) on M
-        else:
-            drive_force = s.xi1 - s.xi2   # one-mass: xi1 is the drive, k (y - x2) on m
-        joints.effort = [u.force(drive_force), u.force(s.contact_force)]
-        out.append((self._joint_pub, joints))
-        wrench = WrenchStamped()
-        wrench.header.stamp = stamp
-        wrench.header.frame_id = 'contact'
-        wrench.wrench.force.x = u.force(s.contact_force)
-        out.append((self._wrench_pub, wrench))
-        out.append((self._phase_pub, String(data=MODE_NAMES[s.mode])))
-        for event in events:
-            out.append((self._events_pub, String(data=self._event_json(event))))
-        if self._publish_clock:
-            out.append((self._clock_pub, Clock(clock=stamp)))
-        for pub, msg in out:
-            pub.publish(msg)
-        recorder = self._recorder
-        if recorder is not None:   # after publishing: a tick is recorded whole or not at all
-            for pub, msg in out:
-                recorder.record(pub.topic_name, msg, wall_ns, sim_ns)
-        self._last_snapshot = s
-        return True
-
-    def _event_json(self, event):
-        record = dict(event) if isinstance(event, dict) else event.as_dict()
-        record['t'] = self._units.seconds(record['tau'])
-        record['stick_count'] = self._rig.stick_count
-        return json.dumps(json_safe(record), allow_nan=False)
-
-    # ------------------------------------------------------------- diagnostics
-
-    def _publish_diagnostics(self):
-        with self._lock:
-            window = self._stats.window()
-            total = self._stats.total()
-            s = self._last_snapshot
-            tau = self._rig.tau
-            now = time.monotonic_ns()
-            prev, self._diag_prev = self._diag_prev, (now, tau)
-            counts = dict(self._counts)
-            recorder = self._recorder
-            stick_count = self._rig.stick_count
-            paused = self._paused
-            tick_rate, rtf = self._tick_rate, self._real_time_factor
-        achieved_rtf = math.nan
-        if prev is not None and now > prev[0] and tau >= prev[1]:
-            achieved_rtf = (tau - prev[1]) / self._scales.omega0 / ((now - prev[0]) / 1e9)
-        rec_state, rec_values = self._recorder_diagnostics(recorder)
-        values = {
-            'tick_rate_target': tick_rate,
-            'tick_rate_achieved': window.rate,
-            'ticks_on_time_fraction': window.on_time_fraction,
-            'overruns': window.overruns,
-            'overruns_total': total.overruns,
-            'ticks_total': total.ticks,
-            'tick_period_p50_ms': window.p50_period_ns / 1e6,
-            'tick_period_p99_ms': window.p99_period_ns / 1e6,
-            'lateness_max_ms': window.max_lateness_ns / 1e6,
-            'total_on_time_fraction': total.on_time_fraction,
-            'total_tick_period_p50_ms': total.p50_period_ns / 1e6,
-            'total_tick_period_p99_ms': total.p99_period_ns / 1e6,
-            'total_lateness_max_ms': total.max_lateness_ns / 1e6,
-            'real_time_factor_target': rtf,
-            'real_time_factor_achieved': 0.0 if paused else achieved_rtf,
-            'paused': paused,
-            'tau': tau,
-            'sim_time_s': self._units.seconds(tau),
-            'phase': MODE_NAMES[s.mode] if s is not None else '',
-            'stick_count': stick_count,
-            'inputs_applied': counts.get('inputs_applied', 0),
-            'inputs_rejected': counts.get('inputs_rejected', 0),
-            'parameters_rejected': counts.get('parameters_rejected', 0),
-            'integrator_errors': counts.get('integrator_errors', 0),
-            'recorder_state': rec_state,
-            **rec_values,
-        }
-        status = DiagnosticStatus(name=f'{self.get_name()}: real-time loop',
-                                  hardware_id='stickslip_ros virtual friction rig')
-        status.level, status.message = DiagnosticStatus.OK, 'running'
-        if paused:
-            status.message = 'paused'
-        if window.ticks and window.on_time_fraction < 0.99:
-            status.level, status.message = DiagnosticStatus.WARN, 'ticks late'
-        if counts.get('integrator_errors') or rec_state == 'error':
-            status.level = DiagnosticStatus.ERROR
-            status.message = 'integrator error' if counts.get('integrator_errors') else \
-                'recorder error'
-        status.values = [KeyValue(key=k, value=_format(v)) for k, v in values.items()]
-        array = DiagnosticArray(status=[status])
-        sim_ns = self._units.stamp_ns(tau)
-        array.header.stamp = _stamp(sim_ns)
-        self._diag_pub.publish(array)
-        if recorder is not None:
-            recorder.record(self._diag_pub.topic_name, array, time.time_ns(), sim_ns)
-
-    def _recorder_diagnostics(self, recorder):
-        if recorder is None:
-            if self._recorder_error:
-                return 'error', {'recorder_last_error': self._recorder_error}
-            return 'off', {}
-        stats = recorder.stats()
-        state = stats.pop('state')
-        if state == 'error' and not self._recorder_error:   # e.g. the disk filled up
-            self._recorder_error = stats.get('last_error') or 'recording failed'
-            self._log('error', self._recorder_error)
-        return state, {f'recorder_{k}': ('' if v is None else v) for k, v in stats.items()}
+        return messages.session_metadata(
+            {name: self._value(name) for name in rp.PARAMETERS}, self._params, self._scales,
+            self._units, self.get_fully_qualified_name(), self.controller.tau,
+            'log time = wall time of publish/receipt; publish time = simulation time')
 
     # ----------------------------------------------------------------- teardown
 
     def destroy_node(self):
         """Stop the tick thread and finalize the recording, then destroy the node."""
-        self._stop.set()
-        if self._thread.is_alive() and threading.current_thread() is not self._thread:
-            self._thread.join(timeout=5.0)
+        if not self._loop.stop(timeout=1.0):
+            self.get_logger().error('the tick thread did not stop within 1 s')
         self._stop_recording()
         self._flush_log()
         return super().destroy_node()
-
-
-def _format(value):
-    if isinstance(value, float):
-        return f'{value:.6g}'
-    return str(value)
 
 
 def parse_arguments(args=None):
@@ -847,21 +542,28 @@ def parse_arguments(args=None):
     return overrides
 
 
+def _one_line(exc):
+    """Return an exception's message as one line (rcl's messages span several)."""
+    text = ' '.join(str(exc).split())
+    return text or type(exc).__name__
+
+
 def main(args=None):
     """
-    Run the rig node until SIGINT or SIGTERM (both finalize a recording).
+    Run the rig node until SIGINT, SIGTERM or SIGHUP (each finalizes a recording).
 
     A signal only asks for shutdown (``stickslip_ros.ros.shutdown``); the main thread then stops
     the tick thread, finalizes the recording, destroys the node and shuts down, in that order.
+    A parameter the rig cannot start with is one line on stderr and exit code 2.
     """
     overrides = parse_arguments(args)
     # The tick thread must get the interpreter promptly when its sleep ends, also while the
     # executor thread runs Python; the default switch interval is 5 ms.
     sys.setswitchinterval(0.0002)
     with shutdown.requested_by_signals() as stop:
-        shutdown.init(args)
         node = executor = None
         try:
+            shutdown.init(args)
             if not stop.is_set():
                 node = RigNode(parameter_overrides=overrides)
                 executor = SingleThreadedExecutor()
@@ -875,13 +577,17 @@ def main(args=None):
                     executor.spin_once(timeout_sec=SIGNAL_POLL_S)
         except ExternalShutdownException:
             pass
+        except (StartupError, ParameterException, RCLError) as exc:
+            print(f'rig: {_one_line(exc)}', file=sys.stderr)
+            return 2
         finally:
             if executor is not None:
                 executor.shutdown()
             if node is not None:
                 node.destroy_node()
             rclpy.try_shutdown()
+    return 0
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

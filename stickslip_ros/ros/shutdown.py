@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-SIGINT and SIGTERM as a request to shut down, handled by the main thread alone.
+SIGINT, SIGTERM and SIGHUP as a request to shut down, handled by the main thread alone.
 
 rclpy's own handlers shut the context down from the signal path while the program's threads
 may still publish and its main thread calls ``try_shutdown`` too (ros2/rclpy#1352): now and
@@ -29,7 +29,7 @@ import threading
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 
-SIGNALS = (signal.SIGINT, signal.SIGTERM)
+SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
 def shutdown_handler(stop):
@@ -43,7 +43,7 @@ def shutdown_handler(stop):
 
 @contextlib.contextmanager
 def requested_by_signals():
-    """Yield an Event set by SIGINT or SIGTERM; the previous handlers come back on exit."""
+    """Yield an Event set by SIGINT, SIGTERM or SIGHUP; the previous handlers come back on exit."""
     stop = threading.Event()
     previous = {number: signal.signal(number, shutdown_handler(stop)) for number in SIGNALS}
     try:

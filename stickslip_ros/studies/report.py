@@ -33,7 +33,7 @@ import math
 import numpy as np
 
 from stickslip_ros.core import MODE_NAMES, SAMPLE_FIELDS, simulate, STICK
-from stickslip_ros.rig.topics import json_safe
+from stickslip_ros.rig.events import json_safe
 
 # Rules of the report, quoted in report.md.
 RULES = (

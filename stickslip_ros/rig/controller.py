@@ -1,0 +1,395 @@
+"""
+The rig controller: what an input means, in one place, without ROS.
+
+:class:`RigController` owns the exact integrator, a queue of typed inputs
+(:mod:`stickslip_ros.rig.inputs`) applied at tick boundaries in arrival order, the node-level
+events (:mod:`stickslip_ros.rig.events`), the seeded perturbation a reset starts with, and the
+tick grid (:mod:`stickslip_ros.rig.ticks`).  The live node, ``~/step`` and re-simulation all
+drive the rig through :meth:`RigController.tick`, so a session re-simulates through exactly the
+code that produced it.
+
+Threads: :meth:`submit` may be called from any thread (a deque append).  :meth:`tick` and
+everything that reads or changes the integrator run under :attr:`lock`; a front end that must
+stay responsive acquires it with a timeout.
+"""
+
+import collections
+from dataclasses import dataclass, field
+import math
+import threading
+import time
+from typing import List, Optional
+
+from stickslip_ros.core import (HybridIntegrator, ParameterChange, Parameters, Perturbation,
+                                Setpoint, sliding_eigenvalues, Snapshot, STICK)
+from stickslip_ros.rig.events import (ClockEvent, FaultEvent, ModelEvent, MotionEvent,
+                                      PauseEvent, RejectedEvent, ResetEvent, RigEvent,
+                                      TimingEvent)
+from stickslip_ros.rig.inputs import (Disturb, Pause, Reject, Reset, SetParameters,
+                                      SetPerturbation, SetPublishClock, SetTiming, Source)
+from stickslip_ros.rig.ticks import TickGrid
+from stickslip_ros.rig.units import check_value
+
+# Errors of the integrator that pause the rig instead of ending it.
+INTEGRATOR_ERRORS = (RuntimeError, ValueError, ArithmeticError)
+# The fastest oscillation the real-time rig follows, in radians of its fastest mode per wall
+# second.  The switching-point search samples every phase on a grid of its fastest mode, so the
+# work per wall second grows with omega_max * tau_rate (see realtime_reason).
+MAX_RADIANS_PER_SECOND = 5.0e5
+
+
+@dataclass
+class TickResult:
+    """
+    What one tick did: the state at its end and the events on the way there.
+
+    ``applied`` lists the inputs applied in this tick with the tau they took effect at (for the
+    session); ``timing`` is set when the tick grid changed (the front end retimes its clock);
+    ``snapshot`` is None when the state could not be computed (a fault; see ``events``).
+    """
+
+    index: int
+    tau: float
+    snapshot: Optional[Snapshot]
+    events: List[RigEvent] = field(default_factory=list)
+    applied: list = field(default_factory=list)
+    timing: Optional[TimingEvent] = None
+    paused: bool = False
+
+
+def stick_counts(events, count: int) -> list:
+    """Return the stick count after each integrator event, starting from ``count``."""
+    out = []
+    for event in events:
+        if event.mode_after == STICK and event.mode_before != STICK:
+            count += 1
+        out.append(count)
+    return out
+
+
+def realtime_reason(params: Parameters, tau_rate: float) -> Optional[str]:
+    """
+    Return why a real-time rig cannot integrate ``params`` at ``tau_rate`` tau/s, or None.
+
+    The exact integrator samples each phase on a grid of its fastest mode, so the work per wall
+    second grows with omega_max * tau_rate, the radians the fastest mode turns per second;
+    beyond MAX_RADIANS_PER_SECOND the ticks would fall behind.
+    """
+    omega_max = float(max(abs(sliding_eigenvalues(params))))
+    radians = omega_max * tau_rate
+    if not radians <= MAX_RADIANS_PER_SECOND:
+        fits = MAX_RADIANS_PER_SECOND / radians
+        return (f'too stiff for real time: the fastest mode (|lambda| = {omega_max:.3g} per tau '
+                f'with mu = {params.mu:g}, sigma = {params.sigma:g}) turns {radians:.3g} rad per '
+                f'second at {tau_rate:g} tau/s, the rig follows at most '
+                f'{MAX_RADIANS_PER_SECOND:g}; lower real_time_factor by {fits:.2g} or more')
+    return None
+
+
+class RigController:
+    """
+    The rig without ROS: integrator, input queue, node-level events, tick grid.
+
+    ``dtau`` is the tau one tick advances, ``tick_rate`` the ticks per wall second (their
+    product is the tau per wall second the real-time check uses); ``input_limit`` bounds the
+    magnitude of every dimensionless disturbance value; ``input_budget_s`` bounds the wall
+    time a tick spends on inputs (the rest wait for the next tick, in order; None: no bound,
+    as re-simulation needs); ``publish_clock`` whether a tick's messages include /clock.
+    """
+
+    def __init__(self, params: Parameters, dtau: float, tick_rate: float,
+                 perturbation: Optional[Perturbation] = None, paused: bool = False,
+                 input_limit: float = 1e4, input_budget_s: Optional[float] = None,
+                 publish_clock: bool = True):
+        self.lock = threading.RLock()
+        self._queue = collections.deque()
+        self._params = params.validate()
+        self.start_setpoint = params.setpoint
+        self._perturbation = perturbation
+        self._paused = bool(paused)
+        self.input_limit = float(input_limit)
+        self.input_budget_s = input_budget_s
+        self.publish_clock = bool(publish_clock)    # whether a tick's messages include /clock
+        self.counts = collections.Counter()
+        self.fault = ''              # why the integrator stopped, until the run restarts
+        self.tau_advanced = 0.0      # all tau advanced, restarts included (never decreases)
+        self._grid = TickGrid(0.0, dtau)
+        self._tick_rate = float(tick_rate)
+        self._pending = []
+        self._new_run(self._params)
+
+    # ------------------------------------------------------------------ reading
+
+    @property
+    def params(self) -> Parameters:
+        """Return the parameters in force."""
+        return self._params
+
+    @property
+    def perturbation(self) -> Optional[Perturbation]:
+        """Return the perturbation the next reset starts with."""
+        return self._perturbation
+
+    @property
+    def paused(self) -> bool:
+        """Return whether the rig holds its tau."""
+        return self._paused
+
+    @property
+    def grid(self) -> TickGrid:
+        """Return the tick grid in force."""
+        return self._grid
+
+    @property
+    def index(self) -> int:
+        """Return the index of the last tick on the grid."""
+        return self._index
+
+    @property
+    def tau(self) -> float:
+        """Return the rig's dimensionless time."""
+        return self._rig.tau
+
+    @property
+    def stick_count(self) -> int:
+        """Return the stick phases entered since the start or the last reset."""
+        return self._rig.stick_count
+
+    @property
+    def queued(self) -> int:
+        """Return the number of inputs waiting for a tick."""
+        return len(self._queue)
+
+    def check_parameters(self, params: Parameters) -> Optional[str]:
+        """Return why ``params`` cannot be put in force now, or None."""
+        try:
+            params.validate()
+        except (TypeError, ValueError) as exc:
+            return str(exc)
+        return realtime_reason(params, self._grid.dtau * self._tick_rate)
+
+    def check_timing(self, dtau: float, tick_rate: float) -> Optional[str]:
+        """Return why the rig cannot tick at ``dtau`` and ``tick_rate`` [Hz], or None."""
+        return realtime_reason(self._params, dtau * tick_rate)
+
+    # ---------------------------------------------------------------- inputs
+
+    def submit(self, item) -> None:
+        """Queue an input for the next tick (any thread)."""
+        self._queue.append(item)
+
+    # ------------------------------------------------------------------ ticks
+
+    def tick(self, steps: int = 1, while_paused: bool = False, until: Optional[float] = None,
+             to: Optional[float] = None) -> TickResult:
+        """
+        Apply the queued inputs at the present tau, then advance ``steps`` ticks of the grid.
+
+        A paused rig holds its tau (``while_paused``: it advances, as ``~/step`` asks); a tick
+        that restarts the run (reset, model change) holds at tau = 0 so that the restart's state
+        is published.  Re-simulation replaces ``steps``: ``until`` advances to the tick of the
+        grid nearest to that tau (the grid as the inputs left it); ``to`` advances to exactly
+        that tau, off the grid (a batch run's samples).  Call it under :attr:`lock`.
+        """
+        result = TickResult(index=self._index, tau=self.tau, snapshot=None)
+        self._take_pending(result)
+        restarted = self._apply_queued(result)
+        if to is not None:
+            if to > self.tau:
+                self._advance(to, result)
+            steps = 0
+        elif until is not None:
+            steps = self._grid.nearest_index(until) - self._index
+        if steps > 0 and (while_paused or not self._paused) and not restarted:
+            index = self._index + steps
+            if self._advance(self._grid.tau(index), result):
+                self._index = index     # (a fault stops between ticks: the index stays)
+        result.index, result.tau, result.paused = self._index, self.tau, self._paused
+        result.snapshot = self._snapshot(result)
+        return result
+
+    def _take_pending(self, result: TickResult) -> None:
+        """Report the events of a new run's start (its perturbation) with this tick."""
+        result.events.extend(self._pending)
+        self._pending = []
+
+    def _snapshot(self, result: TickResult) -> Optional[Snapshot]:
+        try:
+            snapshot = self._rig.snapshot()
+        except INTEGRATOR_ERRORS as exc:
+            self._fault(f'no state at tau={self.tau!r}: {exc}', result)
+            return None
+        values = (snapshot.xi1, snapshot.xi2, snapshot.xi1_dot, snapshot.xi2_dot,
+                  snapshot.eta, snapshot.eta_dot, snapshot.contact_force)
+        if not all(math.isfinite(v) for v in values):
+            self._fault(f'non-finite state at tau={snapshot.tau!r}', result)
+            return None
+        return snapshot
+
+    def _advance(self, target: float, result: TickResult) -> bool:
+        """Advance the integrator to ``target``; return False on a fault."""
+        before, tau = self._rig.stick_count, self.tau
+        try:
+            events = self._rig.advance(target)
+        except INTEGRATOR_ERRORS as exc:
+            self._fault(f'integrator failed at tau={self.tau!r}: {exc}', result)
+            return False
+        finally:
+            self.tau_advanced += self.tau - tau
+        self._extend(result, events, before)
+        return True
+
+    def _extend(self, result: TickResult, events, count_before: int,
+                source: Optional[Source] = None) -> None:
+        """Report integrator events; the disturbance event of a topic input names its topic."""
+        for event, count in zip(events, stick_counts(events, count_before)):
+            topic = source.topic if source is not None and event.kind == 'disturbance' else None
+            result.events.append(MotionEvent.from_core(event, count, input_topic=topic))
+
+    def _fault(self, reason: str, result: TickResult) -> None:
+        self._paused = True
+        self.counts['integrator_errors'] += 1
+        self.fault = reason + '; paused (call ~/reset)'
+        result.events.append(FaultEvent(tau=self.tau, stick_count=self.stick_count,
+                                        reason=self.fault))
+
+    def _apply_queued(self, result: TickResult) -> bool:
+        """Apply queued inputs in order; return whether the run restarted at tau = 0."""
+        restarted = False
+        start = time.perf_counter()
+        while self._queue:
+            if (self.input_budget_s is not None and result.applied
+                    and time.perf_counter() - start > self.input_budget_s):
+                break     # the rest at the next tick, in the same order
+            item = self._queue.popleft()
+            restarted |= self._apply(item, result)
+        return restarted
+
+    def _apply(self, item, result: TickResult) -> bool:
+        """Apply one input at the present tau; return whether it restarted the run."""
+        tau = self.tau
+        if isinstance(item, Disturb):
+            reason = self._input_reason(item)
+            if reason is None:
+                before = self._rig.stick_count
+                try:
+                    events = item.disturbance.apply(self._rig)
+                except ValueError as exc:
+                    reason = str(exc)
+                else:
+                    self._extend(result, events, before, item.source)
+                    if isinstance(item.disturbance, Setpoint):
+                        self._params = self._params.replace(setpoint=item.disturbance.velocity)
+                    self.counts['inputs_applied'] += 1
+                    self._applied(result, item.source, tau)
+                    return False
+            item = Reject(item.name, reason, item.source)
+        if isinstance(item, Reject):
+            self.counts['inputs_rejected'] += 1
+            result.events.append(RejectedEvent(
+                tau=tau, stick_count=self.stick_count, input=item.name, reason=item.reason,
+                input_topic=item.source.topic if item.source is not None else None))
+            self._applied(result, item.source, tau)
+            return False
+        if isinstance(item, SetParameters):
+            params = item.params
+            if params is None:
+                params = ParameterChange(changed=item.changed).parameters(self._params)
+            return self._set_parameters(params, result)
+        if isinstance(item, Reset):
+            setpoint = self.start_setpoint if item.setpoint is None else item.setpoint
+            before = self._rig.snapshot()
+            self._params = self._params.replace(setpoint=setpoint)
+            self._new_run(self._params)
+            after = self._rig.snapshot()
+            result.events.append(ResetEvent(
+                tau=0.0, tau_before=before.tau, mode_before=before.mode_name,
+                mode_after=after.mode_name, perturbation=self._perturbation_record(),
+                setpoint=setpoint, state=after.as_dict()))
+            self._take_pending(result)
+            return True
+        if isinstance(item, SetTiming):
+            self._grid = TickGrid(tau, item.dtau)
+            self._tick_rate = item.tick_rate
+            self._index = 0
+            result.timing = TimingEvent(tau=tau, stick_count=self.stick_count,
+                                        tick_rate=item.tick_rate,
+                                        real_time_factor=item.real_time_factor, dtau=item.dtau)
+            result.events.append(result.timing)
+            return False
+        if isinstance(item, SetPerturbation):
+            self._perturbation = item.perturbation
+            return False
+        if isinstance(item, SetPublishClock):
+            if item.publish_clock != self.publish_clock:
+                self.publish_clock = item.publish_clock
+                result.events.append(ClockEvent(tau=tau, stick_count=self.stick_count,
+                                                publish_clock=item.publish_clock))
+            return False
+        if isinstance(item, Pause):
+            if item.paused != self._paused:
+                self._paused = item.paused
+                # after a fault the rig may have stopped between two ticks of the grid
+                self._index = max(self._index, math.ceil((tau - self._grid.anchor)
+                                                         / self._grid.dtau - 1e-9))
+                result.events.append(PauseEvent(tau=tau, stick_count=self.stick_count,
+                                                paused=item.paused))
+            return False
+        raise TypeError(f'not a rig input: {item!r}')
+
+    def _input_reason(self, item: Disturb) -> Optional[str]:
+        for name, value in item.disturbance.info().items():
+            reason = check_value(f'{item.name} {name}', value, self.input_limit)
+            if reason is not None:
+                return reason
+        return None
+
+    def _applied(self, result: TickResult, source: Optional[Source], tau: float) -> None:
+        if source is not None:
+            result.applied.append((source, tau))
+
+    def _set_parameters(self, params: Parameters, result: TickResult) -> bool:
+        old = self._params
+        changed = {k: v for k, v in params.as_dict().items() if old.as_dict()[k] != v}
+        if not changed:
+            return False
+        self.counts['parameter_changes'] += 1
+        self._params = params
+        if 'model' in changed:
+            tau_before = self.tau
+            self._new_run(params)
+            result.events.append(ModelEvent(
+                tau=0.0, tau_before=tau_before, parameters=params.as_dict(),
+                perturbation=self._perturbation_record(), state=self._rig.snapshot().as_dict()))
+            self._take_pending(result)
+            return True
+        before = self._rig.stick_count
+        try:
+            if set(changed) == {'setpoint'}:
+                events = self._rig.set_setpoint(params.setpoint)
+            else:
+                events = self._rig.set_parameters(params)
+        except INTEGRATOR_ERRORS as exc:
+            self._params = old
+            self._fault(f'parameters {changed} could not be applied: {exc}', result)
+            return False
+        self._extend(result, events, before)
+        return False
+
+    # ------------------------------------------------------------------ runs
+
+    def _new_run(self, params: Parameters) -> None:
+        """Start the run of ``params`` at tau = 0 in the trivial solution, grid from 0."""
+        # No energy audit: the rig never reports it, and its batched integration would make
+        # one tick in a thousand slow.
+        self._rig = HybridIntegrator(params, perturbation=self._perturbation,
+                                     audit_energy=False)
+        self._grid = TickGrid(0.0, self._grid.dtau)
+        self._index = 0
+        self.fault = ''
+        # The perturbation's events come with the first tick of the run.
+        self._pending = [MotionEvent.from_core(e, 0) for e in self._rig.advance(0.0)]
+
+    def _perturbation_record(self) -> Optional[dict]:
+        p = self._perturbation
+        return None if p is None else p.as_dict()

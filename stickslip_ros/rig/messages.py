@@ -1,0 +1,260 @@
+"""
+The rig's messages: every topic in one table, and the message set of a tick.
+
+The live node, the batch session writer and any other front end (Foxglove) build what they
+publish or write here, from a :class:`stickslip_ros.core.Snapshot` and the rig's events, so
+"a batch session has the live node's format" holds by construction.  Needs the ROS message
+packages (std_msgs, geometry_msgs, ...), not rclpy.
+
+Topic names are relative to the node (``~/xi1`` is ``/rig/xi1`` for the node ``/rig``) unless
+they start with ``/``.  Values are in the node's units (:class:`stickslip_ros.rig.units.Units`);
+stamps are the simulation time t = tau / omega0.
+"""
+
+from dataclasses import dataclass
+import json
+import math
+from typing import Callable, Optional
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Vector3, WrenchStamped
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Empty, Float64, String
+
+from stickslip_ros.core import (Displacement, Impulse, MODE_NAMES, Parameters,
+                                PhysicalParameters, Scales, Setpoint, Snapshot, Stop)
+from stickslip_ros.rig.events import json_safe, RigEvent
+from stickslip_ros.rig.units import Units
+
+NAMESPACE = '/rig'
+# The scales of config/rig.yaml: a 1 kg, 10 kN/m, 10 N lab rig (omega0 = 100 rad/s, X0 = 1 mm).
+DEFAULT_SCALES = Scales(m=1.0, k=1e4, R_S=10.0)
+# sensor_msgs/JointState names of mass M (x1) and mass m (x2)
+JOINT_NAMES = ('x1', 'x2')
+
+# QoS classes of the topics:
+STATE = 'state'              # every tick: best effort, as sensor drivers publish streams
+EVENTS = 'events'            # rare and each one matters: reliable, deep history
+DIAGNOSTICS = 'diagnostics'  # 1 Hz: reliable
+INPUT = 'input'              # commands: reliable, sized for bursts
+
+
+@dataclass(frozen=True)
+class Qos:
+    """
+    The QoS a topic class is offered with (what the node's endpoints use, sessions record).
+
+    State streams are best effort, as sensor drivers publish them: a dead or slow subscriber
+    costs the tick nothing (a reliable subscriber does not match them; ``ros2 topic echo``,
+    rosbag2 and Foxglove adapt to the publisher).  Events and diagnostics are reliable; inputs
+    are reliable with a deep history, so that a burst is queued rather than overwritten.
+    """
+
+    reliability: str
+    depth: int
+    durability: str = 'volatile'
+
+
+QOS = {STATE: Qos('best_effort', 10), EVENTS: Qos('reliable', 1000),
+       DIAGNOSTICS: Qos('reliable', 10), INPUT: Qos('reliable', 10000)}
+
+
+@dataclass(frozen=True)
+class Topic:
+    """One topic of the rig: its name, type, QoS class and what it carries."""
+
+    name: str
+    type: type   # noqa: A003 - the message type, as rclpy names it
+    qos: str
+    description: str
+    field: Optional[str] = None       # Snapshot field of a Float64 state topic
+    unit: Optional[str] = None        # 'position' | 'velocity' | 'force'
+
+    def resolve(self, node: str = NAMESPACE) -> str:
+        """Return the full name under the node ``node`` (e.g. '/rig')."""
+        if self.name.startswith('/'):
+            return self.name
+        return node.rstrip('/') + '/' + self.name[2:]
+
+
+def _float_topic(name, field, unit, description):
+    return Topic('~/' + name, Float64, STATE, description, field, unit)
+
+
+# Published every tick, in this order.
+FLOAT_TOPICS = (
+    _float_topic('xi1', 'xi1', 'position', 'position of mass M, x1 (xi1 X0)'),
+    _float_topic('xi2', 'xi2', 'position', 'position of mass m, x2 (xi2 X0)'),
+    _float_topic('xi1_dot', 'xi1_dot', 'velocity', "velocity of mass M (xi1' X0 omega0)"),
+    _float_topic('xi2_dot', 'xi2_dot', 'velocity', "velocity of mass m (xi2' X0 omega0)"),
+    _float_topic('contact_force', 'contact_force', 'force', 'contact force F R_S, eq. (10)'),
+    _float_topic('drive', 'eta', 'position', 'drive position y (eta X0), eq. (7)'),
+    _float_topic('drive_velocity', 'eta_dot', 'velocity', "drive velocity (eta' X0 omega0)"),
+)
+JOINT_STATES = Topic('~/joint_states', JointState, STATE,
+                     "joints 'x1' (M) and 'x2' (m): position, velocity; effort: the drive "
+                     "spring's force on M and the contact force on m")
+CONTACT_WRENCH = Topic('~/contact_wrench', WrenchStamped, STATE,
+                       "the contact force on m as force.x, frame 'contact'")
+PHASE = Topic('~/phase', String, STATE, "'slip_forward', 'stick' or 'slip_backward'")
+EVENTS_TOPIC = Topic('~/events', String, EVENTS,
+                     'one JSON object per event (stickslip_ros.rig.events)')
+CLOCK = Topic('/clock', Clock, STATE, 'simulation time (parameter publish_clock)')
+DIAGNOSTICS_TOPIC = Topic('/diagnostics', DiagnosticArray, DIAGNOSTICS,
+                          'tick health, counts, recorder state, at 1 Hz')
+OUTPUT_TOPICS = FLOAT_TOPICS + (JOINT_STATES, CONTACT_WRENCH, PHASE, EVENTS_TOPIC, CLOCK,
+                                DIAGNOSTICS_TOPIC)
+
+
+@dataclass(frozen=True)
+class InputTopic:
+    """
+    An input topic and how one of its messages becomes a disturbance.
+
+    ``convert(msg, units)`` returns the dimensionless disturbance, or the one-line reason the
+    message is refused (values as sent, with their units).
+    """
+
+    topic: Topic
+    kind: str
+    convert: Callable
+
+
+def _vector_values(kind, msg, units, to_dimensionless, unit_kind, names):
+    """Return the dimensionless kicks of a Vector3 input, or the reason it is refused."""
+    for axis in ('x', 'y', 'z'):
+        if not math.isfinite(getattr(msg, axis)):
+            return f'{kind} {axis} is not finite: {getattr(msg, axis)!r}'
+    if msg.z != 0.0:
+        return f'{kind} z = {msg.z!r} has no meaning: x acts on mass M, y on mass m'
+    values = {}
+    for axis, name in zip(('x', 'y'), names):
+        raw = getattr(msg, axis)
+        value = to_dimensionless(raw)
+        if not math.isfinite(value):
+            return (f'{kind} {axis} = {raw!r} {units.label(unit_kind)} is out of range '
+                    f'({value!r} dimensionless)')
+        values[name] = value
+    return values
+
+
+def _impulse(msg, units):
+    values = _vector_values('impulse', msg, units, units.to_velocity, 'velocity',
+                            ('d_xi1_dot', 'd_xi2_dot'))
+    return values if isinstance(values, str) else Impulse(**values)
+
+
+def _displacement(msg, units):
+    values = _vector_values('displacement', msg, units, units.to_position, 'position',
+                            ('d_xi1', 'd_xi2'))
+    return values if isinstance(values, str) else Displacement(**values)
+
+
+def _setpoint(msg, units):
+    if not math.isfinite(msg.data):
+        return f'setpoint is not finite: {msg.data!r}'
+    velocity = units.to_velocity(msg.data)
+    if not math.isfinite(velocity):
+        return (f'setpoint {msg.data!r} {units.label("velocity")} is out of range '
+                f'({velocity!r} dimensionless)')
+    return Setpoint(velocity=velocity)
+
+
+def _stop(msg, units):
+    return Stop()
+
+
+INPUT_TOPICS = (
+    InputTopic(Topic('~/drive_setpoint', Float64, INPUT,
+                     'drive velocity setpoint, ramped at |a| (velocity units)'),
+               'setpoint', _setpoint),
+    InputTopic(Topic('~/disturbance/stop', Empty, INPUT,
+                     "sudden disturbance of section 6: xi2' := 0"), 'stop', _stop),
+    InputTopic(Topic('~/disturbance/impulse', Vector3, INPUT,
+                     'velocity kick: x on mass M, y on mass m (velocity units)'),
+               'impulse', _impulse),
+    InputTopic(Topic('~/disturbance/displacement', Vector3, INPUT,
+                     'displacement kick: x on mass M, y on mass m (position units)'),
+               'displacement', _displacement),
+)
+
+
+def stamp(ns: int) -> Time:
+    """Return the builtin_interfaces/Time of ``ns`` nanoseconds."""
+    return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
+
+
+def drive_force(snapshot: Snapshot, params: Parameters) -> float:
+    """Return the drive spring's force, dimensionless: K (y - x1) on M, or k (y - x2) one-mass."""
+    if params.model == 'two_mass':
+        return params.sigma * (snapshot.eta - snapshot.xi1)
+    return snapshot.xi1 - snapshot.xi2   # one-mass (Fig. 12): xi1 is the drive
+
+
+class MessageBuilder:
+    """Build the rig's messages in the units ``units``."""
+
+    def __init__(self, units: Units):
+        self.units = units
+        self._convert = {'position': units.position, 'velocity': units.velocity,
+                         'force': units.force}
+        self._seconds_per_tau = units.seconds(1.0)
+
+    def tick(self, snapshot: Snapshot, params: Parameters, events=(),
+             clock: bool = True) -> list:
+        """
+        Return the (Topic, message) pairs of one tick, in publishing order.
+
+        The seven Float64 state topics, joint states, the contact wrench, the phase, one
+        ``~/events`` message per event, then /clock (if ``clock``).
+        """
+        u = self.units
+        out = [(t, Float64(data=float(self._convert[t.unit](getattr(snapshot, t.field)))))
+               for t in FLOAT_TOPICS]
+        time_stamp = stamp(u.stamp_ns(snapshot.tau))
+        force = u.force(snapshot.contact_force)
+        joints = JointState()
+        joints.header.stamp = time_stamp
+        joints.header.frame_id = 'rig'
+        joints.name = list(JOINT_NAMES)
+        joints.position = [u.position(snapshot.xi1), u.position(snapshot.xi2)]
+        joints.velocity = [u.velocity(snapshot.xi1_dot), u.velocity(snapshot.xi2_dot)]
+        joints.effort = [u.force(drive_force(snapshot, params)), force]
+        out.append((JOINT_STATES, joints))
+        wrench = WrenchStamped()
+        wrench.header.stamp = time_stamp
+        wrench.header.frame_id = 'contact'
+        wrench.wrench.force.x = force
+        out.append((CONTACT_WRENCH, wrench))
+        out.append((PHASE, String(data=MODE_NAMES[snapshot.mode])))
+        out.extend((EVENTS_TOPIC, self.event(e)) for e in events)
+        if clock:
+            out.append((CLOCK, Clock(clock=time_stamp)))
+        return out
+
+    def event(self, event: RigEvent) -> String:
+        """Return the ``~/events`` message of one event."""
+        return String(data=event.to_json(self._seconds_per_tau))
+
+
+def session_metadata(parameters: dict, params: Parameters, scales: Scales, units: Units,
+                     node: str, tau_at_start: float, source: str) -> dict:
+    """
+    Return the metadata of a session (the ``stickslip_ros/session`` and ``/parameters`` records).
+
+    ``parameters`` are the node's parameters by name (every one, for re-simulation);
+    ``source`` says what wrote the file and what its log times mean.
+    """
+    physical = PhysicalParameters.from_dimensionless(params, scales)
+    return {
+        'parameters': dict(parameters),
+        'node': node,
+        'units': units.system,
+        'omega0': repr(scales.omega0),
+        'X0': repr(scales.X0),
+        'tau_at_start': repr(float(tau_at_start)),
+        'physical_parameters': json.dumps(json_safe(vars(physical))),
+        'time': source,
+    }

@@ -1,0 +1,78 @@
+"""The rig node's /diagnostics status: tick health, counts, recorder state, in one message."""
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+from stickslip_ros.core import MODE_NAMES
+from stickslip_ros.rig.messages import stamp
+
+
+def _format(value):
+    if isinstance(value, float):
+        return f'{value:.6g}'
+    return str(value)
+
+
+def diagnostics(name: str, sequence: int, sim_ns: int, window, total, assessment, controller,
+                snapshot, counts: dict, recorder: tuple, tick_rate: float,
+                real_time_factor: float) -> DiagnosticArray:
+    """
+    Return the DiagnosticArray of one period (``sequence``: its number, 0, 1, 2, ...).
+
+    ``window``/``total``: TickSummary of the period and of the run; ``assessment``: the
+    :class:`stickslip_ros.rig.health.Assessment`; ``counts``: the controller's and the node's
+    counters; ``recorder``: (state, values) of the recorder.
+    """
+    rec_state, rec_values = recorder
+    paused = controller.paused
+    values = {
+        'sequence': sequence,
+        'tick_rate_target': tick_rate,
+        'tick_rate_achieved': window.rate,
+        'ticks_on_time_fraction': window.on_time_fraction,
+        'ticks_on_time_fraction_5s': assessment.on_time_fraction,
+        'overruns': window.overruns,
+        'overruns_total': total.overruns,
+        'ticks_total': total.ticks,
+        'tick_period_p50_ms': window.p50_period_ns / 1e6,
+        'tick_period_p99_ms': window.p99_period_ns / 1e6,
+        'lateness_max_ms': window.max_lateness_ns / 1e6,
+        'total_on_time_fraction': total.on_time_fraction,
+        'total_tick_period_p50_ms': total.p50_period_ns / 1e6,
+        'total_tick_period_p99_ms': total.p99_period_ns / 1e6,
+        'total_lateness_max_ms': total.max_lateness_ns / 1e6,
+        'tick_stalled_s': assessment.stalled_s,
+        'real_time_factor_target': real_time_factor,
+        'real_time_factor_achieved': assessment.achieved_real_time_factor,
+        'paused': paused,
+        'tau': controller.tau,
+        'sim_time_s': sim_ns / 1e9,
+        'phase': MODE_NAMES[snapshot.mode] if snapshot is not None else '',
+        'stick_count': controller.stick_count,
+        'inputs_queued': controller.queued,
+        'inputs_applied': counts.get('inputs_applied', 0),
+        'inputs_rejected': counts.get('inputs_rejected', 0),
+        'inputs_lost': counts.get('inputs_lost', 0),
+        'inputs_malformed': counts.get('inputs_malformed', 0),
+        'parameter_changes': counts.get('parameter_changes', 0),
+        'parameters_rejected': counts.get('parameters_rejected', 0),
+        'integrator_errors': counts.get('integrator_errors', 0),
+        'recorder_state': rec_state,
+        **rec_values,
+    }
+    status = DiagnosticStatus(name=f'{name}: real-time loop',
+                              hardware_id='stickslip_ros virtual friction rig')
+    status.level, status.message = DiagnosticStatus.OK, 'paused' if paused else 'running'
+    if assessment.behind or (window.ticks and window.on_time_fraction < 0.99):
+        status.level, status.message = DiagnosticStatus.WARN, 'ticks late'
+    if assessment.stalled_s:
+        status.level = DiagnosticStatus.ERROR
+        status.message = f'tick thread stalled for {assessment.stalled_s:.1f} s'
+    elif controller.fault:
+        status.level, status.message = DiagnosticStatus.ERROR, controller.fault
+    elif rec_state == 'error':
+        status.level = DiagnosticStatus.ERROR
+        status.message = 'recorder error: ' + str(rec_values.get('recorder_last_error', ''))
+    status.values = [KeyValue(key=k, value=_format(v)) for k, v in values.items()]
+    array = DiagnosticArray(status=[status])
+    array.header.stamp = stamp(sim_ns)
+    return array
