@@ -28,6 +28,7 @@ with that timeout.
 
 import argparse
 import collections
+import contextlib
 import datetime
 import functools
 import gc
@@ -345,6 +346,21 @@ class RigNode(Node):
         finally:
             self.controller.lock.release()
 
+    @contextlib.contextmanager
+    def _holding_rig(self):
+        """
+        Hold the rig between two ticks, so that a tick is recorded whole or not at all.
+
+        If a tick holds it for over SERVICE_WAIT_S, go on without: a shutdown or a stop of
+        the recording must not wait for a tick that may never end.
+        """
+        held = self.controller.lock.acquire(timeout=SERVICE_WAIT_S)
+        try:
+            yield
+        finally:
+            if held:
+                self.controller.lock.release()
+
     def _answer(self, response, success, tau):
         response.success = success
         response.message = f'tau={tau:.12g}'
@@ -484,12 +500,12 @@ class RigNode(Node):
             recorder.add_channel(pub.topic_name, topic.type, pub.qos_profile)
         for sub in self._subs.values():
             recorder.add_channel(sub.topic_name, sub.msg_type, sub.qos_profile)
-        with self.controller.lock:
+        with self._holding_rig():
             self._recorder, self._recorder_path = recorder, path
         self.get_logger().info(f'recording to {path}')
 
     def _stop_recording(self):
-        with self.controller.lock:
+        with self._holding_rig():
             recorder, self._recorder = self._recorder, None
         if recorder is None:
             return
