@@ -340,3 +340,127 @@ def test_resim_main_prints_the_table(make_rig, tmp_path, capsys):
         assert resim_main([str(path)]) == 0
     out = capsys.readouterr().out
     assert 'result: OK' in out and '/rig/xi1 ' in out
+
+
+def _tamper(m, topic, change):
+    """Return message m's CDR bytes, changed by ``change(msg)`` when it is on ``topic``."""
+    from rclpy.serialization import serialize_message
+    from stickslip_ros.sessions import message_class
+    if m.topic != topic:
+        return m.message
+    msg = deserialize_message(m.message, message_class(m.schema_name))
+    change(msg)
+    return serialize_message(msg)
+
+
+def rewrite(source, target, transform):
+    """Copy a session, each raw message through ``transform(m)`` (bytes, or None to drop)."""
+    with SessionReader(source) as reader:
+        metadata = {k: v for k, v in reader.session.items()
+                    if k not in ('format_version', 'package_version', 'start_time')}
+        metadata['parameters'] = reader.parameters
+        with SessionWriter(target, metadata) as writer:
+            for c in reader.channels:
+                writer.add_channel(c.topic, c.schema_name, c.metadata['offered_qos_profiles'])
+            for m in reader.messages(raw=True):
+                data = transform(m)
+                if data is not None:
+                    writer.write_serialized(m.topic, data, m.log_time, m.publish_time)
+
+
+def only_once(predicate):
+    """Return a predicate that holds for the first message it holds for, then never."""
+    seen = []
+
+    def once(m):
+        if not seen and predicate(m):
+            seen.append(m)
+            return True
+        return False
+    return once
+
+
+@pytest.fixture(scope='module')
+def free_session(tmp_path_factory):
+    """A free-running SI session with diagnostics, recorded once for the tampering tests."""
+    import rclpy
+    from rclpy.context import Context
+    from rig_harness import Harness
+    path = tmp_path_factory.mktemp('free') / 'free.mcap'
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        rig = Harness(context, units='si', start_paused=False, tick_rate=200.0, record=True,
+                      record_path=str(path))
+        rig.spin_for(0.3)
+        rig.pub_impulse.publish(Vector3(x=0.0, y=0.4 * TO_SI_VELOCITY))
+        rig.wait_event('disturbance', type='impulse')
+        rig.spin_for(3.2)            # three /diagnostics at least
+        rig.destroy()
+    finally:
+        context.try_shutdown()
+    assert resimulate(path).ok
+    return path
+
+
+_N_JOINT_POSITION = 1e-3 * SCALES.X0          # +1e-3 X0 on a joint position (SI)
+_ONE_NEWTON = 1.0
+
+
+@pytest.mark.parametrize('what, transform', [
+    ('a joint position +1e-3', lambda: only_once(lambda m: m.topic == '/rig/joint_states')),
+    ('a joint velocity +1e-3', lambda: only_once(lambda m: m.topic == '/rig/joint_states')),
+    ('+1 N on the contact wrench', lambda: only_once(lambda m: m.topic == '/rig/contact_wrench')),
+])
+def test_a_changed_value_on_any_topic_fails(free_session, tmp_path, what, transform):
+    changes = {
+        'a joint position +1e-3': ('/rig/joint_states', lambda msg: msg.position.__setitem__(
+            1, msg.position[1] + _N_JOINT_POSITION)),
+        'a joint velocity +1e-3': ('/rig/joint_states', lambda msg: msg.velocity.__setitem__(
+            0, msg.velocity[0] + 1e-3 * TO_SI_VELOCITY)),
+        '+1 N on the contact wrench': ('/rig/contact_wrench', lambda msg: setattr(
+            msg.wrench.force, 'x', msg.wrench.force.x + _ONE_NEWTON)),
+    }
+    topic, change = changes[what]
+    hit = transform()
+    target = tmp_path / 'tampered.mcap'
+    rewrite(free_session, target,
+            lambda m: _tamper(m, topic, change) if hit(m) else m.message)
+    report = resimulate(target)
+    assert not report.ok, what
+    assert report.max_deviation >= 1e-3 * 0.99
+
+
+@pytest.mark.parametrize('topic', ['/rig/xi2', '/clock', '/rig/disturbance/impulse',
+                                   '/diagnostics', '/rig/phase', '/rig/joint_states'])
+def test_a_deleted_message_fails(free_session, tmp_path, topic):
+    skip = 3 if topic not in ('/rig/disturbance/impulse', '/diagnostics') else 0
+    seen = []
+
+    def drop_one(m):
+        if m.topic == topic:
+            seen.append(m)
+            if len(seen) == skip + 1:
+                return None
+        return m.message
+    target = tmp_path / 'deleted.mcap'
+    rewrite(free_session, target, drop_one)
+    assert len(seen) > skip
+    report = resimulate(target)
+    assert not report.ok, topic
+
+
+def test_a_deleted_diagnostics_message_in_the_middle_fails(free_session, tmp_path):
+    seen = []
+
+    def drop_second(m):
+        if m.topic == '/diagnostics':
+            seen.append(m)
+            if len(seen) == 2:
+                return None
+        return m.message
+    target = tmp_path / 'no_diagnostics.mcap'
+    rewrite(free_session, target, drop_second)
+    assert len(seen) >= 3
+    report = resimulate(target)
+    assert not report.ok and report.diagnostics_missing == 1

@@ -521,10 +521,13 @@ class RigNode(Node):
             self._mirror('record', False)
 
     def _session_metadata(self):
-        return messages.session_metadata(
+        metadata = messages.session_metadata(
             {name: self._value(name) for name in rp.PARAMETERS}, self._params, self._scales,
             self._units, self.get_fully_qualified_name(), self.controller.tau,
             'log time = wall time of publish/receipt; publish time = simulation time')
+        # the sequence number of the first /diagnostics the file will hold
+        metadata['diagnostics_sequence_at_start'] = str(self._diagnostics_count)
+        return metadata
 
     # ----------------------------------------------------------------- teardown
 

@@ -143,7 +143,9 @@ class _Resimulation:
         self.recorded_events, self.resim_events = [], []
         self.input_messages = []      # (topic, publish_time, message)
         self.expected_inputs = []     # (topic, stamp ns, event)
-        self.diagnostic_sequence = None
+        # the last /diagnostics sequence number seen (the one before the first recorded)
+        first = session.get('diagnostics_sequence_at_start')
+        self.diagnostic_sequence = int(first) - 1 if first is not None else None
         self.last_stamp = None
         self.stopped = False
 
