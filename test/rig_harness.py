@@ -42,6 +42,9 @@ from stickslip_ros.ros.rig_node import RigNode
 QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 # The state streams are best effort (the rig's publishers); a reliable reader would not match.
 STATE_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
+SERVICE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+# Events come in bursts (one per applied input): a history deep enough to keep them all.
+EVENTS_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
 TIMEOUT = 15.0
 FLOATS = ('xi1', 'xi2', 'xi1_dot', 'xi2_dot', 'contact_force', 'drive', 'drive_velocity')
 
@@ -79,7 +82,7 @@ class Harness:
             c.create_subscription(Float64, '/rig/' + name,
                                   lambda m, n=name: self.floats[n].append(m.data), STATE_QOS)
         c.create_subscription(String, '/rig/events',
-                              lambda m: self.events.append(json.loads(m.data)), QOS)
+                              lambda m: self.events.append(json.loads(m.data)), EVENTS_QOS)
         c.create_subscription(String, '/rig/phase', lambda m: self.phases.append(m.data),
                               STATE_QOS)
         c.create_subscription(Clock, '/clock',
@@ -93,10 +96,11 @@ class Harness:
         self.pub_impulse = c.create_publisher(Vector3, '/rig/disturbance/impulse', QOS)
         self.pub_displacement = c.create_publisher(Vector3, '/rig/disturbance/displacement',
                                                    QOS)
-        self.srv_reset = c.create_client(Trigger, '/rig/reset')
-        self.srv_pause = c.create_client(SetBool, '/rig/pause')
-        self.srv_step = c.create_client(Trigger, '/rig/step')
-        self.srv_record = c.create_client(SetBool, '/rig/record')
+        # Deep response queues too: a burst of calls gets all its answers.
+        self.srv_reset = c.create_client(Trigger, '/rig/reset', qos_profile=SERVICE_QOS)
+        self.srv_pause = c.create_client(SetBool, '/rig/pause', qos_profile=SERVICE_QOS)
+        self.srv_step = c.create_client(Trigger, '/rig/step', qos_profile=SERVICE_QOS)
+        self.srv_record = c.create_client(SetBool, '/rig/record', qos_profile=SERVICE_QOS)
         self.params = AsyncParameterClient(c, 'rig')
         # Discovery: every input reaches the rig and the state comes back.
         self.spin_until(lambda: all(
@@ -202,6 +206,13 @@ class Harness:
         assert self.params.wait_for_services(timeout_sec=TIMEOUT)
         future = self.params.set_parameters([Parameter(k, value=v) for k, v in values.items()])
         return self.wait(future, what='set_parameters').results
+
+    def set_parameters_atomically(self, **values):
+        """Set parameters in one atomic request; return its SetParametersResult."""
+        assert self.params.wait_for_services(timeout_sec=TIMEOUT)
+        future = self.params.set_parameters_atomically(
+            [Parameter(k, value=v) for k, v in values.items()])
+        return self.wait(future, what='set_parameters_atomically').result
 
     def get_parameters(self, *names):
         """Get parameter values through the parameter service."""

@@ -479,7 +479,7 @@ def test_qos_can_be_overridden_by_parameters(make_rig):
     assert xi1_dot.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
     assert events.qos_profile.reliability == ReliabilityPolicy.RELIABLE
     assert rig.rig._pubs[messages.JOINT_STATES].qos_profile.depth == 3
-    assert rig.rig._pubs[messages.EVENTS_TOPIC].qos_profile.depth == 1000
+    assert rig.rig._pubs[messages.EVENTS_TOPIC].qos_profile.depth == 10000
 
 
 def test_the_record_flag_of_the_run_command():

@@ -57,7 +57,7 @@ class Qos:
     durability: str = 'volatile'
 
 
-QOS = {STATE: Qos('best_effort', 10), EVENTS: Qos('reliable', 1000),
+QOS = {STATE: Qos('best_effort', 10), EVENTS: Qos('reliable', 10000),
        DIAGNOSTICS: Qos('reliable', 10), INPUT: Qos('reliable', 10000)}
 
 

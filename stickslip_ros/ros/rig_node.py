@@ -66,6 +66,7 @@ from stickslip_ros.ros.rig_diagnostics import diagnostics
 
 DIAGNOSTICS_PERIOD_S = 1.0
 SERVICE_WAIT_S = 0.5       # longest a service waits for the tick thread
+SERVICE_DEPTH = 1000       # requests a service queues (as rclpy's parameter services do)
 LOST_WARN_PERIOD_S = 5.0
 SIGNAL_POLL_S = 0.05       # longest wait before the main thread sees a signal
 
@@ -169,10 +170,13 @@ class RigNode(Node):
                 spec.topic.type, spec.topic.name, functools.partial(self._on_input, spec),
                 qos_profile(messages.INPUT), raw=True, event_callbacks=events,
                 qos_overriding_options=options())
-        self.create_service(Trigger, '~/reset', self._on_reset)
-        self.create_service(SetBool, '~/pause', self._on_pause)
-        self.create_service(Trigger, '~/step', self._on_step)
-        self.create_service(SetBool, '~/record', self._on_record)
+        # Deep request queues: a burst of calls is answered, not dropped by DDS.
+        services = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SERVICE_DEPTH,
+                              reliability=ReliabilityPolicy.RELIABLE)
+        self.create_service(Trigger, '~/reset', self._on_reset, qos_profile=services)
+        self.create_service(SetBool, '~/pause', self._on_pause, qos_profile=services)
+        self.create_service(Trigger, '~/step', self._on_step, qos_profile=services)
+        self.create_service(SetBool, '~/record', self._on_record, qos_profile=services)
 
     def _log(self, level, text):
         self._log_lines.append((level, text))

@@ -1,0 +1,124 @@
+"""
+The rig node under bad input, floods and contradictions: nothing is lost, every refusal says why.
+
+Launch-free, as test_rig_node.py: the node in-process on the test's Context, a client node
+publishing and calling over DDS (test/rig_harness.py).  Counts are read back from the node's
+own /diagnostics, so each test checks what a ROS user sees.
+"""
+
+import math
+
+from geometry_msgs.msg import Vector3
+import pytest
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
+from std_msgs.msg import Float64
+from std_srvs.srv import SetBool, Trigger
+
+from stickslip_ros.core import Parameters
+
+PAPER = Parameters.paper(law='II')
+
+
+def counts(rig, *names):
+    diagnostics = rig.diagnostics_after()
+    return {n: int(diagnostics[n]) for n in names}
+
+
+@pytest.mark.parametrize('request_, words', [
+    ({'law': 'I', 'rho': 0.5}, 'conflicts with law I'),
+    ({'law': 'III', 'D_star': -0.05}, 'conflicts with law III'),
+])
+def test_an_atomic_set_that_contradicts_its_law_is_refused(make_rig, request_, words):
+    rig = make_rig()
+    before = rig.get_parameters('law', 'rho', 'D_star')
+    result = rig.set_parameters_atomically(**request_)
+    assert not result.successful and words in result.reason
+    assert rig.get_parameters('law', 'rho', 'D_star') == before
+    assert counts(rig, 'parameters_rejected')['parameters_rejected'] == 1
+
+
+def test_every_refused_set_is_counted_also_by_rclpys_own_checks(make_rig):
+    rig = make_rig()
+    refused = [rig.set_parameters(rho=1.5)[0],           # descriptor range
+               rig.set_parameters(mu='five')[0],          # type
+               rig.set_parameters(k=2e4)[0],              # read-only
+               rig.set_parameters(law='V')[0],            # the node's own validation
+               rig.set_parameters_atomically(mu=1e-6, sigma=1e6)]   # too stiff for real time
+    assert not any(r.successful for r in refused), [r.reason for r in refused]
+    assert 'too stiff' in refused[-1].reason
+    assert counts(rig, 'parameters_rejected')['parameters_rejected'] == 5
+
+
+@pytest.mark.parametrize('msg, words', [
+    (Vector3(x=0.0, y=1e308, z=0.0), 'out of range'),
+    (Vector3(x=0.0, y=2e4, z=0.0), 'exceeds the input limit'),
+    (Vector3(x=0.0, y=0.1, z=0.5), 'z = 0.5 has no meaning'),
+    (Vector3(x=math.nan, y=0.0, z=0.0), 'not finite'),
+])
+def test_a_refused_input_says_why_on_the_events_topic(make_rig, msg, words):
+    rig = make_rig(units='si')
+    rig.step()
+    rig.pub_impulse.publish(msg)
+    rejected = rig.wait_event('rejected')
+    assert words in rejected['reason'] and rejected['input'] == 'impulse'
+    assert not rig.events_of('disturbance', type='impulse')
+    assert counts(rig, 'inputs_rejected')['inputs_rejected'] == 1
+
+
+def test_malformed_cdr_is_refused_and_counted(make_rig):
+    rig = make_rig()
+    raw = rig.client.create_publisher(Float64, '/rig/drive_setpoint', 10)
+    good = serialize_message(Float64(data=0.1))
+    rig.spin_until(lambda: raw.get_subscription_count() > 0, what='discovery')
+    # An unknown encapsulation, a short message, a cut header.  (Fast DDS itself refuses to
+    # send trailing bytes for these fixed-size types; the decoder's own tests cover them.)
+    bad = (b'\x00\x09\x00\x00' + good[4:], good[:6], good[:3])
+    for data in bad:
+        raw.publish(data)
+    rig.spin_until(lambda: len(rig.events_of('rejected')) == len(bad), what='the refusals')
+    assert all('malformed' in e['reason'] for e in rig.events_of('rejected'))
+    assert counts(rig, 'inputs_malformed')['inputs_malformed'] == len(bad)
+    assert rig.get_parameters('setpoint') == {'setpoint': 0.0}
+
+
+def test_a_burst_of_inputs_is_applied_whole_and_in_order(make_rig):
+    # Paused at 20 Hz: the held ticks apply the inputs, and this process's client, which takes
+    # every topic of the rig, is not saturated by the state streams.  (bench/bench_rig.py
+    # measures the drain rate of a free-running rig in its own process.)
+    rig = make_rig(tick_rate=20.0)
+    depth = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
+                       reliability=ReliabilityPolicy.RELIABLE)
+    burst = rig.client.create_publisher(Vector3, '/rig/disturbance/impulse', depth)
+    rig.spin_until(lambda: burst.get_subscription_count() > 0, what='discovery')
+    n = 2000
+    for k in range(n):
+        burst.publish(Vector3(x=0.0, y=1e-6 * (k + 1), z=0.0))
+    rig.spin_until(lambda: len(rig.events_of('disturbance', type='impulse')) == n,
+                   what=f'{n} impulses applied', timeout=30.0)
+    kicks = [e['d_xi2_dot'] for e in rig.events_of('disturbance', type='impulse')]
+    assert kicks == pytest.approx([1e-6 * (k + 1) for k in range(n)], rel=1e-12)
+    got = counts(rig, 'inputs_applied', 'inputs_rejected', 'inputs_lost')
+    assert got == {'inputs_applied': n, 'inputs_rejected': 0, 'inputs_lost': 0}
+
+
+def test_every_service_call_of_a_burst_is_answered(make_rig):
+    rig = make_rig()
+    futures = []
+    for k in range(200):
+        client, request = [(rig.srv_step, Trigger.Request()),
+                           (rig.srv_pause, SetBool.Request(data=True)),
+                           (rig.srv_reset, Trigger.Request())][k % 3]
+        futures.append(client.call_async(request))
+    rig.spin_until(lambda: all(f.done() for f in futures), what='200 answers', timeout=30.0)
+    answers = [f.result() for f in futures]
+    assert all(a.success for a in answers), [a.message for a in answers if not a.success]
+
+
+def test_the_achieved_real_time_factor_stays_a_number_across_resets(make_rig):
+    rig = make_rig(start_paused=False, tick_rate=100.0)
+    rig.diagnostics_after()
+    for _ in range(2):
+        assert rig.call(rig.srv_reset, Trigger.Request()).success
+        achieved = float(rig.diagnostics_after()['real_time_factor_achieved'])
+        assert math.isfinite(achieved) and achieved == pytest.approx(1.0, abs=0.3)
