@@ -382,7 +382,7 @@ def only_once(predicate):
 
 @pytest.fixture(scope='module')
 def free_session(tmp_path_factory):
-    """A free-running SI session with diagnostics, recorded once for the tampering tests."""
+    """Record a free-running SI session with diagnostics, once, for the tampering tests."""
     import rclpy
     from rclpy.context import Context
     from rig_harness import Harness
