@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-Real-time benchmark of the rig node (issue 3); prints figures, asserts nothing.
+Real-time benchmark of the rig node; prints figures, asserts nothing.
 
 The rig runs as its own process (config/rig.yaml, every topic published) at
 ``--tick-rate`` for ``--duration`` seconds.  This process watches /diagnostics
@@ -127,6 +127,8 @@ def main():
     executor = EventsExecutor(context=context)
     executor.add_node(node)
     qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    # the rig's state streams are best effort (stickslip_ros.rig.messages.QOS)
+    state_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 
     diags = []
     xi2_dot = []          # (monotonic receive time, value)
@@ -148,20 +150,20 @@ def main():
 
     node.create_subscription(String, '/rig/events', on_event, qos)
     node.create_subscription(Float64, '/rig/xi2_dot',
-                             lambda m: xi2_dot.append((time.monotonic_ns(), m.data)), qos)
+                             lambda m: xi2_dot.append((time.monotonic_ns(), m.data)), state_qos)
     node.create_subscription(
         JointState, '/rig/joint_states',
         lambda m: joints.append((time.monotonic_ns(),
                                  m.header.stamp.sec * 10**9 + m.header.stamp.nanosec,
-                                 m.velocity[1])), qos)
+                                 m.velocity[1])), state_qos)
     if args.subscribe_all:
         def count(_):
             counts['all'] += 1
         for name in ('xi1', 'xi2', 'xi1_dot', 'contact_force', 'drive', 'drive_velocity'):
-            node.create_subscription(Float64, '/rig/' + name, count, qos)
-        node.create_subscription(WrenchStamped, '/rig/contact_wrench', count, qos)
-        node.create_subscription(String, '/rig/phase', count, qos)
-        node.create_subscription(Clock, '/clock', count, qos)
+            node.create_subscription(Float64, '/rig/' + name, count, state_qos)
+        node.create_subscription(WrenchStamped, '/rig/contact_wrench', count, state_qos)
+        node.create_subscription(String, '/rig/phase', count, state_qos)
+        node.create_subscription(Clock, '/clock', count, state_qos)
     kick_pub = node.create_publisher(Vector3, '/rig/disturbance/impulse', qos)
 
     def spin_for(seconds):
@@ -171,8 +173,8 @@ def main():
 
     # Discovery and warm-up.
     deadline = time.monotonic() + 20.0
-    while (kick_pub.get_subscription_count() == 0 or not xi2_dot) and \
-            time.monotonic() < deadline:
+    while (kick_pub.get_subscription_count() == 0 or not xi2_dot
+           or not node.count_publishers('/rig/events')) and time.monotonic() < deadline:
         spin_for(0.1)
     spin_for(args.warmup)
     while not diags:
