@@ -176,12 +176,17 @@ class Harness:
         self.spin_until(found, what=f'joint_states stamped {ns}')
         return next(j for j in reversed(self.joints) if j[0] == ns)
 
-    def latest_float(self, name):
-        """Latest value of a Float64 topic that was published after this call."""
-        count = len(self.floats[name])
-        # Two more messages: at most one was in flight, the second is from a later tick.
-        self.spin_until(lambda: len(self.floats[name]) >= count + 2, what=name)
-        return self.floats[name][-1]
+    def wait_float(self, name, value, abs):   # noqa: A002 - as pytest.approx names it
+        """
+        Wait until the Float64 topic ``name`` carries ``value`` (within ``abs``).
+
+        A Float64 has no stamp: this is how a test knows the value of a step arrived (a paused
+        rig republishes each state until the next step, so it cannot be missed).
+        """
+        start = max(0, len(self.floats[name]) - 3)
+        self.spin_until(lambda: any(math.isclose(v, value, rel_tol=0, abs_tol=abs)
+                                    for v in self.floats[name][start:]),
+                        what=f'{name} = {value!r}')
 
     def events_of(self, kind, **info):
         """Events of a kind whose fields match ``info``."""

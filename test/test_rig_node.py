@@ -112,9 +112,8 @@ def test_setpoint_ramps_the_drive_at_rate_a(make_rig):
     w0 = PAPER.v - 0.01 * tau
     for k in range(1, 21):
         rig.step()
-        drive_velocity = rig.latest_float('drive_velocity') / to_si
-        assert drive_velocity == pytest.approx(min(1.2, w0 + 0.01 * 2.0 * k), abs=1e-9)
-    assert drive_velocity == pytest.approx(1.2)
+        rig.wait_float('drive_velocity', min(1.2, w0 + 0.01 * 2.0 * k) * to_si, abs=1e-9 * to_si)
+    assert rig.floats['drive_velocity'][-1] == pytest.approx(1.2 * to_si)
     rig.wait_event('setpoint_reached')
 
 

@@ -112,6 +112,7 @@ class RigController:
         self.publish_clock = bool(publish_clock)    # whether a tick's messages include /clock
         self.counts = collections.Counter()
         self.fault = ''              # why the integrator stopped, until the run restarts
+        self.runs = 0                # runs started: the first, then one per reset or model
         self.tau_advanced = 0.0      # all tau advanced, restarts included (never decreases)
         self._grid = TickGrid(0.0, dtau)
         self._tick_rate = float(tick_rate)
@@ -387,6 +388,7 @@ class RigController:
         self._grid = TickGrid(0.0, self._grid.dtau)
         self._index = 0
         self.fault = ''
+        self.runs += 1
         # The perturbation's events come with the first tick of the run.
         self._pending = [MotionEvent.from_core(e, 0) for e in self._rig.advance(0.0)]
 

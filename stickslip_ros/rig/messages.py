@@ -240,12 +240,14 @@ class MessageBuilder:
 
 
 def session_metadata(parameters: dict, params: Parameters, scales: Scales, units: Units,
-                     node: str, tau_at_start: float, source: str) -> dict:
+                     node: str, tau_at_start: float, source: str,
+                     diagnostics_sequence: int = 0) -> dict:
     """
     Return the metadata of a session (the ``stickslip_ros/session`` and ``/parameters`` records).
 
     ``parameters`` are the node's parameters by name (every one, for re-simulation);
-    ``source`` says what wrote the file and what its log times mean.
+    ``source`` says what wrote the file and what its log times mean;
+    ``diagnostics_sequence`` is the sequence number the file's first /diagnostics will have.
     """
     physical = PhysicalParameters.from_dimensionless(params, scales)
     return {
@@ -257,4 +259,5 @@ def session_metadata(parameters: dict, params: Parameters, scales: Scales, units
         'tau_at_start': repr(float(tau_at_start)),
         'physical_parameters': json.dumps(json_safe(vars(physical))),
         'time': source,
+        'diagnostics_sequence_at_start': str(int(diagnostics_sequence)),
     }

@@ -56,6 +56,8 @@ def diagnostics(name: str, sequence: int, sim_ns: int, window, total, assessment
         'parameter_changes': counts.get('parameter_changes', 0),
         'parameters_rejected': counts.get('parameters_rejected', 0),
         'integrator_errors': counts.get('integrator_errors', 0),
+        'publish_backlog': counts.get('publish_backlog', 0),
+        'ticks_unpublished': counts.get('ticks_unpublished', 0),
         'recorder_state': rec_state,
         **rec_values,
     }

@@ -57,6 +57,7 @@ from stickslip_ros.rig.inputs import (Disturb, Pause, Reject, Reset, SetParamete
                                       SetPerturbation, SetPublishClock, SetTiming, Source)
 from stickslip_ros.rig.messages import MessageBuilder
 from stickslip_ros.rig.narration import Narrator
+from stickslip_ros.rig.outbox import Outbox
 from stickslip_ros.rig.realtime import TickLoop
 from stickslip_ros.rig.ticks import tick_dtau
 from stickslip_ros.rig.units import Units
@@ -133,6 +134,8 @@ class RigNode(Node):
         self.add_on_set_parameters_callback(self._validate_request)
         self.add_post_set_parameters_callback(self._apply_request)
         self._create_interfaces()
+        self._outbox = Outbox(self._publish, on_error=lambda exc: self._log(
+            'error', f'publishing failed: {exc!r}'), priority=value('realtime_priority'))
         # rclpy's logger costs ~1 ms a line: the tick thread queues its lines for the
         # executor thread.
         self._log_lines = collections.deque()
@@ -339,16 +342,23 @@ class RigNode(Node):
     # ---------------------------------------------------------------- services
 
     def _with_rig(self, response, action):
-        """Run ``action()`` holding the rig, or answer busy after SERVICE_WAIT_S."""
+        """
+        Run ``action()`` holding the rig, or answer busy after SERVICE_WAIT_S.
+
+        The answer comes after the tick's messages are published, so that a lockstep client
+        has the state of its step when the step returns.
+        """
         if not self.controller.lock.acquire(timeout=SERVICE_WAIT_S):
             response.success = False
             response.message = (f'rig busy: a tick has held it for over {SERVICE_WAIT_S} '
                                 'seconds; try again')
             return response
         try:
-            return action()
+            response = action()
         finally:
             self.controller.lock.release()
+        self._outbox.flush(SERVICE_WAIT_S)
+        return response
 
     @contextlib.contextmanager
     def _holding_rig(self):
@@ -371,13 +381,17 @@ class RigNode(Node):
         return response
 
     def _on_reset(self, request, response):
+        runs = self.controller.runs
         self.controller.submit(Reset())
         self._params = self._params.replace(setpoint=self.controller.start_setpoint)
         self._mirror('setpoint', self.controller.start_setpoint)
 
         def reset():
             self._on_tick(self.controller.tick(0))
-            return self._answer(response, True, self.controller.tau)
+            response.success = self.controller.runs > runs
+            # the tick thread may have applied the reset and ticked on since
+            response.message = f'reset to tau=0; now tau={self.controller.tau:.12g}'
+            return response
         return self._with_rig(response, reset)
 
     def _on_pause(self, request, response):
@@ -419,8 +433,9 @@ class RigNode(Node):
             self._last_snapshot = result.snapshot
             out = self._builder.tick(result.snapshot, self.controller.params, result.events,
                                      clock=self.controller.publish_clock)
-        for topic, msg in out:
-            self._pubs[topic].publish(msg)
+        # DDS publishing on a thread of its own: a dead or slow subscriber costs the tick
+        # nothing (a tick's state may be dropped there when far behind; events never are).
+        self._outbox.put(out, keep=bool(result.events))
         recorder = self._recorder
         if recorder is not None:   # after publishing: a tick is recorded whole or not at all
             wall_ns = time.time_ns()
@@ -432,6 +447,10 @@ class RigNode(Node):
             for topic, msg in out:
                 recorder.record(self._pubs[topic].topic_name, msg, wall_ns, sim_ns)
         self._log_lines.extend(self._narrator.lines(result.events))
+
+    def _publish(self, out):
+        for topic, msg in out:
+            self._pubs[topic].publish(msg)
 
     def _subs_type(self, topic_name):
         return next(s.topic.type for s in messages.INPUT_TOPICS if s.topic.name == topic_name)
@@ -447,7 +466,9 @@ class RigNode(Node):
         if assessment.message:
             self._log(*assessment.message)
         self._check_recorder()
-        counts = {**self.controller.counts, **self._counts}
+        counts = {**self.controller.counts, **self._counts,
+                  'ticks_unpublished': self._outbox.dropped,
+                  'publish_backlog': self._outbox.backlog}
         sim_ns = self._units.stamp_ns(self.controller.tau)
         array = diagnostics(self.get_name(), self._diagnostics_count, sim_ns, window, total,
                             assessment, self.controller, self._last_snapshot, counts,
@@ -525,13 +546,11 @@ class RigNode(Node):
             self._mirror('record', False)
 
     def _session_metadata(self):
-        metadata = messages.session_metadata(
+        return messages.session_metadata(
             {name: self._value(name) for name in rp.PARAMETERS}, self._params, self._scales,
             self._units, self.get_fully_qualified_name(), self.controller.tau,
-            'log time = wall time of publish/receipt; publish time = simulation time')
-        # the sequence number of the first /diagnostics the file will hold
-        metadata['diagnostics_sequence_at_start'] = str(self._diagnostics_count)
-        return metadata
+            'log time = wall time of publish/receipt; publish time = simulation time',
+            diagnostics_sequence=self._diagnostics_count)
 
     # ----------------------------------------------------------------- teardown
 
@@ -539,6 +558,7 @@ class RigNode(Node):
         """Stop the tick thread and finalize the recording, then destroy the node."""
         if not self._loop.stop(timeout=1.0):
             self.get_logger().error('the tick thread did not stop within 1 s')
+        self._outbox.close(timeout=1.0)
         self._stop_recording()
         self._flush_log()
         return super().destroy_node()

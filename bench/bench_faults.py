@@ -1,0 +1,295 @@
+# Copyright 2025 stickslip_ros contributors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The rig under floods, bursts, a killed subscriber and a long run; prints figures, asserts nothing.
+
+The rig runs as its own process (config/rig.yaml, 1 kHz, every topic published); this process
+talks to it over DDS.  Scenarios (``--only`` picks some):
+
+* drain: ``--inputs`` impulses published as fast as one publisher can; the drain rate (inputs
+  applied per second, from the first send to the ~/events report of the last) and the tick
+  figures of the node's /diagnostics windows meanwhile; every input applied, refused or lost;
+* services: ``--calls`` asynchronous ~/step, ~/pause and ~/reset calls at once; answers and
+  the time to the last one;
+* kill: a subscriber process takes every topic of the rig and is killed with SIGKILL; the
+  fraction of ticks on time in the 1 s windows after the kill;
+* soak: ``--soak`` seconds with random inputs (about 10 a second); simulated against wall
+  time from first to last /diagnostics, ticks on time, the rig's RSS at start and end.
+
+  python bench/bench_faults.py [--only drain services kill soak] [--soak 600]
+"""
+
+import argparse
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from bench_rig import start_rig  # noqa: E402, I100
+import rclpy  # noqa: E402, I100
+from rclpy.context import Context  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+DEEP = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
+                  reliability=ReliabilityPolicy.RELIABLE)
+BEST_EFFORT = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+SUBSCRIBER = r"""
+import sys, rclpy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64, String
+rclpy.init()
+node = rclpy.create_node('bench_victim')
+best, reliable = (QoSProfile(depth=10, reliability=r) for r in
+                  (ReliabilityPolicy.BEST_EFFORT, ReliabilityPolicy.RELIABLE))
+for name in ('xi1', 'xi2', 'xi1_dot', 'xi2_dot', 'contact_force', 'drive', 'drive_velocity'):
+    node.create_subscription(Float64, '/rig/' + name, lambda m: None, best)
+node.create_subscription(JointState, '/rig/joint_states', lambda m: None, best)
+node.create_subscription(WrenchStamped, '/rig/contact_wrench', lambda m: None, best)
+node.create_subscription(String, '/rig/phase', lambda m: None, best)
+node.create_subscription(Clock, '/clock', lambda m: None, best)
+node.create_subscription(String, '/rig/events', lambda m: None, reliable)
+node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: None, reliable)
+print('subscribed', flush=True)
+rclpy.spin(node)
+"""
+
+
+def rss_kib(pid):
+    """Return the resident set size of a process in KiB."""
+    with open(f'/proc/{pid}/status') as f:
+        for line in f:
+            if line.startswith('VmRSS:'):
+                return int(line.split()[1])
+    return 0
+
+
+def load():
+    with open('/proc/loadavg') as f:
+        return ' '.join(f.read().split()[:3])
+
+
+class Client:
+    """This process's node: diagnostics and events of the rig, its inputs and services."""
+
+    def __init__(self, context):
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import Vector3
+        from std_msgs.msg import Empty, Float64, String
+        from std_srvs.srv import SetBool, Trigger
+        self.Vector3, self.Empty, self.Float64 = Vector3, Empty, Float64
+        self.Trigger, self.SetBool = Trigger, SetBool
+        self.node = rclpy.create_node('bench_faults', context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.diagnostics = []      # (monotonic, dict)
+        self.events = []           # (monotonic, dict)
+        n = self.node
+        n.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, DEEP)
+        n.create_subscription(String, '/rig/events',
+                              lambda m: self.events.append((time.monotonic(),
+                                                            json.loads(m.data))), DEEP)
+        self.impulse = n.create_publisher(Vector3, '/rig/disturbance/impulse', DEEP)
+        self.displacement = n.create_publisher(Vector3, '/rig/disturbance/displacement', DEEP)
+        self.stop = n.create_publisher(Empty, '/rig/disturbance/stop', DEEP)
+        self.setpoint = n.create_publisher(Float64, '/rig/drive_setpoint', DEEP)
+        self.services = [n.create_client(Trigger, '/rig/step', qos_profile=DEEP),
+                         n.create_client(SetBool, '/rig/pause', qos_profile=DEEP),
+                         n.create_client(Trigger, '/rig/reset', qos_profile=DEEP)]
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline and not (
+                self.impulse.get_subscription_count() and self.diagnostics
+                and n.count_publishers('/rig/events')
+                and all(c.service_is_ready() for c in self.services)):
+            self.spin(0.1)
+
+    def _on_diag(self, msg):
+        for status in msg.status:
+            if status.name.startswith('rig'):
+                self.diagnostics.append((time.monotonic(),
+                                         {kv.key: kv.value for kv in status.values}))
+
+    def spin(self, seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.005)
+
+    def windows_since(self, t):
+        return [d for when, d in self.diagnostics if when > t]
+
+
+def on_time(windows):
+    ticks = sum(int(d['ticks_total']) and float(d['tick_rate_achieved']) for d in windows)
+    fractions = [float(d['ticks_on_time_fraction']) for d in windows]
+    return (min(fractions) if fractions else float('nan'),
+            sum(fractions) / len(fractions) if fractions else float('nan'), ticks)
+
+
+def drain(client, args):
+    n = args.inputs
+    applied = lambda: sum(1 for _, e in client.events  # noqa: E731
+                          if e.get('kind') == 'disturbance' and e.get('type') == 'impulse')
+    before = applied()
+    t0 = time.monotonic()
+    for k in range(n):
+        client.impulse.publish(client.Vector3(x=0.0, y=1e-6, z=0.0))
+    sent = time.monotonic()
+    deadline = sent + 120.0
+    while applied() - before < n and time.monotonic() < deadline:
+        client.spin(0.05)
+    done = max(when for when, e in client.events if e.get('type') == 'impulse')
+    client.spin(2.2)
+    windows = client.windows_since(t0)
+    worst, mean, _ = on_time(windows[:max(1, int(done - t0) + 1)])
+    last = windows[-1]
+    print(f'  drain: {n} impulses sent in {sent - t0:.3f} s, {applied() - before} applied in '
+          f'{done - t0:.2f} s = {n / (done - t0):.0f} inputs/s; ticks on time during the '
+          f'drain: worst 1 s window {100 * worst:.1f} %, mean {100 * mean:.1f} %; '
+          f'inputs_lost {last["inputs_lost"]}, inputs_rejected {last["inputs_rejected"]}')
+
+
+def services(client, args):
+    calls = []
+    t0 = time.monotonic()
+    for k in range(args.calls):
+        service = client.services[k % 3]
+        request = (client.SetBool.Request(data=True) if k % 3 == 1
+                   else client.Trigger.Request())
+        calls.append(service.call_async(request))
+    deadline = t0 + 60.0
+    while not all(c.done() for c in calls) and time.monotonic() < deadline:
+        client.spin(0.01)
+    answered = [c for c in calls if c.done()]
+    refused = [c.result().message for c in answered if not c.result().success]
+    print(f'  services: {len(answered)}/{len(calls)} calls answered in '
+          f'{time.monotonic() - t0:.2f} s; {len(refused)} refused'
+          + (f' (e.g. "{refused[0]}")' if refused else ''))
+    client.services[1].call_async(client.SetBool.Request(data=False))
+    client.spin(1.0)
+
+
+def kill(client, args, env):
+    victim = subprocess.Popen([sys.executable, '-c', SUBSCRIBER], env=env,
+                              stdout=subprocess.PIPE, text=True)
+    victim.stdout.readline()
+    client.spin(3.0)
+    t_kill = time.monotonic()
+    victim.send_signal(signal.SIGKILL)
+    victim.wait()
+    client.spin(args.after_kill)
+    windows = client.windows_since(t_kill)
+    fractions = [f'{100 * float(d["ticks_on_time_fraction"]):.1f}' for d in windows]
+    print(f'  kill: a subscriber to every topic killed (SIGKILL); ticks on time in the 1 s '
+          f'windows after: {", ".join(fractions)} %')
+
+
+def soak(client, args, rig_pid):
+    rng = random.Random(1)
+    rss0 = rss_kib(rig_pid)
+    first = client.diagnostics[-1]
+    t0 = time.monotonic()
+    end = t0 + args.soak
+    sent = 0
+    while time.monotonic() < end:
+        choice = rng.random()
+        if choice < 0.6:
+            client.impulse.publish(client.Vector3(x=0.0, y=rng.uniform(-0.02, 0.05), z=0.0))
+        elif choice < 0.8:
+            client.displacement.publish(client.Vector3(x=0.0, y=rng.uniform(-1e-4, 1e-4),
+                                                       z=0.0))
+        elif choice < 0.9:
+            client.stop.publish(client.Empty())
+        else:
+            client.setpoint.publish(client.Float64(data=rng.uniform(0.0, 0.1)))
+        sent += 1
+        client.spin(rng.uniform(0.05, 0.15))
+    client.spin(1.2)
+    rss1 = rss_kib(rig_pid)
+    last = client.diagnostics[-1]
+    wall = last[0] - first[0]
+    sim = float(last[1]['sim_time_s']) - float(first[1]['sim_time_s'])
+    windows = client.windows_since(t0)
+    worst, mean, _ = on_time(windows)
+    print(f'  soak: {args.soak:g} s, {sent} random inputs; simulated {sim:.3f} s in {wall:.3f} s '
+          f'of wall time between the first and last /diagnostics (drift {1e3 * (sim - wall):+.1f}'
+          f' ms, diagnostics jitter included); ticks on time: mean window {100 * mean:.2f} %, '
+          f'worst {100 * worst:.1f} %; rig RSS {rss0 / 1024:.1f} MiB at start, '
+          f'{rss1 / 1024:.1f} MiB at the end; inputs_applied {last[1]["inputs_applied"]}, '
+          f'rejected {last[1]["inputs_rejected"]}, lost {last[1]["inputs_lost"]}')
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--only', nargs='+', default=['drain', 'services', 'kill', 'soak'],
+                        choices=['drain', 'services', 'kill', 'soak'])
+    parser.add_argument('--inputs', type=int, default=20000)
+    parser.add_argument('--calls', type=int, default=1000)
+    parser.add_argument('--after-kill', type=float, default=5.0)
+    parser.add_argument('--soak', type=float, default=600.0)
+    parser.add_argument('--tick-rate', type=float, default=1000.0)
+    parser.add_argument('--foxglove', action='store_true',
+                        help='(rig option) serve Foxglove with a client connected')
+    args = parser.parse_args()
+    args.record, args.realtime_priority = '', None
+    env = dict(os.environ)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    env.setdefault('ROS_DOMAIN_ID', str(101 + os.getpid() % 100))
+    env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+    env.setdefault('OPENBLAS_NUM_THREADS', '1')
+    env['PYTHONPATH'] = REPO + os.pathsep + env.get('PYTHONPATH', '')
+    os.environ.update(env)
+    print(f'fault bench: rig at {args.tick_rate:g} Hz in its own process; machine load average '
+          f'before: {load()}')
+    proc, log = start_rig(args, env)
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        client = Client(context)
+        client.spin(2.0)
+        for scenario in args.only:
+            if scenario == 'drain':
+                drain(client, args)
+            elif scenario == 'services':
+                services(client, args)
+            elif scenario == 'kill':
+                kill(client, args, env)
+            else:
+                soak(client, args, proc.pid)
+            print(f'    (load average now {load()})')
+        client.node.destroy_node()
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=20.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        context.try_shutdown()
+    errors = [line for line in log if 'ERROR' in line or 'Traceback' in line]
+    if errors:
+        print('  rig log errors:\n    ' + '\n    '.join(errors[:10]))
+
+
+if __name__ == '__main__':
+    main()
