@@ -24,6 +24,7 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-rich</exec_depend>
   <!-- No rosdep key (checked against rosdistro's rosdep/python.yaml): mcap and
        mcap-ros2-support (run), mpmath (test). On a ROS machine install them with pip at the
        versions pinned in requirements.txt:
