@@ -53,6 +53,6 @@ def requested_by_signals():
             signal.signal(number, handler)
 
 
-def init(args=None):
+def init(args=None, context=None):
     """``rclpy.init`` without rclpy's signal handlers (see the module docstring)."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(args=args, context=context, signal_handler_options=SignalHandlerOptions.NO)
