@@ -31,6 +31,7 @@ setup(
         'console_scripts': [
             'rig = stickslip_ros.ros.rig_node:main',
             'replay = stickslip_ros.ros.replay:main',
+            'rigctl = stickslip_ros.ros.rigctl:main',
             'stickslip = stickslip_ros.studies.cli:main',
         ],
     },

@@ -25,7 +25,7 @@ import yaml
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = 'stickslip_ros'
-EXECUTABLES = ('rig', 'replay', 'stickslip')
+EXECUTABLES = ('rig', 'replay', 'rigctl', 'stickslip')
 
 
 def find_colcon():
@@ -156,6 +156,7 @@ def test_venv_route_console_scripts():
     assert points == {
         'rig': 'stickslip_ros.ros.rig_node:main',
         'replay': 'stickslip_ros.ros.replay:main',
+        'rigctl': 'stickslip_ros.ros.rigctl:main',
         'stickslip': 'stickslip_ros.studies.cli:main',
     }
     scripts = Path(sysconfig.get_path('scripts'))
