@@ -56,6 +56,7 @@ from stickslip_ros.ros.rigctl_client import (EXIT_NO_RIG, EXIT_REFUSED, EXIT_USA
 from stickslip_ros.ros.rigctl_view import format_event, render, rows, WatchState
 
 QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+STATE_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)   # as the rig's
 TIMEOUT = 15.0
 RIGCTL = [sys.executable, '-m', 'stickslip_ros.ros.rigctl']
 ANSI = re.compile(r'\x1b\[[0-9;?]*[A-Za-z]')
@@ -77,7 +78,7 @@ class LiveRig:
         self.observer.create_subscription(String, '/rig/events',
                                           lambda m: self.events.append(json.loads(m.data)), QOS)
         self.observer.create_subscription(JointState, '/rig/joint_states', self._on_joints,
-                                          QOS)
+                                          STATE_QOS)
         self.impulse = self.observer.create_publisher(Vector3, '/rig/disturbance/impulse', QOS)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
@@ -189,16 +190,15 @@ def test_setpoint_sets_the_drive_target(live_rig, capsys):
     assert live_rig.parameter('setpoint') == pytest.approx(0.5, rel=1e-12)   # dimensionless
     assert live_rig.wait_event('disturbance', type='setpoint')['velocity'] == \
         pytest.approx(0.5, rel=1e-12)
-    count = len(live_rig.events_of('disturbance', type='setpoint'))
-    code, out, err = rigctl(capsys, 'setpoint', 0.05)
-    assert code == 0 and 'already' in out
-    assert len(live_rig.events_of('disturbance', type='setpoint')) == count
+    assert '[m/s]' in out and 'velocity=0.5' in out
 
 
 def test_a_refused_input_is_one_line_with_the_rigs_reason(live_rig, capsys):
     code, out, err = rigctl(capsys, 'impulse', 0, 1e9)   # 1e10 dimensionless: over the limit
     assert code == EXIT_REFUSED
-    assert_one_line_error(err, 'impulse', 'd_xi2_dot', 'limit')
+    reason = live_rig.wait_event('rejected', input='impulse')['reason']
+    assert_one_line_error(err, 'rejected the impulse', reason)
+    assert 'd_xi2_dot' in reason and 'limit' in reason
     assert not live_rig.events_of('disturbance', type='impulse')
 
 
@@ -294,7 +294,7 @@ def test_parse_value_refuses(type_, text):
 def test_step_advances_a_paused_rig_by_ticks(live_rig, capsys):
     code, out, err = rigctl(capsys, 'step', 3)
     assert code == 0, err
-    assert 'tau=6.0' in out
+    assert float(out.split('tau=')[1]) == 6.0
     live_rig.wait_for(lambda: 60_000_000 in live_rig.stamps, 'the state at tau = 6')  # t = 0.06 s
     assert max(live_rig.stamps) == 60_000_000
 
@@ -315,7 +315,8 @@ def test_reset_goes_back_to_tau_0(live_rig, capsys):
     code, out, err = rigctl(capsys, 'reset')
     assert code == 0, err
     assert live_rig.wait_event('reset')['tau_before'] == 4.0
-    assert rigctl(capsys, 'step')[1] == 'stepped 1 tick: tau=2.0\n'
+    out = rigctl(capsys, 'step')[1]
+    assert out.startswith('stepped 1 tick: ') and float(out.split('tau=')[1]) == 2.0
 
 
 def test_record_on_path_writes_a_finalized_session(live_rig, capsys, tmp_path, monkeypatch):

@@ -17,7 +17,7 @@
 
 One verb per run.  Inputs (``stop``, ``impulse``, ``displace``, ``setpoint``) are published
 on the rig's topics and confirmed by the ``disturbance`` event the rig reports when a tick
-applies them (or refused with the reason the rig logs); parameters go through the standard
+applies them (or by its ``rejected`` event, with the reason); parameters go through the standard
 rcl_interfaces services; ``reset``, ``pause``, ``resume``, ``step`` and ``record`` call the
 rig's services; ``events`` and ``watch`` follow the rig until Ctrl-C.  A failure is one line
 on stderr and an exit code (``EXIT_*``).
@@ -84,11 +84,7 @@ def verb_displace(ctl: RigControl, options) -> int:
 
 def verb_setpoint(ctl: RigControl, options) -> int:
     """Target drive velocity, reached at the rig's deceleration |a|."""
-    units = ctl.units()
-    unit = units.labels[1]
-    if ctl.rig_values(['setpoint'])['setpoint'] == units.to_velocity(options.velocity):
-        print(f'setpoint {options.velocity:g} [{unit}]: already the setpoint')
-        return 0
+    unit = ctl.units().labels[1]
     event = ctl.send_input('drive_setpoint', Float64(data=options.velocity), 'setpoint')
     print(_applied(f'setpoint {options.velocity:g} [{unit}]', event))
     return 0

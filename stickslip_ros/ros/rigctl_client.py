@@ -24,7 +24,7 @@ import os
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rcl_interfaces.msg import Log, ParameterType
+from rcl_interfaces.msg import ParameterType
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
@@ -203,37 +203,30 @@ class RigControl(Node):
         Publish an input on ``~/<topic>`` and return the rig's event for applying it.
 
         The rig applies an input at its next tick and reports a ``disturbance`` event whose
-        ``type`` is ``disturbance``; a refused input has no event but a warning with the
-        reason in the rig's log, which arrives here through /rosout.
+        ``type`` is ``disturbance``, or refuses it with a ``rejected`` event and the reason.
         """
-        events, refusals = [], []
-        logger = self.rig.lstrip('/').replace('/', '.')
-
-        def on_log(log):
-            if log.name == logger and log.level >= Log.WARN and ' rejected: ' in log.msg:
-                refusals.append(log.msg)
+        answers = []
 
         def on_event(message):
             event = _decode(message.data)
-            if event.get('kind') == 'disturbance' and event.get('type') == disturbance:
-                events.append(event)
+            if (event.get('kind'), event.get('type')) == ('disturbance', disturbance) or \
+                    (event.get('kind'), event.get('input')) == ('rejected', disturbance):
+                answers.append(event)
 
-        subscriptions = (self.create_subscription(String, f'{self.rig}/events', on_event,
-                                                  RELIABLE),
-                         self.create_subscription(Log, '/rosout', on_log, RELIABLE))
+        events = self.create_subscription(String, f'{self.rig}/events', on_event, RELIABLE)
         publisher = self.create_publisher(type(msg), f'{self.rig}/{topic}', RELIABLE)
         self.spin_until(lambda: publisher.get_subscription_count() > 0
-                        and subscriptions[0].get_publisher_count() > 0,
+                        and events.get_publisher_count() > 0,
                         f'{self.rig} does not subscribe to {publisher.topic_name} '
                         f'({discovery()})', EXIT_NO_RIG)
-        del events[:], refusals[:]     # what came before this input is not about it
+        del answers[:]      # what came before this input is not about it
         publisher.publish(msg)
-        self.spin_until(lambda: events or refusals,
-                        f'{self.rig} did not report applying the {disturbance} within '
-                        f'{self.timeout:g} s (see its log, and inputs_rejected on /diagnostics)')
-        if refusals and not events:
-            raise RigctlError(f'{self.rig}: {refusals[0]}')
-        return events[0]
+        self.spin_until(lambda: answers, f'{self.rig} did not report applying the {disturbance} '
+                                         f'within {self.timeout:g} s')
+        if answers[0]['kind'] == 'rejected':
+            raise RigctlError(f'{self.rig} rejected the {disturbance}: '
+                              f'{answers[0].get("reason")}')
+        return answers[0]
 
     # -------------------------------------------------------------- following
 
