@@ -21,8 +21,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty, Float64, String
 from stickslip_ros.core import Parameters
 from stickslip_ros.sessions import (info, load_session, mcap_io, message_definition,
-                                    offered_qos_yaml, serialize, SessionError, SessionReader,
-                                    SessionWarning, SessionWriter)
+                                    offered_qos_yaml, serialize, service_definitions,
+                                    SessionError, SessionReader, SessionWarning, SessionWriter)
 import yaml
 
 T0 = 1_765_000_000_000_000_000      # a wall-clock epoch in ns
@@ -115,6 +115,19 @@ def test_topic_selection_and_raw_bytes(session_file):
         raw = list(reader.messages(topics=['/rig/phase'], raw=True))
     expected = [m for t, m, _, _ in written if t == '/rig/phase']
     assert [deserialize_message(r.message, String) for r in raw] == expected
+
+
+def test_messages_from_a_start_time_skip_the_chunks_before_it(session_file, monkeypatch):
+    path, written = session_file
+    start = written[len(written) // 2][2]
+    chunks = []
+    chunk_data = mcap_io._chunk_data
+    monkeypatch.setattr(mcap_io, '_chunk_data', lambda c: chunks.append(c) or chunk_data(c))
+    with SessionReader(path) as reader:
+        got = [(m.topic, m.log_time) for m in reader.messages(start_time=start)]
+        every_chunk = reader.chunk_count
+    assert got == [(t, log) for t, _, log, _ in written if log >= start]
+    assert 0 < len(chunks) < 0.6 * every_chunk
 
 
 # -- the file as other tools see it --------------------------------------------------------------
@@ -239,6 +252,33 @@ def test_schema_is_rosbag2_full_definition_text(name, dependencies):
         pkg, cls = dep.split('/')
         expected += '\n' + '=' * 80 + '\n' + f'MSG: {dep}\n' + msg_file(f'{pkg}/msg/{cls}')
     assert message_definition(name) == expected
+
+
+def srv_file(name):
+    pkg, _, cls = name.split('/')
+    with open(os.path.join(share(pkg), 'srv', cls + '.srv'), encoding='utf-8') as f:
+        return f.read()
+
+
+@pytest.mark.parametrize('name, request_deps, response_deps', [
+    ('std_srvs/srv/SetBool', [], []),
+    ('std_srvs/srv/Trigger', [], []),
+    ('rcl_interfaces/srv/SetParameters', ['rcl_interfaces/Parameter',
+                                          'rcl_interfaces/ParameterValue'],
+     ['rcl_interfaces/SetParametersResult']),
+])
+def test_service_definitions_are_the_halves_of_the_srv_file(name, request_deps, response_deps):
+    import importlib
+    pkg, _, cls = name.split('/')
+    srv = getattr(importlib.import_module(f'{pkg}.srv'), cls)
+    halves = srv_file(name).split('---\n')
+    expected = []
+    for text, deps in zip(halves, (request_deps, response_deps)):
+        for dep in deps:
+            dep_pkg, dep_cls = dep.split('/')
+            text += '\n' + '=' * 80 + '\n' + f'MSG: {dep}\n' + msg_file(f'{dep_pkg}/msg/{dep_cls}')
+        expected.append(text)
+    assert service_definitions(srv) == (name, *expected)
 
 
 # -- CDR ---------------------------------------------------------------------------------------

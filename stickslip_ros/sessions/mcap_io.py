@@ -160,20 +160,48 @@ def message_definition(msg_type):
     The type's .msg text, then depth first, each dependency not seen before: a newline, 80 '=',
     ``MSG: pkg/Type`` and that type's text (rosbag2_cpp LocalMessageDefinitionSource).
     """
+    return _with_dependencies(*_msg_text(type_name(msg_type)), msg_type)
+
+
+def _with_dependencies(package, text, what):
+    """Return ``text`` (of ``package``) with its dependencies appended as rosbag2 does."""
     seen = set()
 
-    def append(name, depth):
+    def append(package, text, depth):
         if depth <= 0:
-            raise LookupError(f'recursion too deep resolving {msg_type}')
-        package, text = _msg_text(name)
+            raise LookupError(f'recursion too deep resolving {what}')
         result = text
         for dep in _dependencies(text, package):
             if dep not in seen:
                 seen.add(dep)
-                result += '\n' + _DELIMITER + f'MSG: {dep}\n' + append(dep, depth - 1)
+                dep_package, dep_text = _msg_text(dep)
+                result += ('\n' + _DELIMITER + f'MSG: {dep}\n'
+                           + append(dep_package, dep_text, depth - 1))
         return result
 
-    return append(type_name(msg_type), 50)
+    return append(package, text, 50)
+
+
+@functools.lru_cache(maxsize=None)
+def service_definitions(srv_type):
+    """
+    Return a service's type name and the ros2msg texts of its request and response.
+
+    ('pkg/srv/Type', request text, response text): the two halves of the type's .srv file,
+    each with its dependencies appended as :func:`message_definition` appends them (the
+    schemas a Foxglove client encodes a call with).
+    """
+    package = srv_type.__module__.split('.')[0]
+    name = f'{package}/srv/{srv_type.__name__}'
+    path = os.path.join(_share_directory(package), 'srv', srv_type.__name__ + '.srv')
+    try:
+        with open(path, encoding='utf-8') as f:
+            text = f.read()
+    except OSError:
+        raise LookupError(f'no .srv definition for {name} at {path}') from None
+    request, response = re.split(r'^---[ \t]*$\n?', text, maxsplit=1, flags=re.MULTILINE)
+    return (name, _with_dependencies(package, request, name),
+            _with_dependencies(package, response, name))
 
 
 @functools.lru_cache(maxsize=None)
@@ -804,18 +832,22 @@ class SessionReader:
         first, last = self.log_time_range
         return 0 if first is None else last - first
 
-    def messages(self, topics=None, raw=False):
+    def messages(self, topics=None, raw=False, start_time=None):
         """
         Yield SessionMessage in file order (the order they were recorded, as rosbag2 plays).
 
         ``topics``: an iterable of topic names to keep (None: all).  ``raw=True`` yields the CDR
-        bytes instead of decoded messages (to republish them as they are).  A corrupt chunk
-        raises SessionError when it is reached.
+        bytes instead of decoded messages (to republish them as they are).  ``start_time``:
+        only messages logged at or after it (ns); the chunks that end before it are not read.
+        A corrupt chunk raises SessionError when it is reached.
         """
         wanted = None if topics is None else set([topics] if isinstance(topics, str) else topics)
         decoders = {}
         try:
-            for schema, channel, data, log_time, publish_time in self._iter_raw(wanted):
+            for schema, channel, data, log_time, publish_time in self._iter_raw(wanted,
+                                                                                start_time):
+                if start_time is not None and log_time < start_time:
+                    continue
                 if raw:
                     value = data
                 else:
@@ -829,10 +861,10 @@ class SessionReader:
         except Exception as exc:  # noqa: B902 - CRC, decompression, CDR: all corruption
             raise SessionError(f'{self.path}: corrupt MCAP file: {_one_line(exc)}') from None
 
-    def _iter_raw(self, wanted):
+    def _iter_raw(self, wanted, start_time=None):
         """Yield (schema, channel, data, log_time, publish_time) in file order."""
         if self.finalized and self._summary.chunk_indexes:
-            yield from self._iter_chunks(wanted)
+            yield from self._iter_chunks(wanted, start_time)
             return
         if self.finalized:           # an unchunked file (other writers): mcap's reader
             self._f.seek(0)
@@ -852,7 +884,7 @@ class SessionReader:
             elif isinstance(record, Channel):
                 channels[record.id] = record
 
-    def _iter_chunks(self, wanted):
+    def _iter_chunks(self, wanted, start_time=None):
         """
         Read the indexed chunks in file order: decompress, check the CRC, unpack records.
 
@@ -864,6 +896,8 @@ class SessionReader:
         f = self._f
         for index in sorted(self._summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
             if index.message_index_offsets and keep.isdisjoint(index.message_index_offsets):
+                continue
+            if start_time is not None and index.message_end_time < start_time:
                 continue
             f.seek(index.chunk_start_offset + 9)
             data = _chunk_data(Chunk.read(ReadDataStream(f)))
