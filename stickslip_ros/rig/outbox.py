@@ -6,13 +6,16 @@ blocks) and a sender thread hands the batches, in order, to ``send``.  When the 
 more than ``max_batches`` behind, the oldest batches that may be dropped (a tick's state, which
 the next tick supersedes) are dropped and counted; batches marked ``keep`` (events) are not.
 With ``priority`` the sender thread asks for SCHED_FIFO at that priority, like the tick
-thread.  :meth:`flush` waits until what was put before it is sent (a service answers after
-its tick's messages are out).
+thread.  With ``period_s`` the sender wakes at most once a period and sends what the period
+gathered back to back (a wake-up and cold caches once per period instead of once per tick).
+:meth:`flush` waits until what was put before it is sent (a service answers after its tick's
+messages are out).
 """
 
 import collections
 import os
 import threading
+import time
 from typing import Callable, Optional
 
 
@@ -22,9 +25,10 @@ class Outbox:
     def __init__(self, send: Callable[[list], None], max_batches: int = 200,
                  name: str = 'rig_outbox',
                  on_error: Optional[Callable[[BaseException], None]] = None,
-                 priority: int = 0):
+                 priority: int = 0, period_s: float = 0.0):
         self._send = send
         self._priority = priority
+        self.period_s = float(period_s)
         self._on_error = on_error
         self.max_batches = int(max_batches)
         self._queue = collections.deque()
@@ -78,12 +82,21 @@ class Outbox:
                 os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self._priority))
             except (AttributeError, OSError):
                 pass     # the tick thread reports what scheduling it got
+        next_wake = 0.0
         while True:
             with self._wake:
+                idle = not self._queue
                 while not self._queue and not self._closed:
                     self._wake.wait()
                 if not self._queue:
                     return
+            if idle and self.period_s:
+                # Woken by the first batch of a period: let the period's batches gather.
+                delay = next_wake - time.monotonic()
+                if delay > 0 and not self._closed:
+                    time.sleep(delay)
+                next_wake = time.monotonic() + self.period_s
+            with self._wake:
                 items, _ = self._queue.popleft()
             try:
                 self._send(items)
