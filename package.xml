@@ -29,6 +29,11 @@
        mcap-ros2-support (run), mpmath (test). On a ROS machine install them with pip at the
        versions pinned in requirements.txt:
        pip install mcap==1.6.0 mcap-ros2-support==0.6.0 mpmath==1.4.1 -->
+  <!-- No rosdep key either: foxglove-sdk (run: the Foxglove server of the rig node and of
+       the replay's Foxglove option). websockets (test: the tests' Foxglove client) is used
+       through its sync client with legacy=True (websockets 17.1 or later), newer than
+       Ubuntu 24.04's python3-websockets. With pip at the pinned versions:
+       pip install foxglove-sdk==0.30.3 websockets==17.4 -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

@@ -58,6 +58,7 @@ def diagnostics(name: str, sequence: int, sim_ns: int, window, total, assessment
         'integrator_errors': counts.get('integrator_errors', 0),
         'publish_backlog': counts.get('publish_backlog', 0),
         'ticks_unpublished': counts.get('ticks_unpublished', 0),
+        'foxglove_ticks_unpublished': counts.get('foxglove_ticks_unpublished', 0),
         'recorder_state': rec_state,
         **rec_values,
     }

@@ -136,6 +136,11 @@ class RigNode(Node):
         self._create_interfaces()
         self._outbox = Outbox(self._publish, on_error=lambda exc: self._log(
             'error', f'publishing failed: {exc!r}'), priority=value('realtime_priority'))
+        # Foxglove: the same topics, inputs, parameters and services over a WebSocket.
+        self.foxglove = None
+        if value('foxglove'):
+            from stickslip_ros.ros.foxglove_bridge import FoxgloveBridge   # the SDK when on
+            self.foxglove = FoxgloveBridge.start(self, self._units)
         # rclpy's logger costs ~1 ms a line: the tick thread queues its lines for the
         # executor thread.
         self._log_lines = collections.deque()
@@ -436,6 +441,8 @@ class RigNode(Node):
         # DDS publishing on a thread of its own: a dead or slow subscriber costs the tick
         # nothing (a tick's state may be dropped there when far behind; events never are).
         self._outbox.put(out, keep=bool(result.events))
+        if self.foxglove is not None:
+            self.foxglove.tick(result, out)
         recorder = self._recorder
         if recorder is not None:   # after publishing: a tick is recorded whole or not at all
             wall_ns = time.time_ns()
@@ -468,6 +475,7 @@ class RigNode(Node):
         self._check_recorder()
         counts = {**self.controller.counts, **self._counts,
                   'ticks_unpublished': self._outbox.dropped,
+                  'foxglove_ticks_unpublished': self.foxglove.dropped if self.foxglove else 0,
                   'publish_backlog': self._outbox.backlog}
         sim_ns = self._units.stamp_ns(self.controller.tau)
         array = diagnostics(self.get_name(), self._diagnostics_count, sim_ns, window, total,
@@ -476,6 +484,8 @@ class RigNode(Node):
                             self._value('real_time_factor'))
         topic = messages.DIAGNOSTICS_TOPIC
         self._pubs[topic].publish(array)
+        if self.foxglove is not None:
+            self.foxglove.publish([(topic, array)], self.controller.tau)
         recorder = self._recorder
         if recorder is not None:
             recorder.record(self._pubs[topic].topic_name, array, time.time_ns(), sim_ns)
@@ -559,6 +569,8 @@ class RigNode(Node):
         if not self._loop.stop(timeout=1.0):
             self.get_logger().error('the tick thread did not stop within 1 s')
         self._outbox.close(timeout=1.0)
+        if self.foxglove is not None:
+            self.foxglove.close()
         self._stop_recording()
         self._flush_log()
         return super().destroy_node()

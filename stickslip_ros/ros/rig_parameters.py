@@ -100,6 +100,14 @@ PARAMETERS = {
                     {}),
     'record_queue_size': (100000, 'messages the recorder may hold before it drops',
                           {**_irange(16, 10_000_000), 'read_only': True}),
+    # Foxglove WebSocket server (stickslip_ros.ros.foxglove_bridge); config/rig.yaml turns it on.
+    'foxglove': (False, 'serve the topics, inputs, parameters and services to Foxglove over a '
+                        'WebSocket (no authentication)', {'read_only': True}),
+    'foxglove_host': ('127.0.0.1', 'address the Foxglove server binds; beyond the loopback '
+                                   'interface anyone who reaches it can drive the rig',
+                      {'read_only': True}),
+    'foxglove_port': (8765, 'port of the Foxglove server; 0 picks a free one',
+                      {**_irange(0, 65535), 'read_only': True}),
 }
 
 
