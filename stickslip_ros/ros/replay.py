@@ -25,7 +25,8 @@ applied them but stamped with their receipt time).
 
 ``--clock`` publishes /clock from the recorded simulation time (each message's
 publish_time) instead of the recorded /clock, so that use_sim_time nodes follow the replay;
-``--resim`` re-simulates the session instead (stickslip_ros.sessions.resim) and prints the report.
+``--resim`` re-simulates the session instead (stickslip_ros.sessions.resim) and prints the report;
+``--foxglove`` serves it to Foxglove instead (stickslip_ros.ros.foxglove_replay).
 A file that cannot be read gives one line on stderr and exit code 2.
 """
 
@@ -223,6 +224,15 @@ def make_parser():
     parser.add_argument('--resim', action='store_true',
                         help='re-simulate the session from its parameters and inputs and '
                              'print the deviations (no ROS graph)')
+    parser.add_argument('--foxglove', action='store_true',
+                        help='serve the session to Foxglove over a WebSocket instead, played, '
+                             'paused and sought from Foxglove (no ROS graph; --rate is the '
+                             'initial speed)')
+    parser.add_argument('--foxglove-host', default='127.0.0.1',
+                        help='address the Foxglove server binds (default 127.0.0.1; no '
+                             'authentication)')
+    parser.add_argument('--foxglove-port', type=int, default=8765,
+                        help='port of the Foxglove server (default 8765; 0: a free one)')
     return parser
 
 
@@ -354,7 +364,18 @@ def main(args=None):
                           f'(topics: {", ".join(sorted(known))})')
         if options.queue_depth < 1:
             return _error(f'--queue-depth must be >= 1, got {options.queue_depth}')
+        if options.foxglove:
+            return _serve_foxglove(reader, options)
         return _run(reader, options, args)
+
+
+def _serve_foxglove(reader, options):
+    from stickslip_ros.ros.foxglove_replay import serve    # the SDK only when asked for
+
+    def log(level, text):
+        print(text, file=sys.stderr if level != 'info' else sys.stdout, flush=True)
+    with shutdown.requested_by_signals() as stop:
+        return serve(reader, options, stop, log)
 
 
 def _run(reader, options, args):
