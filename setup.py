@@ -15,7 +15,8 @@ setup(
         # The ament index marker: lets `ros2 run` / ament_index_python find the package.
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        (os.path.join('share', package_name, 'config'), sorted(glob('config/*.yaml'))),
+        (os.path.join('share', package_name, 'config'),
+         sorted(glob('config/*.yaml') + glob('config/*.json'))),
         (os.path.join('share', package_name, 'config', 'scenarios'),
          sorted(glob('config/scenarios/*.yaml'))),
     ],

@@ -93,8 +93,9 @@ def test_ament_index_marker_and_share_files(workspace):
               PACKAGE)
     assert marker.is_file()
     assert (workspace.share / 'package.xml').is_file()
-    for source in sorted((REPO_ROOT / 'config').glob('**/*.yaml')):
-        installed = workspace.share / 'config' / source.relative_to(REPO_ROOT / 'config')
+    config = REPO_ROOT / 'config'
+    for source in sorted([*config.glob('**/*.yaml'), *config.glob('*.json')]):
+        installed = workspace.share / 'config' / source.relative_to(config)
         assert installed.is_file(), '{} not installed'.format(source)
     assert (workspace.share / 'config' / 'rig.yaml').is_file()
 
@@ -173,7 +174,9 @@ def _read_lines(stream, lines):
 def test_installed_rig_starts_and_stops_on_sigint(workspace):
     params_file = workspace.share / 'config' / 'rig.yaml'
     process = subprocess.Popen(
-        [str(workspace.lib / 'rig'), '--ros-args', '--params-file', str(params_file)],
+        # Foxglove on as configured, on a free port: suites side by side never collide.
+        [str(workspace.lib / 'rig'), '--ros-args', '--params-file', str(params_file),
+         '-p', 'foxglove_port:=0'],
         env=workspace.env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines = queue.Queue()
     reader = threading.Thread(target=_read_lines, args=(process.stdout, lines), daemon=True)
