@@ -31,8 +31,8 @@ from rclpy.serialization import deserialize_message
 from std_srvs.srv import SetBool, Trigger
 
 from stickslip_ros.rig import messages
-from stickslip_ros.rig.foxglove import is_loopback, start_server
 from stickslip_ros.rig.units import Units
+from stickslip_ros.ros.foxglove_stream import is_loopback, start_server
 from stickslip_ros.sessions import message_definition, serialize, service_definitions, type_name
 
 UNITS = Units(messages.DEFAULT_SCALES, 'dimensionless')     # the harness rig's

@@ -44,8 +44,8 @@ from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
 
 from stickslip_ros.rig import messages
-from stickslip_ros.rig.foxglove import start_server, TickStream
 from stickslip_ros.ros._interim import CdrError, decode_strict
+from stickslip_ros.ros.foxglove_stream import start_server, TickStream
 from stickslip_ros.sessions import service_definitions
 
 CALL_TIMEOUT_S = 5.0     # longest a client's request waits for the executor thread

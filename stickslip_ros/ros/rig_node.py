@@ -475,7 +475,8 @@ class RigNode(Node):
         self._check_recorder()
         counts = {**self.controller.counts, **self._counts,
                   'ticks_unpublished': self._outbox.dropped,
-                  'foxglove_ticks_unpublished': self.foxglove.dropped if self.foxglove else 0,
+                  'foxglove_ticks_unpublished': (self.foxglove.dropped
+                                                 if self.foxglove is not None else 0),
                   'publish_backlog': self._outbox.backlog}
         sim_ns = self._units.stamp_ns(self.controller.tau)
         array = diagnostics(self.get_name(), self._diagnostics_count, sim_ns, window, total,

@@ -1,12 +1,28 @@
-"""
-The rig's Foxglove WebSocket stream, without ROS: the server, its channels, its clock.
+# Copyright 2025 stickslip_ros contributors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
 
-Foxglove sees every topic as a channel in ros2msg + CDR, the schema text and the bytes a
-session recording holds (:func:`stickslip_ros.sessions.message_definition`,
-:func:`stickslip_ros.sessions.serialize`), and ``~/events`` once more as a Foxglove Log channel
-(``<events>_log``) for the Log panel.  :class:`TickStream` hands a tick's messages to a thread
-of its own (:class:`stickslip_ros.rig.outbox.Outbox`), which serializes only what a client
-subscribes to: with no client the tick thread pays one deque append.  Messages are stamped in
+"""
+The rig's Foxglove WebSocket stream, without a node: the server, its channels, its clock.
+
+Shared by the rig node (:mod:`stickslip_ros.ros.foxglove_bridge`) and ``replay --foxglove``
+(:mod:`stickslip_ros.ros.foxglove_replay`).  Foxglove sees every topic as a channel in
+ros2msg + CDR, the schema text and the bytes a session recording holds
+(:func:`stickslip_ros.sessions.message_definition`, :func:`stickslip_ros.sessions.serialize`),
+and ``~/events`` once more as a Foxglove Log channel (``<events>_log``) for the Log panel.
+:class:`TickStream` hands a tick's messages to a thread of its own
+(:class:`stickslip_ros.rig.outbox.Outbox`, woken once a period), which serializes only what a
+client subscribes to: the tick thread pays one O(1) put.  Messages are stamped in
 simulation time; the Time capability moves Foxglove's clock with them, and a run that restarts
 at tau = 0 (``reset``, ``model``) starts a new Foxglove session, so that the clock never runs
 backwards under a client.
