@@ -32,7 +32,11 @@ on ~/disturbance/impulse.  Figures:
   the deadline of that tick, from the stamps (sim time = wall time - C on the
   node's schedule; C is bounded by the fastest delivery seen).
 
-  python bench/bench_rig.py [--tick-rate 1000] [--duration 20] [--subscribe-all]
+The rig serves Foxglove as config/rig.yaml says, on a free port.  ``--foxglove`` connects a
+Foxglove WebSocket client here that subscribes to every channel and reads everything (what
+the Foxglove app does with every panel open); without it no client connects.
+
+  python bench/bench_rig.py [--tick-rate 1000] [--duration 20] [--subscribe-all] [--foxglove]
 """
 
 import argparse
@@ -40,6 +44,7 @@ import bisect
 import json
 import os
 import random
+import re
 import statistics
 import subprocess
 import sys
@@ -66,7 +71,8 @@ def start_rig(args, env):
     cmd = [sys.executable, '-m', 'stickslip_ros.ros.rig_node', '--ros-args',
            '--params-file', os.path.join(REPO, 'config', 'rig.yaml'),
            '-p', f'tick_rate:={float(args.tick_rate)}',
-           '-p', f'record:={"true" if args.record else "false"}']
+           '-p', f'record:={"true" if args.record else "false"}',
+           '-p', 'foxglove_port:=0']
     if args.realtime_priority is not None:
         cmd += ['-p', f'realtime_priority:={args.realtime_priority}']
     if args.record:
@@ -88,6 +94,40 @@ def start_rig(args, env):
     return proc, lines
 
 
+class FoxgloveReader:
+    """A Foxglove WebSocket client that subscribes to every channel and reads everything."""
+
+    def __init__(self, port):
+        from websockets.sync.client import connect
+        self.ws = connect(f'ws://127.0.0.1:{port}', max_size=None, legacy=True,
+                          subprotocols=['foxglove.sdk.v1', 'foxglove.websocket.v1'])
+        self.channels, self.messages, self.bytes = 0, 0, 0
+        self.thread = threading.Thread(target=self._read, daemon=True)
+        self.thread.start()
+
+    def _read(self):
+        from websockets.exceptions import ConnectionClosed
+        try:
+            for frame in self.ws:
+                if isinstance(frame, str):
+                    msg = json.loads(frame)
+                    if msg['op'] == 'advertise':
+                        subscriptions = [{'id': c['id'], 'channelId': c['id']}
+                                         for c in msg['channels']]
+                        self.channels += len(subscriptions)
+                        self.ws.send(json.dumps({'op': 'subscribe',
+                                                 'subscriptions': subscriptions}))
+                elif frame[0] == 1:         # message data
+                    self.messages += 1
+                    self.bytes += len(frame)
+        except ConnectionClosed:
+            pass
+
+    def close(self):
+        self.ws.close()
+        self.thread.join(timeout=5.0)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--tick-rate', type=float, default=1000.0)
@@ -98,6 +138,8 @@ def main():
                         help='impulse on mass m [m/s] (2 in units of X0 omega0)')
     parser.add_argument('--subscribe-all', action='store_true',
                         help='also subscribe here to every topic the rig publishes')
+    parser.add_argument('--foxglove', action='store_true',
+                        help='connect a Foxglove client that subscribes to every channel')
     parser.add_argument('--record', default='', help='record the session to this MCAP file')
     parser.add_argument('--realtime-priority', type=int, default=None,
                         help="override the rig's realtime_priority (SCHED_FIFO; 0: off; "
@@ -121,6 +163,9 @@ def main():
     with open('/proc/loadavg') as f:
         load = ' '.join(f.read().split()[:3])
     proc, log = start_rig(args, env)
+    serving = [re.search(r'foxglove: serving ws://[^:]+:(\d+)', line) for line in log]
+    port = next((int(m.group(1)) for m in serving if m), None)
+    fox = FoxgloveReader(port) if args.foxglove and port else None
     context = Context()
     rclpy.init(context=context)
     node = rclpy.create_node('bench_rig', context=context)
@@ -182,6 +227,7 @@ def main():
     t_first_diag, first_diag = diags[-1]
     cpu0, wall0 = cpu_seconds(proc.pid), time.monotonic()
     n_diag0 = len(diags)
+    fox0 = (fox.messages, fox.bytes) if fox else (0, 0)
 
     rng = random.Random(0)
     sends = []   # monotonic_ns of each impulse sent
@@ -194,10 +240,13 @@ def main():
             kick_pub.publish(Vector3(x=0.0, y=args.kick, z=0.0))
             next_kick += args.kick_period * rng.uniform(0.5, 1.5)
     cpu1, wall1 = cpu_seconds(proc.pid), time.monotonic()
+    fox1 = (fox.messages, fox.bytes) if fox else (0, 0)
     spin_for(1.2)   # the diagnostics of the last window
     t_last_diag, last_diag = diags[-1]
     windows = [d for _, d in diags[n_diag0:]]
 
+    if fox is not None:
+        fox.close()
     proc.terminate()
     try:
         proc.wait(timeout=20.0)
@@ -245,6 +294,7 @@ def main():
           f'{args.warmup:g} s warm-up, every topic published'
           + (', all subscribed here' if args.subscribe_all else '')
           + (f', recording to {args.record}' if args.record else '')
+          + (', Foxglove client connected' if fox else '')
           + ('' if args.realtime_priority is None
              else f', realtime_priority {args.realtime_priority}'))
     print(f'  machine load average before the run: {load}')
@@ -280,6 +330,14 @@ def main():
               '(the return hop in the round trip above)')
     if args.subscribe_all:
         print(f'  messages received here {counts["all"] + len(xi2_dot)}')
+    if fox is not None:
+        span_s = wall1 - wall0
+        print(f'  Foxglove client        {(fox1[0] - fox0[0]) / span_s:9.0f} messages/s, '
+              f'{(fox1[1] - fox0[1]) / span_s / 1e6:.2f} MB/s read on {fox.channels} channels '
+              f'(unpublished ticks: {last_diag.get("foxglove_ticks_unpublished", "?")})')
+    else:
+        print('  Foxglove               ' + (f'server on port {port}, no client connected'
+                                             if port else 'off (no server)'))
     fifo = [line.split(']: ')[-1] for line in log if 'SCHED_FIFO' in line or
             'realtime_priority' in line]
     print('  scheduling             ' + (fifo[0] if fifo else 'normal (realtime_priority 0)'))
