@@ -33,7 +33,7 @@ sys.path.insert(0, os.path.join(ROOT, 'test'))
 
 import numpy as np  # noqa: E402
 from stickslip_ros.core import Stop  # noqa: E402
-from stickslip_ros.studies.report import run_scenario, simulate_law  # noqa: E402
+from stickslip_ros.studies.runs import run_scenario, simulate_law  # noqa: E402
 from stickslip_ros.studies.scenarios import list_scenarios, load_scenario  # noqa: E402
 from stickslip_ros.studies.sweep import point_setup, run_sweep  # noqa: E402
 

@@ -49,26 +49,51 @@ def figures(tmp_path_factory):
     return out
 
 
+def _csv(path):
+    with open(path, newline='', encoding='utf-8') as f:
+        return list(csv.DictReader(f))
+
+
 def test_figures_quick_writes_report_with_a_row_per_law_and_valid_pngs(figures):
     report = (figures / 'report.md').read_text(encoding='utf-8')
-    with open(figures / 'report.csv', newline='', encoding='utf-8') as f:
-        rows = list(csv.DictReader(f))
+    rows = _csv(figures / 'report.csv')
     expected = {(s.name, c.key, law) for s in map(load_scenario, list_scenarios())
                 for c in s.cases for law in s.laws}
-    assert {(r['scenario'], r['case'], r['law'].split()[0]) for r in rows} == expected
+    assert {(r['scenario'], r['case'], r['law'].split()[1]) for r in rows} == expected
     judged = [r for r in rows if r['paper']]
     assert judged and all(r['agree'] == 'True' for r in judged)
     for r in rows:
         assert int(r['stick_phases']) >= int(r['cycles']) >= 0
-    # the table, the rules and the section-8 numbers are in the Markdown report
+    # both tables, the rules and the section-8 numbers are in the Markdown report
+    assert '## 1. Statements of sections 4-8' in report
     assert '| Fig. | case | law | stick phases before the stop |' in report
     assert 'terminal' in report and 'forced' in report
     assert f'{critical_damping(0.02):.5f}' in report and '0.0277' in report
     pngs = sorted(figures.glob('*.png'))
-    assert len(pngs) == sum(len(load_scenario(p).quantities) for p in list_scenarios())
+    assert {p.name for p in pngs} >= {'fig06_sudden_stop.png', 'fig11_coulomb_large_'
+                                      'deceleration_reference.png', 'fig09_10_permanent_'
+                                      'contact_force.png'}
     for png in pngs:
         assert png.name in report
         assert_png(png)
+
+
+def test_the_agreement_count_covers_every_row(figures):
+    claims = _csv(figures / 'claims.csv')
+    rows = _csv(figures / 'report.csv')
+    report = (figures / 'report.md').read_text(encoding='utf-8')
+    verdicts = [c['verdict'] for c in claims]
+    assert len(claims) >= 30 and set(verdicts) == {'reproduced', 'differs', 'not checkable'}
+    judged = [r for r in rows if r['paper']]
+    reproduced = verdicts.count('reproduced') + sum(r['agree'] == 'True' for r in judged) + 1
+    total = len(verdicts) - verdicts.count('not checkable') + len(judged) + 1   # + same-count
+    assert f'**{reproduced} of {total} rows reproduced;' in report
+    assert f'{verdicts.count("differs")} differ' in report
+    # every "differs" row says why, and the table numbers its rows as the notes do
+    for n, c in enumerate(claims, 1):
+        if c['verdict'] == 'differs':
+            assert len(c['why']) > 40, c['key']
+            assert f'{n}. *differs* ({c["key"]}):' in report
 
 
 @pytest.fixture(scope='module')
@@ -82,8 +107,9 @@ def fig7(tmp_path_factory):
 def test_run_writes_session_npz_and_plots(fig7):
     tmp_path = fig7
     stem = tmp_path / 'fig07_law_iv_low_velocity_IV'
-    for quantity in ('xi2_dot', 'contact_force'):
-        assert_png(tmp_path / f'fig07_law_iv_low_velocity_{quantity}.png')
+    # the paper's Fig. 7: panels (a) velocity and (b) contact force in one figure
+    assert_png(tmp_path / 'fig07_law_iv_low_velocity.png')
+    assert (tmp_path / 'fig07_law_iv_low_velocity.pdf').read_bytes()[:5] == b'%PDF-'
     data = np.load(f'{stem}.npz')
     stats = json.loads(str(data['stats_json']))
     assert stats['outcome'] == 'stick_slip'
@@ -107,13 +133,17 @@ def test_run_writes_session_npz_and_plots(fig7):
         assert reader.parameters['law'] == 'IV'
         assert reader.parameters['units'] == 'dimensionless'
         assert reader.session['scenario'] == 'fig07_law_iv_low_velocity'
+        assert 'case' not in reader.session        # Fig. 7 has no cases: no empty entry
 
 
-def test_run_restricts_laws(tmp_path):
-    assert run_cli('run', 'fig06_sudden_stop', '--laws', 'II', '--no-session', '--out',
-                   str(tmp_path), '@np') == 0
+def test_run_restricts_laws_and_writes_the_formats_asked_for(tmp_path):
+    assert run_cli('run', 'fig06_sudden_stop', '--laws', 'II', '--no-session', '--format',
+                   'svg', '--out', str(tmp_path), '@np') == 0
     assert sorted(p.name for p in tmp_path.glob('*.npz')) == ['fig06_sudden_stop_II.npz']
     assert not list(tmp_path.glob('*.mcap'))
+    assert [p.name for p in tmp_path.glob('fig06*.*') if p.suffix != '.npz'] == \
+        ['fig06_sudden_stop.svg']
+    assert '<svg' in (tmp_path / 'fig06_sudden_stop.svg').read_text(encoding='utf-8')
 
 
 def test_batch_session_matches_the_live_rig_node(tmp_path, fig7):
@@ -161,7 +191,8 @@ def test_batch_session_matches_the_live_rig_node(tmp_path, fig7):
 
 
 def test_stability_numbers_and_plot(tmp_path, capsys):
-    assert run_cli('stability', '--out', str(tmp_path), '--points', '11') == 0
+    assert run_cli('stability', '--out', str(tmp_path), '--points', '11', '--format',
+                   'png') == 0
     out = capsys.readouterr().out
     assert '0.92286' in out and '0.02758' in out and '0.0277' in out
     with open(tmp_path / 'stability_boundary.csv', encoding='utf-8') as f:
@@ -176,43 +207,47 @@ def test_stability_numbers_and_plot(tmp_path, capsys):
     assert_png(tmp_path / 'stability_boundary.png')
 
 
-def _read_sweep(path):
-    with open(path, newline='', encoding='utf-8') as f:
-        return list(csv.DictReader(f))
-
-
-def test_sweep_of_damping_for_law_III(tmp_path):
+def test_sweep_of_damping_for_law_III(tmp_path, capsys):
     out = tmp_path / 'serial'
     assert run_cli('sweep', '--param', 'D', '--values', '0.005,0.01,0.03', '--scenario',
-                   'fig04_05_undisturbed', '--law', 'III', '--out', str(out), '@np') == 0
-    rows = _read_sweep(out / 'sweep_D.csv')
+                   'fig04_05_undisturbed', '--law', 'III', '--workers', '1', '--format', 'png',
+                   '--out', str(out), '@np') == 0
+    rows = _csv(out / 'sweep_D.csv')
     assert [float(r['D']) for r in rows] == [0.005, 0.01, 0.03]
-    sticks = [int(r['n_stick']) for r in rows]
-    # more internal damping, less negative damping 2(D - D*): fewer sticks, stable at 0.03
-    assert sticks[0] > sticks[1] > sticks[2]
+    cycles = [int(r['n_cycles']) for r in rows]
+    # more internal damping, less negative damping 2(D - D*): fewer cycles, stable at 0.03
+    assert cycles[0] > cycles[1] > cycles[2] == 0
     assert [r['outcome'] for r in rows] == ['stick_slip', 'stick_slip', 'sliding']
-    for name in ('n_stick', 'onset'):
-        assert_png(out / f'sweep_D_{name}.png')
+    # the onset of the first cycle: -onset is how long before the stop it begins
+    assert float(rows[0]['cycle_onset_tau']) < float(rows[1]['cycle_onset_tau']) < 0
+    assert rows[2]['cycle_onset_tau'] == ''
+    assert_png(out / 'sweep_D.png')
+    assert '3 points: 2 stick-slip, 1 sliding, 0 invalid' in capsys.readouterr().out
 
 
 def test_sweep_two_parameters_in_parallel_equals_serial(tmp_path):
     args = ['sweep', '--param', 'eta0', '--values', '0.05pi:0.2pi:3', '--param2', 'D_star',
-            '--values2=-0.02,0.0', '--law', 'II', '@np']
-    assert run_cli(*args, '--out', str(tmp_path / 's')) == 0
+            '--values2=-0.02,0.0', '--law', 'II', '--format', 'png', '@np']
+    assert run_cli(*args, '--workers', '1', '--out', str(tmp_path / 's')) == 0
     assert run_cli(*args, '--workers', '2', '--out', str(tmp_path / 'p')) == 0
-    serial = _read_sweep(tmp_path / 's' / 'sweep_eta0_D_star.csv')
-    parallel = _read_sweep(tmp_path / 'p' / 'sweep_eta0_D_star.csv')
+    serial = _csv(tmp_path / 's' / 'sweep_eta0_D_star.csv')
+    parallel = _csv(tmp_path / 'p' / 'sweep_eta0_D_star.csv')
     assert len(serial) == 6 and serial == parallel
     assert {float(r['D_star']) for r in serial} == {-0.02, 0.0}
-    assert_png(tmp_path / 'p' / 'sweep_eta0_D_star_n_stick.png')
+    for name in ('cycles', 'onset'):
+        assert_png(tmp_path / 'p' / f'sweep_eta0_D_star_{name}.png')
 
 
-def test_sweep_marks_impossible_points_invalid(tmp_path):
+def test_sweep_says_why_a_point_is_invalid(tmp_path, capsys):
     # eta0' above the initial drive velocity v = 0.3 pi is never reached
-    assert run_cli('sweep', '--param', 'eta0', '--values', '0.1pi,0.5pi', '--out',
-                   str(tmp_path), '@np') == 0
-    rows = _read_sweep(tmp_path / 'sweep_eta0.csv')
-    assert [r['outcome'] != 'invalid' for r in rows] == [True, False]
+    assert run_cli('sweep', '--param', 'eta0', '--values', '0.1pi,0.5pi', '--format', 'png',
+                   '--out', str(tmp_path), '@np') == 0
+    rows = _csv(tmp_path / 'sweep_eta0.csv')
+    assert [r['outcome'] for r in rows] == ['stick_slip', 'invalid']
+    why = "eta0' = 0.5 pi is above the initial drive velocity v = 0.3 pi"
+    assert rows[0]['reason'] == '' and rows[1]['reason'].startswith(why)
+    out = capsys.readouterr().out
+    assert '1 invalid' in out and f'invalid (1): {why}' in out
 
 
 def test_info_prints_the_session_summary(fig7, capsys):
@@ -220,6 +255,10 @@ def test_info_prints_the_session_summary(fig7, capsys):
     out = capsys.readouterr().out
     assert '/rig/joint_states' in out and 'sensor_msgs/msg/JointState' in out
     assert 'finalized' in out
+    # every metadata line has a value (no empty "case:" for a figure without cases)
+    assert 'scenario:        fig07_law_iv_low_velocity' in out
+    assert not [line for line in out.splitlines() if line.rstrip().endswith(':')
+                and not line.startswith(('topics', 'parameters'))]
 
 
 def test_resim_of_a_batch_session_reproduces_it(fig7, capsys, tmp_path):
@@ -242,19 +281,44 @@ def test_resim_of_a_batch_session_reproduces_it(fig7, capsys, tmp_path):
 
 @pytest.mark.parametrize('argv, words', [
     (['run', 'fig99'], 'unknown scenario'),
+    (['run', '/nonexistent.yaml'], '/nonexistent.yaml: no such file'),
     (['run', 'fig6', '--laws', 'V'], 'no law V'),
+    (['run', 'fig6', '--dt', '-1'], 'argument --dt: must be > 0 (the sample step in tau)'),
+    (['run', 'fig6', '--dt', '0'], 'argument --dt: must be > 0'),
+    (['run', 'fig6', '--dt', 'abc'], "argument --dt: expected a number"),
+    (['run', 'fig6', '--dt', 'nan'], 'argument --dt: must be > 0'),
+    (['run', 'fig6', '--dpi', '0'], 'argument --dpi: must be >= 1'),
+    (['run', 'fig6', '--format', 'bmp'], 'unknown format bmp'),
+    (['run', 'fig6', '--units', 'furlongs'], "invalid choice: 'furlongs'"),
+    (['run'], 'the following arguments are required: scenario'),
+    (['figures', '--workers', '0'], 'argument --workers: must be >= 1'),
+    (['figures', '--scenarios', 'fig99'], 'unknown scenario'),
+    (['stability', '--points', '1'], 'argument --points: must be >= 2'),
+    (['stability', '--D-star-max', '-0.1'], 'argument --D-star-max: must be > 0'),
     (['info', '/nonexistent/session.mcap'], 'session.mcap'),
     (['sweep', '--param', 'D', '--values', '0.01:x:3'], '--values'),
+    (['sweep', '--param', 'D', '--values', '0.01:0.02:x'], 'must be an integer'),
     (['sweep', '--param', 'a', '--values', '0.01'], 'a must be < 0'),
+    (['sweep', '--param', 'D', '--values', '0.01', '--values2', '1'], '--values2 needs'),
+    (['sweep', '--param', 'D', '--values', '0.01', '--case', 'z'], "no case 'z'"),
+    (['sweep', '--param', 'q', '--values', '1'], "invalid choice: 'q'"),
     (['sweep', '--param', 'D', '--values', '0.01', '--scheduler', 'tcp://127.0.0.1:9'],
-     'dask'),
+     'cannot connect to the Dask scheduler'),
+    (['frobnicate'], "invalid choice: 'frobnicate'"),
 ])
 def test_errors_are_one_line_with_exit_code_2(argv, words, capsys):
     assert cli.main(argv + (['--no-progress'] if argv[0] in ('run', 'sweep') else [])) == 2
-    err = capsys.readouterr().err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith('stickslip: error:'), err
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith('stickslip: error:'), captured.err
     assert words.lower() in lines[0].lower()
+    # no argparse usage block, no names of the parser's own functions
+    assert 'usage' not in lines[0] and ' _' not in lines[0] and 'invalid _' not in lines[0]
+
+
+def test_a_refused_dt_writes_nothing(tmp_path):
+    assert run_cli('run', 'fig6', '--dt', '-1', '--out', str(tmp_path / 'x'), '@np') == 2
+    assert not (tmp_path / 'x').exists()
 
 
 def test_console_script_error_has_no_traceback():

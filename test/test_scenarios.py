@@ -3,7 +3,7 @@ Scenario files and the paper's statements of sections 5-8, on the exact integrat
 
 Each scenario is run as shipped (config/scenarios) and its outcome compared with what the
 paper says about the figure.  The outcome rule (forced and terminal sticks are not
-stick-slip) is in stickslip_ros.studies.report and is tested on hand-made event sequences first.
+stick-slip) is in stickslip_ros.studies.outcome and is tested on hand-made event sequences first.
 """
 
 import math
@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 from stickslip_ros.core import (critical_damping, Event, growth_rate, is_stable, Parameters,
                                 SLIP_FORWARD, Snapshot, STICK, Stop)
-from stickslip_ros.studies.report import classify, run_scenario
+from stickslip_ros.studies.outcome import classify
+from stickslip_ros.studies.runs import run_scenario
 from stickslip_ros.studies.scenarios import (evaluate, list_scenarios, load_scenario,
                                              parse_scenario, ScenarioError)
 from stickslip_ros.studies.sweep import evaluate_point
@@ -93,7 +94,7 @@ def test_expressions():
     assert evaluate('stop - 300*pi + 60', stop=1000.0) == pytest.approx(1060.0 - 300 * PI)
     assert evaluate('-(2 + 1) / 3') == -1.0
     assert evaluate(2) == 2.0
-    for bad in ('pi pi +', 'stop', '3 apples', '', '1e400'):
+    for bad in ('pi pi +', 'stop', '3 apples', '', '1e400', '1/0', '(1 + 2'):
         with pytest.raises(ValueError):
             evaluate(bad)
 
@@ -130,6 +131,42 @@ def test_invalid_scenarios_are_refused_with_the_key(edit, words):
 def test_unknown_scenario_names_the_known_ones():
     with pytest.raises(ScenarioError, match='fig06_sudden_stop'):
         load_scenario('fig99')
+
+
+@pytest.mark.parametrize('name', ['/nonexistent.yaml', 'no/such/dir/fig06.yaml',
+                                  'missing.yml'])
+def test_a_missing_scenario_file_is_no_such_file(name):
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(name)
+    assert str(info.value) == f'{name}: no such file'
+
+
+def test_a_shipped_scenario_is_found_by_its_file_name_too():
+    assert load_scenario('fig06_sudden_stop.yaml').name == 'fig06_sudden_stop'
+
+
+@pytest.mark.parametrize('edit, words', [
+    (lambda d: d.update(panels={'xi2_dot': 'a', 'contact_force': 'a'}), 'distinct'),
+    (lambda d: d.update(panels={'eta': 'a'}), 'study.panels'),
+    (lambda d: d.update(extra_quantities=['xi2_dot']), 'must not repeat'),
+    (lambda d: d.update(captions={'xi2_dot': 3}), 'study.captions'),
+    (lambda d: d['cases'].update(b={'reference': 'yes'}), 'reference'),
+])
+def test_invalid_figure_layouts_are_refused(edit, words):
+    data = _valid()
+    study = data['study']['ros__parameters']
+    study['cases'] = {'a': {'title': 'one'}}
+    edit(study)
+    with pytest.raises(ScenarioError, match=words):
+        parse_scenario(data, 'x.yaml')
+
+
+def test_fig11_panels_are_one_run_and_the_reference_is_marked():
+    scenario = load_scenario('fig11_coulomb_large_deceleration')
+    assert scenario.panels == {'xi2_dot': 'a', 'contact_force': 'b'}
+    assert [c.reference for c in scenario.cases] == [False, True]
+    assert [c.key for c in scenario.paper_cases] == ['paper']
+    assert scenario.cases[1].label.startswith('reference run (not in the paper)')
 
 
 # -------------------------------------------------------------------- the outcome rule
@@ -257,7 +294,8 @@ def test_fig6_larger_eta0_removes_stick_slip_for_law_II():
     case = load_scenario('fig06_sudden_stop').cases[0]
     low = evaluate_point(case, 'II', 0.05, {'eta0': 0.15 * PI})
     high = evaluate_point(case, 'II', 0.05, {'eta0': 0.2 * PI})
-    assert low[-1] == 1 and high[-1] == 0
+    assert (low.outcome, high.outcome) == ('stick_slip', 'sliding')
+    assert low.n_cycles >= 20 and high.n_cycles == 0
 
 
 def test_fig7_lower_eta0_gives_stick_slip_for_law_IV(results):
@@ -288,7 +326,7 @@ def test_fig9_10_permanent_disturbance_every_law_about_the_same_stick_count(resu
 
 def test_fig11_large_deceleration_removes_the_coulomb_exception(results):
     result = results['fig11_coulomb_large_deceleration']
-    a, b = by_law(result, 'a')['I'], by_law(result, 'b')['I']
+    a, b = by_law(result, 'paper')['I'], by_law(result, 'reference')['I']
     assert a.params.a == -0.01 and b.params.a == -0.001
     assert a.stats.outcome == 'stick_slip' and a.stats.n_cycles >= 3
     assert b.stats.outcome == 'sliding'

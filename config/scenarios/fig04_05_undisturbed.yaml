@@ -26,6 +26,9 @@ study:
     figure: '4, 5'
     title: Velocities (Fig. 4) and contact forces (Fig. 5) versus time for the undisturbed system
     laws: [I, II, III, IV]
+    captions:
+      xi2_dot: Velocities versus time for the undisturbed system
+      contact_force: Contact forces versus time for the undisturbed system
     window: ['stop - 300 pi', 'stop + 60']
     # The exact integrator has no numerical noise: law III's instability (growth rate 0.0115
     # per unit tau) grows from this seeded kick of the four state components instead.  1e-4

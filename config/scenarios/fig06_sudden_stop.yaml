@@ -26,6 +26,7 @@ study:
     figure: '6'
     title: Sudden disturbance xi2' := 0 at eta0' = 0.15 pi, (a) velocity, (b) contact force
     laws: [I, II, III, IV]
+    panels: {xi2_dot: a, contact_force: b}
     window: ['stop - 300 pi', 'stop + 60']
     disturbance: {type: stop, drive_velocity: 0.15 pi}
     expect: {I: sliding, II: stick_slip, III: stick_slip, IV: sliding}
@@ -33,5 +34,8 @@ study:
       Unstationary stick-slip is induced for laws (II) and (III). Both the other cases show
       permanent sliding with damped vibrations following the disturbance.
     note: >-
-      For rho = 1 (laws I, III) the stop starts no stick phase: the passive force it would
-      need, -rho - a - 2 D xi2', is below -1, so m breaks away at once.
+      The stop starts a stick phase only where the passive force it needs, F = -rho - a -
+      2 (D - D*) xi2' with xi2' = 0.15 pi the velocity just before it (eqs. 8-10), lies inside
+      +-1: law I (rho = 1, D* = 0) needs -1.0084 and breaks away at once, so its stop forces
+      no stick; law III (rho = 1, D* = 0.02 > D) needs -0.9896 and sticks, as laws II (-0.758)
+      and IV (-0.777) do.

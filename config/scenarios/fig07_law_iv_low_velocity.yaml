@@ -25,6 +25,7 @@ study:
     figure: '7'
     title: Stick-slip for law (IV) for a disturbance at eta0' = 0.08 pi
     laws: [IV]
+    panels: {xi2_dot: a, contact_force: b}
     window: ['stop - 300 pi', 'stop + 60']
     disturbance: {type: stop, drive_velocity: 0.08 pi}
     expect: {IV: stick_slip}

@@ -25,6 +25,7 @@ study:
     figure: '8'
     title: Stick-slip for a modified law (IV) with D* = +0.02 at eta0' = 0.15 pi
     laws: [custom]
+    panels: {xi2_dot: a, contact_force: b}
     window: ['stop - 300 pi', 'stop + 60']
     disturbance: {type: stop, drive_velocity: 0.15 pi}
     expect: {custom: stick_slip}

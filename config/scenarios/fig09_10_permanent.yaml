@@ -26,6 +26,9 @@ study:
     figure: '9, 10'
     title: Velocity (Fig. 9) and contact force (Fig. 10) versus time for permanent disturbances
     laws: [I, II, III, IV]
+    captions:
+      xi2_dot: Velocity versus time for permanent disturbances
+      contact_force: Contact force versus time for permanent disturbances
     # Integrated over 2400 pi; results for tau < 2000 pi are omitted; the plots start 300 pi
     # before the stop of the drive, as before.
     output_start: 2000 pi

@@ -26,17 +26,19 @@ study:
     figure: '11'
     title: Stick-slip for Coulomb's law for a disturbance at eta0' = 0.5 pi and a = -0.01
     laws: [I]
+    panels: {xi2_dot: a, contact_force: b}
     window: ['stop - 300 pi', 'stop + 60']
     disturbance: {type: stop, drive_velocity: 0.5 pi}
     cases:
-      a:
-        title: a = -0.01 (the paper's Fig. 11)
+      paper:
+        title: a = -0.01, v = 3 pi
         expect: {I: stick_slip}
         note: >-
           v = 3 pi keeps the 300 pi range before the stop (section 5: v follows from a and
           the time range); this is why Fig. 11a has a different velocity scale.
-      b:
-        title: a = -0.001, same eta0' = 0.5 pi (reference)
+      reference:
+        title: a = -0.001, v = 0.6 pi, the same eta0' = 0.5 pi
+        reference: true
         parameters: {a: -0.001, v: 0.6 pi}
         window: ['0', 'stop + 60']
         expect: {I: sliding}

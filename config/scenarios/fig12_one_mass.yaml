@@ -26,7 +26,12 @@ study:
     figure: '12'
     title: Simplified system (M -> 0, K -> inf) with Coulomb's law, permanent disturbances
     laws: [I]
-    quantities: [contact_force, xi2_dot]
+    # the paper's Fig. 12 is (a) the model, (b) the contact force; the velocity is added
+    quantities: [contact_force]
+    extra_quantities: [xi2_dot]
+    panels: {contact_force: b}
+    captions:
+      contact_force: Simplified system with Coulomb's law; (b) contact force for permanent disturbances
     output_start: 2000 pi
     window: ['stop - 300 pi', 'stop + 60']
     expect: {I: stick_slip}

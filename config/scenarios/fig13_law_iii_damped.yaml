@@ -25,7 +25,13 @@ study:
     figure: '13'
     title: Velocity versus time for law (III) with D > D* (D = 0.03)
     laws: [III]
-    quantities: [xi2_dot, contact_force]
+    # the paper's Fig. 13 shows the velocity only; the contact force is added
+    quantities: [xi2_dot]
+    extra_quantities: [contact_force]
+    captions:
+      xi2_dot: >-
+        Velocity versus time for the law (III) with D > D*; (a) undisturbed, (b) sudden
+        disturbance, (c) permanent disturbance
     window: ['stop - 300 pi', 'stop + 60']
     cases:
       a:

@@ -2,8 +2,9 @@
 Parameter studies of section 8: stick-phase count and stick-slip onset over a grid.
 
 One or two of D, D*, a, u, alpha and eta0' (the drive velocity of a sudden stop, section 6)
-are varied around one law of one scenario case; every grid point is a full run of the exact
-integrator (no samples, only events), classified as in ``stickslip_ros.studies.report``.
+are varied around one law of one scenario case; every grid point is a run of the exact
+integrator up to the drive stop (no samples, only events), classified by
+``stickslip_ros.studies.outcome.classify``.
 
 Conventions:
 
@@ -11,25 +12,29 @@ Conventions:
   driving velocity v depends on a and the arbitrarily chosen time of integration", Fig. 11:
   a = -0.01 with v = 3 pi), so windows and counting stay the same;
 * ``D_star``: the law becomes custom with the law's rho;
-* ``eta0``: replaces the case's disturbance by a stop of m at that mean drive velocity; a
-  point where the drive never reaches it (eta0' > v) is invalid (NaN, blank in the maps).
+* ``eta0``: replaces the case's disturbance by a stop of m at that mean drive velocity.
 
-Points run in parallel on processes (concurrent.futures) or, given a scheduler address, on a
-Dask cluster (dask.distributed, an optional dependency: the workers need stickslip_ros).
+A point that cannot run (eta0' above the initial drive velocity, a disturbance outside the
+run) is ``invalid``, with the reason in the CSV and the summary.  The points run serially, on
+local processes or on a Dask cluster (``stickslip_ros.studies.sweep_exec``); Ctrl-C keeps the
+points that finished and marks the others ``not_run``.
 """
 
-from dataclasses import dataclass
+from collections import Counter
+from dataclasses import dataclass, field
 import math
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from stickslip_ros.core import Stop
-from stickslip_ros.studies.report import classify
-from stickslip_ros.studies.scenarios import evaluate
+from stickslip_ros.core import HybridIntegrator, Parameters, Stop
+from stickslip_ros.studies.expressions import evaluate
+from stickslip_ros.studies.outcome import classify
+from stickslip_ros.studies.scenarios import Case, Scenario
 
 PARAMETERS = ('D', 'D_star', 'a', 'u', 'alpha', 'eta0')
-OUTCOME_CODES = {'sliding': 0, 'stick_slip': 1}
-
+OUTCOMES = ('sliding', 'stick_slip', 'invalid', 'not_run')
+NOT_RUN = 'interrupted before it ran'
 
 _RANGES = {
     'a': (lambda x: x < 0.0, '< 0 (a decelerating drive, eq. 7)'),
@@ -44,7 +49,11 @@ class SweepError(ValueError):
     """A sweep that cannot run: one-line message."""
 
 
-def parse_values(text):
+class InvalidPoint(ValueError):
+    """A grid point that cannot run; the message is the reason the CSV reports."""
+
+
+def parse_values(text: str, option: str = '--values') -> np.ndarray:
     """
     Grid values from text: 'x1,x2,...' and/or 'start:stop:num' (linspace, inclusive).
 
@@ -60,101 +69,223 @@ def parse_values(text):
             if len(parts) == 1:
                 values.append(evaluate(parts[0]))
             elif len(parts) == 3:
-                num = int(parts[2])
+                try:
+                    num = int(parts[2])
+                except ValueError:
+                    raise ValueError(f'the number of points in {item!r} must be an integer '
+                                     'of at least 1') from None
                 if num < 1:
                     raise ValueError(f'need at least 1 point in {item!r}')
                 values.extend(np.linspace(evaluate(parts[0]), evaluate(parts[1]), num))
             else:
                 raise ValueError(f'{item!r} is neither a value nor start:stop:num')
         except ValueError as exc:
-            raise SweepError(f'bad --values: {exc}') from None
+            raise SweepError(f'bad {option}: {exc}') from None
     if not values:
-        raise SweepError('bad --values: no values given')
+        raise SweepError(f'bad {option}: no values given')
     return np.array(values, dtype=float)
 
 
-def point_setup(case, law, assignment):
-    """(params, disturbances) of one grid point; SweepError/ValueError if impossible."""
+@dataclass(frozen=True)
+class PointSetup:
+    """What one grid point runs: its parameters and disturbances."""
+
+    params: Parameters
+    disturbances: tuple
+
+
+@dataclass(frozen=True)
+class PointStats:
+    """Result of one grid point (the CSV row's values)."""
+
+    outcome: str                 # one of OUTCOMES
+    n_stick: int = 0
+    n_cycles: int = 0
+    n_terminal: int = 0
+    onset: float = math.nan        # first natural stick minus tau_s
+    cycle_onset: float = math.nan  # first stick-slip cycle minus tau_s
+    reason: str = ''             # why a point is invalid or not run
+
+
+def point_setup(case: Case, law: str, assignment: Dict[str, float]) -> PointSetup:
+    """Return the parameters and disturbances of one grid point; InvalidPoint if impossible."""
     params = case.parameters(law)
-    disturbances = case.disturbances()
+    disturbances = tuple(case.disturbances())
     changes = {}
     for name, value in assignment.items():
+        value = float(value)
         if name in ('D', 'u', 'alpha'):
-            changes[name] = float(value)
+            changes[name] = value
         elif name == 'D_star':
-            changes['D_star'] = float(value)
-            changes['rho'] = params.rho
+            changes.update(D_star=value, rho=params.rho)
         elif name == 'a':
             if not value < 0.0:
-                raise SweepError(f'a must be < 0 (a decelerating drive), got {value}')
-            changes['a'] = float(value)
-            changes['v'] = -float(value) * case.tau_stop
+                raise InvalidPoint(f'a = {value:g} is not a deceleration (a < 0)')
+            changes.update(a=value, v=-value * case.tau_stop)
         elif name == 'eta0':
-            disturbances = [Stop(drive_velocity=float(value))]
+            disturbances = (Stop(drive_velocity=value),)
         else:
             raise SweepError(f'cannot sweep {name!r} (choose from {", ".join(PARAMETERS)})')
-    params = params.replace(**changes).validate() if changes else params
-    return params, disturbances
-
-
-def evaluate_point(case, law, terminal_fraction, assignment):
-    """Stick statistics of one grid point as a tuple, or None when the point is invalid."""
-    from stickslip_ros.core import simulate
-    try:
-        params, disturbances = point_setup(case, law, assignment)
-        for d in disturbances:
+    if changes:
+        try:
+            params = params.replace(**changes).validate()
+        except ValueError as exc:
+            raise InvalidPoint(str(exc)) from None
+    for d in disturbances:
+        try:
             tau_d = d.time(params)
-            if not 0.0 <= tau_d <= case.tau_end:
-                return None
-    except ValueError:
-        return None
-    run = simulate(params, case.tau_end, dt=0.0, disturbances=disturbances,
-                   perturbation=case.perturbation_for(law), audit_energy=False)
-    s = classify(run.events, params, case.window[0], terminal_fraction)
-    return (s.n_stick, s.n_cycles, s.n_terminal, s.tau_first, OUTCOME_CODES[s.outcome])
+        except ValueError as exc:
+            raise InvalidPoint(str(exc)) from None
+        if isinstance(d, Stop) and d.drive_velocity is not None and tau_d < 0.0:
+            raise InvalidPoint(f"eta0' = {d.drive_velocity / math.pi:.4g} pi is above the "
+                               f'initial drive velocity v = {params.v / math.pi:.4g} pi: the '
+                               'drive never passes it')
+        if not 0.0 <= tau_d <= params.stop_time:
+            raise InvalidPoint(f'the disturbance at tau = {tau_d:.4g} lies outside the run '
+                               f'[0, {params.stop_time:.4g}]')
+    return PointSetup(params, disturbances)
 
 
-def _evaluate_chunk(case, law, terminal_fraction, names, chunk):
-    return [(index, evaluate_point(case, law, terminal_fraction, dict(zip(names, values))))
-            for index, values in chunk]
+class RigCache:
+    """Integrators kept per parameter set: a new point resets one instead of building one."""
+
+    def __init__(self, size: int = 8):
+        self._rigs = {}
+        self._size = size
+
+    def rig(self, params: Parameters, perturbation) -> HybridIntegrator:
+        """Return an integrator of ``params`` at tau = 0 in the trivial solution."""
+        key = (params, perturbation)
+        rig = self._rigs.get(key)
+        if rig is None:
+            if len(self._rigs) >= self._size:
+                self._rigs.pop(next(iter(self._rigs)))
+            rig = self._rigs[key] = HybridIntegrator(params, perturbation=perturbation,
+                                                     audit_energy=False)
+        else:
+            rig.reset()
+        return rig
+
+
+def evaluate_point(case: Case, law: str, terminal_fraction: float,
+                   assignment: Dict[str, float], cache: Optional[RigCache] = None) -> PointStats:
+    """
+    Run and classify one grid point.
+
+    The run ends at the drive stop: the counting (outcome rule) ends there too.
+    """
+    try:
+        setup = point_setup(case, law, assignment)
+    except InvalidPoint as exc:
+        return PointStats('invalid', reason=str(exc))
+    rig = (cache or RigCache(1)).rig(setup.params, case.perturbation_for(law))
+    events = []
+    for d in sorted(setup.disturbances, key=lambda d: d.time(setup.params)):
+        events += rig.advance(d.time(setup.params))
+        events += d.apply(rig)
+    events += rig.advance(max(rig.tau, setup.params.stop_time))
+    s = classify(events, setup.params, case.window[0], terminal_fraction)
+    return PointStats(s.outcome, s.n_stick, s.n_cycles, s.n_terminal, s.tau_first,
+                      s.cycle_onset)
+
+
+@dataclass(frozen=True)
+class SweepTask:
+    """What every worker needs to evaluate points: pickled once per worker or cluster."""
+
+    case: Case
+    law: str
+    terminal_fraction: float
+    names: Tuple[str, ...]
 
 
 @dataclass
 class SweepResult:
-    """Grid of a sweep: arrays shaped like the grid (len(values[0]) [, len(values[1])])."""
+    """Grid of a sweep: ``points[index]`` for every index of the grid's shape."""
 
-    scenario: object
-    case: object
+    scenario: Scenario
+    case: Case
     law: str
-    names: tuple
-    values: tuple
-    n_stick: np.ndarray      # stick phases before the stop (in the window)
-    n_cycles: np.ndarray     # stick-slip cycles (studies.classify)
-    n_terminal: np.ndarray
-    onset: np.ndarray        # tau of the first stick before the stop, minus tau_s (NaN: none)
-    outcome: np.ndarray      # 1 stick_slip, 0 sliding, -1 invalid point
+    names: Tuple[str, ...]
+    values: Tuple[np.ndarray, ...]
+    points: Dict[tuple, PointStats] = field(default_factory=dict)
+    interrupted: bool = False
 
-    def rows(self):
-        """CSV rows: one per grid point."""
-        out = []
-        for index in np.ndindex(self.n_stick.shape):
-            point = [float(self.values[k][i]) for k, i in enumerate(index)]
-            code = int(self.outcome[index])
-            out.append(point + [
-                '' if code < 0 else int(self.n_stick[index]),
-                '' if code < 0 else int(self.n_cycles[index]),
-                '' if code < 0 else int(self.n_terminal[index]),
-                '' if not math.isfinite(self.onset[index]) else float(self.onset[index]),
-                {-1: 'invalid', 0: 'sliding', 1: 'stick_slip'}[code]])
+    @property
+    def shape(self) -> tuple:
+        """Return the grid's shape: one axis per swept parameter."""
+        return tuple(len(v) for v in self.values)
+
+    def point(self, index: tuple) -> PointStats:
+        """Return the result at ``index`` (not_run when it never ran)."""
+        return self.points.get(index) or PointStats('not_run', reason=NOT_RUN)
+
+    def _array(self, name: str, dtype=float) -> np.ndarray:
+        out = np.full(self.shape, np.nan)
+        for index in np.ndindex(self.shape):
+            p = self.point(index)
+            if p.outcome in ('sliding', 'stick_slip'):
+                out[index] = getattr(p, name)
         return out
 
-    def header(self):
+    @property
+    def n_stick(self) -> np.ndarray:
+        """Stick phases before the stop (NaN where a point has no result)."""
+        return self._array('n_stick')
+
+    @property
+    def n_cycles(self) -> np.ndarray:
+        """Stick-slip cycles before the stop (NaN where a point has no result)."""
+        return self._array('n_cycles')
+
+    @property
+    def onset(self) -> np.ndarray:
+        """First natural stick minus tau_s (NaN where there is none)."""
+        return self._array('onset')
+
+    @property
+    def cycle_onset(self) -> np.ndarray:
+        """First stick-slip cycle minus tau_s (NaN where there is none)."""
+        return self._array('cycle_onset')
+
+    @property
+    def outcome(self) -> np.ndarray:
+        """Outcome names, shaped like the grid."""
+        out = np.empty(self.shape, dtype=object)
+        for index in np.ndindex(self.shape):
+            out[index] = self.point(index).outcome
+        return out
+
+    def counts(self) -> Counter:
+        """Return how many points have each outcome."""
+        return Counter(self.point(i).outcome for i in np.ndindex(self.shape))
+
+    def reasons(self) -> Counter:
+        """Return how many points are invalid for each reason."""
+        return Counter(self.point(i).reason for i in np.ndindex(self.shape)
+                       if self.point(i).outcome == 'invalid')
+
+    def header(self) -> List[str]:
         """CSV column names."""
         return list(self.names) + ['n_stick', 'n_cycles', 'n_terminal', 'onset_tau',
-                                   'outcome']
+                                   'cycle_onset_tau', 'outcome', 'reason']
 
-    def write_csv(self, path):
-        """Write the grid as CSV."""
+    def rows(self) -> List[list]:
+        """CSV rows: one per grid point."""
+        def number(x):
+            return '' if not math.isfinite(x) else float(x)
+        out = []
+        for index in np.ndindex(self.shape):
+            p = self.point(index)
+            ran = p.outcome in ('sliding', 'stick_slip')
+            out.append([float(self.values[k][i]) for k, i in enumerate(index)] + [
+                p.n_stick if ran else '', p.n_cycles if ran else '',
+                p.n_terminal if ran else '', number(p.onset), number(p.cycle_onset),
+                p.outcome, p.reason])
+        return out
+
+    def write_csv(self, path: str) -> str:
+        """Write the grid as CSV; return the path."""
         import csv
         with open(path, 'w', newline='', encoding='utf-8') as f:
             w = csv.writer(f)
@@ -163,15 +294,8 @@ class SweepResult:
         return path
 
 
-def _chunks(items, size):
-    return [items[i:i + size] for i in range(0, len(items), size)]
-
-
-def run_sweep(scenario, law, names, values, case=None, workers=1, scheduler=None,
-              progress=False, chunk_size=None):
-    """Run a sweep; ``names``/``values``: one or two parameter names and their grids."""
-    names = tuple(names)
-    values = tuple(np.asarray(v, dtype=float) for v in values)
+def check_grid(names: Sequence[str], values: Sequence[np.ndarray]) -> None:
+    """Raise SweepError unless names and values make a 1-D or 2-D grid of allowed values."""
     if not 1 <= len(names) <= 2 or len(names) != len(values):
         raise SweepError('a sweep takes one or two parameters, each with values')
     if len(set(names)) != len(names):
@@ -179,81 +303,82 @@ def run_sweep(scenario, law, names, values, case=None, workers=1, scheduler=None
     for name, grid in zip(names, values):
         if name not in PARAMETERS:
             raise SweepError(f'cannot sweep {name!r} (choose from {", ".join(PARAMETERS)})')
+        if not np.all(np.isfinite(grid)):
+            raise SweepError(f'{name}: every value must be finite')
         check, need = _RANGES.get(name, (None, None))
         if check is not None and not np.all(check(grid)):
             raise SweepError(f'{name} must be {need}, got {grid[~check(grid)][0]:g}')
+
+
+def select_case(scenario: Scenario, case=None) -> Case:
+    """Return the scenario's case by key (default: its first paper case)."""
+    if case is None:
+        return scenario.paper_cases[0] if scenario.paper_cases else scenario.cases[0]
+    if isinstance(case, Case):
+        return case
+    matches = [c for c in scenario.cases if c.key == case]
+    if not matches:
+        raise SweepError(f'{scenario.name} has no case {case!r} '
+                         f'(it has {", ".join(c.key for c in scenario.cases) or "none"})')
+    return matches[0]
+
+
+def grid_points(names: Sequence[str], values: Sequence[np.ndarray]) -> List[tuple]:
+    """
+    Return the grid's (index, values) pairs, ordered for the integrator cache.
+
+    Points that share their parameters (they differ only in eta0') come one after another,
+    so that a worker resets one integrator for them instead of building one per point.
+    """
+    shape = tuple(len(v) for v in values)
+    order = [k for k, n in enumerate(names) if n != 'eta0'] + \
+        [k for k, n in enumerate(names) if n == 'eta0']
+    indices = sorted(np.ndindex(shape), key=lambda index: tuple(index[k] for k in order))
+    return [(index, tuple(float(values[k][i]) for k, i in enumerate(index)))
+            for index in indices]
+
+
+def run_sweep(scenario: Scenario, law: str, names: Sequence[str], values: Sequence,
+              case=None, workers: int = 1, scheduler: Optional[str] = None,
+              progress: bool = False, chunk_size: Optional[int] = None) -> SweepResult:
+    """
+    Run a sweep; ``names``/``values``: one or two parameter names and their grids.
+
+    ``workers`` local processes, or a Dask ``scheduler`` address.  A KeyboardInterrupt
+    returns the result so far with ``interrupted`` set (the other points are not_run).
+    """
+    from stickslip_ros.studies.sweep_exec import execute
+    names = tuple(names)
+    values = tuple(np.atleast_1d(np.asarray(v, dtype=float)) for v in values)
+    check_grid(names, values)
     if law not in scenario.laws:
         raise SweepError(f'{scenario.name} has no law {law} (it has {", ".join(scenario.laws)})')
-    if case is None:
-        case = scenario.cases[0]
-    elif isinstance(case, str):
-        matches = [c for c in scenario.cases if c.key == case]
-        if not matches:
-            raise SweepError(f'{scenario.name} has no case {case!r} '
-                             f'(it has {", ".join(c.key for c in scenario.cases) or "none"})')
-        case = matches[0]
-    shape = tuple(len(v) for v in values)
-    points = [(index, tuple(float(values[k][i]) for k, i in enumerate(index)))
-              for index in np.ndindex(shape)]
-    workers = max(1, int(workers))
-    size = chunk_size or max(1, min(25, math.ceil(len(points) / (8 * workers))))
-    chunks = _chunks(points, size)
-    args = (case, law, scenario.terminal_fraction, names)
+    if int(workers) < 1:
+        raise SweepError(f'workers must be >= 1, got {workers}')
+    case = select_case(scenario, case)
+    result = SweepResult(scenario, case, law, names, values)
+    task = SweepTask(case, law, scenario.terminal_fraction, names)
+    points = grid_points(names, values)
     bar = None
     if progress:
         from tqdm import tqdm
-        bar = tqdm(total=len(points), desc=f'sweep {" x ".join(names)}', unit='run')
-    results = {}
+        bar = tqdm(total=len(points), desc=f'sweep {" x ".join(names)}', unit='point',
+                   leave=False)
+
+    def finished(chunk_result):
+        for index, stats in chunk_result:
+            result.points[index] = stats
+        if bar is not None:
+            bar.update(len(chunk_result))
     try:
-        for chunk_result in _execute(args, chunks, workers, scheduler):
-            for index, stats in chunk_result:
-                results[index] = stats
-            if bar is not None:
-                bar.update(len(chunk_result))
+        result.interrupted = execute(task, points, finished, workers=int(workers),
+                                     scheduler=scheduler, chunk_size=chunk_size)
     finally:
         if bar is not None:
             bar.close()
-    n_stick = np.zeros(shape, dtype=int)
-    n_cycles = np.zeros(shape, dtype=int)
-    n_terminal = np.zeros(shape, dtype=int)
-    onset = np.full(shape, np.nan)
-    outcome = np.full(shape, -1, dtype=int)
-    for index, stats in results.items():
-        if stats is None:
-            n_stick[index] = n_cycles[index] = n_terminal[index] = -1
-            continue
-        n_stick[index], n_cycles[index], n_terminal[index], onset[index], outcome[index] = stats
-    n_stick_f = np.where(outcome < 0, np.nan, n_stick.astype(float))
-    return SweepResult(scenario, case, law, names, values, n_stick_f, n_cycles, n_terminal,
-                       onset, outcome)
+    return result
 
 
-def _execute(args, chunks, workers, scheduler):
-    """Yield the results of the chunks as they complete (serial, processes or Dask)."""
-    if scheduler:
-        try:
-            from dask.distributed import as_completed, Client
-        except ImportError:
-            raise SweepError('--scheduler needs dask.distributed, an optional dependency: '
-                             "pip install 'dask[distributed]'") from None
-        try:
-            client = Client(scheduler, timeout='10s')
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise SweepError(f'cannot connect to the Dask scheduler {scheduler}: {exc}') from None
-        try:
-            futures = [client.submit(_evaluate_chunk, *args, chunk, pure=False)
-                       for chunk in chunks]
-            for future in as_completed(futures):
-                yield future.result()
-        finally:
-            client.close()
-        return
-    if workers == 1 or len(chunks) == 1:
-        for chunk in chunks:
-            yield _evaluate_chunk(*args, chunk)
-        return
-    from concurrent.futures import as_completed, ProcessPoolExecutor
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(_evaluate_chunk, *args, chunk) for chunk in chunks]
-        for future in as_completed(futures):
-            yield future.result()
+__all__ = ['check_grid', 'evaluate_point', 'grid_points', 'InvalidPoint', 'OUTCOMES',
+           'PARAMETERS', 'parse_values', 'point_setup', 'PointSetup', 'PointStats', 'RigCache',
+           'run_sweep', 'select_case', 'SweepError', 'SweepResult', 'SweepTask']

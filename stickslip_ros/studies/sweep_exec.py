@@ -1,0 +1,146 @@
+"""
+Where a sweep's points run: in this process, on local worker processes, or on a Dask cluster.
+
+Points go out in chunks of neighbouring points (a chunk shares its integrators, see
+``sweep.RigCache``).  Ctrl-C (KeyboardInterrupt in this process) stops the work within a
+second and keeps every point that finished:
+
+* local processes ignore SIGINT themselves; this process sets a shared stop flag that they
+  check between points, cancels the chunks not yet started and collects the partial chunks
+  the workers hand back;
+* on Dask the chunks not yet started are cancelled on the scheduler and the client leaves;
+  a chunk already running on a worker ends there on its own (it is a fraction of a second of
+  work) and its result is dropped.
+
+``execute`` returns whether it was interrupted.
+"""
+
+import math
+import signal
+import threading
+from typing import Callable, List, Optional, Sequence
+
+from stickslip_ros.studies.sweep import evaluate_point, RigCache, SweepError, SweepTask
+
+# A chunk should take well under a second, so that nothing waits long on a running one.
+_MAX_CHUNK = 16
+# How long an interrupted local sweep waits for the partial chunks of its workers.
+_GRACE_SECONDS = 0.5
+
+_worker = {'task': None, 'stop': None, 'cache': None}
+_thread = threading.local()     # a Dask worker may run several chunks at once, in threads
+
+
+def evaluate_chunk(task: SweepTask, chunk: Sequence[tuple], stop=None,
+                   cache: Optional[RigCache] = None) -> List[tuple]:
+    """Return [(index, PointStats)] of a chunk's points; stop early once ``stop`` is set."""
+    cache = cache or RigCache()
+    out = []
+    for index, values in chunk:
+        if stop is not None and stop.is_set():
+            break
+        out.append((index, evaluate_point(task.case, task.law, task.terminal_fraction,
+                                          dict(zip(task.names, values)), cache)))
+    return out
+
+
+def _init_worker(task, stop):
+    signal.signal(signal.SIGINT, signal.SIG_IGN)    # Ctrl-C is the parent's to handle
+    _worker.update(task=task, stop=stop, cache=RigCache())
+
+
+def _pool_chunk(chunk):
+    return evaluate_chunk(_worker['task'], chunk, _worker['stop'], _worker['cache'])
+
+
+def _dask_chunk(task, chunk):
+    if getattr(_thread, 'task', None) is not task:
+        _thread.task, _thread.cache = task, RigCache()
+    return evaluate_chunk(task, chunk, cache=_thread.cache)
+
+
+def chunk_points(points: Sequence[tuple], workers: int,
+                 chunk_size: Optional[int] = None) -> List[list]:
+    """Split the points into chunks: several per worker, none over ``_MAX_CHUNK`` points."""
+    size = chunk_size or max(1, min(_MAX_CHUNK, math.ceil(len(points) / (8 * workers))))
+    return [list(points[i:i + size]) for i in range(0, len(points), size)]
+
+
+def execute(task: SweepTask, points: Sequence[tuple], finished: Callable[[list], None],
+            workers: int = 1, scheduler: Optional[str] = None,
+            chunk_size: Optional[int] = None) -> bool:
+    """Evaluate the points, handing each chunk's results to ``finished``; True if interrupted."""
+    chunks = chunk_points(points, workers, chunk_size)
+    if scheduler:
+        return _on_dask(task, chunks, finished, scheduler)
+    if workers == 1 or len(chunks) == 1:
+        cache = RigCache()
+        try:
+            for chunk in chunks:
+                finished(evaluate_chunk(task, chunk, cache=cache))
+        except KeyboardInterrupt:
+            return True
+        return False
+    return _on_processes(task, chunks, finished, workers)
+
+
+def _on_processes(task, chunks, finished, workers):
+    import concurrent.futures as cf
+    import multiprocessing
+    context = multiprocessing.get_context()
+    stop = context.Event()
+    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                                  initializer=_init_worker, initargs=(task, stop))
+    futures, handled = [], set()
+    try:
+        futures = [pool.submit(_pool_chunk, chunk) for chunk in chunks]
+        for future in cf.as_completed(futures):
+            handled.add(future)
+            finished(future.result())
+        return False
+    except KeyboardInterrupt:
+        stop.set()
+        for future in futures:
+            future.cancel()
+        # the running chunks return what they did so far, at the next point
+        cf.wait([f for f in futures if not f.done()], timeout=_GRACE_SECONDS)
+        for future in futures:
+            if future not in handled and future.done() and not future.cancelled() \
+                    and future.exception() is None:
+                finished(future.result())
+        return True
+    finally:
+        pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _on_dask(task, chunks, finished, scheduler):
+    try:
+        from distributed import as_completed, Client
+    except ImportError:
+        raise SweepError('--scheduler needs dask.distributed (pip install '
+                         "'dask[distributed]'; pinned in requirements.txt)") from None
+    try:
+        client = Client(scheduler, timeout='10s')
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise SweepError(f'cannot connect to the Dask scheduler {scheduler}: '
+                         f'{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}'
+                         ) from None
+    futures, handled = [], set()
+    try:
+        shared = client.scatter(task, broadcast=True)
+        futures = [client.submit(_dask_chunk, shared, chunk, pure=False) for chunk in chunks]
+        for future in as_completed(futures):
+            handled.add(future.key)
+            finished(future.result())
+        return False
+    except KeyboardInterrupt:
+        client.cancel([f for f in futures if not f.done()], force=True)
+        for future in futures:
+            if future.key not in handled and future.status == 'finished':
+                finished(future.result(timeout=_GRACE_SECONDS))
+        return True
+    finally:
+        client.close(timeout=1)
+
+
+__all__ = ['chunk_points', 'evaluate_chunk', 'execute']
