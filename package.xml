@@ -28,6 +28,10 @@
        mcap-ros2-support (run), mpmath (test). On a ROS machine install them with pip at the
        versions pinned in requirements.txt:
        pip install mcap==1.6.0 mcap-ros2-support==0.6.0 mpmath==1.4.1 -->
+  <!-- No rosdep key either for dask and distributed (stickslip sweep scheduler=..., a Dask
+       cluster; checked against rosdep/python.yaml, which has neither python3-dask nor
+       python3-distributed). Install them with pip at the versions of requirements.txt:
+       pip install dask==2026.11.0 distributed==2026.11.0 -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

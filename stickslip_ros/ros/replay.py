@@ -31,6 +31,8 @@ A file that cannot be read gives one line on stderr and exit code 2.
 
 import argparse
 import heapq
+import math
+import re
 import sys
 import threading
 import time
@@ -178,32 +180,69 @@ def qos_from_offer(offer, depth=DEFAULT_DEPTH):
 
 
 def _rate(text):
-    if text.strip().lower() in ('max', 'inf', '0', '0.0'):
+    """Return a playback speed factor > 0, or None for 'max' / 0 (as fast as possible)."""
+    word = text.strip().lower()
+    if word in ('max', 'inf'):
         return None
-    value = float(text)
-    if not value > 0.0:
-        raise argparse.ArgumentTypeError(f"rate must be > 0, or 0 / 'max', got {text}")
+    try:
+        value = float(word)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected a speed factor (2, 0.5) or 'max', got {text!r}") from None
+    if value == 0.0:
+        return None
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f"must be > 0, or 0 / 'max', got {text}")
     return value
 
 
+_SECONDS = {'': 1.0, 's': 1.0, 'ms': 1e-3, 'us': 1e-6, 'ns': 1e-9, 'min': 60.0}
+_DURATION = re.compile(r'^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([a-z]*)\s*$')
+
+
 def _seconds(text):
-    value = float(text)
-    if not value >= 0.0:
+    """Return a duration >= 0 in seconds: '5', '5s', '2.5 s', '500ms', '1min'."""
+    m = _DURATION.match(text.lower())
+    if m is None or m.group(2) not in _SECONDS:
+        raise argparse.ArgumentTypeError(
+            f"expected seconds such as 5, 5s, 500ms or 1min, got {text!r}")
+    value = float(m.group(1)) * _SECONDS[m.group(2)]
+    if not (math.isfinite(value) and value >= 0.0):
         raise argparse.ArgumentTypeError(f'must be >= 0 seconds, got {text}')
     return value
 
 
+def _depth(text):
+    """Return a publisher history depth >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected an integer >= 1, got {text!r}') from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'must be >= 1, got {text}')
+    return value
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (no usage block), exit code 2."""
+
+    def error(self, message):
+        print(f'{self.prog}: error: {message}', file=sys.stderr)
+        sys.exit(2)
+
+
 def make_parser():
     """Return the argument parser of ``replay`` (the non-ROS arguments)."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog='replay', description='Republish a recorded stickslip_ros session (MCAP) with its '
                                    'original timing, or re-simulate it (--resim).')
     parser.add_argument('path', help='session file (.mcap)')
     parser.add_argument('-r', '--rate', type=_rate, default=1.0,
                         help="playback speed factor; 0 or 'max': as fast as possible "
                              '(default 1)')
-    parser.add_argument('-s', '--start', type=_seconds, default=0.0,
-                        help='skip the first SECONDS of the recording (log time)')
+    parser.add_argument('-s', '--start', type=_seconds, default=0.0, metavar='SECONDS',
+                        help="skip the first SECONDS of the recording (log time): 5, 5s, "
+                             '500ms, 1min')
     parser.add_argument('-l', '--loop', action='store_true', help='play again and again')
     parser.add_argument('-t', '--topics', nargs='+', metavar='TOPIC',
                         help='replay only these topics')
@@ -212,7 +251,7 @@ def make_parser():
                              'time) instead of the recorded /clock')
     parser.add_argument('--prefix', default='',
                         help="prepend this namespace to every replayed topic, e.g. '/replay'")
-    parser.add_argument('--queue-depth', type=int, default=DEFAULT_DEPTH,
+    parser.add_argument('--queue-depth', type=_depth, default=DEFAULT_DEPTH,
                         help=f'history depth of the publishers (default {DEFAULT_DEPTH})')
     parser.add_argument('--wait-for-subscribers', type=_seconds, default=0.0,
                         metavar='TIMEOUT',
@@ -352,8 +391,6 @@ def main(args=None):
         if unknown:
             return _error(f'{reader.path}: no topic {", ".join(unknown)} in the file '
                           f'(topics: {", ".join(sorted(known))})')
-        if options.queue_depth < 1:
-            return _error(f'--queue-depth must be >= 1, got {options.queue_depth}')
         return _run(reader, options, args)
 
 
