@@ -1,0 +1,128 @@
+"""
+Sweeps at scale: a real Dask cluster gives the local results, and Ctrl-C keeps what finished.
+
+The cluster is ``distributed.LocalCluster`` with two worker processes, started once for the
+module.  The interrupt tests run ``stickslip sweep`` as a user does, in its own process, and
+send it SIGINT once its progress bar shows finished points.
+"""
+
+import csv
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+from stickslip_ros.studies import cli
+
+GRID = ['--param', 'eta0', '--values', '0.05pi:0.25pi:4', '--param2', 'D_star',
+        '--values2=-0.02:0.01:3', '--law', 'II', '--format', 'png', '--no-progress']
+# A grid that takes a while (about 40 s of work on two workers), to be interrupted.
+LONG = ['sweep', '--param', 'eta0', '--values', '0.02pi:0.18pi:100', '--param2', 'D_star',
+        '--values2=-0.03:0.01:100', '--law', 'II', '--format', 'png']
+
+
+def _csv(path):
+    with open(path, newline='', encoding='utf-8') as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.fixture(scope='module')
+def cluster():
+    """A local Dask cluster of two worker processes (one thread each)."""
+    distributed = pytest.importorskip('distributed')
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None, silence_logs=40) as c:
+        yield c
+
+
+def test_a_sweep_on_dask_equals_the_local_one(tmp_path, cluster):
+    assert cli.main(['sweep', *GRID, '--workers', '1', '--out', str(tmp_path / 'local')]) == 0
+    assert cli.main(['sweep', *GRID, '--scheduler', cluster.scheduler_address, '--out',
+                     str(tmp_path / 'dask')]) == 0
+    local = _csv(tmp_path / 'local' / 'sweep_eta0_D_star.csv')
+    dask = _csv(tmp_path / 'dask' / 'sweep_eta0_D_star.csv')
+    assert len(local) == 12 and dask == local
+    assert {r['outcome'] for r in local} == {'sliding', 'stick_slip'}
+
+
+def _stickslip():
+    exe = shutil.which('stickslip', path=os.path.dirname(sys.executable))
+    if exe is None:
+        pytest.skip('stickslip console script not installed')
+    return exe
+
+
+def _interrupt(argv, out):
+    """Start a sweep, SIGINT it once points finished; return (seconds to exit, proc, err)."""
+    env = dict(os.environ, OPENBLAS_NUM_THREADS='1')
+    proc = subprocess.Popen([_stickslip(), *argv, '--out', str(out)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, env=env)
+    err = []
+
+    def read():
+        for chunk in iter(lambda: proc.stderr.read1(4096), b''):
+            err.append(chunk.decode(errors='replace'))
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    deadline = time.monotonic() + 120
+    try:
+        while time.monotonic() < deadline:
+            done = [int(n) for n in re.findall(r'\| *(\d+)/\d+', ''.join(err))]
+            if done and max(done) > 0:
+                break
+            assert proc.poll() is None, ''.join(err)
+            time.sleep(0.05)
+        else:
+            pytest.fail('the sweep showed no progress: ' + ''.join(err))
+        sent = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=30)
+        elapsed = time.monotonic() - sent
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    reader.join(timeout=5)
+    return elapsed, proc, ''.join(err)
+
+
+def _check_partial(out, err, proc):
+    assert proc.returncode == 130, err
+    last = err.replace('\r', '\n').strip().splitlines()[-1]
+    m = re.fullmatch(r'stickslip: interrupted: (\d+) of 10000 points done; wrote them to '
+                     r'(\S+) \(the others are not_run\)', last)
+    assert m, err
+    rows = _csv(m.group(2))
+    assert len(rows) == 10000 and os.path.dirname(m.group(2)) == str(out)
+    finished = [r for r in rows if r['outcome'] != 'not_run']
+    assert 0 < len(finished) == int(m.group(1)) < 10000
+    assert all(r['n_cycles'] != '' for r in finished)
+    assert {r['reason'] for r in rows if r['outcome'] == 'not_run'} == \
+        {'interrupted before it ran'}
+
+
+def test_ctrl_c_stops_a_local_sweep_at_once_and_keeps_what_finished(tmp_path):
+    elapsed, proc, err = _interrupt(LONG + ['--workers', '2'], tmp_path)
+    _check_partial(tmp_path, err, proc)
+    # far sooner than the rest of the grid would take (the bench measures the latency)
+    assert elapsed < 10.0, elapsed
+
+
+def test_ctrl_c_cancels_the_pending_work_on_dask(tmp_path, cluster):
+    elapsed, proc, err = _interrupt(LONG + ['--scheduler', cluster.scheduler_address],
+                                    tmp_path)
+    _check_partial(tmp_path, err, proc)
+    assert elapsed < 10.0, elapsed
+    # the cluster is free again: nothing of the interrupted sweep is left on it
+    from distributed import Client
+    with Client(cluster.scheduler_address, timeout='10s') as client:
+        deadline = time.monotonic() + 10
+        while client.processing() and any(client.processing().values()) \
+                and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not any(client.processing().values())
