@@ -244,10 +244,12 @@ def test_sweep_says_why_a_point_is_invalid(tmp_path, capsys):
                    '--out', str(tmp_path), '@np') == 0
     rows = _csv(tmp_path / 'sweep_eta0.csv')
     assert [r['outcome'] for r in rows] == ['stick_slip', 'invalid']
-    why = "eta0' = 0.5 pi is above the initial drive velocity v = 0.3 pi"
-    assert rows[0]['reason'] == '' and rows[1]['reason'].startswith(why)
+    assert rows[0]['reason'] == '' and rows[1]['reason'] == (
+        "eta0' = 0.5 pi is above the initial drive velocity v = 0.3 pi: the drive never "
+        'passes it')
     out = capsys.readouterr().out
-    assert '1 invalid' in out and f'invalid (1): {why}' in out
+    assert '1 invalid' in out and ("invalid (1): eta0' above the initial drive velocity v = "
+                                   '0.3 pi: the drive never passes it') in out
 
 
 def test_info_prints_the_session_summary(fig7, capsys):

@@ -37,7 +37,7 @@ def cluster():
     """A local Dask cluster of two worker processes (one thread each)."""
     distributed = pytest.importorskip('distributed')
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None, silence_logs=40) as c:
+                                  dashboard_address=None, silence_logs=60) as c:
         yield c
 
 

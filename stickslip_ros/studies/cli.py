@@ -165,8 +165,7 @@ def cmd_stability(args):
 
 def cmd_sweep(args):
     """Map stick-slip cycles and onset over one or two parameters."""
-    from stickslip_ros.studies.sweep import parse_values, run_sweep
-    from stickslip_ros.studies.sweep_plots import plot_sweep
+    from stickslip_ros.studies.sweep import caveats, parse_values, run_sweep
     scenario = _scenario(args.scenario)
     names, values = [args.param], [parse_values(args.values)]
     if args.param2:
@@ -188,6 +187,7 @@ def cmd_sweep(args):
         print(f'stickslip: interrupted: {done} of {sum(counts.values())} points done; wrote '
               f'them to {csv_path} (the others are not_run)', file=sys.stderr)
         return EXIT_INTERRUPTED
+    from stickslip_ros.studies.sweep_plots import plot_sweep     # matplotlib: only now
     images = plot_sweep(result, out, formats=args.format, dpi=args.dpi)
     cycles = result.n_cycles[result.outcome == 'stick_slip']
     span = f'; stick-slip cycles {int(cycles.min())}..{int(cycles.max())}' if cycles.size else ''
@@ -196,6 +196,8 @@ def cmd_sweep(args):
           f'{counts["invalid"]} invalid{span}')
     for reason, n in result.reasons().most_common():
         print(f'  invalid ({n}): {reason}')
+    for note in caveats(result):
+        print(f'  note: {note}')
     for path in [csv_path] + images:
         print(f'wrote {path}')
     return 0

@@ -50,7 +50,11 @@ class SweepError(ValueError):
 
 
 class InvalidPoint(ValueError):
-    """A grid point that cannot run; the message is the reason the CSV reports."""
+    """A grid point that cannot run: the message is its reason, ``kind`` the same for all."""
+
+    def __init__(self, message: str, kind: str = ''):
+        super().__init__(message)
+        self.kind = kind or message
 
 
 def parse_values(text: str, option: str = '--values') -> np.ndarray:
@@ -105,6 +109,10 @@ class PointStats:
     onset: float = math.nan        # first natural stick minus tau_s
     cycle_onset: float = math.nan  # first stick-slip cycle minus tau_s
     reason: str = ''             # why a point is invalid or not run
+    kind: str = ''               # the reason without the point's own values (the summary's)
+
+
+_NOT_RUN = PointStats('not_run', reason=NOT_RUN)
 
 
 def point_setup(case: Case, law: str, assignment: Dict[str, float]) -> PointSetup:
@@ -120,7 +128,8 @@ def point_setup(case: Case, law: str, assignment: Dict[str, float]) -> PointSetu
             changes.update(D_star=value, rho=params.rho)
         elif name == 'a':
             if not value < 0.0:
-                raise InvalidPoint(f'a = {value:g} is not a deceleration (a < 0)')
+                raise InvalidPoint(f'a = {value:g} is not a deceleration (a < 0)',
+                                   'a is not a deceleration (a < 0)')
             changes.update(a=value, v=-value * case.tau_stop)
         elif name == 'eta0':
             disturbances = (Stop(drive_velocity=value),)
@@ -137,12 +146,15 @@ def point_setup(case: Case, law: str, assignment: Dict[str, float]) -> PointSetu
         except ValueError as exc:
             raise InvalidPoint(str(exc)) from None
         if isinstance(d, Stop) and d.drive_velocity is not None and tau_d < 0.0:
-            raise InvalidPoint(f"eta0' = {d.drive_velocity / math.pi:.4g} pi is above the "
-                               f'initial drive velocity v = {params.v / math.pi:.4g} pi: the '
-                               'drive never passes it')
+            v = f'the initial drive velocity v = {params.v / math.pi:.4g} pi'
+            raise InvalidPoint(f"eta0' = {d.drive_velocity / math.pi:.4g} pi is above {v}: the "
+                               'drive never passes it', f"eta0' above {v}: the drive never "
+                               'passes it')
         if not 0.0 <= tau_d <= params.stop_time:
             raise InvalidPoint(f'the disturbance at tau = {tau_d:.4g} lies outside the run '
-                               f'[0, {params.stop_time:.4g}]')
+                               f'[0, {params.stop_time:.4g}]',
+                               'the disturbance lies outside the run (before 0 or after the '
+                               'stop)')
     return PointSetup(params, disturbances)
 
 
@@ -177,7 +189,7 @@ def evaluate_point(case: Case, law: str, terminal_fraction: float,
     try:
         setup = point_setup(case, law, assignment)
     except InvalidPoint as exc:
-        return PointStats('invalid', reason=str(exc))
+        return PointStats('invalid', reason=str(exc), kind=exc.kind)
     rig = (cache or RigCache(1)).rig(setup.params, case.perturbation_for(law))
     events = []
     for d in sorted(setup.disturbances, key=lambda d: d.time(setup.params)):
@@ -199,6 +211,21 @@ class SweepTask:
     names: Tuple[str, ...]
 
 
+class _Column:
+    """A field of PointStats over the grid, as a float array (NaN where no run gave one)."""
+
+    def __init__(self, doc: str):
+        self.__doc__ = doc
+
+    def __set_name__(self, owner, name):
+        self.name = name
+
+    def __get__(self, result, owner=None):
+        if result is None:
+            return self
+        return result._array(self.name)
+
+
 @dataclass
 class SweepResult:
     """Grid of a sweep: ``points[index]`` for every index of the grid's shape."""
@@ -218,9 +245,9 @@ class SweepResult:
 
     def point(self, index: tuple) -> PointStats:
         """Return the result at ``index`` (not_run when it never ran)."""
-        return self.points.get(index) or PointStats('not_run', reason=NOT_RUN)
+        return self.points.get(index, _NOT_RUN)
 
-    def _array(self, name: str, dtype=float) -> np.ndarray:
+    def _array(self, name: str) -> np.ndarray:
         out = np.full(self.shape, np.nan)
         for index in np.ndindex(self.shape):
             p = self.point(index)
@@ -228,25 +255,10 @@ class SweepResult:
                 out[index] = getattr(p, name)
         return out
 
-    @property
-    def n_stick(self) -> np.ndarray:
-        """Stick phases before the stop (NaN where a point has no result)."""
-        return self._array('n_stick')
-
-    @property
-    def n_cycles(self) -> np.ndarray:
-        """Stick-slip cycles before the stop (NaN where a point has no result)."""
-        return self._array('n_cycles')
-
-    @property
-    def onset(self) -> np.ndarray:
-        """First natural stick minus tau_s (NaN where there is none)."""
-        return self._array('onset')
-
-    @property
-    def cycle_onset(self) -> np.ndarray:
-        """First stick-slip cycle minus tau_s (NaN where there is none)."""
-        return self._array('cycle_onset')
+    n_stick = _Column('Stick phases before the stop (NaN where a point has no result).')
+    n_cycles = _Column('Stick-slip cycles before the stop (NaN where a point has no result).')
+    onset = _Column('First natural stick minus tau_s (NaN where there is none).')
+    cycle_onset = _Column('First stick-slip cycle minus tau_s (NaN where there is none).')
 
     @property
     def outcome(self) -> np.ndarray:
@@ -261,8 +273,8 @@ class SweepResult:
         return Counter(self.point(i).outcome for i in np.ndindex(self.shape))
 
     def reasons(self) -> Counter:
-        """Return how many points are invalid for each reason."""
-        return Counter(self.point(i).reason for i in np.ndindex(self.shape)
+        """Return how many points are invalid for each kind of reason."""
+        return Counter(self.point(i).kind for i in np.ndindex(self.shape)
                        if self.point(i).outcome == 'invalid')
 
     def header(self) -> List[str]:
@@ -292,6 +304,39 @@ class SweepResult:
             w.writerow(self.header())
             w.writerows(self.rows())
         return path
+
+
+def caveats(result: 'SweepResult') -> List[str]:
+    """Return what a reader of the sweep's map must know to read it right."""
+    notes = []
+    kick = result.case.perturbation_for(result.law)
+    if kick is not None and not result.case.disturbances() and 'eta0' not in result.names:
+        notes.append(f'Undisturbed but for the seeded kick of size {kick.size:g}: where the '
+                     'outcome flips depends on the size of that kick; it is not the stability '
+                     'boundary (drawn where D or D* is varied, from the eigenvalues).')
+    return notes
+
+
+def stability_line(result: 'SweepResult') -> Optional[Tuple[np.ndarray, Optional[np.ndarray]]]:
+    """
+    Return the stability boundary on the sweep's axes, (x, y), or None where there is none.
+
+    A sweep of D alone: x holds the critical damping of the base's D*, y is None.  A sweep of
+    D and D*: the curve D_crit(D*), x along the first swept name and y along the second.
+    """
+    from stickslip_ros.core import critical_damping
+    p = result.case.parameters(result.law)
+    if result.names == ('D',):
+        d = critical_damping(p.D_star, p)
+        return (np.array([d]), None) if d > 0.0 else None
+    if set(result.names) == {'D', 'D_star'}:
+        k = result.names.index('D_star')
+        d_star = np.linspace(min(result.values[k]), max(result.values[k]), 60)
+        d = np.array([critical_damping(x, p, D_max=0.4) for x in d_star])
+        if not np.any(d > 0.0):
+            return None
+        return (d_star, d) if k == 0 else (d, d_star)
+    return None
 
 
 def check_grid(names: Sequence[str], values: Sequence[np.ndarray]) -> None:
@@ -379,6 +424,7 @@ def run_sweep(scenario: Scenario, law: str, names: Sequence[str], values: Sequen
     return result
 
 
-__all__ = ['check_grid', 'evaluate_point', 'grid_points', 'InvalidPoint', 'OUTCOMES',
+__all__ = ['caveats', 'check_grid', 'evaluate_point', 'grid_points', 'InvalidPoint', 'OUTCOMES',
            'PARAMETERS', 'parse_values', 'point_setup', 'PointSetup', 'PointStats', 'RigCache',
-           'run_sweep', 'select_case', 'SweepError', 'SweepResult', 'SweepTask']
+           'run_sweep', 'select_case', 'stability_line', 'SweepError', 'SweepResult',
+           'SweepTask']

@@ -140,7 +140,7 @@ def _on_dask(task, chunks, finished, scheduler):
                 finished(future.result(timeout=_GRACE_SECONDS))
         return True
     finally:
-        client.close(timeout=1)
+        client.close(timeout=0.5)
 
 
 __all__ = ['chunk_points', 'evaluate_chunk', 'execute']

@@ -18,7 +18,7 @@ from stickslip_ros.studies.plot_style import (DEFAULT_DPI, DEFAULT_FORMATS, math
                                               new_figure, save, style)
 from stickslip_ros.studies.runs import law_label
 from stickslip_ros.studies.scenarios import list_scenarios, load_scenario
-from stickslip_ros.studies.sweep import point_setup, SweepResult
+from stickslip_ros.studies.sweep import caveats, point_setup, stability_line, SweepResult
 
 AXIS_LABELS = {
     'D': 'internal damping D', 'D_star': 'friction slope D*',
@@ -100,6 +100,33 @@ def _mark(ax, sweep, points):
                         color='tab:red')
 
 
+def _boundary(ax, sweep, handles=None):
+    line = stability_line(sweep)
+    if line is None:
+        return
+    x, y = line
+    label = 'stability in the small (eigenvalues)'
+    if y is None:
+        ax.axvline(x[0], color='tab:blue', lw=1.0, ls='--', label=label)
+    else:
+        ax.plot(x / _SCALE.get(sweep.names[0], 1.0), y / _SCALE.get(sweep.names[1], 1.0),
+                color='tab:blue', lw=1.0, ls='--', label=label)
+    if handles is not None:
+        from matplotlib.lines import Line2D
+        handles.append(Line2D([], [], color='tab:blue', lw=1.0, ls='--', label=label))
+
+
+def _footnote(fig, sweep):
+    notes = caveats(sweep)
+    if notes:
+        import textwrap
+        lines = textwrap.wrap('Note: ' + ' '.join(notes), 110)
+        height = (0.02 + 0.11 * len(lines)) / fig.get_figheight()
+        fig.get_layout_engine().set(rect=(0.0, height, 1.0, 1.0 - height))
+        fig.text(0.01, 0.01, '\n'.join(lines), fontsize=6.5, va='bottom', ha='left',
+                 color='0.25')
+
+
 def _map(sweep, data, label, cmap, title, stem, formats, dpi, points):
     x = _axis(sweep.names[0], sweep.values[0])
     y = _axis(sweep.names[1], sweep.values[1])
@@ -130,11 +157,13 @@ def _map(sweep, data, label, cmap, title, stem, formats, dpi, points):
             from matplotlib.lines import Line2D
             handles.append(Line2D([], [], color='black', lw=1.0,
                                   label='boundary stick-slip / sliding'))
+        _boundary(ax, sweep, handles)
         ax.legend(handles=handles, loc='upper center', bbox_to_anchor=(0.5, -0.16),
                   ncols=2, frameon=False)
         ax.set_xlabel(AXIS_LABELS[sweep.names[0]])
         ax.set_ylabel(AXIS_LABELS[sweep.names[1]])
         ax.set_title(math_text(title))
+        _footnote(fig, sweep)
         paths = save(fig, stem, formats, dpi)
     return paths
 
@@ -158,10 +187,12 @@ def _curve(sweep, title, stem, formats, dpi, points):
                 ax.plot(x[bad], np.zeros(bad.sum()), 'x', color='tab:red', ms=4,
                         label='invalid / not run' if ax is top else None)
             _mark(ax, sweep, points)
+            _boundary(ax, sweep)
             ax.grid(alpha=0.3, lw=0.4)
-        top.legend(frameon=False)
+        top.legend(frameon=False, loc='center right')
         bottom.set_xlabel(AXIS_LABELS[sweep.names[0]])
         top.set_title(math_text(title))
+        _footnote(fig, sweep)
         paths = save(fig, stem, formats, dpi)
     return paths
 
