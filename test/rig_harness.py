@@ -40,6 +40,11 @@ from std_srvs.srv import SetBool, Trigger
 from stickslip_ros.ros.rig_node import RigNode
 
 QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+# The state streams are best effort (the rig's publishers); a reliable reader would not match.
+STATE_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
+SERVICE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+# Events come in bursts (one per applied input): a history deep enough to keep them all.
+EVENTS_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
 TIMEOUT = 15.0
 FLOATS = ('xi1', 'xi2', 'xi1_dot', 'xi2_dot', 'contact_force', 'drive', 'drive_velocity')
 
@@ -72,28 +77,30 @@ class Harness:
         self.wrench = []
         self.diagnostics = []   # dict of key -> value
         c = self.client
-        c.create_subscription(JointState, '/rig/joint_states', self._on_joints, QOS)
+        c.create_subscription(JointState, '/rig/joint_states', self._on_joints, STATE_QOS)
         for name in FLOATS:
             c.create_subscription(Float64, '/rig/' + name,
-                                  lambda m, n=name: self.floats[n].append(m.data), QOS)
+                                  lambda m, n=name: self.floats[n].append(m.data), STATE_QOS)
         c.create_subscription(String, '/rig/events',
-                              lambda m: self.events.append(json.loads(m.data)), QOS)
-        c.create_subscription(String, '/rig/phase', lambda m: self.phases.append(m.data), QOS)
+                              lambda m: self.events.append(json.loads(m.data)), EVENTS_QOS)
+        c.create_subscription(String, '/rig/phase', lambda m: self.phases.append(m.data),
+                              STATE_QOS)
         c.create_subscription(Clock, '/clock',
-                              lambda m: self.clock.append(stamp_ns(m.clock)), QOS)
+                              lambda m: self.clock.append(stamp_ns(m.clock)), STATE_QOS)
         c.create_subscription(WrenchStamped, '/rig/contact_wrench',
                               lambda m: self.wrench.append((stamp_ns(m.header.stamp),
-                                                            m.wrench.force.x)), QOS)
+                                                            m.wrench.force.x)), STATE_QOS)
         c.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, QOS)
         self.pub_setpoint = c.create_publisher(Float64, '/rig/drive_setpoint', QOS)
         self.pub_stop = c.create_publisher(Empty, '/rig/disturbance/stop', QOS)
         self.pub_impulse = c.create_publisher(Vector3, '/rig/disturbance/impulse', QOS)
         self.pub_displacement = c.create_publisher(Vector3, '/rig/disturbance/displacement',
                                                    QOS)
-        self.srv_reset = c.create_client(Trigger, '/rig/reset')
-        self.srv_pause = c.create_client(SetBool, '/rig/pause')
-        self.srv_step = c.create_client(Trigger, '/rig/step')
-        self.srv_record = c.create_client(SetBool, '/rig/record')
+        # Deep response queues too: a burst of calls gets all its answers.
+        self.srv_reset = c.create_client(Trigger, '/rig/reset', qos_profile=SERVICE_QOS)
+        self.srv_pause = c.create_client(SetBool, '/rig/pause', qos_profile=SERVICE_QOS)
+        self.srv_step = c.create_client(Trigger, '/rig/step', qos_profile=SERVICE_QOS)
+        self.srv_record = c.create_client(SetBool, '/rig/record', qos_profile=SERVICE_QOS)
         self.params = AsyncParameterClient(c, 'rig')
         # Discovery: every input reaches the rig and the state comes back.
         self.spin_until(lambda: all(
@@ -199,6 +206,13 @@ class Harness:
         assert self.params.wait_for_services(timeout_sec=TIMEOUT)
         future = self.params.set_parameters([Parameter(k, value=v) for k, v in values.items()])
         return self.wait(future, what='set_parameters').results
+
+    def set_parameters_atomically(self, **values):
+        """Set parameters in one atomic request; return its SetParametersResult."""
+        assert self.params.wait_for_services(timeout_sec=TIMEOUT)
+        future = self.params.set_parameters_atomically(
+            [Parameter(k, value=v) for k, v in values.items()])
+        return self.wait(future, what='set_parameters_atomically').result
 
     def get_parameters(self, *names):
         """Get parameter values through the parameter service."""

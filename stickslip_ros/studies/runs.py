@@ -14,7 +14,7 @@ from typing import Callable, Dict, Iterable, List, Optional
 import numpy as np
 
 from stickslip_ros.core import Run, SAMPLE_FIELDS, simulate
-from stickslip_ros.rig.topics import json_safe
+from stickslip_ros.rig.events import json_safe
 from stickslip_ros.studies.outcome import classify, StickStats
 from stickslip_ros.studies.scenarios import Case, Scenario
 
