@@ -135,10 +135,9 @@ def test_law_II_stick_slip_ends_at_the_reported_eta0(claims):
     c = claims['eta0_law2']
     threshold = float(re.search(r"last stick-slip at eta0' = ([\d.]+) pi", c.ours).group(1))
     p = Parameters.paper(law='II')
-    low = stats_of(p, p.stop_time, 0.0, disturbances=[Stop(drive_velocity=(threshold - 0.003)
-                                                            * PI)])
-    high = stats_of(p, p.stop_time, 0.0, disturbances=[Stop(drive_velocity=(threshold + 0.003)
-                                                             * PI)])
+    below, above = (Stop(drive_velocity=(threshold + d) * PI) for d in (-0.003, 0.003))
+    low = stats_of(p, p.stop_time, 0.0, disturbances=[below])
+    high = stats_of(p, p.stop_time, 0.0, disturbances=[above])
     assert (low.outcome, high.outcome) == ('stick_slip', 'sliding')
     assert c.verdict == 'reproduced'
 

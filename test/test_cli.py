@@ -181,7 +181,8 @@ def test_batch_session_matches_the_live_rig_node(tmp_path, fig7):
     for topic in outputs:
         assert batch_channels[topic].schema_name == live_channels[topic].schema_name
         assert batch_channels[topic].metadata == live_channels[topic].metadata
-    assert live_keys <= batch_keys
+    # a batch run has no /diagnostics, so no sequence number of it either
+    assert live_keys - {'diagnostics_sequence_at_start'} <= batch_keys
     for name in Parameters().as_dict():
         assert type(batch_parameters[name]) is type(live_parameters[name])
     live_s, batch_s = load_session(live_path), load_session(batch_path)
@@ -289,7 +290,7 @@ def test_resim_of_a_batch_session_reproduces_it(fig7, capsys, tmp_path):
     (['run', 'fig6', '--laws', 'V'], 'no law V'),
     (['run', 'fig6', '--dt', '-1'], 'argument --dt: must be > 0 (the sample step in tau)'),
     (['run', 'fig6', '--dt', '0'], 'argument --dt: must be > 0'),
-    (['run', 'fig6', '--dt', 'abc'], "argument --dt: expected a number"),
+    (['run', 'fig6', '--dt', 'abc'], 'argument --dt: expected a number'),
     (['run', 'fig6', '--dt', 'nan'], 'argument --dt: must be > 0'),
     (['run', 'fig6', '--dpi', '0'], 'argument --dpi: must be >= 1'),
     (['run', 'fig6', '--format', 'bmp'], 'unknown format bmp'),

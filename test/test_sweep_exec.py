@@ -34,7 +34,7 @@ def _csv(path):
 
 @pytest.fixture(scope='module')
 def cluster():
-    """A local Dask cluster of two worker processes (one thread each)."""
+    """Start a local Dask cluster of two worker processes (one thread each)."""
     distributed = pytest.importorskip('distributed')
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None, silence_logs=60) as c:

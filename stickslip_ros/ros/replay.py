@@ -205,7 +205,7 @@ def _seconds(text):
     m = _DURATION.match(text.lower())
     if m is None or m.group(2) not in _SECONDS:
         raise argparse.ArgumentTypeError(
-            f"expected seconds such as 5, 5s, 500ms or 1min, got {text!r}")
+            f'expected seconds such as 5, 5s, 500ms or 1min, got {text!r}')
     value = float(m.group(1)) * _SECONDS[m.group(2)]
     if not (math.isfinite(value) and value >= 0.0):
         raise argparse.ArgumentTypeError(f'must be >= 0 seconds, got {text}')
@@ -241,7 +241,7 @@ def make_parser():
                         help="playback speed factor; 0 or 'max': as fast as possible "
                              '(default 1)')
     parser.add_argument('-s', '--start', type=_seconds, default=0.0, metavar='SECONDS',
-                        help="skip the first SECONDS of the recording (log time): 5, 5s, "
+                        help='skip the first SECONDS of the recording (log time): 5, 5s, '
                              '500ms, 1min')
     parser.add_argument('-l', '--loop', action='store_true', help='play again and again')
     parser.add_argument('-t', '--topics', nargs='+', metavar='TOPIC',
