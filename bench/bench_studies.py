@@ -132,11 +132,14 @@ def bench_sweep(grid, workers, scipy_points):
         for eta0 in sub[0]:
             _plain_point(case, 'II', {'eta0': eta0, 'D_star': d_star})
     plain = (time.perf_counter() - start) / (len(sub[0]) * len(sub[1]))
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     serial = run_sweep(scenario, 'II', SWEEP, sub, workers=1)
     per_point = (time.perf_counter() - start) / serial.outcome.size
+    per_cpu = (time.process_time() - cpu) / serial.outcome.size
     print(f'sweep points, one process: {per_point * 1e3:.2f} ms each (integrators reused, '
           f'runs end at the stop) against {plain * 1e3:.2f} ms the plain way; load {_load()}')
+    print(f'  CPU per point {per_cpu * 1e3:.2f} ms: {grid} x {grid} on {workers} idle cores '
+          f'would take about {per_cpu * grid ** 2 / workers:.0f} s')
     start = time.perf_counter()
     result = run_sweep(scenario, 'II', SWEEP, values, workers=workers)
     wall = time.perf_counter() - start

@@ -57,10 +57,19 @@ def _zoom_range(r: LawRun, tr, quantities: Sequence[str]):
     return None
 
 
-def _limits(y, margin=0.06):
+# The y-range of an axes fits its data, but no tighter than this: a change of 0.001 R_S (the
+# contact force's step at the stop of Fig. 5) must not fill an axes and look like a jump.
+MIN_SPAN = {'contact_force': 0.05}
+
+
+def _limits(y, quantity, margin=0.06):
     lo, hi = float(np.min(y)), float(np.max(y))
     pad = margin * (hi - lo) if hi > lo else max(abs(hi) * 0.05, 1e-3)
-    return lo - pad, hi + pad
+    lo, hi = lo - pad, hi + pad
+    short = MIN_SPAN.get(quantity, 0.0) - (hi - lo)
+    if short > 0.0:
+        lo, hi = lo - short / 2, hi + short / 2
+    return lo, hi
 
 
 def _draw_axes(ax, r: LawRun, tr, quantity: str, tau_range, title: str, last: bool):
@@ -69,7 +78,7 @@ def _draw_axes(ax, r: LawRun, tr, quantity: str, tau_range, title: str, last: bo
     tau, y = tr['tau'][keep], tr[quantity][keep]
     ax.plot(tau, y, color='black', lw=0.6)
     ax.set_xlim(lo, hi)
-    ylim = _limits(y) if len(y) else (-1.0, 1.0)
+    ylim = _limits(y, quantity) if len(y) else (-1.0, 1.0)
     for level, colour in ((0.0, '0.75'), (-1.0, '0.55'), (1.0, '0.55')):
         if ylim[0] < level < ylim[1] and (quantity == 'contact_force' or level == 0.0):
             ax.axhline(level, color=colour, lw=0.5, zorder=0)
@@ -86,7 +95,12 @@ def _draw_axes(ax, r: LawRun, tr, quantity: str, tau_range, title: str, last: bo
         ax.set_xlabel(TAU_LABEL)
 
 
-def _run_title(r: LawRun, full: bool) -> str:
+DRIVE = ('eta', 'eta_dot')     # quantities of the drive alone: no law, no stick counts
+
+
+def _run_title(r: LawRun, full: bool, drive_only: bool = False) -> str:
+    if drive_only:
+        return math_text(r.case.label or 'drive') + '\n'
     if not full:
         return math_text(r.label) + '\n'    # two lines as in the first column
     s = r.stats
@@ -155,7 +169,8 @@ def draw(runs: Sequence[LawRun], columns: Sequence[str], column_titles: Sequence
                 ax = fig.add_axes([left / WIDTH, 1 - (y_top + _AXES) / height,
                                    col_width / WIDTH, _AXES / height])
                 zoomed = tau_range != r.case.window
-                label = 'zoom into the stick-slip\n' if zoomed else _run_title(r, k == 0)
+                label = 'zoom into the stick-slip\n' if zoomed else _run_title(
+                    r, k == 0, all(q in DRIVE for q in columns))
                 _draw_axes(ax, r, trajectories[id(r)], quantity, tau_range, label,
                            i == len(rows) - 1)
         _legend(fig, runs, 0.04 / height)
