@@ -113,12 +113,31 @@ def _on_processes(task, chunks, finished, workers):
         pool.shutdown(wait=False, cancel_futures=True)
 
 
+def _reachable(scheduler):
+    """Raise SweepError at once when nothing listens at a tcp:// scheduler address."""
+    import socket
+    from urllib.parse import urlsplit
+    try:
+        address = urlsplit(scheduler if '://' in scheduler else f'tcp://{scheduler}')
+        scheme, host, port = address.scheme, address.hostname, address.port
+    except ValueError:          # a port that is not a number: the client says so
+        return
+    if scheme != 'tcp' or not host or not port:
+        return          # another protocol (tls, inproc, ...): the client says what is wrong
+    try:
+        socket.create_connection((host, port), timeout=3.0).close()
+    except OSError as exc:
+        raise SweepError(f'cannot connect to the Dask scheduler {scheduler}: '
+                         f'{exc.strerror or exc}') from None
+
+
 def _on_dask(task, chunks, finished, scheduler):
     try:
         from distributed import as_completed, Client
     except ImportError:
         raise SweepError('--scheduler needs dask.distributed (pip install '
                          "'dask[distributed]'; pinned in requirements.txt)") from None
+    _reachable(scheduler)
     try:
         client = Client(scheduler, timeout='10s')
     except (OSError, TimeoutError, ValueError) as exc:
