@@ -120,8 +120,9 @@ def _reachable(scheduler):
     try:
         address = urlsplit(scheduler if '://' in scheduler else f'tcp://{scheduler}')
         scheme, host, port = address.scheme, address.hostname, address.port
-    except ValueError:          # a port that is not a number: the client says so
-        return
+    except ValueError:
+        raise SweepError(f'bad Dask scheduler address {scheduler!r}: expected '
+                         'tcp://host:port') from None
     if scheme != 'tcp' or not host or not port:
         return          # another protocol (tls, inproc, ...): the client says what is wrong
     try:
