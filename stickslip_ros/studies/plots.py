@@ -140,6 +140,13 @@ def _wrap(text: str, width: int) -> List[str]:
 def draw(runs: Sequence[LawRun], columns: Sequence[str], column_titles: Sequence[str],
          title: str, stem: str, formats=DEFAULT_FORMATS, dpi=DEFAULT_DPI) -> List[str]:
     """Draw ``runs`` (rows) by ``columns`` (quantities) into one figure; return its files."""
+    with style():
+        return save(build(runs, columns, column_titles, title), stem, formats, dpi)
+
+
+def build(runs: Sequence[LawRun], columns: Sequence[str], column_titles: Sequence[str],
+          title: str):
+    """Return the Figure of ``runs`` (rows) by ``columns`` (quantities), not yet saved."""
     trajectories = {id(r): r.trajectory() for r in runs}
     rows = []
     for r in runs:
@@ -174,8 +181,7 @@ def draw(runs: Sequence[LawRun], columns: Sequence[str], column_titles: Sequence
                 _draw_axes(ax, r, trajectories[id(r)], quantity, tau_range, label,
                            i == len(rows) - 1)
         _legend(fig, runs, 0.04 / height)
-        paths = save(fig, stem, formats, dpi)
-    return paths
+    return fig
 
 
 def _column_title(quantity: str, letter: str = '', added: bool = False) -> str:
@@ -250,4 +256,4 @@ def plot_stability(D_star, D_crit, stem: str, point=None, paper_point=None,
     return paths
 
 
-__all__ = ['draw', 'plot_scenario', 'plot_stability']
+__all__ = ['build', 'draw', 'plot_scenario', 'plot_stability']
