@@ -128,10 +128,11 @@ def _section5(ev, out):
               + f'; then the vibration of M moves it within '
                 f"[{und['II']['after_min']:.4f}, {und['II']['after_max']:.4f}] (law II)",
               _verdict(min(abs(j) for j in jumps.values()) > 0.01),
-              "Sliding decelerated with the drive, m carries the inertia term xi2'' = a, "
-              'so the spring and damper force on it is -rho - a (eq. 8). m comes to rest '
-              "with the drive (xi1' = xi2' = 0, eq. 12), and eq. (10) turns the force "
-              'passive at that same value: the step is |a| = 0.001, 0.1 % of the plot scale. '
+              "Sliding decelerated with the drive, m carries the inertia term xi2'' = a, so "
+              "in eq. (8) the spring and damper terms xi2 - xi1 - 2D xi1' balance -rho - a. "
+              "m comes to rest with the drive (xi1' = xi2' = 0 at tau_s, eq. 12), and the "
+              "passive force of eq. (10), xi2* - xi1 - 2D xi1', takes exactly that value: the "
+              'step is |a| = 0.001, 0.1 % of the plot scale. '
               "A visible jump would need xi1, xi1' or eta to change suddenly at tau_s, and "
               "eq. (7)'s drive reaches zero velocity continuously."),
     ]
@@ -188,7 +189,8 @@ def _section6(ev, out):
                                         if v in low) for law in ('I', 'II', 'III', 'IV'))
               + (f"; law I too, at eta0' = {_list((v / PI for v in coulomb), '{:g}')} pi"
                  if coulomb else ''), _verdict(others_low and not coulomb),
-              'After the stop the damped vibration of law I (decay rate 0.0055 per unit tau) '
+              'After the sudden stop of m the damped vibration of law I (decay rate 0.0055 '
+              'per unit tau) '
               'has not died out when the falling drive velocity drops below its amplitude. '
               'For R_S = R_D no force scale is left in the disturbed motion: it is homogeneous '
               "in (eta0', a) at fixed eta0'/|a|, and Fig. 11 (a = -0.01, eta0' = 0.5 pi) is "
