@@ -41,7 +41,8 @@ from stickslip_ros.core import simulate, Stop  # noqa: E402
 from stickslip_ros.studies.outcome import classify  # noqa: E402
 from stickslip_ros.studies.runs import run_scenario, simulate_law  # noqa: E402
 from stickslip_ros.studies.scenarios import list_scenarios, load_scenario  # noqa: E402
-from stickslip_ros.studies.sweep import point_setup, run_sweep  # noqa: E402
+from stickslip_ros.studies.sweep import (evaluate_point, point_setup, RigCache,  # noqa: E402
+                                         run_sweep)
 
 SWEEP = ('eta0', 'D_star')
 
@@ -125,21 +126,29 @@ def bench_sweep(grid, workers, scipy_points):
     scenario = load_scenario('fig06_sudden_stop')
     case = scenario.cases[0]
     values = (np.linspace(0.02, 0.28, grid) * math.pi, np.linspace(-0.03, 0.01, grid))
-    # a 20 x 10 subgrid, the plain way and the sweep's way, in this process
+    # a 20 x 10 subgrid, point by point the plain way and the sweep's way in turn (CPU time of
+    # this process, so that other load on the machine counts less)
     sub = (values[0][::max(1, grid // 20)], values[1][::max(1, grid // 10)])
-    start = time.perf_counter()
+    cache = RigCache()
+    plain = reused = 0.0
+    n = 0
     for d_star in sub[1]:
         for eta0 in sub[0]:
-            _plain_point(case, 'II', {'eta0': eta0, 'D_star': d_star})
-    plain = (time.perf_counter() - start) / (len(sub[0]) * len(sub[1]))
-    start, cpu = time.perf_counter(), time.process_time()
-    serial = run_sweep(scenario, 'II', SWEEP, sub, workers=1)
-    per_point = (time.perf_counter() - start) / serial.outcome.size
-    per_cpu = (time.process_time() - cpu) / serial.outcome.size
-    print(f'sweep points, one process: {per_point * 1e3:.2f} ms each (integrators reused, '
-          f'runs end at the stop) against {plain * 1e3:.2f} ms the plain way; load {_load()}')
-    print(f'  CPU per point {per_cpu * 1e3:.2f} ms: {grid} x {grid} on {workers} idle cores '
-          f'would take about {per_cpu * grid ** 2 / workers:.0f} s')
+            point = {'eta0': eta0, 'D_star': d_star}
+            t0 = time.process_time()
+            a = _plain_point(case, 'II', point)
+            t1 = time.process_time()
+            b = evaluate_point(case, 'II', 0.05, point, cache)
+            t2 = time.process_time()
+            assert (a.n_stick, a.n_cycles, a.outcome) == (b.n_stick, b.n_cycles, b.outcome)
+            plain += t1 - t0
+            reused += t2 - t1
+            n += 1
+    print(f'sweep points, CPU each: {reused / n * 1e3:.2f} ms (integrators reused, runs end at '
+          f'the stop) against {plain / n * 1e3:.2f} ms the plain way (a new integrator, to the '
+          f'window end); load {_load()}')
+    print(f'  so {grid} x {grid} on {workers} idle cores would take about '
+          f'{reused / n * grid ** 2 / workers:.0f} s')
     start = time.perf_counter()
     result = run_sweep(scenario, 'II', SWEEP, values, workers=workers)
     wall = time.perf_counter() - start

@@ -2,8 +2,9 @@
 Sweeps at scale: a real Dask cluster gives the local results, and Ctrl-C keeps what finished.
 
 The cluster is ``distributed.LocalCluster`` with two worker processes, started once for the
-module.  The interrupt tests run ``stickslip sweep`` as a user does, in its own process, and
-send it SIGINT once its progress bar shows finished points.
+module.  One interrupt test runs ``stickslip sweep`` as a user does, in its own process, and
+sends it SIGINT once its progress bar shows finished points; the others raise
+KeyboardInterrupt where Ctrl-C raises it, in the loop that collects the finished chunks.
 """
 
 import csv
@@ -16,6 +17,7 @@ import sys
 import threading
 import time
 
+import numpy as np
 import pytest
 
 from stickslip_ros.studies import cli
@@ -113,16 +115,50 @@ def test_ctrl_c_stops_a_local_sweep_at_once_and_keeps_what_finished(tmp_path):
     assert elapsed < 10.0, elapsed
 
 
-def test_ctrl_c_cancels_the_pending_work_on_dask(tmp_path, cluster):
-    elapsed, proc, err = _interrupt(LONG + ['--scheduler', cluster.scheduler_address],
-                                    tmp_path)
-    _check_partial(tmp_path, err, proc)
-    assert elapsed < 10.0, elapsed
-    # the cluster is free again: nothing of the interrupted sweep is left on it
+def _interrupted_in_process(scheduler=None, workers=2):
+    """Run a long sweep whose second finished chunk raises KeyboardInterrupt, as Ctrl-C does."""
+    from stickslip_ros.studies.scenarios import load_scenario
+    from stickslip_ros.studies.sweep import grid_points, SweepTask
+    from stickslip_ros.studies.sweep_exec import execute
+    scenario = load_scenario('fig06_sudden_stop')
+    names = ('eta0', 'D_star')
+    points = grid_points(names, (np.linspace(0.02, 0.18, 60) * np.pi,
+                                 np.linspace(-0.03, 0.01, 60)))
+    task = SweepTask(scenario.cases[0], 'II', scenario.terminal_fraction, names)
+    done = []
+    raised = []
+
+    def finished(chunk):
+        done.extend(chunk)
+        if len(done) > len(chunk) and not raised:
+            raised.append(time.monotonic())
+            raise KeyboardInterrupt
+    interrupted = execute(task, points, finished, workers=workers, scheduler=scheduler)
+    return interrupted, time.monotonic() - raised[0], done, len(points)
+
+
+def _task_count(dask_scheduler):
+    return len(dask_scheduler.tasks)
+
+
+def test_an_interrupt_on_dask_cancels_what_has_not_run(cluster):
     from distributed import Client
+    interrupted, elapsed, done, total = _interrupted_in_process(cluster.scheduler_address)
+    assert interrupted and elapsed < 2.0, elapsed
+    assert 0 < len(done) < total and len({index for index, _ in done}) == len(done)
+    # the cluster is free again: the pending chunks were cancelled, not run
     with Client(cluster.scheduler_address, timeout='10s') as client:
-        deadline = time.monotonic() + 10
-        while client.processing() and any(client.processing().values()) \
-                and time.monotonic() < deadline:
-            time.sleep(0.1)
+        deadline = time.monotonic() + 5
+        while any(client.processing().values()) and time.monotonic() < deadline:
+            time.sleep(0.05)
         assert not any(client.processing().values())
+        while client.run_on_scheduler(_task_count) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert client.run_on_scheduler(_task_count) == 0
+
+
+def test_an_interrupt_of_local_workers_returns_the_finished_points():
+    interrupted, elapsed, done, total = _interrupted_in_process(workers=2)
+    assert interrupted and elapsed < 2.0, elapsed
+    assert 0 < len(done) < total and all(p.outcome in ('sliding', 'stick_slip')
+                                          for _, p in done)
