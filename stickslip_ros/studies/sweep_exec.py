@@ -92,6 +92,7 @@ def _on_processes(task, chunks, finished, workers):
     pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=context,
                                   initializer=_init_worker, initargs=(task, stop))
     futures, handled = [], set()
+    interrupted = False
     try:
         futures = [pool.submit(_pool_chunk, chunk) for chunk in chunks]
         for future in cf.as_completed(futures):
@@ -99,6 +100,7 @@ def _on_processes(task, chunks, finished, workers):
             finished(future.result())
         return False
     except KeyboardInterrupt:
+        interrupted = True
         stop.set()
         for future in futures:
             future.cancel()
@@ -110,7 +112,8 @@ def _on_processes(task, chunks, finished, workers):
                 finished(future.result())
         return True
     finally:
-        pool.shutdown(wait=False, cancel_futures=True)
+        # after an interrupt the workers have stopped at their next point: do not wait
+        pool.shutdown(wait=not interrupted, cancel_futures=True)
 
 
 def _reachable(scheduler):
