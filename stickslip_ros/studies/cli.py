@@ -307,12 +307,19 @@ def build_parser():
     return parser
 
 
+def _terminate(signum, frame):
+    raise KeyboardInterrupt      # SIGTERM stops as Ctrl-C does: what finished is kept
+
+
 def main(argv=None):
     """Entry point; returns the exit code (0, 2 after a one-line error, 130 on Ctrl-C)."""
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as exc:       # --help (0) or a usage error (2, already printed)
         return exc.code
+    if argv is None and args.command == 'sweep':
+        import signal
+        signal.signal(signal.SIGTERM, _terminate)
     from stickslip_ros.sessions import SessionError
     from stickslip_ros.studies.scenarios import ScenarioError
     from stickslip_ros.studies.sweep import SweepError

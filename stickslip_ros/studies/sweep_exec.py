@@ -16,8 +16,10 @@ second and keeps every point that finished:
 """
 
 import math
+import os
 import signal
 import threading
+import time
 from typing import Callable, List, Optional, Sequence
 
 from stickslip_ros.studies.sweep import evaluate_point, RigCache, SweepError, SweepTask
@@ -47,6 +49,14 @@ def evaluate_chunk(task: SweepTask, chunk: Sequence[tuple], stop=None,
 def _init_worker(task, stop):
     signal.signal(signal.SIGINT, signal.SIG_IGN)    # Ctrl-C is the parent's to handle
     _worker.update(task=task, stop=stop, cache=RigCache())
+    # a worker whose parent is gone (killed) would wait for work forever: leave with it
+    parent = os.getppid()
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+    threading.Thread(target=watch, name='parent-watch', daemon=True).start()
 
 
 def _pool_chunk(chunk):
