@@ -160,5 +160,5 @@ def test_an_interrupt_on_dask_cancels_what_has_not_run(cluster):
 def test_an_interrupt_of_local_workers_returns_the_finished_points():
     interrupted, elapsed, done, total = _interrupted_in_process(workers=2)
     assert interrupted and elapsed < 2.0, elapsed
-    assert 0 < len(done) < total and all(p.outcome in ('sliding', 'stick_slip')
-                                          for _, p in done)
+    assert 0 < len(done) < total
+    assert all(p.outcome in ('sliding', 'stick_slip') for _, p in done)
