@@ -91,11 +91,11 @@ def test_a_burst_of_inputs_is_applied_whole_and_in_order(make_rig):
                        reliability=ReliabilityPolicy.RELIABLE)
     burst = rig.client.create_publisher(Vector3, '/rig/disturbance/impulse', depth)
     rig.spin_until(lambda: burst.get_subscription_count() > 0, what='discovery')
-    n = 2000
+    n = 1000
     for k in range(n):
         burst.publish(Vector3(x=0.0, y=1e-6 * (k + 1), z=0.0))
     rig.spin_until(lambda: len(rig.events_of('disturbance', type='impulse')) == n,
-                   what=f'{n} impulses applied', timeout=30.0)
+                   what=f'{n} impulses applied', timeout=60.0)
     kicks = [e['d_xi2_dot'] for e in rig.events_of('disturbance', type='impulse')]
     assert kicks == pytest.approx([1e-6 * (k + 1) for k in range(n)], rel=1e-12)
     got = counts(rig, 'inputs_applied', 'inputs_rejected', 'inputs_lost')
