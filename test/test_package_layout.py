@@ -140,14 +140,20 @@ def test_installed_python_package_is_the_one_imported(workspace):
 
 
 def _distribution_in_interpreter():
+    """Return the distribution pip installed into this interpreter's prefix, else None."""
     try:
-        return importlib.metadata.distribution(PACKAGE)
+        dist = importlib.metadata.distribution(PACKAGE)
     except importlib.metadata.PackageNotFoundError:
         return None
+    # On the colcon route the package is found through install/ on PYTHONPATH, outside the
+    # interpreter's prefix, and its executables are in lib/stickslip_ros, not in bin/.
+    location = Path(str(dist.locate_file(''))).resolve()
+    return dist if location.is_relative_to(Path(sys.prefix).resolve()) else None
 
 
 @pytest.mark.skipif(_distribution_in_interpreter() is None,
-                    reason='stickslip_ros is not pip-installed in this interpreter (venv route)')
+                    reason='the venv route only: stickslip_ros is not pip-installed into this '
+                           "interpreter's prefix (colcon route: see the workspace tests above)")
 def test_venv_route_console_scripts():
     # The venv route (`make run`): pip ignores setup.cfg's script dir, so the same entry
     # points must be console scripts beside the interpreter.
