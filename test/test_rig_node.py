@@ -500,3 +500,19 @@ def test_tick_rate_and_real_time_factor_change_the_tick_not_the_trajectory(make_
     assert rig.step() == pytest.approx(tau + 1.5)       # omega0 * 0.5 / tick_rate
     run = simulate(PAPER, 5.5, dt=5.5)
     assert_published_as_batch(rig, tau + 1.5, run.samples, 1)
+
+
+@pytest.mark.parametrize('arguments, words', [
+    (['-p', 'real_time_factor:=-1.0'], 'parameter real_time_factor'),
+    (['-p', 'law:=V'], 'law must be one of'),
+    (['-p', 'mu:=five'], 'parameter mu'),
+    (['--params-file', '/nonexistent/rig.yaml'], 'params file'),
+    (['-p', 'mu:=1e-6', '-p', 'sigma:=1e6'], 'too stiff for real time'),
+])
+def test_a_bad_start_is_one_line_and_exit_code_2(arguments, words):
+    result = subprocess.run([sys.executable, '-m', 'stickslip_ros.ros.rig_node', '--ros-args',
+                             *arguments], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and words in lines[0] and lines[0].startswith('rig: '), lines
+    assert 'Traceback' not in result.stderr

@@ -32,12 +32,13 @@ import contextlib
 import datetime
 import functools
 import gc
+import re
 import sys
 import time
 
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
-from rclpy._rclpy_pybind11 import RCLError
+from rclpy._rclpy_pybind11 import RCLError, RCLInvalidROSArgsError
 from rclpy.clock import Clock as RclpyClock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
@@ -585,9 +586,17 @@ def parse_arguments(args=None):
     return overrides
 
 
-def _one_line(exc):
-    """Return an exception's message as one line (rcl's messages span several)."""
-    text = ' '.join(str(exc).split())
+def startup_error(exc) -> str:
+    """Return a startup failure as one line: the parameter or file, and the reason."""
+    text = str(exc)
+    if isinstance(exc, ParameterException):
+        # rclpy's text is '<message>: <name>', the message perhaps '... Reason: <reason>'
+        message, _, name = text.rpartition(': ')
+        text = f'parameter {name}: {message.split("Reason: ", 1)[-1]}'
+    elif 'params file' in text:
+        text = text.replace('Failed to parse ROS arguments: ', '')
+    # rcl appends where in its C sources an error arose: not the user's business
+    text = re.sub(r',? at /[^,]*:\d+', '', ' '.join(text.split()))
     return text or type(exc).__name__
 
 
@@ -599,13 +608,13 @@ def main(args=None):
     the tick thread, finalizes the recording, destroys the node and shuts down, in that order.
     A parameter the rig cannot start with is one line on stderr and exit code 2.
     """
-    overrides = parse_arguments(args)
     # The tick thread must get the interpreter promptly when its sleep ends, also while the
     # executor thread runs Python; the default switch interval is 5 ms.
     sys.setswitchinterval(0.0002)
     with shutdown.requested_by_signals() as stop:
         node = executor = None
         try:
+            overrides = parse_arguments(args)
             shutdown.init(args)
             if not stop.is_set():
                 node = RigNode(parameter_overrides=overrides)
@@ -620,8 +629,8 @@ def main(args=None):
                     executor.spin_once(timeout_sec=SIGNAL_POLL_S)
         except ExternalShutdownException:
             pass
-        except (StartupError, ParameterException, RCLError) as exc:
-            print(f'rig: {_one_line(exc)}', file=sys.stderr)
+        except (StartupError, ParameterException, RCLError, RCLInvalidROSArgsError) as exc:
+            print(f'rig: {startup_error(exc)}', file=sys.stderr)
             return 2
         finally:
             if executor is not None:
