@@ -6,8 +6,14 @@ microseconds; see bench/bench_mcap.py for why here and not in the thread) and ap
 deque, or, when the queue is full, drops it and counts the drop.  It never blocks, never does
 I/O and never raises.  A writer thread drains the queue into a SessionWriter, cuts a chunk at
 ``chunk_size`` bytes or every ``flush_interval`` seconds (whichever comes first), so that after
-a SIGKILL every chunk older than about a second is in the file.  A write error (unwritable path,
-ENOSPC) stops recording: ``state`` becomes 'error' and ``last_error`` says why.
+a SIGKILL every chunk older than about a second is in the file.  A write error (ENOSPC, EIO)
+stops recording: ``state`` becomes 'error' and ``last_error`` says why; every message
+accepted before is then counted either as written (in a complete chunk, recoverable with
+``--recover``) or as dropped (queued, or in the chunk that could not be written).
+
+A recording owns its file: a path that exists (a finished session is never overwritten) or
+that another recorder is writing (its lock is held) is refused at construction, with the
+reason of check_record_path() (see stickslip_ros.sessions.record_path).
 
 The library installs no signal handler: the node calls ``close()`` (idempotent, safe from a
 signal or atexit handler) on SIGINT/SIGTERM to finalize the file with its summary.
@@ -18,7 +24,8 @@ import os
 import threading
 import time
 
-from stickslip_ros.sessions import DEFAULT_CHUNK_SIZE, serialize, SessionWriter
+from stickslip_ros.sessions import (check_record_path, DEFAULT_CHUNK_SIZE, RecordPathError,
+                                    serialize, SessionWriter)
 
 _SLICE_S = 0.0003
 
@@ -49,12 +56,14 @@ class Recorder:
     Record messages to a session file from a real-time loop.
 
     ``path``, ``metadata``, ``compression`` and ``chunk_size`` as for SessionWriter; parent
-    directories are created.  ``queue_size`` bounds the messages waiting for the writer
-    thread.  ``serialize_in='caller'`` (default) serializes in record(), so the caller may
+    directories are created; the file must not exist (see check_record_path()).
+    ``queue_size`` bounds the messages waiting for the writer thread.
+    ``serialize_in='caller'`` (default) serializes in record(), so the caller may
     reuse its message objects; 'writer' moves that work to the thread (then the caller must
     not modify a message after recording it).  Recording starts at construction, which opens
     the file and writes header and metadata (so construct it outside the tick); a path that
-    cannot be written leaves the recorder in state 'error' instead of raising.
+    is refused or cannot be written leaves the recorder in state 'error' (``last_error``: one
+    line) instead of raising.
     """
 
     def __init__(self, path, metadata=None, queue_size=20000, compression='zstd',
@@ -70,6 +79,7 @@ class Recorder:
         self._queue = collections.deque()
         self._drop_lock = threading.Lock()
         self._dropped = 0
+        self._taken = 0              # messages the writer thread took off the queue
         self._written = 0
         self._flushed = 0
         self._bytes = 0
@@ -79,12 +89,18 @@ class Recorder:
         self._writer = None
         self._thread = None
         self._state = RECORDING
+        reason = check_record_path(self.path)
+        if reason is not None:
+            self._refuse(f'cannot record to {self.path}: {reason}')
+            return
         try:
-            parent = os.path.dirname(os.path.abspath(self.path))
-            os.makedirs(parent, exist_ok=True)
+            os.makedirs(os.path.dirname(os.path.abspath(self.path)), exist_ok=True)
             self._writer = SessionWriter(self.path, metadata, compression=compression,
-                                         chunk_size=chunk_size)
+                                         chunk_size=chunk_size, exclusive=True)
             self._bytes = self._writer.bytes_written
+        except RecordPathError as exc:      # taken since the check
+            self._refuse(str(exc))
+            return
         except (OSError, ValueError, LookupError, TypeError) as exc:
             self._fail(exc)
             return
@@ -155,7 +171,7 @@ class Recorder:
 
     @property
     def dropped(self):
-        """Messages lost: queue full, serialization failed, or offered after an error."""
+        """Messages lost: queue full, serialization failed, offered after or lost in an error."""
         return self._dropped
 
     @property
@@ -180,6 +196,8 @@ class Recorder:
 
     def stats(self):
         """All counters at once: a dict for logs and diagnostics."""
+        if self._state == ERROR and self._queue:
+            self._drain()
         return {'state': self._state, 'path': self.path, 'written': self._written,
                 'flushed': self._flushed, 'dropped': self._dropped, 'bytes': self._bytes,
                 'queued': len(self._queue),
@@ -203,6 +221,7 @@ class Recorder:
                                 break
                             item = queue.popleft()
                             if type(item) is tuple:
+                                self._taken += 1
                                 topic, msg_type, payload, log_ns, pub_ns = item
                                 if not in_caller:
                                     payload = serialize(payload)
@@ -210,11 +229,12 @@ class Recorder:
                                                         msg_type)
                                 self._written += 1
                             else:
+                                is_message = item.method == 'write_serialized'
+                                self._taken += is_message
                                 getattr(writer, item.method)(*item.args)
-                                if item.method == 'write_serialized':
-                                    self._written += 1
+                                self._written += is_message
                     self._bytes = writer.bytes_written
-                    self._flushed = self._written - writer.pending
+                    self._flushed = writer.flushed
                     time.sleep(0)
                 elif self._stopping:
                     break
@@ -224,7 +244,7 @@ class Recorder:
                 if now - last_flush >= self.flush_interval:
                     writer.flush()
                     self._bytes = writer.bytes_written
-                    self._flushed = self._written
+                    self._flushed = writer.flushed
                     last_flush = now
             writer.close()
             self._flushed = self._written
@@ -233,12 +253,34 @@ class Recorder:
         except Exception as exc:  # noqa: B902 - disk full, I/O error, bad message: stop cleanly
             self._fail(exc)
 
+    def _refuse(self, reason):
+        self._last_error = reason
+        self._state = ERROR
+
     def _fail(self, exc):
         self._last_error = f'recording to {self.path} failed: {_describe(exc)}'
-        self._state = ERROR
-        self._queue.clear()
-        if self._writer is not None:
-            self._writer.abandon()
+        self._state = ERROR          # first: record() accepts nothing more
+        writer = self._writer
+        if writer is not None:
+            # What is in complete chunks stays written; the rest of what was taken is lost.
+            lost = self._taken - writer.flushed
+            self._written = self._flushed = writer.flushed
+            with self._drop_lock:
+                self._dropped += lost
+            writer.abandon()
+        self._drain()
+
+    def _drain(self):
+        """Count what waits in the queue after an error as dropped, and empty it."""
+        lost = 0
+        while True:
+            try:
+                item = self._queue.popleft()
+            except IndexError:
+                break
+            lost += type(item) is tuple or item.method == 'write_serialized'
+        with self._drop_lock:
+            self._dropped += lost
 
     # -- stopping
     def stop(self, timeout=10.0):

@@ -327,9 +327,9 @@ def cmd_sweep(args):
 # ------------------------------------------------------------------------------------ info
 
 def cmd_info(args):
-    """Print mcap_io's summary of a session file."""
-    from stickslip_ros.sessions import mcap_io
-    print(mcap_io.info(args.session, recover=args.recover))
+    """Print the summary of a session file."""
+    from stickslip_ros.sessions import info
+    print(info(args.session, recover=args.recover))
     return 0
 
 

@@ -1,0 +1,114 @@
+"""Session files for the session tests: sample messages, a written session, damage helpers."""
+
+import contextlib
+import errno
+import os
+import random
+import subprocess
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Vector3, WrenchStamped
+from mcap.reader import make_reader
+import pytest
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Empty, Float64, String
+from stickslip_ros.core import Parameters
+from stickslip_ros.sessions import SessionWriter
+
+T0 = 1_765_000_000_000_000_000      # a wall-clock epoch in ns
+PARAMETERS = Parameters.paper(law='IV').replace(u=0.1)
+
+
+def stamp(ns):
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def sample_messages(i, rng):
+    """One message of each type the package records, with values varying by i."""
+    js = JointState(name=['drive', 'mass'], position=[rng.uniform(-5, 5), rng.uniform(-5, 5)],
+                    velocity=[rng.gauss(0, 1), rng.gauss(0, 1)], effort=[0.0, rng.random()])
+    js.header.stamp = stamp(i * 1_000_000)
+    js.header.frame_id = 'rig'
+    ws = WrenchStamped()
+    ws.header.stamp = stamp(i * 1_000_000)
+    ws.wrench.force = Vector3(x=rng.gauss(0, 1), y=0.0, z=-1.0)
+    ws.wrench.torque = Vector3(x=0.0, y=rng.random(), z=0.0)
+    diag = DiagnosticArray(status=[DiagnosticStatus(
+        level=DiagnosticStatus.WARN if i % 3 else DiagnosticStatus.OK, name='rig: integrator',
+        message=f'tick {i}', hardware_id='virtual',
+        values=[KeyValue(key='ticks', value=str(i)), KeyValue(key='law', value='II')])])
+    diag.header.stamp = stamp(i)
+    return [
+        ('/rig/contact_force', Float64(data=rng.uniform(-2, 2))),
+        ('/rig/joint_states', js),
+        ('/rig/contact_wrench', ws),
+        ('/rig/phase', String(data=rng.choice(['stick', 'slip_forward', 'slip_backward']))),
+        ('/clock', Clock(clock=stamp(i * 1_000_000))),
+        ('/rig/drive_cmd', Vector3(x=rng.random(), y=float(i), z=-0.5)),
+        ('/rig/stop', Empty()),
+        ('/diagnostics', diag),
+    ]
+
+
+def write_session(path, n=300, compression='zstd', chunk_size=8 * 1024, parameters=None):
+    """Write n rounds of every message type; return the list of (topic, msg, log, pub)."""
+    rng = random.Random(7)
+    written = []
+    params = parameters if parameters is not None else PARAMETERS.as_dict()
+    with SessionWriter(path, {'parameters': params, 'source': 'test'},
+                       compression=compression, chunk_size=chunk_size) as writer:
+        for i in range(n):
+            for topic, msg in sample_messages(i, rng):
+                log_ns, pub_ns = T0 + i * 1_000_000 + rng.randrange(1000), i * 250_000
+                writer.write(topic, msg, log_ns, pub_ns)
+                written.append((topic, msg, log_ns, pub_ns))
+    return written
+
+
+def written_session(tmp_path_factory):
+    """Return (path, written) of a finalized session of every message type, many chunks."""
+    path = str(tmp_path_factory.mktemp('sessions') / 'session.mcap')
+    return path, write_session(path)
+
+
+def chunk_indexes(path):
+    """Return the summary's chunk index entries of a finalized file, in file order."""
+    with open(path, 'rb') as f:
+        return sorted(make_reader(f).get_summary().chunk_indexes,
+                      key=lambda c: c.chunk_start_offset)
+
+
+def assert_one_line(error, path):
+    """Check a SessionError's text: one line, starting with the file's path; return it."""
+    text = str(error.value)
+    assert '\n' not in text
+    assert text.startswith(str(path))
+    return text
+
+
+@contextlib.contextmanager
+def small_tmpfs(directory, size='1m', options=''):
+    """Mount a tmpfs of ``size`` on ``directory`` (skip the test where mount is refused)."""
+    os.makedirs(directory, exist_ok=True)
+    done = subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size={size}{options}', 'tmpfs',
+                           str(directory)], capture_output=True, text=True)
+    if done.returncode != 0:
+        pytest.skip(f'cannot mount a tmpfs here: {done.stderr.strip() or done.returncode}')
+    try:
+        yield directory
+    finally:
+        subprocess.run(['umount', '-l', str(directory)], capture_output=True)
+
+
+def fill(path):
+    """Write zeros to ``path`` until its file system is full (ENOSPC)."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT)
+    try:
+        while True:
+            os.write(fd, bytes(4096))
+    except OSError as exc:
+        assert exc.errno == errno.ENOSPC, exc
+    finally:
+        os.close(fd)
