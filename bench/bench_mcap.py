@@ -10,6 +10,11 @@ The workload is the node's per-tick set: 7 std_msgs/Float64, one sensor_msgs/Joi
 Prints figures only (no assertions).  ``--seconds`` sets the simulated session length (the
 size per minute is measured on a session of that many 1 kHz ticks), ``--loop-seconds`` the
 length of each real-time 1 kHz loop run.
+
+Memory: the writer's state that grows with the recording is the summary's chunk index, one
+entry per chunk until the file is finished; the message indexes are per chunk and freed when
+it is written.  The memory section measures both (tracemalloc, after a chunk boundary) and
+the resident size of a real-time recording.
 """
 
 import argparse
@@ -18,6 +23,7 @@ import os
 import sys
 import tempfile
 import time
+import tracemalloc
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -26,8 +32,8 @@ import numpy as np  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64, String  # noqa: E402
 from stickslip_ros.sessions import (  # noqa: E402
-    load_session, serialize, SessionReader, SessionWriter)
-from stickslip_ros.sessions.mcap_io import _rclpy_serialize  # noqa: E402
+    DEFAULT_CHUNK_SIZE, load_session, serialize, SessionReader, SessionWriter)
+from stickslip_ros.sessions.cdr import _rclpy_serialize  # noqa: E402
 from stickslip_ros.sessions.recorder import Recorder  # noqa: E402
 
 SCALARS = ('/rig/drive_velocity', '/rig/drive_position', '/rig/mass_velocity',
@@ -165,6 +171,69 @@ def bench_loop(seconds, mode, directory, work_us, compression='zstd'):
           f'{np.percentile(late_us, 99):6.0f} us max {late_us.max():6.0f} us{dropped}')
 
 
+def traced_bytes():
+    return sum(stat.size for stat in tracemalloc.take_snapshot().statistics('filename'))
+
+
+def bench_memory(seconds, directory):
+    """Chunk index bytes per chunk (packed and mcap's own objects), chunks per hour at 1 kHz."""
+    batches = [tick_messages(i) for i in range(1000)]
+    ticks = int(seconds * 1000)
+    for variant in ('mcap ChunkIndex objects', 'packed bytes (used)'):
+        writer = SessionWriter(os.path.join(directory, 'memory.mcap'))
+        if variant.startswith('mcap'):
+            writer._writer._Writer__chunk_indices = []
+        tracemalloc.start()
+        for phase in range(2):
+            for i in range(ticks // 2):
+                tick = phase * (ticks // 2) + i
+                for topic, msg in batches[tick % 1000]:
+                    writer.write(topic, msg, T0 + tick * TICK_NS, tick * TICK_NS)
+            writer.flush()                  # a chunk boundary: no message index held
+            if phase == 0:
+                chunks0, base = len(writer._writer._Writer__chunk_indices), traced_bytes()
+        chunks = len(writer._writer._Writer__chunk_indices) - chunks0
+        grown = traced_bytes() - base
+        tracemalloc.stop()
+        writer.close()
+        per_hour = chunks / (seconds / 2) * 3600
+        print(f'  {variant:<24}: {grown / chunks:6.0f} B per chunk, {chunks / (seconds / 2):4.2f} '
+              f'chunks/s at 1 kHz -> {grown / chunks * per_hour / 1e6:5.1f} MB per hour, '
+              f'{grown / chunks * per_hour / 20 / 1e6:5.2f} MB per 3 min (until the file is '
+              'finished)')
+    print('  message indexes: per chunk, freed when the chunk is written (bounded by '
+          f'chunk_size={DEFAULT_CHUNK_SIZE // 1024} KiB of records)')
+
+
+def rss_bytes():
+    with open('/proc/self/statm') as f:
+        return int(f.read().split()[1]) * os.sysconf('SC_PAGE_SIZE')
+
+
+def bench_recording_rss(seconds, directory):
+    """Resident memory of a real-time 1 kHz recording: growth per minute (noisy: allocator)."""
+    rec = Recorder(os.path.join(directory, 'rss.mcap'), {'parameters': {'law': 'II'}})
+    ticks = int(seconds * 1000)
+    start = time.perf_counter()
+    marks = []
+    for i in range(ticks):
+        now_ns = time.time_ns()
+        for topic, msg in tick_messages(i):
+            rec.record(topic, msg, now_ns, i * TICK_NS)
+        if i % 1000 == 999:
+            marks.append(rss_bytes())
+        remaining = start + (i + 1) * 1e-3 - time.perf_counter()
+        if remaining > 0:
+            time.sleep(remaining)
+    stats = rec.close(timeout=600)
+    half = len(marks) // 2
+    slope = (marks[-1] - marks[half]) / max(1, len(marks) - 1 - half)    # per second
+    print(f'  Recorder, {seconds:.0f} s at 1 kHz ({PER_TICK} topics): '
+          f'RSS {marks[-1] / 1e6:.1f} MB, '
+          f'growth over the second half {slope * 180 / 1e6:+.2f} MB per 3 min '
+          f'(written {stats["written"]}, dropped {stats["dropped"]})')
+
+
 def bench_read(path, label):
     with SessionReader(path) as reader:
         n = reader.message_count
@@ -193,7 +262,14 @@ def main(argv=None):
                         help='length of each real-time 1 kHz loop run')
     parser.add_argument('--work-us', type=float, default=150.0,
                         help='simulated integrator work per tick (us)')
+    parser.add_argument('--memory-only', action='store_true',
+                        help='run only the memory section')
     args = parser.parse_args(argv)
+    if args.memory_only:
+        with tempfile.TemporaryDirectory() as directory:
+            bench_memory(args.seconds, directory)
+            bench_recording_rss(args.loop_seconds * 4, directory)
+        return
     print(f'python {sys.version.split()[0]}, {os.cpu_count()} CPUs; per tick: '
           f'{len(SCALARS)} Float64 + JointState + WrenchStamped + String = {PER_TICK} messages')
     bench_serialize()
@@ -209,6 +285,10 @@ def main(argv=None):
               'simulated work per tick ==')
         for mode in ('off', 'caller', 'writer', 'off'):
             bench_loop(args.loop_seconds, mode, directory, args.work_us)
+        print(f'\n== Memory that grows with the recording ({args.seconds:.0f} s of 1 kHz ticks, '
+              'simulated) ==')
+        bench_memory(args.seconds, directory)
+        bench_recording_rss(args.loop_seconds * 4, directory)
         print('\n== Reading (replay speed, fast mode) ==')
         for compression, path in paths.items():
             bench_read(path, compression)
