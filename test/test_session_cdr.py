@@ -3,11 +3,12 @@
 import math
 import struct
 
-from geometry_msgs.msg import Vector3
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Vector3, Wrench
 from hypothesis import given, settings, strategies as st
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import JointState, RegionOfInterest
 from std_msgs.msg import Bool, Empty, Float64, Header, String
 from stickslip_ros.sessions import CdrError, decode_strict, serialize, type_name
 from stickslip_ros.sessions.cdr import cdr_layout
@@ -110,6 +111,19 @@ def test_cdr_error_is_a_value_error_naming_the_type():
 def test_values_that_do_not_round_trip_are_refused():
     refused(b'\x00\x01\x00\x00\x02', Bool, 'round trip')             # a bool must be 0 or 1
     refused(b'\x00\x01\x00\x00\x03\x00\x00\x00ab\x01', String)        # no terminating NUL
+    refused(b'\x00\x01\x00\x00\x01', Empty, 'not a canonical')         # rosidl writes 0
+
+
+@pytest.mark.parametrize('msg, size', [
+    (Wrench(force=Vector3(x=1.0), torque=Vector3(z=-2.0)), 48),     # nested, fixed layout
+    (RegionOfInterest(x_offset=3, height=7, do_rectify=True), 17),   # a bool: via rclpy
+    (Time(sec=-5, nanosec=999), 8),                                  # plain numbers: struct
+])
+def test_other_fixed_layouts(msg, size):
+    data = serialize_message(msg)[:4 + size]
+    assert decode_strict(data, type(msg)) == msg
+    refused(data[:-1], type(msg), 'short')
+    refused(data + bytes(4 - size % 4 if size % 4 else 1) + b'\x01', type(msg), 'trailing')
 
 
 def joint_states():

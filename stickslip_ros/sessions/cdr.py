@@ -101,23 +101,21 @@ class _Layout:
         self.offset += size * count
 
     def _value(self, slot_type: Any, value: Any) -> None:
-        from rosidl_parser.definition import (AbstractNestedType, AbstractSequence,
-                                              AbstractString, AbstractWString, BasicType,
-                                              NamespacedType)
-        if isinstance(slot_type, BasicType):
+        d = _definition()
+        if isinstance(slot_type, d.BasicType):
             self._primitives(slot_type.typename)
-        elif isinstance(slot_type, AbstractString):
+        elif isinstance(slot_type, d.AbstractString):
             self._primitives('uint32')
             self.offset += len(value.encode('utf-8')) + 1
-        elif isinstance(slot_type, AbstractWString):
+        elif isinstance(slot_type, d.AbstractWString):
             raise CdrError('wstring fields are not supported by strict decoding')
-        elif isinstance(slot_type, NamespacedType):
+        elif isinstance(slot_type, d.NamespacedType):
             self.message(value)
-        elif isinstance(slot_type, AbstractNestedType):
-            if isinstance(slot_type, AbstractSequence):
+        elif isinstance(slot_type, d.AbstractNestedType):
+            if isinstance(slot_type, d.AbstractSequence):
                 self._primitives('uint32')
             item_type = slot_type.value_type
-            if isinstance(item_type, BasicType):
+            if isinstance(item_type, d.BasicType):
                 self._primitives(item_type.typename, len(value))
             else:
                 for item in value:
@@ -129,15 +127,80 @@ class _Layout:
         slot_types = type(msg).SLOT_TYPES
         if not slot_types:     # rosidl gives an empty struct one uint8 member on the wire
             self._primitives('uint8')
-        for name, slot_type in zip(msg.__slots__, slot_types):
+        for name, slot_type in zip(msg.get_fields_and_field_types(), slot_types):
             self._value(slot_type, getattr(msg, name))
         return self
+
+    def fixed(self, cls: type) -> bool:
+        """Walk a type whose every message has one layout; False if it has none such."""
+        d = _definition()
+        if not cls.SLOT_TYPES:
+            self._primitives('uint8')
+        for slot_type in cls.SLOT_TYPES:
+            count, item = 1, slot_type
+            if isinstance(slot_type, d.Array):
+                count, item = slot_type.size, slot_type.value_type
+            if isinstance(item, d.BasicType):
+                self._primitives(item.typename, count)
+            elif isinstance(item, d.NamespacedType) and not isinstance(slot_type,
+                                                                       d.AbstractSequence):
+                nested = message_class('/'.join(item.namespaces + [item.name]))
+                if nested is None or not all(self.fixed(nested) for _ in range(count)):
+                    return False
+            else:
+                return False   # strings and sequences: the layout depends on the values
+        return True
+
+
+@functools.lru_cache(maxsize=None)
+def _definition():
+    import rosidl_parser.definition     # with rclpy; imported once, on first strict decode
+    return rosidl_parser.definition
 
 
 def cdr_layout(msg: Any) -> Tuple[int, List[Tuple[int, int]]]:
     """Return (size of the body, padding spans) of a message's CDR form, header excluded."""
+    fixed = _fixed_layout(type(msg))
+    if fixed is not None:
+        return fixed[0], list(fixed[1])
     layout = _Layout().message(msg)
     return layout.offset, layout.padding
+
+
+_STRUCT_CODES = {'int8': 'b', 'uint8': 'B', 'int16': 'h', 'uint16': 'H', 'int32': 'i',
+                 'uint32': 'I', 'float': 'f', 'int64': 'q', 'uint64': 'Q', 'double': 'd'}
+
+
+@functools.lru_cache(maxsize=None)
+def _flat_struct(cls: type) -> Optional[Tuple[struct.Struct, struct.Struct, Tuple[str, ...]]]:
+    """
+    Return (little, big endian Struct, field names) of a type of plain numbers, else None.
+
+    Such a message (Vector3, Empty) is decoded by struct alone: every bit pattern of its
+    fields is a valid value, so the round trip through rclpy would prove nothing.  An empty
+    struct's one uint8 must be 0, as rosidl writes it.
+    """
+    d = _definition()
+    if not cls.SLOT_TYPES:
+        return struct.Struct('<B'), struct.Struct('>B'), ()
+    codes, offset = '', 0
+    for slot_type in cls.SLOT_TYPES:
+        code = (_STRUCT_CODES.get(slot_type.typename)
+                if isinstance(slot_type, d.BasicType) else None)
+        if code is None:
+            return None
+        size = _PRIMITIVE_SIZES[slot_type.typename]
+        codes += 'x' * (-offset % size) + code
+        offset += -offset % size + size
+    return (struct.Struct('<' + codes), struct.Struct('>' + codes),
+            tuple(cls.get_fields_and_field_types()))
+
+
+@functools.lru_cache(maxsize=None)
+def _fixed_layout(cls: type) -> Optional[Tuple[int, Tuple[Tuple[int, int], ...]]]:
+    """Size and padding of a type without strings or sequences (one layout), else None."""
+    layout = _Layout()
+    return (layout.offset, tuple(layout.padding)) if layout.fixed(cls) else None
 
 
 def _masked(data: bytes, end: int, padding: List[Tuple[int, int]]) -> bytearray:
@@ -175,6 +238,22 @@ def decode_strict(data: bytes, msg_type: Any) -> Any:
         value = _FLOAT64.unpack(data)[1] if header == CDR_LE else _FLOAT64_BE.unpack_from(
             data, 4)[0]
         return cls(data=value)
+    fixed = _fixed_layout(cls)
+    if fixed is not None:      # refuse wrong lengths before decoding
+        end = 4 + fixed[0]
+        if not end <= len(data) <= end + -end % 4:
+            raise CdrError(f'{len(data)} bytes for {name}: its CDR form is {end} bytes and at '
+                           f'most {-end % 4} of padding ('
+                           f'{"short data" if len(data) < end else "trailing garbage"})')
+        flat = _flat_struct(cls)
+        if flat is not None:
+            little, big, names = flat
+            values = (little if header == CDR_LE else big).unpack_from(data, 4)
+            if not names:
+                if values != (0,):
+                    raise CdrError(f'not a canonical {name}: its one byte is {values[0]}, not 0')
+                return cls()
+            return cls(**dict(zip(names, values)))
     from rclpy.serialization import deserialize_message
     try:
         msg = deserialize_message(data, cls)
