@@ -10,6 +10,7 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3, WrenchStamped
 from mcap.reader import make_reader
+from mcap.writer import Writer as PlainMcapWriter
 import pytest
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -71,6 +72,19 @@ def written_session(tmp_path_factory):
     """Return (path, written) of a finalized session of every message type, many chunks."""
     path = str(tmp_path_factory.mktemp('sessions') / 'session.mcap')
     return path, write_session(path)
+
+
+def write_foreign(path, profile, messages=1, schema_encoding='jsonschema',
+                  message_encoding='json'):
+    """Write an MCAP file of another kind: one JSON channel '/points' (mcap's own writer)."""
+    with open(path, 'wb') as f:
+        writer = PlainMcapWriter(f)
+        writer.start(profile=profile, library='test')
+        schema = writer.register_schema('Point', schema_encoding, b'{"type": "object"}')
+        channel = writer.register_channel('/points', message_encoding, schema)
+        for i in range(messages):
+            writer.add_message(channel, T0 + i, b'{"x": 1}', T0 + i)
+        writer.finish()
 
 
 def chunk_indexes(path):

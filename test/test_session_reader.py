@@ -3,12 +3,11 @@
 import random
 
 from mcap.reader import make_reader, NonSeekingReader
-from mcap.writer import Writer as PlainMcapWriter
 from mcap_ros2.decoder import DecoderFactory
 import pytest
 from rclpy.serialization import deserialize_message
-from session_files import (assert_one_line, chunk_indexes, PARAMETERS, T0, write_session,
-                           written_session)
+from session_files import (assert_one_line, chunk_indexes, PARAMETERS, write_foreign,
+                           write_session, written_session)
 from std_msgs.msg import String
 from stickslip_ros.sessions import (info, load_session, SessionError, SessionReader,
                                     SessionWarning, type_name)
@@ -95,13 +94,7 @@ def test_empty_and_missing_files(tmp_path):
 
 def test_json_profile_mcap_is_foreign(tmp_path):
     path = tmp_path / 'json.mcap'
-    with open(path, 'wb') as f:
-        writer = PlainMcapWriter(f)
-        writer.start(profile='', library='test')
-        schema = writer.register_schema('Point', 'jsonschema', b'{"type": "object"}')
-        channel = writer.register_channel('/points', 'json', schema)
-        writer.add_message(channel, T0, b'{"x": 1}', T0)
-        writer.finish()
+    write_foreign(path, profile='')
     with pytest.raises(SessionError) as error:
         load_session(path)
     text = assert_one_line(error, path)
@@ -110,12 +103,7 @@ def test_json_profile_mcap_is_foreign(tmp_path):
 
 def test_ros2_profile_with_json_channel_is_foreign(tmp_path):
     path = tmp_path / 'mixed.mcap'
-    with open(path, 'wb') as f:
-        writer = PlainMcapWriter(f)
-        writer.start(profile='ros2', library='test')
-        schema = writer.register_schema('Point', 'jsonschema', b'{}')
-        writer.register_channel('/points', 'json', schema)
-        writer.finish()
+    write_foreign(path, profile='ros2', messages=0)
     with pytest.raises(SessionError) as error:
         SessionReader(path)
     assert "'/points'" in assert_one_line(error, path)

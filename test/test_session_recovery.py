@@ -11,9 +11,9 @@ import warnings
 from hypothesis import given, HealthCheck, settings, strategies as st
 from mcap.records import Message, MessageIndex
 from mcap.stream_reader import StreamReader
-from mcap.writer import Writer as PlainMcapWriter
 import pytest
-from session_files import assert_one_line, chunk_indexes, PARAMETERS, T0, write_session
+from session_files import (assert_one_line, chunk_indexes, PARAMETERS, write_foreign,
+                           write_session)
 from stickslip_ros.sessions import (info, load_session, SessionError, SessionReader,
                                     SessionWarning)
 from stickslip_ros.studies.cli import main as stickslip
@@ -235,14 +235,7 @@ def test_foreign_and_non_mcap_files_give_their_one_line_errors_with_recover(tmp_
     assert 'not an MCAP file' in assert_one_line(error, noise)
     for profile, cut in (('', 0), ('', 60), ('ros2', 60)):
         path = tmp_path / f'foreign_{profile or "none"}_{cut}.mcap'
-        with open(path, 'wb') as f:
-            writer = PlainMcapWriter(f)
-            writer.start(profile=profile, library='test')
-            schema = writer.register_schema('Point', 'jsonschema', b'{"type": "object"}')
-            channel = writer.register_channel('/points', 'json', schema)
-            for i in range(50):
-                writer.add_message(channel, T0 + i, b'{"x": 1}', T0 + i)
-            writer.finish()
+        write_foreign(path, profile, messages=50)
         if cut:                        # not finalized: the scan finds the json channel
             path.write_bytes(path.read_bytes()[:-cut])
         for recover in (False, True):

@@ -5,8 +5,9 @@ load_session() reads every message (raw CDR, decoded once per topic) into a Topi
 int64 times and flattened fields; std_msgs/Float64 topics are decoded all at once by numpy.
 """
 
+import dataclasses
 import operator
-from typing import Any, Iterable, Union
+from typing import Any, Dict, Iterable, Optional, Union
 
 import numpy as np
 from stickslip_ros.sessions.cdr import decoder_for, float64_values
@@ -50,16 +51,16 @@ class TopicData:
                 f'fields={sorted(self.fields)})')
 
 
+@dataclasses.dataclass(repr=False, eq=False)
 class Session:
     """A loaded session: ``topics`` (name -> TopicData), ``metadata``, ``parameters``."""
 
-    def __init__(self, path, metadata, parameters, topics, finalized, warning):
-        self.path = path
-        self.metadata = metadata
-        self.parameters = parameters
-        self.topics = topics
-        self.finalized = finalized
-        self.warning = warning
+    path: str
+    metadata: Dict[str, Dict[str, str]]
+    parameters: Optional[Dict[str, Any]]
+    topics: Dict[str, TopicData]
+    finalized: bool
+    warning: Optional[str]       # what recover=True left out; None for an intact file
 
     @property
     def session(self):

@@ -23,6 +23,7 @@ import collections
 import os
 import threading
 import time
+from typing import Any, Dict, Optional
 
 from stickslip_ros.sessions import (check_record_path, DEFAULT_CHUNK_SIZE, RecordPathError,
                                     serialize, SessionWriter)
@@ -66,8 +67,10 @@ class Recorder:
     line) instead of raising.
     """
 
-    def __init__(self, path, metadata=None, queue_size=20000, compression='zstd',
-                 chunk_size=DEFAULT_CHUNK_SIZE, flush_interval=1.0, serialize_in='caller'):
+    def __init__(self, path: os.PathLike, metadata: Optional[Dict[str, Any]] = None,
+                 queue_size: int = 20000, compression: str = 'zstd',
+                 chunk_size: int = DEFAULT_CHUNK_SIZE, flush_interval: float = 1.0,
+                 serialize_in: str = 'caller'):
         if serialize_in not in ('caller', 'writer'):
             raise ValueError(f"serialize_in must be 'caller' or 'writer', got {serialize_in!r}")
         if queue_size < 1:
@@ -109,7 +112,7 @@ class Recorder:
         self._thread.start()
 
     # -- caller side: O(1), never blocks, never raises
-    def record(self, topic, msg, log_time_ns, publish_time_ns):
+    def record(self, topic: str, msg: Any, log_time_ns: int, publish_time_ns: int) -> bool:
         """Queue one message; return False if it was dropped (queue full or error)."""
         state = self._state
         if state != RECORDING or self._stopping:
@@ -131,7 +134,8 @@ class Recorder:
             self._queue.append((topic, type(msg), msg, log_time_ns, publish_time_ns))
         return True
 
-    def record_serialized(self, topic, msg_type, data, log_time_ns, publish_time_ns):
+    def record_serialized(self, topic: str, msg_type: Any, data: bytes, log_time_ns: int,
+                          publish_time_ns: int) -> bool:
         """Queue CDR bytes of ``msg_type`` (a class or 'pkg/msg/Type'); False if dropped."""
         if self._state != RECORDING or self._stopping:
             if self._state == ERROR:
@@ -144,12 +148,12 @@ class Recorder:
                                     publish_time_ns, msg_type))
         return True
 
-    def add_channel(self, topic, msg_type, qos=None):
+    def add_channel(self, topic: str, msg_type: Any, qos: Any = None) -> None:
         """Declare a topic's type and offered QoS before its first message (queued, ordered)."""
         if self._state == RECORDING and not self._stopping:
             self._queue.append(_Command('add_channel', topic, msg_type, qos))
 
-    def add_metadata(self, name, data):
+    def add_metadata(self, name: str, data: Dict[str, Any]) -> None:
         """Write a Metadata record (dict of str to str) at this point of the session."""
         if self._state == RECORDING and not self._stopping:
             self._queue.append(_Command('add_metadata', name, dict(data)))
@@ -160,41 +164,41 @@ class Recorder:
 
     # -- stats
     @property
-    def state(self):
+    def state(self) -> str:
         """Return 'recording', 'idle' (stopped, file finalized) or 'error' (see last_error)."""
         return self._state
 
     @property
-    def written(self):
+    def written(self) -> int:
         """Messages handed to the writer (in the file once their chunk is complete)."""
         return self._written
 
     @property
-    def dropped(self):
+    def dropped(self) -> int:
         """Messages lost: queue full, serialization failed, offered after or lost in an error."""
         return self._dropped
 
     @property
-    def flushed(self):
+    def flushed(self) -> int:
         """Messages in completed chunks: in the file, readable even after a SIGKILL."""
         return self._flushed
 
     @property
-    def bytes_written(self):
+    def bytes_written(self) -> int:
         """Bytes in the file so far (stats()['bytes'])."""
         return self._bytes
 
     @property
-    def queued(self):
+    def queued(self) -> int:
         """Items waiting for the writer thread."""
         return len(self._queue)
 
     @property
-    def last_error(self):
+    def last_error(self) -> Optional[str]:
         """Text of the last error, or None."""
         return self._last_error
 
-    def stats(self):
+    def stats(self) -> Dict[str, Any]:
         """All counters at once: a dict for logs and diagnostics."""
         if self._state == ERROR and self._queue:
             self._drain()
@@ -283,7 +287,7 @@ class Recorder:
             self._dropped += lost
 
     # -- stopping
-    def stop(self, timeout=10.0):
+    def stop(self, timeout: float = 10.0) -> Dict[str, Any]:
         """Write what is queued, finalize the file (summary) and return stats()."""
         self._stopping = True
         thread = self._thread
@@ -291,7 +295,7 @@ class Recorder:
             thread.join(timeout)
         return self.stats()
 
-    def close(self, timeout=10.0):
+    def close(self, timeout: float = 10.0) -> Dict[str, Any]:
         """Stop and finalize; idempotent and safe to call from a signal or atexit handler."""
         if self._closed:
             thread = self._thread
@@ -301,7 +305,7 @@ class Recorder:
         self._closed = True
         return self.stop(timeout)
 
-    def __enter__(self):
+    def __enter__(self) -> 'Recorder':
         return self
 
     def __exit__(self, exc_type, exc, tb):
