@@ -5,7 +5,9 @@ Serialization and deserialization are rclpy's (rmw typesupport, C; no rclpy.init
 with std_msgs/Float64, most of the node's topics, packed by struct.  decode_strict() is for
 bytes that arrive from outside (the node's input topics, subscribed raw): it refuses what
 rclpy would accept silently, an unknown encapsulation, data too short for the type, and
-bytes beyond the message and its padding, with a one-line CdrError.
+bytes beyond the message and its padding, with a one-line CdrError.  Types without strings
+or sequences have one layout, computed once per type; those of plain numbers (Vector3, Empty)
+are then decoded by struct, faster than rclpy.
 
 The padding rules are those of classic CDR (XCDR1) as Fast DDS writes it for ROS 2: every
 primitive aligned to its size (at most 8) from the start of the body (after the 4-byte
