@@ -63,8 +63,8 @@ from stickslip_ros.rig.realtime import TickLoop
 from stickslip_ros.rig.ticks import tick_dtau
 from stickslip_ros.rig.units import Units
 from stickslip_ros.ros import rig_parameters as rp, shutdown
-from stickslip_ros.ros._interim import CdrError, check_record_path, decode_strict
 from stickslip_ros.ros.rig_diagnostics import diagnostics
+from stickslip_ros.sessions import CdrError, check_record_path, decode_strict
 
 DIAGNOSTICS_PERIOD_S = 1.0
 SERVICE_WAIT_S = 0.5       # longest a service waits for the tick thread
@@ -538,8 +538,7 @@ class RigNode(Node):
         stats = recorder.close()
         logger = self._live_logger()
         if stats.get('state') == 'error':
-            logger.error(f'recording to {self._recorder_path} failed: '
-                         f'{stats.get("last_error") or "unknown error"}; recording stopped')
+            logger.error(f'{stats.get("last_error") or "recording failed"}; recording stopped')
         else:
             logger.info(f'recording finished: {self._recorder_path} ({stats.get("written")} '
                         f'messages, {stats.get("dropped")} dropped)')
