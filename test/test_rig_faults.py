@@ -122,3 +122,40 @@ def test_the_achieved_real_time_factor_stays_a_number_across_resets(make_rig):
         assert rig.call(rig.srv_reset, Trigger.Request()).success
         achieved = float(rig.diagnostics_after()['real_time_factor_achieved'])
         assert math.isfinite(achieved) and achieved == pytest.approx(1.0, abs=0.3)
+
+
+def test_a_second_rig_cannot_record_to_a_path_in_use(make_rig, tmp_path):
+    path = tmp_path / 'shared.mcap'
+    first = make_rig(record=True, record_path=str(path))
+    first.step(2)
+    from rclpy.parameter import Parameter
+    from stickslip_ros.ros.rig_node import RigNode
+    second = RigNode(context=first.context, parameter_overrides=[
+        Parameter('start_paused', value=True), Parameter('record_path', value=str(path))],
+        namespace='/other')
+    try:
+        result = second.set_parameters([Parameter('record', value=True)])[0]
+        assert not result.successful and str(path) in result.reason
+        assert second.get_parameter('record').value is False
+    finally:
+        second.destroy_node()
+    # the first rig's session is intact
+    first.step(2)
+    assert first.call(first.srv_record, SetBool.Request(data=False)).success
+    from stickslip_ros.sessions.resim import resimulate
+    assert resimulate(path).ok
+
+
+def test_two_rigs_with_one_name_are_told_of(make_rig, capfd):
+    from rclpy.parameter import Parameter
+    from stickslip_ros.ros.rig_node import RigNode
+    rig = make_rig()
+    twin = RigNode(context=rig.context, parameter_overrides=[
+        Parameter('start_paused', value=True)])
+    rig.executor.add_node(twin)
+    try:
+        rig.spin_until(lambda: 'nodes named /rig on this graph' in capfd.readouterr().err,
+                       what='the warning', timeout=10.0)
+    finally:
+        rig.executor.remove_node(twin)
+        twin.destroy_node()

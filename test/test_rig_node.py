@@ -358,7 +358,7 @@ def test_free_running_rig_publishes_diagnostics_and_increasing_stamps(make_rig):
     assert response.success
 
 
-@pytest.mark.parametrize('signal_number', [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize('signal_number', [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
 def test_a_signal_finalizes_the_recording(tmp_path, signal_number):
     from stickslip_ros.sessions import SessionReader
     path = tmp_path / 'signalled.mcap'
@@ -373,12 +373,15 @@ def test_a_signal_finalizes_the_recording(tmp_path, signal_number):
         while not path.exists() or path.stat().st_size < 2000:   # a first chunk is written
             time.sleep(0.1)
             assert proc.poll() is None
+        sent = time.monotonic()
         proc.send_signal(signal_number)
         out, _ = proc.communicate(timeout=30)
+        took = time.monotonic() - sent
     finally:
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 0, out
+    assert took < 5.0, f'{took:.1f} s from the signal to the end'
     assert 'recording finished' in out
     assert 'Failed to publish log message to rosout' not in out
     with SessionReader(str(path)) as session:
