@@ -41,7 +41,7 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from bench_rig import start_rig  # noqa: E402, I100
+from bench_rig import bench_env, start_rig  # noqa: E402, I100
 import rclpy  # noqa: E402, I100
 from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
@@ -249,17 +249,9 @@ def main():
     parser.add_argument('--after-kill', type=float, default=5.0)
     parser.add_argument('--soak', type=float, default=600.0)
     parser.add_argument('--tick-rate', type=float, default=1000.0)
-    parser.add_argument('--foxglove', action='store_true',
-                        help='(rig option) serve Foxglove with a client connected')
     args = parser.parse_args()
     args.record, args.realtime_priority = '', None
-    env = dict(os.environ)
-    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    env.setdefault('ROS_DOMAIN_ID', str(101 + os.getpid() % 100))
-    env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
-    env.setdefault('OPENBLAS_NUM_THREADS', '1')
-    env['PYTHONPATH'] = REPO + os.pathsep + env.get('PYTHONPATH', '')
-    os.environ.update(env)
+    env = bench_env()
     print(f'fault bench: rig at {args.tick_rate:g} Hz in its own process; machine load average '
           f'before: {load()}')
     proc, log = start_rig(args, env)

@@ -62,6 +62,18 @@ def cpu_seconds(pid):
     return (int(fields[11]) + int(fields[12])) / CLK_TCK
 
 
+def bench_env():
+    """Return the environment of a bench run (isolated DDS, the repository importable)."""
+    env = dict(os.environ)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    env.setdefault('ROS_DOMAIN_ID', str(101 + os.getpid() % 100))
+    env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+    env.setdefault('OPENBLAS_NUM_THREADS', '1')
+    env['PYTHONPATH'] = REPO + os.pathsep + env.get('PYTHONPATH', '')
+    os.environ.update(env)
+    return env
+
+
 def start_rig(args, env):
     cmd = [sys.executable, '-m', 'stickslip_ros.ros.rig_node', '--ros-args',
            '--params-file', os.path.join(REPO, 'config', 'rig.yaml'),
@@ -103,14 +115,7 @@ def main():
                         help="override the rig's realtime_priority (SCHED_FIFO; 0: off; "
                              'default: config/rig.yaml)')
     args = parser.parse_args()
-
-    env = dict(os.environ)
-    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    env.setdefault('ROS_DOMAIN_ID', str(101 + os.getpid() % 100))
-    env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
-    env.setdefault('OPENBLAS_NUM_THREADS', '1')
-    env['PYTHONPATH'] = REPO + os.pathsep + env.get('PYTHONPATH', '')
-    os.environ.update(env)
+    env = bench_env()
 
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import Vector3, WrenchStamped
