@@ -127,7 +127,8 @@ def cmd_figures(args):
             print(f'{n:>3} {c.section:<2} {c.key:<{width}} {c.verdict}')
     print(f'agreement with the paper: {result.agreement}')
     figures = [f for f in result.files if f.endswith(tuple(f'.{x}' for x in formats))]
-    print(f'wrote {result.report}, its CSV tables and {len(figures)} figure files '
+    from stickslip_ros.studies.outcome import plural
+    print(f'wrote {result.report}, its CSV tables and {plural(len(figures), "figure file")} '
           f'({", ".join(formats)})')
     return 0
 
