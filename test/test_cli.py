@@ -262,6 +262,10 @@ def test_info_prints_the_session_summary(fig7, capsys):
     assert 'scenario:        fig07_law_iv_low_velocity' in out
     assert not [line for line in out.splitlines() if line.rstrip().endswith(':')
                 and not line.startswith(('topics', 'parameters'))]
+    # a key longer than the column keeps a space before its value
+    assert 'physical_parameters: {"M": 5.0' in out
+    # a batch run has no wall clock: its log times say what they are
+    assert 'wall clock' not in out and '(log_time: write start + simulation time)' in out
 
 
 def test_resim_of_a_batch_session_reproduces_it(fig7, capsys, tmp_path):

@@ -26,32 +26,37 @@ def info(path: Any, recover: bool = False) -> str:
         checked = f'{chunks} chunks, CRCs ok'
         if reader.skipped:
             checked = f'{chunks} intact chunks, CRCs ok; {len(reader.skipped)} damaged skipped'
-        lines = [_row('file', reader.path), _row('size', f'{reader.size} bytes'),
-                 _row('state', f'{state} (profile {reader.profile}, {checked})')]
+        rows = [('file', reader.path), ('size', f'{reader.size} bytes'),
+                ('state', f'{state} (profile {reader.profile}, {checked})')]
         if reader.note:
-            lines.append(_row('recovered', reader.note))
-        lines.extend(_row('skipped chunk', s.describe()) for s in reader.skipped)
+            rows.append(('recovered', reader.note))
+        rows.extend(('skipped chunk', s.describe()) for s in reader.skipped)
         session = reader.session
+        # a batch session has no wall clock: its log_time is the write's start + sim time
+        clock = ('log_time: write start + simulation time' if 'source' in session
+                 and session['source'].startswith('batch') else 'log_time, wall clock')
         first, last = reader.log_time_range
         if first is not None:
             start = datetime.datetime.fromtimestamp(first / NS, datetime.timezone.utc)
-            lines.append(_row('first message', f'{start.isoformat()} (log_time, wall clock)'))
-        lines.append(_row('duration', f'{reader.duration_ns / NS:.3f} s (log_time, wall clock)'))
+            rows.append(('first message', f'{start.isoformat()} ({clock})'))
+        rows.append(('duration', f'{reader.duration_ns / NS:.3f} s ({clock})'))
         sim = _publish_time_span(reader)
         if sim is not None:
-            lines.append(_row('simulation', f'{sim[0] / NS:.6f} .. {sim[1] / NS:.6f} s '
-                                            '(publish_time)'))
-        lines.append(_row('messages', reader.message_count))
+            rows.append(('simulation', f'{sim[0] / NS:.6f} .. {sim[1] / NS:.6f} s '
+                                       '(publish_time)'))
+        rows.append(('messages', reader.message_count))
         for key in ('package_version', 'start_time', 'law', 'rho', 'D_star'):
             if key in session:
-                lines.append(_row(key, session[key]))
+                rows.append((key, session[key]))
         others = {k: v for k, v in session.items()
                   if k not in ('package_version', 'start_time', 'law', 'rho', 'D_star',
                                'format_version')}
-        for key in sorted(others):
-            lines.append(_row(key, others[key]))
+        rows.extend((key, others[key]) for key in sorted(others))
         channels = reader.channels
-        lines.append(_row('topics', len(channels)))
+        rows.append(('topics', len(channels)))
+        # a key too long for the column is followed by one space
+        lines = [f'{key + ":":<17}{value}' if len(key) < 16 else f'{key}: {value}'
+                 for key, value in rows]
         width = max([len(c.topic) for c in channels] + [5])
         for c in channels:
             lines.append(f'  {c.topic:<{width}}  {c.count:>9}  {c.schema_name}')
@@ -61,10 +66,6 @@ def info(path: Any, recover: bool = False) -> str:
             for name in sorted(parameters):
                 lines.append(f'  {name} = {parameters[name]!r}')
         return '\n'.join(lines)
-
-
-def _row(key, value):
-    return f'{key + ":":<17}{value}'
 
 
 def _publish_time_span(reader):
