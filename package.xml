@@ -34,6 +34,10 @@
        through its sync client with legacy=True (websockets 17.1 or later), newer than
        Ubuntu 24.04's python3-websockets. With pip at the pinned versions:
        pip install foxglove-sdk==0.30.3 websockets==17.4 -->
+  <!-- No rosdep key either for dask and distributed (stickslip sweep scheduler=..., a Dask
+       cluster; checked against rosdep/python.yaml, which has neither python3-dask nor
+       python3-distributed). Install them with pip at the versions of requirements.txt:
+       pip install dask==2026.11.0 distributed==2026.11.0 -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
