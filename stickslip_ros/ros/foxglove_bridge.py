@@ -44,7 +44,7 @@ from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
 
 from stickslip_ros.rig import messages
-from stickslip_ros.ros.foxglove_stream import start_server, TickStream
+from stickslip_ros.ros.foxglove_stream import Logger, start_server, TickStream
 from stickslip_ros.sessions import CdrError, decode_strict, service_definitions
 
 CALL_TIMEOUT_S = 5.0     # longest a client's request waits for the executor thread
@@ -145,25 +145,27 @@ class FoxgloveBridge(ServerListener):
     The node's Foxglove server (:meth:`start` reads the parameters foxglove, foxglove_*).
 
     The node hands it each tick (:meth:`tick`) and its diagnostics (:meth:`publish`), and
-    :meth:`close` at teardown.  ``port`` is the bound port (a free one for port 0).
+    :meth:`close` at teardown; ``log(level, text)`` takes its log lines (the node's queue, as
+    the sender thread logs too).  ``port`` is the bound port (a free one for port 0).
     """
 
     @classmethod
-    def start(cls, node, units) -> Optional['FoxgloveBridge']:
+    def start(cls, node, units, log: Logger) -> Optional['FoxgloveBridge']:
         """Return the bridge of ``node`` as its parameters ask, or None (off, or no port)."""
         def value(name):
             return node.get_parameter(name).value
         if not value('foxglove'):
             return None
-        bridge = cls(node, units, value('foxglove_host'), value('foxglove_port'),
+        bridge = cls(node, units, log, value('foxglove_host'), value('foxglove_port'),
                      priority=value('realtime_priority'))
         if bridge.server is None:
             bridge.close()
             return None
         return bridge
 
-    def __init__(self, node, units, host: str, port: int, priority: int = 0):
+    def __init__(self, node, units, log: Logger, host: str, port: int, priority: int = 0):
         self._node = node
+        self._log = log
         self._calls = ExecutorCalls(node)
         inputs = {node.resolve_topic_name(s.topic.name) for s in messages.INPUT_TOPICS}
         self._inputs = {s.topic_name: s for s in node.subscriptions if s.topic_name in inputs}
@@ -188,15 +190,6 @@ class FoxgloveBridge(ServerListener):
     def port(self) -> int:
         """Return the port the server listens on."""
         return self.server.port
-
-    def _log(self, level, text):
-        logger = self._node.get_logger()
-        if level == 'error':
-            logger.error(text)
-        elif level == 'warning':
-            logger.warning(text)
-        else:
-            logger.info(text)
 
     # ------------------------------------------------------------- the node's side
 

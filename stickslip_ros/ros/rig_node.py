@@ -137,14 +137,15 @@ class RigNode(Node):
         self._create_interfaces()
         self._outbox = Outbox(self._publish, on_error=lambda exc: self._log(
             'error', f'publishing failed: {exc!r}'), priority=value('realtime_priority'))
+        # rclpy's logger costs ~1 ms a line: the tick thread queues its lines for the
+        # executor thread.
+        self._log_lines = collections.deque()
         # Foxglove: the same topics, inputs, parameters and services over a WebSocket.
         self.foxglove = None
         if value('foxglove'):
             from stickslip_ros.ros.foxglove_bridge import FoxgloveBridge   # the SDK when on
-            self.foxglove = FoxgloveBridge.start(self, self._units)
-        # rclpy's logger costs ~1 ms a line: the tick thread queues its lines for the
-        # executor thread.
-        self._log_lines = collections.deque()
+            self.foxglove = FoxgloveBridge.start(self, self._units, self._log)
+            self._flush_log()       # where it serves, or why not, before 'rig running'
         steady = RclpyClock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self._flush_log, clock=steady)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics, clock=steady)
