@@ -28,10 +28,11 @@ import time
 from foxglove.websocket import PlaybackCommand, PlaybackStatus
 from foxglove_client import FoxgloveClient, PAUSE, PLAY
 import pytest
+from session_files import chunk_indexes
 from std_msgs.msg import Float64, String
 
 from stickslip_ros.ros.foxglove_replay import Playback, SessionServer
-from stickslip_ros.sessions import SessionReader, SessionWriter
+from stickslip_ros.sessions import serialize, SessionReader, SessionWriter
 
 T0 = 1_765_000_000_000_000_000      # wall time (ns) of the recording's first message
 TICK_NS = 20_000_000
@@ -39,13 +40,13 @@ TICKS = 50
 TIMEOUT = 15.0
 
 
-def write_session(path):
+def write_session(path, ticks=TICKS):
     """Write /rig/xi1 every tick and an event on /rig/events every 10 ticks."""
     with SessionWriter(path, {'parameters': {'law': 'II'}, 'node': '/rig'},
                        chunk_size=1024) as writer:
         writer.add_channel('/rig/xi1', Float64)
         writer.add_channel('/rig/events', String)
-        for k in range(TICKS):
+        for k in range(ticks):
             log, sim = T0 + k * TICK_NS, k * TICK_NS // 2
             writer.write('/rig/xi1', Float64(data=0.5 * k), log, sim)
             if k % 10 == 3:
@@ -143,6 +144,36 @@ def test_play_pause_and_seek_from_foxglove(served):
     assert client.messages['/rig/xi1'][mark:] == [m for m in xi1 if m[0] >= seek]
     assert client.messages['/rig/events_log'][-1][0] == T0 + 43 * TICK_NS
     assert client.times and max(client.times) <= xi1[-1][0]
+
+
+def test_a_corrupt_chunk_ends_the_replay_with_its_reason(tmp_path):
+    path = write_session(tmp_path / 'session.mcap', ticks=150)     # 3 s, 1 s per chunk or so
+    chunk = chunk_indexes(path)[-1]
+    data = bytearray(path.read_bytes())
+    middle = chunk.chunk_start_offset + chunk.chunk_length - chunk.compressed_size // 2
+    for k in range(4):
+        data[middle + k] ^= 0x5A
+    path.write_bytes(bytes(data))
+    lines = []
+    with SessionReader(path) as reader:
+        server = SessionServer(reader, '127.0.0.1', 0, lambda *line: lines.append(line),
+                               speed=20.0)
+        client = FoxgloveClient(server.port)
+        try:
+            wait(lambda: len(client.channels) == 3, 'the advertisements')
+            client.subscribe(['/rig/xi1'])
+            client.playback(PLAY, speed=20.0)
+            wait(lambda: any(s[0] == PlaybackStatus.Ended.value
+                             for s in client.playback_states), 'the end')
+        finally:
+            client.close()
+            server.close()
+    assert lines[0][0] == 'info' and lines[1][0] == 'error'      # serving, then the chunk
+    assert 'corrupt' in lines[1][1] and f'offset {chunk.chunk_start_offset}' in lines[1][1]
+    # What came before the chunk (less the reorder window) was played as recorded.
+    written = [(T0 + k * TICK_NS, serialize(Float64(data=0.5 * k))) for k in range(150)]
+    got = client.messages['/rig/xi1']
+    assert got and got == written[:len(got)]
 
 
 def test_the_replay_command_serves_foxglove_until_a_signal(tmp_path):

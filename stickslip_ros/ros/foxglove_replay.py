@@ -39,7 +39,7 @@ from stickslip_ros.rig import messages
 from stickslip_ros.ros.foxglove_stream import (cdr_channel, EventLog, start_server,
                                                TimeBroadcast)
 from stickslip_ros.ros.replay import log_time_order, REORDER_WINDOW_NS
-from stickslip_ros.sessions import SessionReader
+from stickslip_ros.sessions import SessionError, SessionReader, type_name
 
 NS = 1_000_000_000
 WAIT_SLICE_S = 0.1      # longest wait before a stop is noticed
@@ -151,6 +151,7 @@ class SessionServer(ServerListener):
                  loop: bool = False):
         self._reader = reader
         self._loop = loop
+        self._log = log
         channels = {c.topic: c for c in reader.channels}
         self._topics = set(topics or channels)
         first, last = reader.log_time_range
@@ -166,8 +167,10 @@ class SessionServer(ServerListener):
         self._channels = {t: cdr_channel(context, t, channels[t].schema_name,
                                          reader.schema_text(t)) for t in self._topics}
         events = messages.EVENTS_TOPIC.resolve(reader.session.get('node', messages.NAMESPACE))
-        self._events = EventLog(context, events + '_log') if events in self._topics else None
         self._events_topic = events
+        self._events = None
+        if events in self._topics and channels[events].schema_name == type_name(String):
+            self._events = EventLog(context, events + '_log')
         self._clock = TimeBroadcast(self.server)
         self._thread = threading.Thread(target=self._play, name='replay_foxglove', daemon=True)
         self._thread.start()
@@ -203,10 +206,15 @@ class SessionServer(ServerListener):
             seek = playback.take_seek()
             if seek is not None:
                 messages_, pending = self._messages_from(seek), None
+            failed = False
             if pending is None:
-                pending = next(messages_, None)
+                try:
+                    pending = next(messages_, None)
+                except SessionError as exc:     # a corrupt chunk, found when it is reached
+                    self._log('error', f'replay: {exc}')
+                    messages_, failed = iter(()), True
             if pending is None:
-                playback.end(loop=self._loop)
+                playback.end(loop=self._loop and not failed)
                 self.server.broadcast_playback_state(playback.state())
                 playback.wait_until(playback.last_ns + 1)     # until a seek or a stop
                 continue

@@ -112,6 +112,8 @@ class EventLog:
 
     def log(self, text: str, stamp_ns: int) -> None:
         """Log one event's JSON text; its ``kind`` is the entry's name."""
+        if not self.channel.has_sinks():
+            return
         try:
             kind = str(json.loads(text).get('kind', ''))
         except (ValueError, AttributeError):
