@@ -46,8 +46,8 @@ from stickslip_ros.rig.outbox import Outbox
 from stickslip_ros.sessions import message_definition, serialize, type_name
 
 NS = 1_000_000_000
-# Foxglove draws its clock at display rate; the Time messages travel on the control queue of
-# each client, where a flood would disconnect a slow one.
+# Foxglove draws its clock at display rate: 50 Hz of Time messages suffice, and each one
+# takes a place in every client's bounded queue.
 TIME_PERIOD_NS = NS // 50
 # The sender wakes at most this often and sends the ticks gathered meanwhile: at 1 kHz one
 # wake-up per tick would cost the rig more than the sending does.
