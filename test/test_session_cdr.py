@@ -1,17 +1,18 @@
-"""CDR: the Float64 fast path, and strict decoding of input bytes (one-line CdrError)."""
+"""CDR: the struct fast paths, and strict decoding of input bytes (one-line CdrError)."""
 
 import math
 import struct
 
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Vector3, Wrench
+from geometry_msgs.msg import Vector3, Wrench, WrenchStamped
 from hypothesis import given, settings, strategies as st
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, RegionOfInterest
 from std_msgs.msg import Bool, Empty, Float64, Header, String
 from stickslip_ros.sessions import CdrError, decode_strict, serialize, type_name
-from stickslip_ros.sessions.cdr import cdr_layout
+from stickslip_ros.sessions.cdr import _masked, cdr_layout
 
 
 @settings(max_examples=200, deadline=None)
@@ -21,6 +22,53 @@ def test_float64_fast_path_is_the_rclpy_serialization(value):
     assert serialize(msg) == serialize_message(msg)
     back = deserialize_message(serialize(msg), Float64).data
     assert back == value or (math.isnan(back) and math.isnan(value))
+
+
+# No NUL: it ends a C string (rclpy cuts the text there, and so does any reader).
+TEXT = st.text(st.characters(blacklist_characters='\0'), max_size=12)
+DOUBLES = st.lists(st.floats(allow_nan=False), max_size=4)
+STAMPS = st.tuples(st.integers(-2**31, 2**31 - 1), st.integers(0, 2**32 - 1))
+
+
+def header(stamp, frame_id):
+    h = Header(frame_id=frame_id)
+    h.stamp.sec, h.stamp.nanosec = stamp
+    return h
+
+
+@st.composite
+def per_tick_messages(draw):
+    """Draw a message of a type serialize() packs by struct: values and lengths drawn."""
+    kind = draw(st.sampled_from(['String', 'Clock', 'JointState', 'WrenchStamped']))
+    if kind == 'String':
+        return String(data=draw(TEXT))
+    if kind == 'Clock':
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = draw(STAMPS)
+        return msg
+    h = header(draw(STAMPS), draw(TEXT))
+    if kind == 'JointState':
+        return JointState(header=h, name=draw(st.lists(TEXT, max_size=3)),
+                          position=draw(DOUBLES), velocity=draw(DOUBLES), effort=draw(DOUBLES))
+    msg = WrenchStamped(header=h)
+    values = draw(st.lists(st.floats(allow_nan=False), min_size=6, max_size=6))
+    for vector, part in ((msg.wrench.force, values[:3]), (msg.wrench.torque, values[3:])):
+        vector.x, vector.y, vector.z = part
+    return msg
+
+
+@settings(max_examples=300, deadline=None)
+@given(per_tick_messages())
+def test_struct_packed_types_are_rclpys_bytes_in_canonical_form(msg):
+    data, theirs = serialize(msg), serialize_message(msg)
+    size, padding = cdr_layout(msg)
+    # The same bytes as rclpy's up to its padding (zero here, uninitialized there) and the
+    # bytes its size estimate leaves after the last field; rclpy reads them back as sent.
+    assert len(data) == 4 + size
+    assert _masked(data, 4 + size, padding) == _masked(theirs, 4 + size, padding)
+    assert all(data[4 + a:4 + b] == bytes(b - a) for a, b in padding)
+    assert deserialize_message(data, type(msg)) == msg
+    assert decode_strict(data, type(msg)) == msg
 
 
 # -- strict decoding of the node's inputs -----------------------------------------------------

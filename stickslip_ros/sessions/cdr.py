@@ -2,7 +2,11 @@
 CDR, the byte form of ROS 2 messages: serialize, deserialize, and decode input strictly.
 
 Serialization and deserialization are rclpy's (rmw typesupport, C; no rclpy.init needed),
-with std_msgs/Float64, most of the node's topics, packed by struct.  decode_strict() is for
+with the types the node publishes every tick packed by struct instead (std_msgs/Float64 and
+String, sensor_msgs/JointState, geometry_msgs/WrenchStamped, rosgraph_msgs/Clock): in the
+running rig, with its threads taking turns at the interpreter lock, an rclpy call costs ten
+times what it costs alone.  The struct forms are canonical CDR (zero padding, nothing after
+the last field); rclpy decodes them to the same message.  decode_strict() is for
 bytes that arrive from outside (the node's input topics, subscribed raw): it refuses what
 rclpy would accept silently, an unknown encapsulation, data too short for the type, and
 bytes beyond the message and its padding, with a one-line CdrError.  Types without strings
@@ -28,6 +32,9 @@ CDR_LE = b'\x00\x01\x00\x00'        # encapsulation header: plain CDR, little en
 CDR_BE = b'\x00\x00\x00\x00'        # plain CDR, big endian (options bytes 0, as Fast DDS)
 _FLOAT64 = struct.Struct('<4sd')
 _FLOAT64_BE = struct.Struct('>d')
+_TIME = struct.Struct('<iI')             # builtin_interfaces/Time: int32 sec, uint32 nanosec
+_UINT32 = struct.Struct('<I')
+_SIX_DOUBLES = struct.Struct('<6d')
 _PRIMITIVE_SIZES = {'boolean': 1, 'octet': 1, 'char': 1, 'int8': 1, 'uint8': 1, 'int16': 2,
                     'uint16': 2, 'int32': 4, 'uint32': 4, 'float': 4, 'int64': 8,
                     'uint64': 8, 'double': 8}
@@ -38,10 +45,73 @@ class CdrError(ValueError):
 
 
 def serialize(msg: Any) -> bytes:
-    """Serialize a message to CDR; std_msgs/Float64 (7 of the node's 10 topics) by struct."""
-    if type(msg).__name__ == 'Float64' and type(msg).__module__.startswith('std_msgs.'):
+    """Serialize a message to CDR; the node's per-tick types by struct (see the module)."""
+    cls = type(msg)
+    if cls.__name__ == 'Float64' and cls.__module__.startswith('std_msgs.'):
         return _FLOAT64.pack(CDR_LE, msg.data)
+    pack = _PACKERS.get((cls.__module__.split('.')[0], cls.__name__))
+    if pack is not None:
+        body = bytearray()
+        pack(body, msg)
+        return CDR_LE + body
     return _rclpy_serialize(msg)
+
+
+# Struct packers: they append a message's CDR body to ``out``, whose offsets are the body's.
+
+def _align(out: bytearray, size: int) -> None:
+    out += bytes(-len(out) % size)
+
+
+def _pack_string(out: bytearray, text: str) -> None:
+    data = text.encode('utf-8')
+    _align(out, 4)
+    out += _UINT32.pack(len(data) + 1)
+    out += data
+    out += b'\0'
+
+
+def _pack_doubles(out: bytearray, values: Any) -> None:
+    _align(out, 4)
+    out += _UINT32.pack(len(values))
+    if len(values):          # an empty sequence is not aligned (as Fast CDR writes it)
+        _align(out, 8)
+        out += struct.pack(f'<{len(values)}d', *values)
+
+
+def _pack_header(out: bytearray, header: Any) -> None:
+    _align(out, 4)
+    out += _TIME.pack(header.stamp.sec, header.stamp.nanosec)
+    _pack_string(out, header.frame_id)
+
+
+def _pack_joint_state(out: bytearray, msg: Any) -> None:
+    _pack_header(out, msg.header)
+    _align(out, 4)
+    out += _UINT32.pack(len(msg.name))
+    for name in msg.name:
+        _pack_string(out, name)
+    for values in (msg.position, msg.velocity, msg.effort):
+        _pack_doubles(out, values)
+
+
+def _pack_wrench_stamped(out: bytearray, msg: Any) -> None:
+    _pack_header(out, msg.header)
+    _align(out, 8)
+    force, torque = msg.wrench.force, msg.wrench.torque
+    out += _SIX_DOUBLES.pack(force.x, force.y, force.z, torque.x, torque.y, torque.z)
+
+
+def _pack_clock(out: bytearray, msg: Any) -> None:
+    out += _TIME.pack(msg.clock.sec, msg.clock.nanosec)
+
+
+_PACKERS = {
+    ('std_msgs', 'String'): lambda out, msg: _pack_string(out, msg.data),
+    ('sensor_msgs', 'JointState'): _pack_joint_state,
+    ('geometry_msgs', 'WrenchStamped'): _pack_wrench_stamped,
+    ('rosgraph_msgs', 'Clock'): _pack_clock,
+}
 
 
 def _rclpy_serialize(msg: Any) -> bytes:
