@@ -207,13 +207,13 @@ class FoxgloveBridge(ServerListener):
         return self._stream.dropped if self._stream is not None else 0
 
     def close(self) -> None:
-        """Fail the waiting requests, stop the server, then send what is queued."""
+        """Fail the waiting requests, send what is queued, then stop the server."""
         self._calls.close()
         if self.server is None:
             return
         self._node.remove_post_set_parameters_callback(self._on_parameters_set)
+        self._stream.close(timeout=1.0)     # the sender uses the server: it stops first
         self.server.stop()
-        self._stream.close(timeout=1.0)
 
     def _on_parameters_set(self, parameters):
         self.server.publish_parameter_values([to_foxglove(p) for p in parameters])
