@@ -381,7 +381,7 @@ def test_undamped_resonance_is_integrated():
 
 def test_harmonic_phase_angle_is_reduced_exactly():
     import mpmath as mp
-    from stickslip_ros.core.integrator import phase_angle
+    from stickslip_ros.core.double_double import phase_angle
     mp.mp.dps = 40
     rng = np.random.default_rng(1)
     worst = 0.0
@@ -427,7 +427,7 @@ def test_piecewise_outputs_equal_each_phase_evaluated_alone():
 def test_grid_search_finds_the_same_switches_as_the_block_scan():
     # The modal fast path (tabulated basis, whole phase at once) against the generic scan.
     from stickslip_ros.core.events import first_event, first_event_on_grid
-    from stickslip_ros.core.integrator import REBASE_STEPS
+    from stickslip_ros.core.phase import RESTART_STEPS
     p = Parameters.paper(law='III', D=0.03, u=0.1, v=0.06 * PI)
     rig = HybridIntegrator(p)
     found = 0
@@ -435,8 +435,8 @@ def test_grid_search_finds_the_same_switches_as_the_block_scan():
         rig.advance(k * 0.9)
         system, phase = rig._build(rig.mode, rig._x)
         funcs = [f for f, _ in rig._event_functions(rig.mode, phase)]
-        length = REBASE_STEPS * system.grid_step
-        fast = first_event_on_grid(funcs, system.scan_grid(REBASE_STEPS), length)
+        length = RESTART_STEPS * system.grid_step
+        fast = first_event_on_grid(funcs, system.scan_grid(RESTART_STEPS), length)
         slow = first_event(funcs, 0.0, length, system.grid_step)
         assert (fast is None) == (slow is None)
         if fast is not None:

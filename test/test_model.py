@@ -1,10 +1,10 @@
-"""Parameters, friction-law presets and unit conversion (sections 2-4)."""
+"""Parameters, friction-law presets, parameter ranges and unit conversion (sections 2-4)."""
 
 import math
 
 import pytest
 
-from stickslip_ros.core import LAWS, Parameters, PhysicalParameters, Scales
+from stickslip_ros.core import LAW_NAMES, LAWS, Parameters, PhysicalParameters, RANGES, Scales
 
 
 def test_presets_follow_sections_2_and_4():
@@ -67,9 +67,66 @@ def test_physical_validation():
         Scales(m=0.0, k=1.0, R_S=1.0)
 
 
-def test_scales_convert_units():
-    s = Scales(m=1.0, k=1e4, R_S=10.0)
-    assert s.time(100.0) == pytest.approx(1.0)
-    assert s.position(2.0) == pytest.approx(2e-3)
-    assert s.velocity(1.0) == pytest.approx(0.1)
-    assert s.force(-0.75) == pytest.approx(-7.5)
+@pytest.mark.parametrize('law', ['I', 'II', 'III', 'IV'])
+@pytest.mark.parametrize('name', ['rho', 'D_star'])
+def test_a_named_law_refuses_another_rho_or_slope(law, name):
+    preset = getattr(LAWS[law], name)
+    with pytest.raises(ValueError) as err:
+        Parameters(law=law, **{name: preset + 0.125})
+    text = str(err.value)
+    assert repr(law) in text and name in text and f'{preset}' in text and '\n' not in text
+    assert getattr(Parameters(law=law, **{name: preset}), name) == preset    # the same: fine
+
+
+def test_replace_keeps_law_rho_and_slope_consistent():
+    p = Parameters.paper(law='II')
+    assert p.replace(rho=0.5).law == 'custom'
+    assert p.replace(rho=0.75).law == 'II'                  # unchanged value: still law II
+    q = p.replace(rho=0.5).replace(law='I')                 # a preset takes its values
+    assert (q.law, q.rho, q.D_star) == ('I', 1.0, 0.0)
+    assert p.replace(law='III').D_star == 0.02
+    assert p.replace(mu=2.0).law == 'II'
+    with pytest.raises(ValueError, match='rho'):
+        p.replace(law='I', rho=0.5)
+    c = p.replace(law='custom')                              # custom keeps what is in force
+    assert (c.law, c.rho, c.D_star) == ('custom', 0.75, 0.0)
+    assert Parameters.from_dict(p.as_dict()) == p
+
+
+@pytest.mark.parametrize('law', LAW_NAMES)
+def test_physical_round_trip_keeps_the_laws_name(law):
+    extra = {'rho': 0.6, 'D_star': 0.031} if law == 'custom' else {}
+    p = Parameters(law=law, **extra)
+    for scales in (Scales(m=1.0, k=1e4, R_S=10.0), Scales(m=0.3, k=7.0, R_S=0.9)):
+        q, back = PhysicalParameters.from_dimensionless(p, scales).to_dimensionless()
+        assert q.law == law and back == scales
+        assert q.rho == pytest.approx(p.rho, rel=1e-12)
+        assert q.D_star == pytest.approx(p.D_star, rel=1e-12, abs=1e-15)
+
+
+@pytest.mark.parametrize('name', sorted(RANGES))
+def test_validation_enforces_the_range_table(name):
+    lo, hi, meaning = RANGES[name]
+    law = {'law': 'custom'} if name in ('rho', 'D_star') else {}
+    for inside in (lo, hi, 0.5 * (lo + hi)):
+        assert getattr(Parameters(**law, **{name: inside}).validate(), name) == inside
+    for outside in (lo - max(1.0, abs(lo)), hi + max(1.0, abs(hi))):
+        with pytest.raises(ValueError) as err:
+            Parameters(**law, **{name: outside}).validate()
+        text = str(err.value)
+        assert text.startswith(name) and meaning in text and '\n' not in text
+
+
+def test_the_node_ranges_are_the_table():
+    # the ranges the rig adopts as the model's (issue 9)
+    assert {n: (r.lo, r.hi) for n, r in RANGES.items()} == {
+        'mu': (1e-6, 1e6), 'sigma': (1e-6, 1e6), 'D': (0.0, 100.0), 'v': (-1e4, 1e4),
+        'a': (-1e3, 0.0), 'u': (0.0, 1e4), 'alpha': (0.0, 1e3), 'setpoint': (-1e4, 1e4),
+        'rho': (0.0, 1.0), 'D_star': (-100.0, 100.0)}
+
+
+def test_friction_law_gives_the_sliding_force_and_threshold():
+    law = LAWS['IV']
+    # eq. (1): F = -rho sgn(xi2') + 2 D* xi2'; breakaway at the static threshold R_S = 1
+    assert (law.constant(1), law.constant(-1), law.slope, law.static) == (-0.75, 0.75, -0.04, 1.0)
+    assert Parameters.paper(law='IV').friction_law == law

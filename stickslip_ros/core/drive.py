@@ -16,6 +16,20 @@ phi(s) = [1, s, s**2, sin(alpha (tau0 + s)), cos(alpha (tau0 + s))].
 
 from dataclasses import dataclass, replace
 import math
+from typing import NamedTuple, Optional
+
+from stickslip_ros.core.double_double import add, difference, Pair
+
+
+def ramp_duration(w: float, target: float, rate: float) -> float:
+    """
+    Time the mean drive velocity takes from w to ``target`` at ``rate`` = |a| (inf if 0).
+
+    Eq. (7)'s stop time tau_s = -v/a is the ramp from v to the setpoint 0.
+    """
+    if rate == 0.0:
+        return math.inf
+    return abs(target - w) / rate
 
 
 @dataclass(frozen=True)
@@ -49,13 +63,6 @@ class DriveState:
         if self.w == self.target or not self.running:
             return 0.0
         return math.copysign(self.rate, self.target - self.w)
-
-    @property
-    def time_to_target(self):
-        """Dimensionless time until the ramp reaches the setpoint (inf if never)."""
-        if not self.running or self.w == self.target:
-            return math.inf
-        return abs(self.target - self.w) / self.rate
 
     def reaches_target(self, s):
         """Whether the mean velocity is on or past the setpoint after s (in floating point)."""
@@ -111,3 +118,28 @@ class DriveState:
         if state.rate == 0.0 and state.running:
             state = replace(state, w=state.target)
         return state._settled()
+
+
+class Ramp(NamedTuple):
+    """
+    Where the present ramp of the mean drive velocity started: its end is timed from there.
+
+    Timing from the ramp's start (one division, as eq. (7)'s tau_s = -v/a) keeps the ramp's
+    end and the mean velocity exact however many phases the ramp spans.
+    """
+
+    origin: Pair    # absolute time of the ramp's start
+    w: float        # mean drive velocity there
+
+    def synced(self, drive: DriveState, tau0: Pair) -> DriveState:
+        """Return ``drive`` at absolute time tau0 with its mean velocity from the ramp's start."""
+        acc = drive.acceleration
+        if not acc:
+            return drive
+        return drive.with_velocity(self.w + acc * difference(tau0, self.origin))
+
+    def end(self, drive: DriveState) -> Optional[Pair]:
+        """Return the absolute time at which the ramp reaches the setpoint, or None."""
+        if not drive.running or drive.w == drive.target:
+            return None
+        return add(self.origin, ramp_duration(self.w, drive.target, drive.rate))

@@ -2,17 +2,27 @@
 Switching-point search on exact phase solutions (eqs. 5, 6 and 9).
 
 An event function g(s) (the sliding velocity, or the passive force's distance to the static
-threshold) is positive while its phase is admissible; the phase ends at its first zero.  The
-search never misses a double crossing or a grazing touch: on each grid interval [a, b] the
-chord bound  min g >= min(g(a), g(b)) - M2 (b - a)**2 / 8,  with M2 a rigorous bound of |g''|
-from the exponential-polynomial form, either proves g > 0 or the interval is refined, and a
-local minimum inside an interval is located from g' before deciding crossing, touch or miss.
+threshold; see ``event_functions.EventFunction``) is positive while its phase is admissible;
+the phase ends at its first zero.  The search never misses a double crossing or a grazing touch:
+on each grid interval [a, b] the chord bound  min g >= min(g(a), g(b)) - M2 (b - a)**2 / 8,
+with M2 a rigorous bound of |g''| from the exponential-polynomial form, either proves g > 0 or
+the interval is refined, and a local minimum inside an interval is located from g' before
+deciding crossing, touch or miss.
+
+The work is bounded: an interval narrower than MIN_WIDTH that the bound still cannot clear
+counts as clear (g was positive at every point evaluated: a zero missed there is a touch
+narrower than MIN_WIDTH), and one phase's search refines at most MAX_SPLITS intervals before
+it raises ``WorkLimitExceeded``.
 """
 
 import math
+from typing import List, NamedTuple, Optional, Sequence
 
 import numpy as np
 from scipy.optimize import brentq
+
+from stickslip_ros.core.errors import WorkLimitExceeded
+from stickslip_ros.core.event_functions import EventFunction, GridEventFunction
 
 # |g| below this at the start of a phase counts as zero: the phase starts on its boundary
 # (breakaway, stick onset) and the sign of the first significant derivative decides.
@@ -22,35 +32,82 @@ TOUCH_TOL = 1e-12
 TAYLOR_ORDER = 4
 # Grid intervals searched first (97 % of the switches of a stick-slip run lie inside them).
 GRID_PREFIX = 32
+# Refinement: intervals narrower than this are not split further; splits per phase's search.
+MIN_WIDTH = 1e-12
+MAX_SPLITS = 4096
 
 
-def first_significant(f, order=TAYLOR_ORDER, tol=ZERO_TOL):
+class Hit(NamedTuple):
+    """The first zero of a search: local time, which function, and whether it only touches."""
+
+    s: float
+    index: int
+    touch: bool
+
+
+class _Zero(NamedTuple):
+    s: float
+    touch: bool
+
+
+class _Start(NamedTuple):
+    """The first point of a function that starts on its boundary: past its excluded start."""
+
+    s: float
+    g: float
+    dg: float
+
+
+class SearchWork:
+    """
+    The search's work counters (grid intervals scanned, intervals split) and its split budget.
+
+    One per integrator, so that its work can be counted; ``begin`` opens the budget of one
+    phase's search.
+    """
+
+    __slots__ = ('scan_steps', 'splits', '_limit')
+
+    def __init__(self):
+        self.scan_steps = 0
+        self.splits = 0
+        self._limit = MAX_SPLITS
+
+    def begin(self) -> None:
+        """Start the search of a phase: MAX_SPLITS more splits allowed."""
+        self._limit = self.splits + MAX_SPLITS
+
+    def split(self, a: float, b: float) -> None:
+        """Count one split of [a, b]; raise WorkLimitExceeded past the phase's budget."""
+        self.splits += 1
+        if self.splits > self._limit:
+            raise WorkLimitExceeded(
+                f'the switching-point search split {MAX_SPLITS} intervals without deciding '
+                f"[{a!r}, {b!r}] of the phase (the |g''| bound cannot clear it)")
+
+
+def first_significant(f: EventFunction, order: int = TAYLOR_ORDER,
+                      tol: float = ZERO_TOL) -> tuple:
     """Return (j, g^(j)(0)) of the first derivative beyond ``tol``; (None, 0.0) if none."""
-    single = getattr(f, 'derivative_at_zero', None)
-    if single is None:
-        for j, value in enumerate(f.derivatives_at_zero(order)):
-            if abs(value) > tol:
-                return j, value
-        return None, 0.0
     for j in range(order + 1):
-        value = single(j)    # lazily: g(0) alone mostly decides
+        value = f.derivative_at_zero(j)    # lazily: g(0) alone mostly decides
         if abs(value) > tol:
             return j, value
     return None, 0.0
 
 
-def starts_admissible(f):
+def starts_admissible(f: EventFunction) -> bool:
     """Whether g >= 0 just after s = 0 (g(0) > 0, or zero with a positive first derivative)."""
     j, value = first_significant(f)
     return j is None or value > 0.0
 
 
-def start_exclusion(f, h):
+def start_exclusion(f: EventFunction, h: float) -> float:
     """Length of [0, delta] on which a g starting on zero is provably positive (0 if g(0) > 0)."""
     j, value = first_significant(f)
     if j is None or j == 0 or value < 0.0:
         return 0.0
-    bound = f.derivative_bound_scalar(j + 1, 0.0, float(h))
+    bound = f.derivative_bound(j + 1, 0.0, float(h))
     if bound <= 0.0:
         return h
     # g(t) >= value t^j/j! - bound t^(j+1)/(j+1)!: positive for t < (j+1) value / bound
@@ -84,7 +141,7 @@ def _checked_solver():
 _brent = _checked_solver()
 
 
-def _root(f, a, b):
+def _root(f: EventFunction, a: float, b: float) -> Optional[float]:
     """
     Zero of g in [a, b], where the caller saw g(a) > 0 >= g(b); None if g's own values disagree.
 
@@ -98,59 +155,71 @@ def _root(f, a, b):
         return a if f.value_and_derivative(a)[0] <= 0.0 else None
 
 
-def _minimum(f, a, b):
+def _minimum(f: EventFunction, a: float, b: float) -> float:
     """Local minimum of g in [a, b] where g'(a) < 0 < g'(b)."""
     return _brent(lambda s: f.value_and_derivative(s)[1], a, b)
 
 
-def _first_zero(f, a, b, ga, gb, da, db, depth=0):
-    """First zero of g in (a, b] given g(a) > 0; returns (s, touch) or None."""
+def _crossing(f: EventFunction, a: float, b: float) -> _Zero:
+    """Return the zero of g in [a, b] where g(a) > 0 >= g(b) by g's own values."""
+    s = _root(f, a, b)
+    return _Zero(b if s is None else s, False)
+
+
+def _first_zero(f: EventFunction, a, b, ga, gb, da, db, work: SearchWork) -> Optional[_Zero]:
+    """First zero of g in (a, b] given g(a) > 0, or None."""
     if gb <= 0.0:
         s = _root(f, a, b)
         if s is not None:
-            return s, False
+            return _Zero(s, False)
         # g(b) <= 0 was the grid's rounding, g's own value is > 0: go on with that
         gb, db = f.value_and_derivative(b)
     width = b - a
-    m2 = f.derivative_bound_scalar(2, float(a), float(b))
+    m2 = f.derivative_bound(2, float(a), float(b))
     if min(ga, gb) > m2 * width * width / 8.0:
         return None
     if da < 0.0 < db:
         s_min = _minimum(f, a, b)
         g_min, _ = f.value_and_derivative(s_min)
         if g_min <= 0.0:
-            return _root(f, a, s_min), False
+            return _crossing(f, a, s_min)
         if g_min <= TOUCH_TOL:
-            return s_min, True
-        left = _first_zero(f, a, s_min, ga, g_min, da, 0.0, depth + 1)
+            return _Zero(s_min, True)
+        work.split(a, b)
+        left = _first_zero(f, a, s_min, ga, g_min, da, 0.0, work)
         if left is not None:
             return left
-        return _first_zero(f, s_min, b, g_min, gb, 0.0, db, depth + 1)
-    if width < 1e-12 or depth > 100:
+        return _first_zero(f, s_min, b, g_min, gb, 0.0, db, work)
+    if width < MIN_WIDTH:
         return None
+    work.split(a, b)
     mid = 0.5 * (a + b)
     gm, dm = f.value_and_derivative(mid)
     if gm <= 0.0:
-        return _root(f, a, mid), False
-    left = _first_zero(f, a, mid, ga, gm, da, dm, depth + 1)
+        return _crossing(f, a, mid)
+    left = _first_zero(f, a, mid, ga, gm, da, dm, work)
     if left is not None:
         return left
-    return _first_zero(f, mid, b, gm, gb, dm, db, depth + 1)
+    return _first_zero(f, mid, b, gm, gb, dm, db, work)
 
 
 _STEPS = {}   # np.arange(n + 1) of the scan blocks (a few sizes recur)
 
 
-def first_event(functions, s_lo, s_hi, h):
+def first_event(functions: Sequence[EventFunction], s_lo: float, s_hi: float, h: float,
+                work: Optional[SearchWork] = None) -> Optional[Hit]:
     """
     Earliest zero in (s_lo, s_hi] of several event functions, scanned on s_lo + j h.
 
-    Returns (s, index, touch) or None.  Functions that start on zero (|g(0)| <= ZERO_TOL) must
-    start admissible (see ``starts_admissible``); their provably positive start is skipped.
+    The block scan, for any ``EventFunction`` (the augmented phases).  Functions that start on
+    zero (|g(0)| <= ZERO_TOL) must start admissible (see ``starts_admissible``); their provably
+    positive start is skipped.
     """
     if s_hi <= s_lo or not functions:
         return None
+    work = work or SearchWork()
     n = max(1, int(math.ceil((s_hi - s_lo) / h - 1e-12)))
+    work.scan_steps += n
     steps = _STEPS.get(n)
     if steps is None:
         steps = _STEPS[n] = np.arange(n + 1)
@@ -166,36 +235,39 @@ def first_event(functions, s_lo, s_hi, h):
             g0, dg0 = f.value_and_derivative(delta)
             if starts is None:
                 starts = [None] * len(functions)
-            starts[k] = (delta, g0, dg0)
+            starts[k] = _Start(delta, g0, dg0)
             g[0] = g0
             start = start.copy()
             start[0] = delta
         width = grid[1:] - start
-        limits.append(f.derivative_bound(2, start, grid[1:]) * width * width / 8.0)
+        limits.append(f.derivative_bounds(2, start, grid[1:]) * width * width / 8.0)
         g_rows.append(g)
         dg_rows.append(dg)
     return _first_flagged_zero(functions, grid, np.array(g_rows), np.array(dg_rows),
-                               np.array(limits), starts)
+                               np.array(limits), work, starts)
 
 
-def first_event_on_grid(functions, grid, length, s_lo=0.0):
+def first_event_on_grid(functions: Sequence[GridEventFunction], grid, length: float,
+                        s_lo: float = 0.0, work: Optional[SearchWork] = None) -> Optional[Hit]:
     """
     Earliest zero in (s_lo, length] of the event functions of one modal phase, on its ScanGrid.
 
     The search of ``first_event`` over the whole phase in one pass: every function and its
     derivative at every grid point and the |g''| bound of every interval come from one matrix
     product with the system's tabulated basis.  ``s_lo`` > 0 continues a search
-    (the functions must be positive there).  Returns (s, index, touch) or None.
+    (the functions must be positive there).
     """
     if length <= s_lo or not functions:
         return None
+    work = work or SearchWork()
     h = grid.h
     n = min(grid.steps, max(1, int(math.ceil(length / h - 1e-12))))
     if s_lo > 0.0:
-        return _continue_on_grid(functions, grid, length, s_lo, n)
+        return _continue_on_grid(functions, grid, length, s_lo, n, work)
     # Most switches come early (stick-slip): the first GRID_PREFIX intervals first.
     whole = n <= GRID_PREFIX
     n_all, n = n, min(n, GRID_PREFIX)
+    work.scan_steps += n
     values = _grid_values(functions, grid, 0, n)
     g, dg = values[0::3], values[1::3]
     limit = values[2::3, :n]
@@ -220,20 +292,21 @@ def first_event_on_grid(functions, grid, length, s_lo=0.0):
         g0, dg0 = f.value_and_derivative(delta)
         if starts is None:
             starts = [None] * len(functions)
-        starts[k] = (delta, g0, dg0)
+        starts[k] = _Start(delta, g0, dg0)
         g[k, 0] = g0
         limit[k, 0] *= ((h1 - delta) / h1) ** 2
-    hit = _first_flagged_zero(functions, s_grid, g, dg, limit, starts)
+    hit = _first_flagged_zero(functions, s_grid, g, dg, limit, work, starts)
     if hit is not None:
         return hit
     if not whole:
-        return _continue_on_grid(functions, grid, length, s_grid[n], n_all)
+        return _continue_on_grid(functions, grid, length, s_grid[n], n_all, work)
     return None
 
 
-def _continue_on_grid(functions, grid, length, s_lo, n):
+def _continue_on_grid(functions, grid, length, s_lo, n, work):
     """``first_event_on_grid`` from s_lo > 0: the grid intervals after s_lo, the first cut."""
     i0 = min(int(s_lo // grid.h), n - 1)
+    work.scan_steps += n - i0
     values = _grid_values(functions, grid, i0, n)
     g, dg, m2 = values[0::3], values[1::3], values[2::3, :-1]
     s_grid = grid.s[i0:n + 1].copy()
@@ -244,7 +317,7 @@ def _continue_on_grid(functions, grid, length, s_lo, n):
         if grid.s[n] != length:
             g[k, -1], dg[k, -1] = f.value_and_derivative(length)
     width = np.diff(s_grid)
-    return _first_flagged_zero(functions, s_grid, g, dg, m2 * (width * width / 8.0))
+    return _first_flagged_zero(functions, s_grid, g, dg, m2 * (width * width / 8.0), work)
 
 
 def _grid_values(functions, grid, i0, n):
@@ -254,13 +327,13 @@ def _grid_values(functions, grid, i0, n):
     return rows @ grid.extended[:, i0:n + 1]
 
 
-def _first_flagged_zero(functions, s_grid, g, dg, limit, starts=None):
+def _first_flagged_zero(functions, s_grid, g, dg, limit, work: SearchWork,
+                        starts: Optional[List[Optional[_Start]]] = None) -> Optional[Hit]:
     """
     First zero over the grid intervals the chord bound cannot clear, in order.
 
     g, dg: (functions, points) on s_grid; limit: (functions, intervals), m2 width**2 / 8;
-    starts[k]: (s, g, g') replacing the first point of function k (its excluded start).
-    Returns (s, index, touch) or None.
+    starts[k] replaces the first point of function k (its excluded start).
     """
     flagged = np.minimum(g[:, :-1], g[:, 1:]) <= limit
     columns = flagged[0] if len(functions) == 1 else np.logical_or.reduce(flagged)
@@ -276,11 +349,11 @@ def _first_flagged_zero(functions, s_grid, g, dg, limit, starts=None):
                 a, ga, da = starts[k]
             if ga <= 0.0:
                 # only possible right after an exclusion that was too optimistic
-                hit = (a, False)
+                zero = _Zero(a, False)
             else:
-                hit = _first_zero(functions[k], a, b, ga, gb, da, db)
-            if hit is not None and (best is None or hit[0] < best[0]):
-                best = (hit[0], k, hit[1])
+                zero = _first_zero(functions[k], a, b, ga, gb, da, db, work)
+            if zero is not None and (best is None or zero.s < best.s):
+                best = Hit(zero.s, k, zero.touch)
         if best is not None:
             return best
     return None

@@ -1,7 +1,7 @@
 """
-Exact solution of one smooth phase: sliding (eq. 8) or sticking (eq. 9).
+Exact solution of one smooth phase: sliding (eq. 8) or sticking (eq. 9), in modal form.
 
-Within a phase the motion obeys a linear system with constant matrix,
+Within a phase the motion obeys a linear system with constant matrix (``equations``),
 
     x' = A x + B phi(s),   phi(s) = [1, s, s**2, sin(theta0 + alpha s), cos(theta0 + alpha s)],
 
@@ -11,25 +11,29 @@ modal form, x(s) = P phi(s) + V exp(Lambda s) c, with the particular part P solv
 
 Every output (positions, velocities, contact force of eq. (10), drive) is then an exponential
 polynomial y(s) = q . phi(s) + Re sum_k gamma_k exp(lambda_k s), which the event search evaluates
-in vectorised form and bounds rigorously (see ``Phase.second_derivative_bound``).
+in vectorised form and bounds rigorously (``event_functions.ScalarFunction``).  Where the modal
+form is ill-conditioned the phase falls back to the augmented exponential (``augmented``).
 """
 
 import cmath
 import math
 
 import numpy as np
-from scipy.linalg import expm
 
-# Output rows of every phase.
-XI1, XI2, XI1_DOT, XI2_DOT, CONTACT_FORCE, ETA, ETA_DOT = range(7)
-OUTPUTS = ('xi1', 'xi2', 'xi1_dot', 'xi2_dot', 'contact_force', 'eta', 'eta_dot')
-N_OUT = len(OUTPUTS)
+from stickslip_ros.core.augmented import AugmentedPhase
+from stickslip_ros.core.equations import equations, N_OUT
+from stickslip_ros.core.event_functions import ScalarFunction
 
-STICK, SLIP_FORWARD, SLIP_BACKWARD = 0, 1, -1
 _ALL_ROWS = slice(None)
+METHODS = ('auto', 'modal', 'augmented')
+# A phase is restarted after this many scan steps (its end searched on a tabulated grid) ...
+RESTART_STEPS = 512
+# ... or once its fastest growing mode has grown by exp(GROWTH_PER_PHASE), so that values
+# within a phase stay far from overflow however unstable the sliding.
+GROWTH_PER_PHASE = 32.0
 
 
-def basis(s, theta0, alpha):
+def basis(s, theta0: float, alpha: float) -> np.ndarray:
     """Evaluate the forcing basis phi(s), shape (5, len(s))."""
     s = np.asarray(s, dtype=float)
     theta = theta0 + alpha * s
@@ -42,14 +46,14 @@ def basis(s, theta0, alpha):
     return out
 
 
-def basis_generator(alpha):
-    """Matrix G with phi' = G phi."""
-    G = np.zeros((5, 5))
-    G[1, 0] = 1.0
-    G[2, 1] = 2.0
-    G[3, 4] = alpha
-    G[4, 3] = -alpha
-    return G
+def grid_step(fastest: float) -> float:
+    """
+    Step of the event scan for a system whose fastest rate is ``fastest`` (1/tau).
+
+    A fraction of the shortest period, so that the chord bound of ``events`` is tight: the
+    scan costs 1 / grid_step steps per unit tau.
+    """
+    return min(1.0, 0.5 / max(fastest, 1e-3))
 
 
 class ScanGrid:
@@ -64,7 +68,7 @@ class ScanGrid:
     ``events``, and a row of ones.
     """
 
-    def __init__(self, lam, alpha, h, steps):
+    def __init__(self, lam: np.ndarray, alpha: float, h: float, steps: int):
         self.h, self.steps = h, steps
         s = h * np.arange(steps + 1)
         table = np.empty((5 + 2 * lam.size, steps + 1))
@@ -91,87 +95,30 @@ class ModeSystem:
     The constant matrices of one mode (stick, slip forward or backward) of one model.
 
     Eigen-decompositions and inverses are computed once per parameter set and mode; each phase
-    then costs a few small matrix-vector products.
+    then costs a few small matrix-vector products.  ``method``: 'modal', 'augmented', or 'auto'
+    (modal unless the eigenvector matrix is ill-conditioned or the harmonic resonates).
     """
 
-    def __init__(self, params, mode, method='auto'):
-        if method not in ('auto', 'modal', 'augmented'):
-            raise ValueError(f"method must be 'auto', 'modal' or 'augmented', got {method!r}")
+    def __init__(self, params, mode: int, method: str = 'auto'):
+        if method not in METHODS:
+            raise ValueError(f'method must be one of {METHODS}, got {method!r}')
         self.params = params
         self.mode = mode
         self._scan = None    # the ScanGrid, tabulated on first use
-        p = params
-        mu, sigma, D, Ds, rho = p.mu, p.sigma, p.D, p.D_star, p.rho
-        two_mass = p.model == 'two_mass'
-        zeros = np.zeros
-        if two_mass and mode != STICK:
-            # eq. (8) with sgn xi2' = mode; x = [xi1, xi2, xi1', xi2']
-            A = np.array([
-                [0.0, 0.0, 1.0, 0.0],
-                [0.0, 0.0, 0.0, 1.0],
-                [-(1.0 + sigma) / mu, 1.0 / mu, -2.0 * D / mu, 2.0 * D / mu],
-                [1.0, -1.0, 2.0 * D, -2.0 * (D - Ds)]])
-            b_eta = np.array([0.0, 0.0, sigma / mu, 0.0])
-            b_eta_dot = zeros(4)
-            b_const = np.array([0.0, 0.0, 0.0, -mode * rho])
-            b_star = zeros(4)
-            Cx = zeros((N_OUT, 4))
-            Cx[XI1, 0] = Cx[XI2, 1] = Cx[XI1_DOT, 2] = Cx[XI2_DOT, 3] = 1.0
-            Cx[CONTACT_FORCE, 3] = 2.0 * Ds
-            d_const = zeros(N_OUT)
-            d_const[CONTACT_FORCE] = -mode * rho
-            d_star = zeros(N_OUT)
-            d_eta, d_eta_dot = zeros(N_OUT), zeros(N_OUT)
-        elif two_mass:
-            # eq. (9); x = [xi1, xi1'], xi2 = xi2* constant
-            A = np.array([[0.0, 1.0], [-(1.0 + sigma) / mu, -2.0 * D / mu]])
-            b_eta = np.array([0.0, sigma / mu])
-            b_eta_dot = zeros(2)
-            b_const = zeros(2)
-            b_star = np.array([0.0, 1.0 / mu])
-            Cx = zeros((N_OUT, 2))
-            Cx[XI1, 0] = Cx[XI1_DOT, 1] = 1.0
-            Cx[CONTACT_FORCE] = [-1.0, -2.0 * D]    # eq. (10), passive force
-            d_const = zeros(N_OUT)
-            d_star = zeros(N_OUT)
-            d_star[XI2] = d_star[CONTACT_FORCE] = 1.0
-            d_eta, d_eta_dot = zeros(N_OUT), zeros(N_OUT)
-        elif mode != STICK:
-            # Fig. 12: M -> 0, K -> inf, so xi1 = eta; x = [xi2, xi2']
-            A = np.array([[0.0, 1.0], [-1.0, -2.0 * (D - Ds)]])
-            b_eta = np.array([0.0, 1.0])
-            b_eta_dot = np.array([0.0, 2.0 * D])
-            b_const = np.array([0.0, -mode * rho])
-            b_star = zeros(2)
-            Cx = zeros((N_OUT, 2))
-            Cx[XI2, 0] = Cx[XI2_DOT, 1] = 1.0
-            Cx[CONTACT_FORCE, 1] = 2.0 * Ds
-            d_const = zeros(N_OUT)
-            d_const[CONTACT_FORCE] = -mode * rho
-            d_star = zeros(N_OUT)
-            d_eta, d_eta_dot = zeros(N_OUT), zeros(N_OUT)
-            d_eta[XI1] = d_eta_dot[XI1_DOT] = 1.0
-        else:
-            # one-mass sticking: no state; F = xi2* - eta - 2 D eta'
-            A = zeros((0, 0))
-            b_eta = b_eta_dot = b_const = b_star = zeros(0)
-            Cx = zeros((N_OUT, 0))
-            d_const = zeros(N_OUT)
-            d_star = zeros(N_OUT)
-            d_star[XI2] = d_star[CONTACT_FORCE] = 1.0
-            d_eta, d_eta_dot = zeros(N_OUT), zeros(N_OUT)
-            d_eta[XI1] = d_eta_dot[XI1_DOT] = 1.0
-            d_eta[CONTACT_FORCE] = -1.0
-            d_eta_dot[CONTACT_FORCE] = -2.0 * D
-        d_eta[ETA] = 1.0
-        d_eta_dot[ETA_DOT] = 1.0
-        self.n = A.shape[0]
-        self.A = A
-        self.b_eta, self.b_eta_dot, self.b_const, self.b_star = b_eta, b_eta_dot, b_const, b_star
-        self.Cx = Cx
-        self.d_const, self.d_star, self.d_eta, self.d_eta_dot = d_const, d_star, d_eta, d_eta_dot
-        self.alpha = p.alpha
-        self.G = basis_generator(p.alpha)
+        eq = equations(params, mode)
+        self.n = eq.n
+        self.A = A = eq.A
+        self.b_eta, self.b_eta_dot, self.b_const, self.b_star = (eq.b_eta, eq.b_eta_dot,
+                                                                 eq.b_const, eq.b_star)
+        self.Cx = eq.Cx
+        self.d_const, self.d_star, self.d_eta, self.d_eta_dot = (eq.d_const, eq.d_star,
+                                                                 eq.d_eta, eq.d_eta_dot)
+        # the full state's components that form x: a slice where they are contiguous (cheaper)
+        rows = list(eq.state_rows)
+        contiguous = rows == list(range(rows[0], rows[0] + len(rows))) if rows else True
+        self.state_index = slice(rows[0], rows[0] + len(rows)) if rows and contiguous else (
+            rows if rows else slice(0, 0))
+        self.alpha = alpha = params.alpha
         # Modal form unless the matrix is (nearly) defective (critical damping) or the
         # harmonic resonates with an undamped eigenvalue; then the augmented exponential.
         self.modal = True
@@ -182,10 +129,10 @@ class ModeSystem:
             self.Ainv = np.linalg.inv(A)
             self.modal = method == 'modal' or (
                 method == 'auto' and np.linalg.cond(V) < 1e8
-                and np.min(np.abs(lam - 1j * p.alpha)) > 1e-6)
+                and np.min(np.abs(lam - 1j * alpha)) > 1e-6)
             if self.modal:
                 Vinv = np.linalg.inv(V)
-                self.harmonic_inverse = np.linalg.inv(1j * p.alpha * np.eye(self.n) - A)
+                self.harmonic_inverse = np.linalg.inv(1j * alpha * np.eye(self.n) - A)
                 # A is real: keep one eigenvalue of each conjugate pair with weight 2
                 # (Re(g e^ls) + Re(conj(g) e^conj(l)s) = 2 Re(g e^ls)): half the work.
                 sel = np.flatnonzero(lam.imag >= 0.0)
@@ -197,16 +144,24 @@ class ModeSystem:
                 self.modes = lam[sel]
                 self.mode_rates = self.modes.tolist()
                 self.Vinv_modes = Vinv[sel]
-                self.CV_modes = (Cx @ V)[:, sel] * weight
-            omega_max = max(float(np.max(np.abs(lam))), p.alpha)
+                self.CV_modes = (self.Cx @ V)[:, sel] * weight
+            fastest = max(float(np.max(np.abs(lam))), alpha)
+            if not self.modal:
+                # the augmented bound grows as exp(|M| h): keep |M| h of order one
+                fastest = max(fastest, float(np.linalg.norm(A, 2)))
+            self.growth = max(0.0, float(np.max(lam.real)))
         else:
             self.lam = np.zeros(0, complex)
             self.modes = self.lam
             self.mode_rates = []
             self.CV_modes = np.zeros((N_OUT, 0), complex)
-            omega_max = p.alpha
-        # Scan grid step: a fraction of the shortest period, so the chord bound is tight.
-        self.grid_step = min(1.0, 0.5 / max(omega_max, 1e-3))
+            fastest = alpha
+            self.growth = 0.0
+        self.grid_step = grid_step(fastest)
+        # the local time after which a phase of this system is restarted
+        self.restart_length = RESTART_STEPS * self.grid_step
+        if self.growth > 0.0:
+            self.restart_length = min(self.restart_length, GROWTH_PER_PHASE / self.growth)
         if self.modal:
             self._linear_maps()
 
@@ -293,7 +248,7 @@ class ModeSystem:
         """Exact phase from state x0 with the given forcing coefficients."""
         if self.n and not self.modal:
             B, Dphi = self._forcing(eta_coef, eta_dot_coef, xi2_star)
-            return AugmentedPhase(self.A, B, self.Cx, Dphi, x0, theta0, self.alpha, self.G)
+            return AugmentedPhase(self.A, B, self.Cx, Dphi, x0, theta0, self.alpha)
         f = [*eta_coef, *eta_dot_coef, 1.0, float(xi2_star)]
         if not self.n:
             R = (self.Q_map @ np.array(f)).reshape(N_OUT, 5)
@@ -301,7 +256,7 @@ class ModeSystem:
             sn, cs = math.sin(theta0), math.cos(theta0)
             z = np.array([*x0.tolist(), *f, *[sn * v for v in f], *[cs * v for v in f]])
             R = (self.R_map @ z).reshape(N_OUT, 5 + 2 * self.modes.size)
-        return Phase(R, self.modes, theta0, self.alpha, self.G, self.mode_rates)
+        return Phase(R, self.modes, theta0, self.alpha, self.mode_rates)
 
 
 class Phase:
@@ -312,12 +267,12 @@ class Phase:
     y(s) = R [phi(s); Re e^(lambda_0 s), Im e^(lambda_0 s), ...] (see ``piecewise_outputs``).
     """
 
-    __slots__ = ('R', 'lam', 'theta0', 'alpha', 'G', '_functions', '_rates')
+    __slots__ = ('R', 'lam', 'theta0', 'alpha', '_functions', '_rates')
 
-    def __init__(self, R, lam, theta0, alpha, G, rates=None):
+    def __init__(self, R, lam, theta0, alpha, rates=None):
         self.R, self.lam = R, lam
         self._rates = lam.tolist() if rates is None else rates    # lam as a list
-        self.theta0, self.alpha, self.G = theta0, alpha, G
+        self.theta0, self.alpha = theta0, alpha
         # the same phase is asked for its event functions by the admissibility check and
         # by the event search: build each once
         self._functions = {}
@@ -367,8 +322,7 @@ class Phase:
             q = r[:5]
             q[0] += const
             gamma = [complex(a, -b) for a, b in zip(r[5::2], r[6::2])]
-            f = ScalarFunction(q, gamma, self.lam, self.theta0, self.alpha, self.G,
-                               rates=self._rates)
+            f = ScalarFunction(q, gamma, self.lam, self.theta0, self.alpha, rates=self._rates)
             self._functions[key] = f
         return f
 
@@ -449,238 +403,28 @@ def piecewise_outputs(phases, s, counts, step=None, out=None):
     return y
 
 
-class ScalarFunction:
-    """g(s) = q . phi(s) + Re sum gamma_k exp(lambda_k s), with derivatives and bounds."""
+class SystemCache:
+    """The ModeSystems of the parameter sets in use, built once each (eigen-decompositions)."""
 
-    def __init__(self, q, gamma, lam, theta0, alpha, G, rates=None):
-        """
-        Build from q (5,) and gamma (len(lam),), arrays or lists; ``rates``: lam as a list.
+    def __init__(self, method: str = 'auto', size: int = 32):
+        self.method, self.size = method, size
+        self._systems = {}
+        self._params, self._now = None, {}
 
-        Kept as Python floats (the scalar evaluation inside root finding, and the one scan
-        per phase, run on them); the arrays ``q`` and ``gamma`` are made when asked for.
-        """
-        self.lam = lam
-        self.theta0, self.alpha, self.G = theta0, alpha, G
-        q_list = q.tolist() if isinstance(q, np.ndarray) else list(q)
-        gamma = gamma.tolist() if isinstance(gamma, np.ndarray) else gamma
-        self._terms = list(zip(gamma, lam.tolist() if rates is None else rates))
-        self._scalar = (q_list, [term for term in self._terms if term[0] != 0])
-        self._harm = math.hypot(q_list[3], q_list[4])
-        self._bound_terms = None    # built on first use
-        self._at_zero = {}
-        self._scan = None
-
-    @property
-    def q(self):
-        """Coefficients of phi(s) (array (5,))."""
-        return np.array(self._scalar[0])
-
-    @property
-    def gamma(self):
-        """Modal coefficients (complex array, one per lambda)."""
-        return np.array([g for g, _ in self._terms], dtype=complex)
-
-    def scan_coefficients(self):
-        """
-        Return the rows [c; c'; m] with which ``ScanGrid.extended`` gives g, g' and |g''|.
-
-        On the grid g = c @ table and g' = c' @ table, the harmonic re-expressed from
-        sin/cos(theta0 + alpha s) by the angle sum; m @ [growth; 1] = w @ growth + w0 bounds
-        |g''| on each interval.
-        """
-        block = self._scan
-        if block is None:
-            q = self._scalar[0]
-            sn, cs = math.sin(self.theta0), math.cos(self.theta0)
-            a_cos = q[3] * sn + q[4] * cs
-            a_sin = q[3] * cs - q[4] * sn
-            alpha = self.alpha
-            c = [q[0], q[1], q[2], a_cos, a_sin]
-            dc = [q[1], 2.0 * q[2], 0.0, alpha * a_sin, -alpha * a_cos]
-            m = [0.0] * len(c)
-            for g, la in self._terms:
-                gl = g * la
-                c += (g.real, -g.imag)
-                dc += (gl.real, -gl.imag)
-                m += (0.0, 0.0)
-            m += [abs(g) * abs(la) ** 2 for g, la in self._terms]
-            m.append(2.0 * abs(q[2]) + self._harm * alpha ** 2)
-            pad = [0.0] * (len(self._terms) + 1)
-            block = self._scan = np.array([c + pad, dc + pad, m])
-        return block
-
-    def values(self, s):
-        """Vectorised g(s) and g'(s)."""
-        s = np.asarray(s, dtype=float)
-        theta = self.theta0 + self.alpha * s
-        sn, cs = np.sin(theta), np.cos(theta)
-        q0, q1, q2, q3, q4 = self._scalar[0]
-        g = q0 + s * (q1 + s * q2) + q3 * sn + q4 * cs
-        dg = q1 + 2.0 * q2 * s + self.alpha * (q3 * cs - q4 * sn)
-        if self.lam.size:
-            e = np.exp(self.lam[:, None] * s)
-            g = g + (self.gamma @ e).real
-            dg = dg + ((self.gamma * self.lam) @ e).real
-        return g, dg
-
-    def __call__(self, s):
-        q, terms = self._scalar
-        theta = self.theta0 + self.alpha * s
-        g = q[0] + s * (q[1] + s * q[2]) + q[3] * math.sin(theta) + q[4] * math.cos(theta)
-        for gam, la in terms:
-            g += (gam * cmath.exp(la * s)).real
-        return g
-
-    def value_and_derivative(self, s):
-        """Scalar g(s), g'(s)."""
-        q, terms = self._scalar
-        theta = self.theta0 + self.alpha * s
-        sn, cs = math.sin(theta), math.cos(theta)
-        g = q[0] + s * (q[1] + s * q[2]) + q[3] * sn + q[4] * cs
-        dg = q[1] + 2.0 * q[2] * s + self.alpha * (q[3] * cs - q[4] * sn)
-        for gam, la in terms:
-            e = gam * cmath.exp(la * s)
-            g += e.real
-            dg += (e * la).real
-        return g, dg
-
-    def derivative_at_zero(self, j):
-        """Return g^(j)(0) alone (the search mostly needs only j = 0)."""
-        value = self._at_zero.get(j)
-        if value is None:
-            q, terms = self._scalar
-            # j-th derivative of q3 sin(theta) + q4 cos(theta) is the same rotated by j pi/2
-            angle = self.theta0 + 0.5 * math.pi * j
-            poly = (q[0], q[1], 2.0 * q[2])
-            value = (poly[j] if j < 3 else 0.0) + self.alpha ** j * (
-                q[3] * math.sin(angle) + q[4] * math.cos(angle))
-            for gam, la in terms:
-                value += (gam * la ** j).real
-            self._at_zero[j] = value
-        return value
-
-    def derivative_bound_scalar(self, j, a, b):
-        """Upper bound of |g^(j)| on one interval [a, b], as a float (same bound, no arrays)."""
-        if self._bound_terms is None:
-            self._bound_terms = ([abs(v) for v in self._scalar[0]],
-                                 [(abs(g), abs(la), la.real) for g, la in self._terms])
-        q, terms = self._bound_terms
-        m = max(abs(a), abs(b))
-        if j == 0:
-            poly = q[0] + m * (q[1] + q[2] * m)
-        elif j == 1:
-            poly = q[1] + 2.0 * q[2] * m
-        elif j == 2:
-            poly = 2.0 * q[2]
+    def get(self, params, mode: int) -> ModeSystem:
+        """Return the ModeSystem of ``params`` in ``mode``."""
+        if params is self._params:
+            # the same Parameters object: skip hashing all its fields
+            system = self._now.get(mode)
+            if system is not None:
+                return system
         else:
-            poly = 0.0
-        bound = poly + self._harm * self.alpha ** j
-        for abs_gamma, abs_lam, re in terms:
-            bound += abs_gamma * abs_lam ** j * math.exp(max(re * a, re * b))
-        return bound
-
-    def derivative_bound(self, j, a, b):
-        """Upper bound of |g^(j)| on [a, b] (vectorised in a, b)."""
-        a = np.asarray(a, float)
-        b = np.asarray(b, float)
-        q = self.q
-        if j == 0:
-            poly = abs(q[0]) + np.maximum(abs(a), abs(b)) * (abs(q[1]) + abs(q[2]) * np.maximum(
-                abs(a), abs(b)))
-        elif j == 1:
-            poly = abs(q[1]) + 2.0 * abs(q[2]) * np.maximum(abs(a), abs(b))
-        elif j == 2:
-            poly = 2.0 * abs(q[2]) + 0.0 * a
-        else:
-            poly = 0.0 * a
-        bound = poly + self._harm * self.alpha ** j
-        if self.lam.size:
-            re = self.lam.real[:, None]
-            growth = np.exp(np.maximum(re * a, re * b))
-            bound = bound + (np.abs(self.gamma) * np.abs(self.lam) ** j) @ growth
-        return bound
-
-
-class AugmentedPhase:
-    """
-    Phase solved by the augmented matrix exponential, z' = [[A, B], [0, G]] z, z = [x; phi].
-
-    Used where the modal form is ill-conditioned: a (nearly) defective matrix or a harmonic
-    forcing in resonance with an undamped eigenvalue.  Exact too, but slower.
-    """
-
-    def __init__(self, A, B, Cx, Dphi, x0, theta0, alpha, G):
-        n = A.shape[0]
-        self.M = np.zeros((n + 5, n + 5))
-        self.M[:n, :n] = A
-        self.M[:n, n:] = B
-        self.M[n:, n:] = G
-        self.C = np.hstack([Cx, Dphi])
-        self.z0 = np.concatenate([np.asarray(x0, float),
-                                  [1.0, 0.0, 0.0, math.sin(theta0), math.cos(theta0)]])
-        self.norm = float(np.linalg.norm(self.M, 2))
-
-    def release(self):
-        """Nothing to drop: an augmented phase caches no event functions."""
-
-    def states(self, s):
-        """Return the augmented states z(s), shape (len(s), n + 5)."""
-        s = np.atleast_1d(np.asarray(s, dtype=float))
-        return expm(s[:, None, None] * self.M) @ self.z0
-
-    def outputs(self, s, rows=slice(None)):
-        """Evaluate the outputs at local times s: array (rows, len(s))."""
-        return self.C[rows] @ self.states(s).T
-
-    def point(self, s):
-        """Evaluate all outputs at one local time s: array (N_OUT,)."""
-        return self.outputs(s)[:, 0]
-
-    def function(self, row, sign=1.0, const=0.0):
-        """Return the event function sign*y_row + const."""
-        c = sign * self.C[row].copy()
-        return AugmentedFunction(self, c, const)
-
-
-class AugmentedFunction:
-    """Event function c . z(s) + const of an AugmentedPhase, with the ScalarFunction API."""
-
-    def __init__(self, phase, c, const):
-        self.phase, self.c, self.const = phase, c, const
-        self.dc = c @ phase.M
-
-    def values(self, s):
-        """Vectorised g(s) and g'(s)."""
-        z = self.phase.states(s)
-        return z @ self.c + self.const, z @ self.dc
-
-    def __call__(self, s):
-        return float(self.values([s])[0][0])
-
-    def value_and_derivative(self, s):
-        """Scalar g(s), g'(s)."""
-        g, dg = self.values([s])
-        return float(g[0]), float(dg[0])
-
-    def derivatives_at_zero(self, order):
-        """Return g^(j)(0) for j = 0..order."""
-        out, c = [], self.c
-        for j in range(order + 1):
-            out.append(float(c @ self.phase.z0) + (self.const if j == 0 else 0.0))
-            c = c @ self.phase.M
-        return out
-
-    def derivative_bound_scalar(self, j, a, b):
-        """Bound of |g^(j)| on one interval [a, b], as a float."""
-        return float(np.max(self.derivative_bound(j, a, b)))
-
-    def derivative_bound(self, j, a, b):
-        """Bound |g^(j)| on [a, b] by |c M^j| |z(a)| exp(|M| (b - a)) (vectorised)."""
-        a = np.atleast_1d(np.asarray(a, float))
-        b = np.atleast_1d(np.asarray(b, float))
-        cj = self.c @ np.linalg.matrix_power(self.phase.M, j)
-        za = np.linalg.norm(self.phase.states(a), axis=1)
-        bound = np.linalg.norm(cj) * za * np.exp(self.phase.norm * (b - a))
-        if j == 0:
-            bound = bound + abs(self.const)
-        return bound
+            self._params, self._now = params, {}
+        key = (params, mode)
+        system = self._systems.get(key)
+        if system is None:
+            if len(self._systems) > self.size:
+                self._systems.clear()
+            system = self._systems[key] = ModeSystem(params, mode, self.method)
+        self._now[mode] = system
+        return system
