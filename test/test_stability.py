@@ -38,3 +38,20 @@ def test_boundary_for_larger_slopes():
     for ds, D in zip(d_star[1:], boundary[1:]):
         p = Parameters.paper(law='III').replace(D_star=ds)
         assert growth_rate(p.replace(D=0.999 * D)) > 0 > growth_rate(p.replace(D=1.001 * D))
+
+
+def test_fastest_frequency_is_the_largest_eigenvalue_of_the_modes():
+    from stickslip_ros.core import fastest_frequency, work_per_tau
+    # frictionless and undamped: the higher natural frequency of sliding (section 4) beats
+    # sticking's sqrt((1 + sigma) / mu)
+    p = Parameters.paper(law='II').replace(D=0.0)
+    w = natural_frequencies(p)
+    assert fastest_frequency(p) == pytest.approx(w[-1], rel=1e-12)
+    assert w[-1] > np.sqrt((1 + p.sigma) / p.mu)
+    # one mass with a steep slope: lambda**2 - 2 (D* - D) lambda + 1 = 0
+    q = Parameters(model='one_mass', law='custom', D=0.0, D_star=100.0)
+    assert fastest_frequency(q) == pytest.approx(100.0 + np.sqrt(100.0 ** 2 - 1.0), rel=1e-12)
+    # the scan: two steps per unit tau and radian of the fastest rate, or of the harmonic
+    assert work_per_tau(p).scan_steps == pytest.approx(2.0 * w[-1], rel=1e-12)
+    fast_ripple = p.replace(alpha=40.0)
+    assert work_per_tau(fast_ripple).scan_steps == pytest.approx(80.0, rel=1e-12)

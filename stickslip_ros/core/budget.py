@@ -40,6 +40,7 @@ class WorkRate(NamedTuple):
 
     scan_steps: float
     phases: float
+    augmented: bool     # a mode uses the fallback: a matrix exponential per scan step
 
 
 def work_per_tau(params: Parameters) -> WorkRate:
@@ -52,14 +53,17 @@ def work_per_tau(params: Parameters) -> WorkRate:
     of them (sooner where sliding is unstable).  The work per tau grows in proportion: each
     phase costs a fixed amount plus a small one per scan step, and each switching point adds a
     phase.  ``phases`` times the tau of one tick is what one ``advance`` of a tick needs from
-    its ``max_phases`` budget.
+    its ``max_phases`` budget.  ``augmented``: a mode is solved by the fallback, whose every
+    scan step (and every sample, and every energy-audit node) costs a matrix exponential,
+    some hundred times a modal one.
     """
-    steps, phases = 0.0, 0.0
+    steps, phases, augmented = 0.0, 0.0, False
     for mode in MODES:
         system = ModeSystem(params, mode)
         steps = max(steps, 1.0 / system.grid_step)
         phases = max(phases, 1.0 / system.restart_length)
-    return WorkRate(steps, phases)
+        augmented = augmented or not system.modal
+    return WorkRate(steps, phases, augmented)
 
 
 def check_outputs(y: np.ndarray, tau: float, mode_name: str) -> np.ndarray:
