@@ -19,6 +19,8 @@ from typing import ClassVar, Optional
 
 import numpy as np
 
+from stickslip_ros.core.model import Parameters
+
 _KINDS = {}
 
 
@@ -162,7 +164,7 @@ class ParameterChange(Disturbance):
     tau: Optional[float] = None
     changed: dict = None
 
-    def parameters(self, current):
+    def parameters(self, current: Parameters) -> Parameters:
         """Return the parameters ``current`` becomes."""
         return type(current).from_dict({**current.as_dict(), **(self.changed or {})})
 

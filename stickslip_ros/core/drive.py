@@ -16,7 +16,7 @@ phi(s) = [1, s, s**2, sin(alpha (tau0 + s)), cos(alpha (tau0 + s))].
 
 from dataclasses import dataclass, replace
 import math
-from typing import NamedTuple, Optional
+from typing import List, NamedTuple, Optional, Tuple
 
 from stickslip_ros.core.double_double import add, difference, Pair
 
@@ -44,7 +44,7 @@ class DriveState:
     alpha: float = 0.0  # harmonic frequency ratio
 
     @classmethod
-    def initial(cls, params):
+    def initial(cls, params) -> 'DriveState':
         """Drive at tau = 0: mean velocity v heading for the setpoint."""
         state = cls(w=params.v, target=params.setpoint, rate=abs(params.a),
                     running=True, u=params.u, alpha=params.alpha)
@@ -58,26 +58,26 @@ class DriveState:
         return self
 
     @property
-    def acceleration(self):
+    def acceleration(self) -> float:
         """Mean drive acceleration while ramping (+-|a|), 0 at the setpoint."""
         if self.w == self.target or not self.running:
             return 0.0
         return math.copysign(self.rate, self.target - self.w)
 
-    def reaches_target(self, s):
+    def reaches_target(self, s: float) -> bool:
         """Whether the mean velocity is on or past the setpoint after s (in floating point)."""
         if not self.running or self.w == self.target:
             return False
         w = self.w + self.acceleration * s
         return (self.target - w) * (self.target - self.w) <= 0.0
 
-    def velocity(self, tau):
+    def velocity(self, tau: float) -> float:
         """Drive velocity eta'(tau) at absolute time tau (ramp plus harmonic)."""
         if not self.running:
             return 0.0
         return self.w + self.u * self.alpha * math.cos(self.alpha * tau)
 
-    def coefficients(self, theta0, eta0):
+    def coefficients(self, theta0: float, eta0: float) -> Tuple[List[float], List[float]]:
         """
         Coefficients of eta(s) and eta'(s) in the basis phi(s) over a phase.
 
@@ -92,11 +92,11 @@ class DriveState:
         eta_dot = [self.w, acc, 0.0, 0.0, u * self.alpha]
         return eta, eta_dot
 
-    def with_velocity(self, w):
+    def with_velocity(self, w: float) -> 'DriveState':
         """Return the drive with mean velocity w (``replace`` without its generic overhead)."""
         return DriveState(w, self.target, self.rate, self.running, self.u, self.alpha)
 
-    def advanced(self, s, at_target=False):
+    def advanced(self, s: float, at_target: bool = False) -> 'DriveState':
         """State after s units of time within one phase (``at_target``: the ramp ended)."""
         if not self.running:
             return self
@@ -104,7 +104,7 @@ class DriveState:
             return replace(self, w=self.target)._settled()
         return self.with_velocity(self.w + self.acceleration * s)
 
-    def with_setpoint(self, target):
+    def with_setpoint(self, target: float) -> 'DriveState':
         """Set a new setpoint: ramp at |a| from the present mean velocity (steps if a == 0)."""
         w = self.w if self.running else 0.0
         state = replace(self, target=float(target), running=True, w=w)
@@ -112,7 +112,7 @@ class DriveState:
             state = replace(state, w=float(target))
         return state._settled()
 
-    def with_parameters(self, params):
+    def with_parameters(self, params) -> 'DriveState':
         """Adopt new ramp rate and harmonic parameters; the mean velocity is kept."""
         state = replace(self, rate=abs(params.a), u=params.u, alpha=params.alpha)
         if state.rate == 0.0 and state.running:

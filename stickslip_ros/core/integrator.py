@@ -40,11 +40,11 @@ from stickslip_ros.core.equations import (CONTACT_FORCE, MODE_NAMES, STATE_OUTPU
 from stickslip_ros.core.errors import IntegrationError, WorkLimitExceeded
 from stickslip_ros.core.events import SearchWork, ZERO_TOL
 from stickslip_ros.core.model import Parameters, RANGES
-from stickslip_ros.core.phase import SystemCache
+from stickslip_ros.core.phase import BuiltPhase, SystemCache
 from stickslip_ros.core.results import Event, Samples, Snapshot
 from stickslip_ros.core.sampling import Piece, sample
 from stickslip_ros.core.stability import initial_state
-from stickslip_ros.core.switching import (choose_mode, event_specs, find_end, PhaseEnd,
+from stickslip_ros.core.switching import (choose_mode, event_specs, find_end, PhaseEnd, Trial,
                                           violated_at_start)
 
 _STATE_ROWS = np.array(STATE_OUTPUTS)
@@ -261,12 +261,13 @@ class HybridIntegrator:
 
     # ------------------------------------------------------------- phase handling
 
-    def _build(self, mode, x):
-        """Return (system, phase) of ``mode`` starting from the full relative state x."""
+    def _build(self, mode, x) -> BuiltPhase:
+        """Return the system and phase of ``mode`` starting from the full relative state x."""
         system = self._systems.get(self._params, mode)
         theta0 = phase_angle(self._params.alpha, self._tau0)
         eta, eta_dot = self._drive.coefficients(theta0, x[X_ETA])
-        return system, system.phase(x[system.state_index], eta, eta_dot, x[XI2], theta0)
+        return BuiltPhase(system, system.phase(x[system.state_index], eta, eta_dot, x[XI2],
+                                               theta0))
 
     def _event_functions(self, mode, phase):
         """Event functions of a phase: (function, name), each positive while admissible."""
@@ -427,7 +428,7 @@ class HybridIntegrator:
 
         def attempt(mode):
             built = self._build(mode, x)
-            return violated_at_start(built[1], self._event_specs(mode)), built
+            return Trial(violated_at_start(built.phase, self._event_specs(mode)), built)
         mode, info, built = choose_mode(x[XI2_DOT], leaving, attempt)
         self._mode = mode
         if mode == STICK and before != STICK:

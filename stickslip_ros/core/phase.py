@@ -17,6 +17,7 @@ form is ill-conditioned the phase falls back to the augmented exponential (``aug
 
 import cmath
 import math
+from typing import NamedTuple, Optional, Sequence, Union
 
 import numpy as np
 
@@ -165,7 +166,7 @@ class ModeSystem:
         if self.modal:
             self._linear_maps()
 
-    def scan_grid(self, steps):
+    def scan_grid(self, steps: int) -> Optional[ScanGrid]:
         """Return the ScanGrid with ``steps`` intervals of grid_step (None if augmented)."""
         grid = self._scan
         if grid is None or grid.steps != steps:
@@ -237,14 +238,15 @@ class ModeSystem:
         Dphi[:, 0] += self.d_const + self.d_star * xi2_star
         return B, Dphi
 
-    def particular_outputs(self, eta_coef, eta_dot_coef, xi2_star=0.0):
+    def particular_outputs(self, eta_coef, eta_dot_coef, xi2_star: float = 0.0) -> np.ndarray:
         """Return Q of the polynomial particular solution (harmonic part of the forcing zero)."""
         B, Dphi = self._forcing(eta_coef, eta_dot_coef, xi2_star)
         if not self.n:
             return Dphi
         return self.Cx @ self._polynomial_particular(B) + Dphi
 
-    def phase(self, x0, eta_coef, eta_dot_coef, xi2_star, theta0):
+    def phase(self, x0: np.ndarray, eta_coef, eta_dot_coef, xi2_star: float,
+              theta0: float) -> Union['Phase', AugmentedPhase]:
         """Exact phase from state x0 with the given forcing coefficients."""
         if self.n and not self.modal:
             B, Dphi = self._forcing(eta_coef, eta_dot_coef, xi2_star)
@@ -287,11 +289,11 @@ class Phase:
         """Complex modal coefficients, (N_OUT, len(lam))."""
         return self.R[:, 5::2] - 1j * self.R[:, 6::2]
 
-    def release(self):
+    def release(self) -> None:
         """Drop the event functions (the phase has ended; it is only sampled from now on)."""
         self._functions = {}
 
-    def outputs(self, s, rows=_ALL_ROWS):
+    def outputs(self, s, rows=_ALL_ROWS) -> np.ndarray:
         """Evaluate the outputs at local times s: array (rows, len(s))."""
         s = np.atleast_1d(np.asarray(s, dtype=float))
         Q, Gamma = self.Q, self.Gamma
@@ -302,7 +304,7 @@ class Phase:
             y += (Gamma @ np.exp(self.lam[:, None] * s)).real
         return y
 
-    def point(self, s):
+    def point(self, s: float) -> np.ndarray:
         """Evaluate all outputs at one local time s: array (N_OUT,), the per-switch case."""
         # the basis of the real form R from scalar math: one small product, no arrays of
         # exponentials (twice as fast for the few modes of a phase)
@@ -313,7 +315,7 @@ class Phase:
             b += (z.real, z.imag)
         return self.R @ np.array(b)
 
-    def function(self, row, sign=1.0, const=0.0):
+    def function(self, row: int, sign: float = 1.0, const: float = 0.0) -> ScalarFunction:
         """Return the event function sign*y_row + const as a ScalarFunction."""
         key = (row, sign, const)
         f = self._functions.get(key)
@@ -327,7 +329,8 @@ class Phase:
         return f
 
 
-def piecewise_outputs(phases, s, counts, step=None, out=None):
+def piecewise_outputs(phases: Sequence, s: np.ndarray, counts, step: Optional[float] = None,
+                      out: Optional[np.ndarray] = None) -> np.ndarray:
     """
     Evaluate the outputs of many phases at once: phase k at the next counts[k] local times s.
 
@@ -401,6 +404,13 @@ def piecewise_outputs(phases, s, counts, step=None, out=None):
             np.matmul(phases[k].R, basis_rows[:, a:b],
                       out=y[:, start:start + b - a])
     return y
+
+
+class BuiltPhase(NamedTuple):
+    """A phase and the mode system it was built from."""
+
+    system: ModeSystem
+    phase: Union[Phase, AugmentedPhase]
 
 
 class SystemCache:

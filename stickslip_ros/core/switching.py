@@ -79,33 +79,45 @@ def violated_at_start(phase, specs: Sequence[EventSpec]) -> Optional[str]:
     return None
 
 
-Attempt = Callable[[int], Tuple[Optional[str], object]]
+class Trial(NamedTuple):
+    """A mode tried at a switching point: its violated event function (or None), its build."""
+
+    violated: Optional[str]
+    built: object
+
+
+class ModeChoice(NamedTuple):
+    """The mode chosen at a switching point, what its event carries, and its phase if built."""
+
+    mode: int
+    info: dict
+    built: object
 
 
 def choose_mode(xi2_dot: float, leaving: Optional[str],
-                attempt: Attempt) -> Tuple[int, dict, object]:
+                attempt: Callable[[int], Trial]) -> ModeChoice:
     """
-    Mode at a switching point (eqs. 5, 6, 9): returns (mode, info, what ``attempt`` built).
+    Mode at a switching point (eqs. 5, 6, 9).
 
     Sliding goes on while xi2' != 0; at xi2' = 0 m sticks if the passive force is admissible,
     else it slides the way the violated threshold points.  ``attempt(mode)`` builds that mode's
-    phase and returns (the violated event function or None, the build); ``leaving`` names the
+    phase and tells which event function it violates at its start; ``leaving`` names the
     stick's function already known to be violated.
     """
     if abs(xi2_dot) > 0.0:
-        return (SLIP_FORWARD if xi2_dot > 0 else SLIP_BACKWARD), {}, None
+        return ModeChoice(SLIP_FORWARD if xi2_dot > 0 else SLIP_BACKWARD, {}, None)
     built = None
     violated = leaving
     if not leaving:
         violated, built = attempt(STICK)
         if violated is None:
-            return STICK, {}, built
+            return ModeChoice(STICK, {}, built)
     mode = SLIP_FORWARD if violated == 'breakaway_forward' else SLIP_BACKWARD
     slide_violated, built = attempt(mode)
     if slide_violated is not None:
         # Neither phase can start: a numerically degenerate corner; keep sticking.
-        return STICK, {'degenerate': True}, None
-    return mode, {}, built
+        return ModeChoice(STICK, {'degenerate': True}, None)
+    return ModeChoice(mode, {}, built)
 
 
 def find_end(system: ModeSystem, functions: List[Tuple[EventFunction, str]], end: PhaseEnd,
