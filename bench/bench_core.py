@@ -5,7 +5,7 @@ Benchmark the exact core against scipy on the paper's permanent-disturbance stud
 For each friction law: 2400 pi with u = 0.1, alpha = 0.85 (v = 2.4 pi, a = -0.001), output
 every dtau = 0.05 on [0, 2400 pi], computed by
 
-* the core, ``stickslip_ros.core.integrator.simulate`` (best of ``--repeat`` wall times), with
+* the core, ``stickslip_ros.core.simulate`` (best of ``--repeat`` wall times), with
   its energy audit (the ratio reported) and without it (scipy integrates no energy);
 * the independent scipy ``solve_ivp`` + events reference (test/oracles/scipy_reference.py)
   at rtol 1e-10, atol 1e-12, once per ``--methods`` entry: DOP853 (the fastest scipy method
@@ -18,6 +18,12 @@ the reported maximum to the last N events (where the stick-slip is), it does not
 A switch that scipy missed stops its chain there (reported with the error up to it).
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/bench_core.py [--laws II IV] [--no-hp]
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/bench_core.py --work
+
+``--work`` instead measures what a live rig pays per tick: 0.1-tau advances (a 1 kHz tick at
+omega0 = 100 rad/s) of quiet sliding on parameter sets from the paper's to the stiffest, the
+phases each costs (counted) against ``work_per_tau``'s prediction, and the time per phase, from
+which a real-time limit on ``work_per_tau(params).phases`` follows.
 
 Prints figures only (no assertions).  Targets (issue 2): >= 100x faster than scipy, switching
 times within 1e-10 of the exact values.  The full run takes about four minutes on two cores,
@@ -37,7 +43,8 @@ sys.path.insert(0, os.path.join(os.path.dirname(HERE), 'test'))
 from oracles.high_precision import MissedSwitch, recompute  # noqa: E402
 from oracles.scenarios import section7  # noqa: E402
 from oracles.scipy_reference import simulate_reference  # noqa: E402
-from stickslip_ros.core import simulate  # noqa: E402
+from stickslip_ros.core import (fastest_frequency, HybridIntegrator, Parameters,  # noqa: E402
+                                simulate, work_per_tau)
 
 DT = 0.05
 
@@ -68,6 +75,39 @@ def _first_difference(core_events, ref_events):
     return None
 
 
+WORK_CASES = [
+    ('paper, law II', {}),
+    ('mu = 1e-3, sigma = 1e3', {'mu': 1e-3, 'sigma': 1e3}),
+    ('mu = 1e-4, sigma = 1e4', {'mu': 1e-4, 'sigma': 1e4}),
+    ('mu = 1e-5, sigma = 1e5', {'mu': 1e-5, 'sigma': 1e5}),
+    ('mu = 1e-6, sigma = 1e6', {'mu': 1e-6, 'sigma': 1e6}),
+]
+
+
+def work_table(repeat):
+    """Print the cost of 0.1-tau advances of quiet sliding (no energy audit, as the rig)."""
+    print('quiet sliding, advances of 0.1 tau without the energy audit (best of '
+          f'{repeat} x 10 advances)')
+    print('| case | fastest_frequency | phases / 0.1 tau (predicted) | ms / advance | '
+          'us / phase |')
+    print('|---|---|---|---|---|')
+    for name, changes in WORK_CASES:
+        p = Parameters.paper(law='II').replace(**changes)
+        rig = HybridIntegrator(p, audit_energy=False, max_phases=None)
+        rig.advance(0.1)                              # builds the mode systems
+        best, phases = math.inf, 0
+        for _ in range(repeat):
+            before, t0 = rig.work.phases, time.perf_counter()
+            for _ in range(10):
+                rig.advance(rig.tau + 0.1)
+            best = min(best, (time.perf_counter() - t0) / 10)
+            phases = (rig.work.phases - before) / 10
+        per_phase = best / phases * 1e6 if phases else math.nan
+        print(f'| {name} | {fastest_frequency(p):.3g} | {phases:.3g} '
+              f'({0.1 * work_per_tau(p).phases:.3g}) | {best * 1e3:.3f} | {per_phase:.0f} |',
+              flush=True)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--laws', nargs='+', default=['I', 'II', 'III', 'IV'])
@@ -79,7 +119,12 @@ def main(argv=None):
     parser.add_argument('--hp-last', type=int, default=0,
                         help='report the exact-solution error over the last N events only')
     parser.add_argument('--no-hp', action='store_true', help='skip the 40-digit check')
+    parser.add_argument('--work', action='store_true',
+                        help='only the cost per tick of quiet sliding (phases, time per phase)')
     args = parser.parse_args(argv)
+    if args.work:
+        work_table(args.repeat)
+        return
 
     print(f'section 7: tau in [0, 2400 pi], u = 0.1, alpha = 0.85, output every {DT}; '
           f'scipy {", ".join(args.methods)} at rtol={args.rtol:g} atol={args.atol:g}')
