@@ -47,4 +47,5 @@ def simulate(params: Parameters, tau_end: float, dt: float = 0.05, t_out_start: 
     events.extend(ev)
     parts.append(smp)
     return Run(params=rig.params, samples=Samples.concatenate(parts), events=events,
-               energy=rig.energy, disturbances=tuple(disturbances), perturbation=perturbation)
+               energy=rig.energy, disturbances=tuple(disturbances), perturbation=perturbation,
+               sample_grid=(t_out_start, dt))

@@ -120,6 +120,7 @@ class Run:
     energy: EnergyAudit
     disturbances: tuple = ()
     perturbation: Perturbation = None
+    sample_grid: tuple = None     # (t0, dt): the samples lie on t0 + k dt, k = 0, 1, ...
 
     @property
     def stick_events(self) -> list:
