@@ -12,6 +12,7 @@ from stickslip_ros.core.equations import X_ETA, XI2
 from stickslip_ros.core.event_functions import EventFunction, GridEventFunction, ScalarFunction
 from stickslip_ros.core.events import first_event, MAX_SPLITS, MIN_WIDTH, SearchWork
 from stickslip_ros.core.phase import ModeSystem
+from stickslip_ros.core.switching import event_specs
 
 CASES = [
     Parameters.paper(law='III', D=0.03, u=0.1, v=0.06 * math.pi),
@@ -32,7 +33,7 @@ def _pairs(p):
         eta, eta_dot = rig._drive.coefficients(theta0, x[X_ETA])
         phases = [system.phase(x[system.state_index], eta, eta_dot, x[XI2], theta0)
                   for system in (ModeSystem(p, mode, 'modal'), ModeSystem(p, mode, 'augmented'))]
-        for spec in rig._event_specs(mode):
+        for spec in event_specs(mode, p, False):
             out.append(tuple(spec.function(phase) for phase in phases))
     return out
 

@@ -74,7 +74,7 @@ def test_a_named_law_refuses_another_rho_or_slope(law, name):
     with pytest.raises(ValueError) as err:
         Parameters(law=law, **{name: preset + 0.125})
     text = str(err.value)
-    assert repr(law) in text and name in text and f'{preset}' in text and '\n' not in text
+    assert f'law {law} ' in text and name in text and f'{preset!r}' in text and '\n' not in text
     assert getattr(Parameters(law=law, **{name: preset}), name) == preset    # the same: fine
 
 

@@ -8,7 +8,6 @@ set before integrating it, so that a real-time caller can refuse what it cannot 
 the per-call budget ``max_phases`` and STATE_LIMIT make sure that no call runs unbounded.
 """
 
-import math
 from typing import NamedTuple
 
 import numpy as np
@@ -25,6 +24,7 @@ CHATTER_LIMIT = 1000
 # |any output| beyond this (dimensionless) is divergence: far beyond physical motion, and
 # small enough that squares, bounds and one phase's growth stay finite.
 STATE_LIMIT = 1e50
+_LIMIT_SQUARED = STATE_LIMIT ** 2   # compared with |y|**2 of the outputs
 
 
 class Work(NamedTuple):
@@ -67,12 +67,11 @@ def work_per_tau(params: Parameters) -> WorkRate:
 
 
 def check_outputs(y: np.ndarray, tau: float, mode_name: str) -> np.ndarray:
-    """Return the outputs y of a phase; StateDiverged if one is beyond STATE_LIMIT or NaN."""
-    values = y.tolist()
-    if not (math.isfinite(sum(values)) and -STATE_LIMIT <= min(values)
-            and max(values) <= STATE_LIMIT):
+    """Return the outputs y of a phase; StateDiverged if their norm is beyond STATE_LIMIT."""
+    if not float(y @ y) <= _LIMIT_SQUARED:     # also NaN
         row = int(np.argmax(np.abs(np.nan_to_num(y, nan=np.inf))))
         raise StateDiverged(
             f'the state diverges in {mode_name} after tau={tau!r}: {OUTPUTS[row]} = '
-            f'{y[row]:.3g} (relative to the offset) is beyond {STATE_LIMIT:g}', tau=tau)
+            f'{y[row]:.3g} (relative to the offset), the outputs beyond {STATE_LIMIT:g}',
+            tau=tau)
     return y

@@ -45,19 +45,6 @@ class Hit(NamedTuple):
     touch: bool
 
 
-class _Zero(NamedTuple):
-    s: float
-    touch: bool
-
-
-class _Start(NamedTuple):
-    """The first point of a function that starts on its boundary: past its excluded start."""
-
-    s: float
-    g: float
-    dg: float
-
-
 class SearchWork:
     """
     The search's work counters (grid intervals scanned, intervals split) and its split budget.
@@ -160,18 +147,18 @@ def _minimum(f: EventFunction, a: float, b: float) -> float:
     return _brent(lambda s: f.value_and_derivative(s)[1], a, b)
 
 
-def _crossing(f: EventFunction, a: float, b: float) -> _Zero:
+def _crossing(f: EventFunction, a: float, b: float) -> tuple:
     """Return the zero of g in [a, b] where g(a) > 0 >= g(b) by g's own values."""
     s = _root(f, a, b)
-    return _Zero(b if s is None else s, False)
+    return (b if s is None else s), False
 
 
-def _first_zero(f: EventFunction, a, b, ga, gb, da, db, work: SearchWork) -> Optional[_Zero]:
-    """First zero of g in (a, b] given g(a) > 0, or None."""
+def _first_zero(f: EventFunction, a, b, ga, gb, da, db, work: SearchWork) -> Optional[tuple]:
+    """First zero of g in (a, b] given g(a) > 0: (s, touch), or None."""
     if gb <= 0.0:
         s = _root(f, a, b)
         if s is not None:
-            return _Zero(s, False)
+            return s, False
         # g(b) <= 0 was the grid's rounding, g's own value is > 0: go on with that
         gb, db = f.value_and_derivative(b)
     width = b - a
@@ -184,7 +171,7 @@ def _first_zero(f: EventFunction, a, b, ga, gb, da, db, work: SearchWork) -> Opt
         if g_min <= 0.0:
             return _crossing(f, a, s_min)
         if g_min <= TOUCH_TOL:
-            return _Zero(s_min, True)
+            return s_min, True
         work.split(a, b)
         left = _first_zero(f, a, s_min, ga, g_min, da, 0.0, work)
         if left is not None:
@@ -235,7 +222,7 @@ def first_event(functions: Sequence[EventFunction], s_lo: float, s_hi: float, h:
             g0, dg0 = f.value_and_derivative(delta)
             if starts is None:
                 starts = [None] * len(functions)
-            starts[k] = _Start(delta, g0, dg0)
+            starts[k] = (delta, g0, dg0)
             g[0] = g0
             start = start.copy()
             start[0] = delta
@@ -292,7 +279,7 @@ def first_event_on_grid(functions: Sequence[GridEventFunction], grid, length: fl
         g0, dg0 = f.value_and_derivative(delta)
         if starts is None:
             starts = [None] * len(functions)
-        starts[k] = _Start(delta, g0, dg0)
+        starts[k] = (delta, g0, dg0)
         g[k, 0] = g0
         limit[k, 0] *= ((h1 - delta) / h1) ** 2
     hit = _first_flagged_zero(functions, s_grid, g, dg, limit, work, starts)
@@ -328,12 +315,12 @@ def _grid_values(functions, grid, i0, n):
 
 
 def _first_flagged_zero(functions, s_grid, g, dg, limit, work: SearchWork,
-                        starts: Optional[List[Optional[_Start]]] = None) -> Optional[Hit]:
+                        starts: Optional[List[Optional[tuple]]] = None) -> Optional[Hit]:
     """
     First zero over the grid intervals the chord bound cannot clear, in order.
 
     g, dg: (functions, points) on s_grid; limit: (functions, intervals), m2 width**2 / 8;
-    starts[k] replaces the first point of function k (its excluded start).
+    starts[k] = (s, g, g') replaces the first point of function k (its excluded start).
     """
     flagged = np.minimum(g[:, :-1], g[:, 1:]) <= limit
     columns = flagged[0] if len(functions) == 1 else np.logical_or.reduce(flagged)
@@ -349,11 +336,11 @@ def _first_flagged_zero(functions, s_grid, g, dg, limit, work: SearchWork,
                 a, ga, da = starts[k]
             if ga <= 0.0:
                 # only possible right after an exclusion that was too optimistic
-                zero = _Zero(a, False)
+                zero = a, False
             else:
                 zero = _first_zero(functions[k], a, b, ga, gb, da, db, work)
-            if zero is not None and (best is None or zero.s < best.s):
-                best = Hit(zero.s, k, zero.touch)
+            if zero is not None and (best is None or zero[0] < best[0]):
+                best = Hit(zero[0], k, zero[1])
         if best is not None:
             return best
     return None

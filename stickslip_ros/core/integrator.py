@@ -40,11 +40,11 @@ from stickslip_ros.core.equations import (CONTACT_FORCE, MODE_NAMES, STATE_OUTPU
 from stickslip_ros.core.errors import IntegrationError, WorkLimitExceeded
 from stickslip_ros.core.events import SearchWork, ZERO_TOL
 from stickslip_ros.core.model import Parameters, RANGES
-from stickslip_ros.core.phase import BuiltPhase, SystemCache
+from stickslip_ros.core.phase import SystemCache
 from stickslip_ros.core.results import Event, Samples, Snapshot
 from stickslip_ros.core.sampling import Piece, sample
 from stickslip_ros.core.stability import initial_state
-from stickslip_ros.core.switching import (choose_mode, event_specs, find_end, PhaseEnd, Trial,
+from stickslip_ros.core.switching import (choose_mode, event_specs, find_end, PhaseEnd,
                                           violated_at_start)
 
 _STATE_ROWS = np.array(STATE_OUTPUTS)
@@ -173,20 +173,20 @@ class HybridIntegrator:
             while True:
                 if self._end is None:
                     self._search(self._s)     # its search raised before: try it again
-                end = self._end
+                s_end, reason, _ = self._end
                 # the phase ends at the time its end event will report (the ramp's end is kept
                 # exact): the same time decides whether tau_end is inside and splits the
                 # samples, so a sample at an event's time shows the state after it
-                if end.reason == 'setpoint':
+                if reason == 'setpoint':
                     tau_at_end = self._ramp_end()[0]
                 else:
-                    tau_at_end = add(self._tau0, end.s)[0]
+                    tau_at_end = add(self._tau0, s_end)[0]
                 if tau_end < tau_at_end:
                     if sample_at is not None and pos < sample_at.size:
                         pieces.append(self._piece(sample_at.size - pos))
                         pos = sample_at.size
                     s_target = (tau_end - self._tau0[0]) - self._tau0[1]
-                    self._move_to(min(max(s_target, self._s), end.s))
+                    self._move_to(min(max(s_target, self._s), s_end))
                     self._now = tau_end
                     break
                 if limit is not None and finished >= limit:
@@ -195,7 +195,11 @@ class HybridIntegrator:
                         f'stopped at tau={self.tau!r}: these parameters need about '
                         f'{work_per_tau(self._params).phases:.3g} phases per unit tau',
                         tau=self.tau)
-                y_end = self._end_outputs(end.s)
+                y_end = self._phase.point(s_end)
+                if self._phase_system.growth > 0.0:
+                    # only a growing mode takes the state beyond STATE_LIMIT (the drive is
+                    # bounded, positions are relative): StateDiverged before going there
+                    check_outputs(y_end, self._now, MODE_NAMES[self._mode])
                 if sample_at is not None and pos < sample_at.size:
                     # O(log n): the samples before this phase's end (which belong to the next)
                     window = sample_at[pos:]
@@ -203,8 +207,8 @@ class HybridIntegrator:
                     if k:
                         pieces.append(self._piece(k))
                         pos += k
-                self._move_to(end.s)
-                zero_length = zero_length + 1 if end.s <= 0.0 else 0
+                self._move_to(s_end)
+                zero_length = zero_length + 1 if s_end <= 0.0 else 0
                 if zero_length > CHATTER_LIMIT:
                     raise WorkLimitExceeded(f'switching chatter: {CHATTER_LIMIT} zero-length '
                                             f'phases at tau={self.tau!r}: {events[-3:]}',
@@ -261,20 +265,17 @@ class HybridIntegrator:
 
     # ------------------------------------------------------------- phase handling
 
-    def _build(self, mode, x) -> BuiltPhase:
-        """Return the system and phase of ``mode`` starting from the full relative state x."""
+    def _build(self, mode, x):
+        """Return (system, phase) of ``mode`` starting from the full relative state x."""
         system = self._systems.get(self._params, mode)
         theta0 = phase_angle(self._params.alpha, self._tau0)
         eta, eta_dot = self._drive.coefficients(theta0, x[X_ETA])
-        return BuiltPhase(system, system.phase(x[system.state_index], eta, eta_dot, x[XI2],
-                                               theta0))
+        return system, system.phase(x[system.state_index], eta, eta_dot, x[XI2], theta0)
 
     def _event_functions(self, mode, phase):
         """Event functions of a phase: (function, name), each positive while admissible."""
-        return [(spec.function(phase), spec.name) for spec in self._event_specs(mode)]
-
-    def _event_specs(self, mode):
-        return event_specs(mode, self._params, self._inadmissible_reported)
+        specs = event_specs(mode, self._params, self._inadmissible_reported)
+        return [(phase.function(row, sign, const), name) for row, sign, const, name in specs]
 
     def _shift_offset(self):
         """Move the position offset to xi2 so that relative positions stay of order one."""
@@ -310,21 +311,21 @@ class HybridIntegrator:
         self._phase_system, self._phase = built or self._build(self._mode, self._x)
         if ended is not None and ended is not self._phase:
             ended.release()
-        self._panel = panel_length(self._phase_system.grid_step)
 
-    def _search(self, s_from=0.0):
+    def _search(self, s_from=0.0, happened=()):
         """
         Find the end of the phase built by ``_begin``: first event, restart or setpoint.
 
         ``s_from`` > 0 goes on with the same phase from there (one of its events ended).  If
-        the search raises, the end stays unknown (None) and ``advance`` searches again.
+        the search raises, the end stays unknown (None) and ``advance`` searches again; the
+        error carries the events ``happened`` at this instant.
         """
         self._end = None
         self._s = s_from
         system = self._phase_system
         self._functions = self._event_functions(self._mode, self._phase)
         end = PhaseEnd(system.restart_length, 'restart', False)
-        ramp_end = self._ramp_end()
+        ramp_end = self._ramp.end(self._drive)
         if ramp_end is not None:
             t_target = difference(ramp_end, self._tau0)
             if t_target <= end.s:
@@ -333,34 +334,14 @@ class HybridIntegrator:
             self._end = find_end(system, self._functions, end, s_from, self._search_work,
                                  self._drive.reaches_target)
         except WorkLimitExceeded as exc:
-            raise WorkLimitExceeded(f'{exc} at tau={self._now!r} '
-                                    f'({MODE_NAMES[self._mode]})', tau=self._now) from None
-
-    def _search_after(self, events, s_from=0.0):
-        """Search the phase's end; an error carries ``events`` (already happened) with it."""
-        try:
-            self._search(s_from)
-        except IntegrationError as exc:
-            exc.events[:0] = events
-            raise
-        return events
-
-    def _end_outputs(self, s):
-        """
-        Return the outputs at the phase's end; StateDiverged if beyond STATE_LIMIT.
-
-        Only a growing mode can take the state there (the drive is bounded and positions are
-        relative to the offset), so other phases are not checked.
-        """
-        y = self._phase.point(s)
-        if self._phase_system.growth > 0.0:
-            check_outputs(y, self.tau, MODE_NAMES[self._mode])
-        return y
+            raise WorkLimitExceeded(f'{exc} at tau={self._now!r} ({MODE_NAMES[self._mode]})',
+                                    tau=self._now, events=happened) from None
 
     def _move_to(self, s):
         if s > self._s:
             if self.audit_energy:
-                self._account.add(Stretch(self._phase, self._s, s, self._panel, self._params))
+                panel = panel_length(self._phase_system.grid_step)
+                self._account.add(Stretch(self._phase, self._s, s, panel, self._params))
             self._s = s
 
     def _state_at(self, s):
@@ -378,7 +359,8 @@ class HybridIntegrator:
             events = [Event(tau, 'inadmissible_stick', STICK, STICK,
                             self._snapshot_from(y, tau, STICK),
                             {'contact_force': float(y[CONTACT_FORCE])})]
-            return self._search_after(events, s_from=s_end)
+            self._search(s_from=s_end, happened=events)
+            return events
         x = y[_STATE_ROWS]
         # the ramp's end is kept exact in absolute time, not as tau0 + s
         self._tau0 = self._ramp_end() if reason == 'setpoint' else add(self._tau0, s_end)
@@ -402,7 +384,8 @@ class HybridIntegrator:
             if before == STICK:
                 return events + self._settle(cause=kind, prior=events)
             self._begin()
-            return self._search_after(events)
+            self._search(happened=events)
+            return events
         if reason == 'zero_velocity':
             x[XI2_DOT] = 0.0
         leaving = None
@@ -428,7 +411,8 @@ class HybridIntegrator:
 
         def attempt(mode):
             built = self._build(mode, x)
-            return Trial(violated_at_start(built.phase, self._event_specs(mode)), built)
+            specs = event_specs(mode, self._params, self._inadmissible_reported)
+            return violated_at_start(built[1], specs), built
         mode, info, built = choose_mode(x[XI2_DOT], leaving, attempt)
         self._mode = mode
         if mode == STICK and before != STICK:
@@ -458,11 +442,7 @@ class HybridIntegrator:
         if inadmissible:
             events.append(Event(tau, 'inadmissible_stick', mode, mode, snap,
                                 {'contact_force': float(y[CONTACT_FORCE])}))
-        try:
-            self._search()
-        except IntegrationError as exc:
-            exc.events[:0] = list(prior) + events
-            raise
+        self._search(happened=list(prior) + events)
         return events
 
     def _disturb(self, kind, dx=None, set_xi2_dot=None, drive=None, params=None, info=None):

@@ -118,8 +118,8 @@ class Parameters:
             if given is None:
                 object.__setattr__(self, name, wanted)
             elif given != wanted:
-                raise ValueError(f'law {self.law!r} fixes {name} = {wanted}, got {name} = '
-                                 f"{given!r}: leave {name} out or use law='custom'")
+                raise ValueError(f'{name} = {given!r} conflicts with law {self.law} ({name} = '
+                                 f'{wanted!r}); set law to custom to give {name} yourself')
 
     @classmethod
     def paper(cls, law: str = 'II', **overrides) -> 'Parameters':

@@ -17,7 +17,7 @@ form is ill-conditioned the phase falls back to the augmented exponential (``aug
 
 import cmath
 import math
-from typing import NamedTuple, Optional, Sequence, Union
+from typing import Optional, Sequence, Union
 
 import numpy as np
 
@@ -404,13 +404,6 @@ def piecewise_outputs(phases: Sequence, s: np.ndarray, counts, step: Optional[fl
             np.matmul(phases[k].R, basis_rows[:, a:b],
                       out=y[:, start:start + b - a])
     return y
-
-
-class BuiltPhase(NamedTuple):
-    """A phase and the mode system it was built from."""
-
-    system: ModeSystem
-    phase: Union[Phase, AugmentedPhase]
 
 
 class SystemCache:

@@ -73,51 +73,37 @@ def _sticking(direction: str, static: float,
 
 def violated_at_start(phase, specs: Sequence[EventSpec]) -> Optional[str]:
     """Name of the first event function that does not start admissible, else None."""
-    for spec in specs:
-        if spec.name != 'inadmissible' and not starts_admissible(spec.function(phase)):
-            return spec.name
+    for row, sign, const, name in specs:
+        if name != 'inadmissible' and not starts_admissible(phase.function(row, sign, const)):
+            return name
     return None
 
 
-class Trial(NamedTuple):
-    """A mode tried at a switching point: its violated event function (or None), its build."""
-
-    violated: Optional[str]
-    built: object
-
-
-class ModeChoice(NamedTuple):
-    """The mode chosen at a switching point, what its event carries, and its phase if built."""
-
-    mode: int
-    info: dict
-    built: object
-
-
 def choose_mode(xi2_dot: float, leaving: Optional[str],
-                attempt: Callable[[int], Trial]) -> ModeChoice:
+                attempt: Callable[[int], Tuple[Optional[str], object]]
+                ) -> Tuple[int, dict, object]:
     """
-    Mode at a switching point (eqs. 5, 6, 9).
+    Mode at a switching point (eqs. 5, 6, 9): (mode, what its event carries, its build).
 
     Sliding goes on while xi2' != 0; at xi2' = 0 m sticks if the passive force is admissible,
     else it slides the way the violated threshold points.  ``attempt(mode)`` builds that mode's
-    phase and tells which event function it violates at its start; ``leaving`` names the
-    stick's function already known to be violated.
+    phase and returns (the event function it violates at its start or None, the build);
+    ``leaving`` names the stick's function already known to be violated.
     """
     if abs(xi2_dot) > 0.0:
-        return ModeChoice(SLIP_FORWARD if xi2_dot > 0 else SLIP_BACKWARD, {}, None)
+        return (SLIP_FORWARD if xi2_dot > 0 else SLIP_BACKWARD), {}, None
     built = None
     violated = leaving
     if not leaving:
         violated, built = attempt(STICK)
         if violated is None:
-            return ModeChoice(STICK, {}, built)
+            return STICK, {}, built
     mode = SLIP_FORWARD if violated == 'breakaway_forward' else SLIP_BACKWARD
     slide_violated, built = attempt(mode)
     if slide_violated is not None:
         # Neither phase can start: a numerically degenerate corner; keep sticking.
-        return ModeChoice(STICK, {'degenerate': True}, None)
-    return ModeChoice(mode, {}, built)
+        return STICK, {'degenerate': True}, None
+    return mode, {}, built
 
 
 def find_end(system: ModeSystem, functions: List[Tuple[EventFunction, str]], end: PhaseEnd,

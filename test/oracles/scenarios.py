@@ -26,7 +26,7 @@ class Scenario:
     kicks: tuple = ()        # (kind, tau, d1, d2) with kind 'impulse', 'displacement', 'stop'
 
     def core_disturbances(self):
-        """Disturbances for ``stickslip_ros.core.integrator.simulate``."""
+        """Disturbances for ``stickslip_ros.core.simulate``."""
         out = []
         if self.stop_at_drive_velocity is not None:
             out.append(Stop(drive_velocity=self.stop_at_drive_velocity))
