@@ -70,8 +70,9 @@ def _advance_within_budget(rig, tau_end):
     after = rig.work
     phases = after.phases - before.phases
     assert phases <= BUDGET
-    # each finished phase starts one search (plus one left over from an earlier error)
-    assert after.splits - before.splits <= (phases + 1) * MAX_SPLITS
+    # each finished phase starts one search (plus one left over from an earlier error), which
+    # splits at most MAX_SPLITS intervals and raises at the next
+    assert after.splits - before.splits <= (phases + 1) * (MAX_SPLITS + 1)
     assert after.scan_steps - before.scan_steps <= (phases + 1) * 2 * RESTART_STEPS
     snap = rig.snapshot()           # consistent where it stopped: finite, at its tau
     assert snap.tau == rig.tau
@@ -82,11 +83,22 @@ def _advance_within_budget(rig, tau_end):
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
+def _integrator(p, **options):
+    """A HybridIntegrator of p, or None if the search of its first phase ran out of splits."""
+    try:
+        return HybridIntegrator(p, max_phases=BUDGET, **options)
+    except WorkLimitExceeded as exc:    # the bound cannot decide the first phase
+        assert 'split' in str(exc) and exc.tau == 0.0
+        return None
+
+
 @SETTINGS
 @given(st.data())
 def test_every_advance_returns_or_stops_within_its_budget(data):
     p = data.draw(any_parameters(), 'parameters')
-    rig = HybridIntegrator(p, audit_energy=data.draw(st.booleans(), 'audit'), max_phases=BUDGET)
+    rig = _integrator(p, audit_energy=data.draw(st.booleans(), 'audit'))
+    if rig is None:
+        return
     step = data.draw(st.sampled_from([0.01, 0.1, 1.0]), 'step')
     for k in range(1, 5):
         if _advance_within_budget(rig, rig.tau + step) is not None:
@@ -101,8 +113,8 @@ def test_new_parameters_on_a_running_rig_cannot_hang_it(data):
     # what the live rig does: parameters set mid-run, then ticks
     p = data.draw(any_parameters(), 'before')
     q = data.draw(any_parameters(model=p.model), 'after')
-    rig = HybridIntegrator(p, audit_energy=False, max_phases=BUDGET)
-    if _advance_within_budget(rig, 0.5) is not None:
+    rig = _integrator(p, audit_energy=False)
+    if rig is None or _advance_within_budget(rig, 0.5) is not None:
         return
     try:
         rig.set_parameters(q)
@@ -111,6 +123,31 @@ def test_new_parameters_on_a_running_rig_cannot_hang_it(data):
     for k in range(1, 5):
         if _advance_within_budget(rig, rig.tau + 0.1) is not None:
             break
+
+
+def test_a_minimum_whose_slopes_disagree_with_the_grid_is_still_decided():
+    # Found by hypothesis: a drive reversing at |a| = 1e3 on a one-mass system with a light,
+    # soft superstructure; the grid saw g' change sign in an interval, g's own g' did not.
+    p = Parameters(model='one_mass', mu=1e-6, sigma=1e-6, D=1.0, v=-1e4, a=0.0, setpoint=5.0,
+                   law='I')
+    q = p.replace(D=0.0, a=-1e3, setpoint=-1e4)
+    rig = HybridIntegrator(p, audit_energy=False, max_phases=BUDGET)
+    assert _advance_within_budget(rig, 0.5) is None
+    rig.set_parameters(q)
+    for k in range(1, 5):
+        assert _advance_within_budget(rig, 0.5 + 0.1 * k) is None
+
+
+def test_a_phase_the_bound_cannot_decide_stops_with_a_clear_error():
+    # Found by hypothesis: a harmonic drive of amplitude 1e4 a hair off the stiff mode's
+    # frequency (sqrt(1 + sigma) = 1000.0005, alpha = 1000): particular and modal parts of the
+    # sliding velocity cancel to 1e-3, so the |g''| bound is 1e9 times |g''| and the search
+    # cannot clear the phase within its split budget.
+    p = Parameters(mu=1.0, sigma=1e6, D=1.56e-4, v=1e4, a=-0.0385, u=1e4, alpha=1000.0,
+                   setpoint=-1e4, law='IV', direction='bidirectional')
+    with pytest.raises(WorkLimitExceeded, match='split') as err:
+        HybridIntegrator(p)
+    assert err.value.tau == 0.0
 
 
 @pytest.mark.parametrize('D_star', [1.0, 10.0, 100.0])

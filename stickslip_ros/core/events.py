@@ -143,8 +143,16 @@ def _root(f: EventFunction, a: float, b: float) -> Optional[float]:
 
 
 def _minimum(f: EventFunction, a: float, b: float) -> float:
-    """Local minimum of g in [a, b] where g'(a) < 0 < g'(b)."""
-    return _brent(lambda s: f.value_and_derivative(s)[1], a, b)
+    """
+    Local minimum of g in [a, b] where the caller saw g'(a) < 0 < g'(b).
+
+    As in ``_root``, g's own g'(a), g'(b) may differ from the caller's in the last bits and
+    then have one sign: the minimum is at the lower end.
+    """
+    try:
+        return _brent(lambda s: f.value_and_derivative(s)[1], a, b)
+    except ValueError:  # g'(a), g'(b) of one sign
+        return a if f.value_and_derivative(a)[0] <= f.value_and_derivative(b)[0] else b
 
 
 def _crossing(f: EventFunction, a: float, b: float) -> tuple:
