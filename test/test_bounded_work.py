@@ -84,7 +84,7 @@ SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[Healt
 
 
 def _integrator(p, **options):
-    """A HybridIntegrator of p, or None if the search of its first phase ran out of splits."""
+    """Return a HybridIntegrator of p, or None if its first phase's search ran out of splits."""
     try:
         return HybridIntegrator(p, max_phases=BUDGET, **options)
     except WorkLimitExceeded as exc:    # the bound cannot decide the first phase
