@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from stickslip_ros.core import (Displacement, Impulse, Parameters, Perturbation, Setpoint,
-                                simulate, Stop)
-from stickslip_ros.rig.controller import MAX_RADIANS_PER_SECOND, realtime_reason, RigController
+                                simulate, Stop, work_per_tau)
+from stickslip_ros.rig.controller import MAX_PHASES_PER_SECOND, realtime_reason, RigController
 from stickslip_ros.rig.events import (event_from_json, FaultEvent, ModelEvent, MotionEvent,
                                       PauseEvent, RejectedEvent, ResetEvent, TimingEvent)
 from stickslip_ros.rig.inputs import (Disturb, Pause, Reject, Reset, SetParameters,
@@ -227,7 +227,11 @@ def test_too_stiff_parameters_are_refused_for_real_time():
     stiff = PAPER.replace(mu=1e-6, sigma=1e6)
     reason = realtime_reason(stiff, 100.0)
     assert reason and 'too stiff' in reason and 'real_time_factor' in reason
-    # The limit is the fastest mode's radians per wall second.
-    assert f'{MAX_RADIANS_PER_SECOND:g}' in reason
+    # The limit is the integrator's own measure of work per wall second.
+    work = work_per_tau(stiff)
+    assert work.phases * 100.0 > MAX_PHASES_PER_SECOND
+    assert realtime_reason(stiff, 0.5 * MAX_PHASES_PER_SECOND / work.phases) is None
     assert make().check_parameters(stiff) == reason
+    # A fast harmonic costs search steps, like a stiff system.
+    assert realtime_reason(PAPER.replace(u=0.1, alpha=1e3), 1e4) is not None
     assert 'rho' in make().check_parameters(PAPER.replace(rho=1.5))

@@ -159,3 +159,33 @@ def test_two_rigs_with_one_name_are_told_of(make_rig, capfd):
     finally:
         rig.executor.remove_node(twin)
         twin.destroy_node()
+
+
+@pytest.mark.parametrize('d_star', [10.0, 100.0])
+def test_a_diverging_law_pauses_the_rig_and_it_stays_responsive(make_rig, d_star):
+    # Negative damping 2 (D - D*) far below zero: the sliding grows without bound.  The rig
+    # reports a fault and pauses; services, parameters and diagnostics go on.
+    rig = make_rig(start_paused=False, tick_rate=100.0)
+    result = rig.set_parameters_atomically(law='custom', D_star=d_star)
+    assert result.successful, result.reason
+    rig.spin_until(lambda: rig.events_of('fault'), what='the fault', timeout=30.0)
+    fault = rig.events_of('fault')[-1]
+    assert 'diverges' in fault['reason'] and 'paused' in fault['reason']
+    diagnostics = rig.diagnostics_after()
+    assert diagnostics['paused'] == 'True' and int(diagnostics['integrator_errors']) == 1
+    assert rig.get_parameters('D_star') == {'D_star': d_star}
+    assert rig.pause(False) is not None       # answered
+    # A reset with a stable law runs again.
+    assert rig.set_parameters(law='II')[0].successful
+    assert rig.call(rig.srv_reset, Trigger.Request()).success
+    rig.pause(False)
+    before = len(rig.joints)
+    rig.spin_until(lambda: len(rig.joints) > before + 20, what='ticks after the reset')
+    assert all(math.isfinite(x) for j in rig.joints[before:] for part in j[1:] for x in part)
+
+
+def test_parameters_the_rig_cannot_integrate_in_real_time_are_refused(make_rig):
+    rig = make_rig(start_paused=False, tick_rate=100.0)
+    result = rig.set_parameters_atomically(mu=1e-5, sigma=1e5)
+    assert not result.successful and 'too stiff for real time' in result.reason
+    assert rig.get_parameters('mu', 'sigma') == {'mu': 5.0, 'sigma': 10.0}

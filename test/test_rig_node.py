@@ -16,7 +16,7 @@
 The rig node over real DDS, launch-free: a Context per test, the rig and a client node.
 
 The rig runs in lockstep (start_paused, ~/step) so that every check is deterministic;
-the expected values come from the batch integrator (stickslip_ros.core.integrator.simulate)
+the expected values come from the batch integrator (stickslip_ros.core.simulate)
 over the same tau, never from the node's own output.  Default scales: m = 1 kg,
 k = 1e4 N/m (omega0 = 100 rad/s), R_S = 10 N; tick_rate 50 Hz, so one step is
 tau = 2 (real_time_factor 1).

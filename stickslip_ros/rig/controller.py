@@ -20,8 +20,8 @@ import threading
 import time
 from typing import List, Optional
 
-from stickslip_ros.core import (HybridIntegrator, ParameterChange, Parameters, Perturbation,
-                                Setpoint, sliding_eigenvalues, Snapshot, STICK)
+from stickslip_ros.core import (fastest_frequency, HybridIntegrator, ParameterChange, Parameters,
+                                Perturbation, Setpoint, Snapshot, STICK, work_per_tau)
 from stickslip_ros.rig.events import (ClockEvent, FaultEvent, ModelEvent, MotionEvent,
                                       PauseEvent, RejectedEvent, ResetEvent, RigEvent,
                                       TimingEvent)
@@ -32,10 +32,12 @@ from stickslip_ros.rig.units import check_value
 
 # Errors of the integrator that pause the rig instead of ending it.
 INTEGRATOR_ERRORS = (RuntimeError, ValueError, ArithmeticError)
-# The fastest oscillation the real-time rig follows, in radians of its fastest mode per wall
-# second.  The switching-point search samples every phase on a grid of its fastest mode, so the
-# work per wall second grows with omega_max * tau_rate (see realtime_reason).
-MAX_RADIANS_PER_SECOND = 5.0e5
+# What the real-time rig integrates per wall second at most, in the integrator's own measure
+# of work (stickslip_ros.core.work_per_tau): phases (each costs a build and a search) and the
+# scan steps of the switching-point search (an augmented mode's cost a matrix exponential).
+MAX_PHASES_PER_SECOND = 3000.0
+MAX_SCAN_STEPS_PER_SECOND = 2.0e6
+AUGMENTED_STEP_COST = 100.0
 
 
 @dataclass
@@ -71,18 +73,21 @@ def realtime_reason(params: Parameters, tau_rate: float) -> Optional[str]:
     """
     Return why a real-time rig cannot integrate ``params`` at ``tau_rate`` tau/s, or None.
 
-    The exact integrator samples each phase on a grid of its fastest mode, so the work per wall
-    second grows with omega_max * tau_rate, the radians the fastest mode turns per second;
-    beyond MAX_RADIANS_PER_SECOND the ticks would fall behind.
+    Quiet motion of ``params`` costs ``work_per_tau`` phases and scan steps per tau (both grow
+    with the fastest mode and the harmonic's frequency); at ``tau_rate`` tau per wall second
+    the rig keeps up only below MAX_PHASES_PER_SECOND and MAX_SCAN_STEPS_PER_SECOND.
     """
-    omega_max = float(max(abs(sliding_eigenvalues(params))))
-    radians = omega_max * tau_rate
-    if not radians <= MAX_RADIANS_PER_SECOND:
-        fits = MAX_RADIANS_PER_SECOND / radians
-        return (f'too stiff for real time: the fastest mode (|lambda| = {omega_max:.3g} per tau '
-                f'with mu = {params.mu:g}, sigma = {params.sigma:g}) turns {radians:.3g} rad per '
-                f'second at {tau_rate:g} tau/s, the rig follows at most '
-                f'{MAX_RADIANS_PER_SECOND:g}; lower real_time_factor by {fits:.2g} or more')
+    work = work_per_tau(params)
+    step_cost = AUGMENTED_STEP_COST if work.augmented else 1.0
+    load = max(work.phases * tau_rate / MAX_PHASES_PER_SECOND,
+               work.scan_steps * step_cost * tau_rate / MAX_SCAN_STEPS_PER_SECOND)
+    if not load <= 1.0:
+        return (f'too stiff for real time: the fastest rate (|lambda| = '
+                f'{fastest_frequency(params):.3g} per tau with mu = {params.mu:g}, sigma = '
+                f'{params.sigma:g}, alpha = {params.alpha:g}) needs {work.phases * tau_rate:.3g}'
+                f' phases and {work.scan_steps * tau_rate:.3g} search steps per second at '
+                f'{tau_rate:g} tau/s, {load:.3g} times what the rig integrates in real time; '
+                f'lower real_time_factor to {1.0 / load:.2g} of its value or less')
     return None
 
 

@@ -211,15 +211,10 @@ def candidate(parameters: list, current: Parameters, value_of) -> Candidate:
         else:
             settings[p.name] = value
     try:
+        # a named law with a conflicting rho or D* is refused here (Parameters says why)
         params = current.replace(**model_changes).validate() if model_changes else current
     except TypeError as exc:
         raise ValueError(str(exc)) from None
-    # One truth: every value the request names is the value the rig will use.
-    for name, value in model_changes.items():
-        if getattr(params, name) != value:
-            raise ValueError(
-                f'{name} = {value!r} conflicts with law {params.law} ({name} = '
-                f'{getattr(params, name)!r}); set law to custom to give {name} yourself')
     if 'record_path' in settings and not isinstance(settings['record_path'], str):
         raise ValueError('record_path must be a string')
     result = Candidate(params=params, names=tuple(p.name for p in parameters),
