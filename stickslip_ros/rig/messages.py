@@ -14,7 +14,7 @@ stamps are the simulation time t = tau / omega0.
 from dataclasses import dataclass
 import json
 import math
-from typing import Callable, Optional
+from typing import Callable, NamedTuple, Optional
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
@@ -106,6 +106,14 @@ DIAGNOSTICS_TOPIC = Topic('/diagnostics', DiagnosticArray, DIAGNOSTICS,
                           'tick health, counts, recorder state, at 1 Hz')
 OUTPUT_TOPICS = FLOAT_TOPICS + (JOINT_STATES, CONTACT_WRENCH, PHASE, EVENTS_TOPIC, CLOCK,
                                 DIAGNOSTICS_TOPIC)
+
+
+class Wire(NamedTuple):
+    """A message on its way out: its topic, the message and its CDR bytes (made once)."""
+
+    topic: Topic
+    message: object
+    data: bytes
 
 
 @dataclass(frozen=True)

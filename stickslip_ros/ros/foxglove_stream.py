@@ -20,8 +20,9 @@ Shared by the rig node (:mod:`stickslip_ros.ros.foxglove_bridge`) and ``replay -
 ros2msg + CDR, the schema text and the bytes a session recording holds
 (:func:`stickslip_ros.sessions.message_definition`, :func:`stickslip_ros.sessions.serialize`),
 and ``~/events`` once more as a Foxglove Log channel (``<events>_log``) for the Log panel.
-:class:`TickStream` hands a tick's messages to a thread of its own
-(:class:`stickslip_ros.rig.outbox.Outbox`, woken once a period), which serializes only what a
+:class:`TickStream` hands a tick's messages (:class:`stickslip_ros.rig.messages.Wire`: the
+bytes the node serialized once for DDS, the recording and Foxglove) to a thread of its own
+(:class:`stickslip_ros.rig.outbox.Outbox`, woken once a period), which logs only what a
 client subscribes to: the tick thread pays one O(1) put.  Messages are stamped in
 simulation time; the Time capability moves Foxglove's clock with them, and a run that restarts
 at tau = 0 (``reset``, ``model``) starts a new Foxglove session, so that the clock never runs
@@ -43,7 +44,7 @@ from foxglove.messages import Log, LogLevel, Timestamp
 
 from stickslip_ros.rig import messages
 from stickslip_ros.rig.outbox import Outbox
-from stickslip_ros.sessions import message_definition, serialize, type_name
+from stickslip_ros.sessions import message_definition, type_name
 
 NS = 1_000_000_000
 # Foxglove draws its clock at display rate: 50 Hz of Time messages suffice, and each one
@@ -146,7 +147,7 @@ class TickStream:
 
     ``names`` maps each :class:`stickslip_ros.rig.messages.Topic` (outputs and the inputs'
     topics) to its full name; ``stamp_ns(tau)`` gives a tick's stamp.  :meth:`tick` and
-    :meth:`publish` queue (O(1), never block); a sender thread serializes and logs.
+    :meth:`publish` queue (O(1), never block); a sender thread logs them.
     """
 
     def __init__(self, server: foxglove.WebSocketServer, context: Context, names: dict,
@@ -165,12 +166,12 @@ class TickStream:
                               priority=priority, period_s=SEND_PERIOD_S)
 
     def tick(self, result, out: list) -> None:
-        """Queue one tick: its messages ``out``, the inputs it applied, a restart of the run."""
+        """Queue one tick: its ``out`` (Wire), the inputs it applied, a restart of the run."""
         self._outbox.put((result.tau, out, result.applied, result.events),
                          keep=bool(result.events))
 
     def publish(self, out: list, tau: float) -> None:
-        """Queue messages made between ticks (diagnostics), stamped at ``tau``."""
+        """Queue messages made between ticks (diagnostics; Wire), stamped at ``tau``."""
         self._outbox.put((tau, out, (), ()), keep=True)
 
     def flush(self, timeout: float) -> bool:
@@ -194,12 +195,12 @@ class TickStream:
         for source, at in applied:      # applied at the tick's start: before its state
             self._log_bytes(self._inputs.get(source.topic), source.message, self._stamp_ns(at))
         stamp_ns = self._stamp_ns(tau)
-        for topic, msg in out:
-            channel = self._channels[topic]
+        for wire in out:
+            channel = self._channels[wire.topic]
             if channel.has_sinks():
-                channel.log(serialize(msg), log_time=stamp_ns)
-            if topic is messages.EVENTS_TOPIC:
-                self._events.log(msg.data, stamp_ns)
+                channel.log(wire.data, log_time=stamp_ns)
+            if wire.topic is messages.EVENTS_TOPIC:
+                self._events.log(wire.message.data, stamp_ns)
         self._clock(stamp_ns, force=restart)
 
     @staticmethod

@@ -56,7 +56,7 @@ from stickslip_ros.rig.controller import realtime_reason, RigController
 from stickslip_ros.rig.health import Health
 from stickslip_ros.rig.inputs import (Disturb, Pause, Reject, Reset, SetParameters,
                                       SetPerturbation, SetPublishClock, SetTiming, Source)
-from stickslip_ros.rig.messages import MessageBuilder
+from stickslip_ros.rig.messages import MessageBuilder, Wire
 from stickslip_ros.rig.narration import Narrator
 from stickslip_ros.rig.outbox import Outbox
 from stickslip_ros.rig.realtime import TickLoop
@@ -64,7 +64,7 @@ from stickslip_ros.rig.ticks import tick_dtau
 from stickslip_ros.rig.units import Units
 from stickslip_ros.ros import rig_parameters as rp, shutdown
 from stickslip_ros.ros.rig_diagnostics import diagnostics
-from stickslip_ros.sessions import CdrError, check_record_path, decode_strict
+from stickslip_ros.sessions import CdrError, check_record_path, decode_strict, serialize
 
 DIAGNOSTICS_PERIOD_S = 1.0
 SERVICE_WAIT_S = 0.5       # longest a service waits for the tick thread
@@ -440,11 +440,13 @@ class RigNode(Node):
             self._last_snapshot = result.snapshot
             out = self._builder.tick(result.snapshot, self.controller.params, result.events,
                                      clock=self.controller.publish_clock)
+        # Serialized once: DDS, the recording and Foxglove take the same bytes.
+        wire = [Wire(topic, msg, serialize(msg)) for topic, msg in out]
         # DDS publishing on a thread of its own: a dead or slow subscriber costs the tick
         # nothing (a tick's state may be dropped there when far behind; events never are).
-        self._outbox.put(out, keep=bool(result.events))
+        self._outbox.put(wire, keep=bool(result.events))
         if self.foxglove is not None:
-            self.foxglove.tick(result, out)
+            self.foxglove.tick(result, wire)
         recorder = self._recorder
         if recorder is not None:   # after publishing: a tick is recorded whole or not at all
             wall_ns = time.time_ns()
@@ -452,14 +454,17 @@ class RigNode(Node):
                 recorder.record_serialized(self.resolve_topic_name(source.topic),
                                            self._subs_type(source.topic), source.message,
                                            source.receipt_ns, self._units.stamp_ns(tau))
-            sim_ns = self._units.stamp_ns(result.tau)
-            for topic, msg in out:
-                recorder.record(self._pubs[topic].topic_name, msg, wall_ns, sim_ns)
+            self._record(recorder, wire, wall_ns, self._units.stamp_ns(result.tau))
         self._log_lines.extend(self._narrator.lines(result.events))
 
-    def _publish(self, out):
-        for topic, msg in out:
-            self._pubs[topic].publish(msg)
+    def _record(self, recorder, wire, log_ns, sim_ns):
+        for w in wire:
+            recorder.record_serialized(self._pubs[w.topic].topic_name, w.topic.type, w.data,
+                                       log_ns, sim_ns)
+
+    def _publish(self, wire):
+        for w in wire:
+            self._pubs[w.topic].publish(w.data)
 
     def _subs_type(self, topic_name):
         return next(s.topic.type for s in messages.INPUT_TOPICS if s.topic.name == topic_name)
@@ -485,13 +490,13 @@ class RigNode(Node):
                             assessment, self.controller, self._last_snapshot, counts,
                             self._recorder_diagnostics(), self._value('tick_rate'),
                             self._value('real_time_factor'))
-        topic = messages.DIAGNOSTICS_TOPIC
-        self._pubs[topic].publish(array)
+        wire = [Wire(messages.DIAGNOSTICS_TOPIC, array, serialize(array))]
+        self._publish(wire)
         if self.foxglove is not None:
-            self.foxglove.publish([(topic, array)], self.controller.tau)
+            self.foxglove.publish(wire, self.controller.tau)
         recorder = self._recorder
         if recorder is not None:
-            recorder.record(self._pubs[topic].topic_name, array, time.time_ns(), sim_ns)
+            self._record(recorder, wire, time.time_ns(), sim_ns)
         self._diagnostics_count += 1
         if self._diagnostics_count == 2:   # discovery has had a second
             self._warn_if_named_twice()
