@@ -30,7 +30,7 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'rig = stickslip_ros.ros.rig_node:main',
+            'rig = stickslip_ros.ros.rig_main:main',
             'replay = stickslip_ros.ros.replay:main',
             'rigctl = stickslip_ros.ros.rigctl:main',
             'stickslip = stickslip_ros.studies.cli:main',

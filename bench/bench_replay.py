@@ -135,7 +135,7 @@ def bench_resim(directory, seconds):
     from std_msgs.msg import Empty
     path = os.path.join(directory, 'live.mcap')
     proc = subprocess.Popen(
-        [sys.executable, '-m', 'stickslip_ros.ros.rig_node', '--ros-args', '-p', 'record:=true',
+        [sys.executable, '-m', 'stickslip_ros.ros.rig_main', '--ros-args', '-p', 'record:=true',
          '-p', f'record_path:={path}'], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
         cwd=ROOT)
     context = Context()

@@ -80,7 +80,7 @@ def bench_env():
 
 
 def start_rig(args, env):
-    cmd = [sys.executable, '-m', 'stickslip_ros.ros.rig_node', '--ros-args',
+    cmd = [sys.executable, '-m', 'stickslip_ros.ros.rig_main', '--ros-args',
            '--params-file', os.path.join(REPO, 'config', 'rig.yaml'),
            '-p', f'tick_rate:={float(args.tick_rate)}',
            '-p', f'record:={"true" if args.record else "false"}',

@@ -161,7 +161,7 @@ def test_venv_route_console_scripts():
     points = {e.name: e.value for e in _distribution_in_interpreter().entry_points
               if e.group == 'console_scripts'}
     assert points == {
-        'rig': 'stickslip_ros.ros.rig_node:main',
+        'rig': 'stickslip_ros.ros.rig_main:main',
         'replay': 'stickslip_ros.ros.replay:main',
         'rigctl': 'stickslip_ros.ros.rigctl:main',
         'stickslip': 'stickslip_ros.studies.cli:main',

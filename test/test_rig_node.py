@@ -363,7 +363,7 @@ def test_a_signal_finalizes_the_recording(tmp_path, signal_number):
     from stickslip_ros.sessions import SessionReader
     path = tmp_path / 'signalled.mcap'
     proc = subprocess.Popen(
-        [sys.executable, '-m', 'stickslip_ros.ros.rig_node', '--ros-args',
+        [sys.executable, '-m', 'stickslip_ros.ros.rig_main', '--ros-args',
          '-p', 'tick_rate:=100.0', '-p', 'record:=true', '-p', f'record_path:={path}'],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
@@ -395,14 +395,14 @@ def test_a_signal_finalizes_the_recording(tmp_path, signal_number):
 # thread started) must still stop that thread and destroy the node before shutdown.
 SIGNAL_DURING_CONSTRUCTION = """
 import os, signal, sys, threading
-from stickslip_ros.ros import rig_node
-built = rig_node.RigNode.__init__
+from stickslip_ros.ros import rig_main
+built = rig_main.RigNode.__init__
 def build_then_signal(self, **kwargs):
     built(self, **kwargs)
     os.kill(os.getpid(), signal.SIGINT)
     self.get_logger().info('constructed')
-rig_node.RigNode.__init__ = build_then_signal
-rig_node.main(sys.argv)
+rig_main.RigNode.__init__ = build_then_signal
+rig_main.main(sys.argv)
 alive = [t.name for t in threading.enumerate() if t.name == 'rig_ticks' and t.is_alive()]
 print('tick thread alive after main:', alive)
 sys.exit(1 if alive else 0)
@@ -485,7 +485,7 @@ def test_qos_can_be_overridden_by_parameters(make_rig):
 
 
 def test_the_record_flag_of_the_run_command():
-    from stickslip_ros.ros.rig_node import parse_arguments
+    from stickslip_ros.ros.rig_main import parse_arguments
     assert parse_arguments(['rig', '--ros-args', '-p', 'tick_rate:=100.0']) == []
     flag = parse_arguments(['rig', '--ros-args', '-p', 'u:=0.1', '--', '--record'])
     assert [(p.name, p.value) for p in flag] == [('record', True)]
@@ -513,7 +513,7 @@ def test_tick_rate_and_real_time_factor_change_the_tick_not_the_trajectory(make_
     (['-p', 'mu:=1e-6', '-p', 'sigma:=1e6'], 'too stiff for real time'),
 ])
 def test_a_bad_start_is_one_line_and_exit_code_2(arguments, words):
-    result = subprocess.run([sys.executable, '-m', 'stickslip_ros.ros.rig_node', '--ros-args',
+    result = subprocess.run([sys.executable, '-m', 'stickslip_ros.ros.rig_main', '--ros-args',
                              *arguments], capture_output=True, text=True, timeout=60)
     assert result.returncode == 2, result.stderr
     lines = result.stderr.strip().splitlines()

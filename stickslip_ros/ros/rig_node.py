@@ -26,51 +26,41 @@ queued without a lock, and a service that must see its effect takes the controll
 with that timeout.
 """
 
-import argparse
 import collections
 import contextlib
-import datetime
 import functools
-import gc
-import re
-import sys
 import time
 
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
-from rclpy._rclpy_pybind11 import RCLError, RCLInvalidROSArgsError
 from rclpy.clock import Clock as RclpyClock, ClockType
-from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
-from rclpy.utilities import remove_ros_args
 from std_srvs.srv import SetBool, Trigger
 
 from stickslip_ros.core import Parameters, Scales
 from stickslip_ros.rig import messages
 from stickslip_ros.rig.controller import realtime_reason, RigController
 from stickslip_ros.rig.health import Health
-from stickslip_ros.rig.inputs import (Disturb, Pause, Reject, Reset, SetParameters,
-                                      SetPerturbation, SetPublishClock, SetTiming, Source)
+from stickslip_ros.rig.inputs import (Pause, Reset, SetParameters, SetPerturbation,
+                                      SetPublishClock, SetTiming)
 from stickslip_ros.rig.messages import MessageBuilder, Wire
 from stickslip_ros.rig.narration import Narrator
 from stickslip_ros.rig.outbox import Outbox
 from stickslip_ros.rig.realtime import TickLoop
 from stickslip_ros.rig.ticks import tick_dtau
 from stickslip_ros.rig.units import Units
-from stickslip_ros.ros import rig_parameters as rp, shutdown
+from stickslip_ros.ros import rig_parameters as rp
 from stickslip_ros.ros.rig_diagnostics import diagnostics
-from stickslip_ros.sessions import CdrError, check_record_path, decode_strict, serialize
+from stickslip_ros.ros.rig_inputs import InputTopics
+from stickslip_ros.ros.rig_recording import default_record_path, SessionRecording
+from stickslip_ros.sessions import check_record_path, serialize
 
 DIAGNOSTICS_PERIOD_S = 1.0
 SERVICE_WAIT_S = 0.5       # longest a service waits for the tick thread
 SERVICE_DEPTH = 1000       # requests a service queues (as rclpy's parameter services do)
-LOST_WARN_PERIOD_S = 5.0
-SIGNAL_POLL_S = 0.05       # longest wait before the main thread sees a signal
 
 
 def qos_profile(kind):
@@ -83,12 +73,6 @@ def qos_profile(kind):
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=qos.depth,
                       reliability=ReliabilityPolicy.get_from_short_key(qos.reliability),
                       durability=DurabilityPolicy.get_from_short_key(qos.durability))
-
-
-def default_record_path(now=None):
-    """Return sessions/<UTC timestamp>.mcap, relative to the working directory."""
-    now = now or datetime.datetime.now(datetime.timezone.utc)
-    return f'sessions/{now.strftime("%Y%m%dT%H%M%S.%fZ")}.mcap'
 
 
 class StartupError(Exception):
@@ -126,9 +110,8 @@ class RigNode(Node):
         self._counts = collections.Counter()    # the node's own: parameters, lost, malformed
         self._request = None                    # (Candidate, reason) of the set in progress
         self._internal = False                  # a set of the node's own (mirrors)
-        self._recorder, self._recorder_path = None, ''
+        self._recording = SessionRecording(self._holding_rig, self._log)
         self._last_snapshot = None
-        self._lost_warned = 0.0
         self._diagnostics_count = 0
 
         self.add_pre_set_parameters_callback(self._complete_request)
@@ -172,14 +155,9 @@ class RigNode(Node):
         self._pubs = {t: self.create_publisher(t.type, t.name, qos_profile(t.qos),
                                                qos_overriding_options=options())
                       for t in messages.OUTPUT_TOPICS}
-        self._subs = {}
-        for spec in messages.INPUT_TOPICS:
-            events = SubscriptionEventCallbacks(
-                message_lost=functools.partial(self._on_lost, spec))
-            self._subs[spec.kind] = self.create_subscription(
-                spec.topic.type, spec.topic.name, functools.partial(self._on_input, spec),
-                qos_profile(messages.INPUT), raw=True, event_callbacks=events,
-                qos_overriding_options=options())
+        self._inputs = InputTopics(self, self.controller, self._units, self._counts,
+                                   functools.partial(qos_profile, messages.INPUT), options,
+                                   self._setpoint_queued)
         # Deep request queues: a burst of calls is answered, not dropped by DDS.
         services = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SERVICE_DEPTH,
                               reliability=ReliabilityPolicy.RELIABLE)
@@ -236,26 +214,20 @@ class RigNode(Node):
         return out
 
     def _candidate_reason(self, request):
+        """Return why the rig cannot take a (valid) candidate now: real time, record path."""
         settings = request.settings
-        rate = settings.get('tick_rate', self._value('tick_rate'))
-        factor = settings.get('real_time_factor', self._value('real_time_factor'))
-        reason = None
-        if request.model_changed or 'tick_rate' in settings or 'real_time_factor' in settings:
-            reason = self.controller.check_parameters(request.params)
-            if reason is None:
-                reason = realtime_reason(request.params, self._scales.omega0 * factor)
-            if reason is None and rate <= 0:
-                reason = f'tick_rate must be > 0, got {rate!r}'
-        path = None
-        if settings.get('record') and self._recorder is None:
-            path = settings.get('record_path', self._value('record_path')) or \
-                default_record_path()
-        elif settings.get('record_path') and self._recorder is None:
-            path = settings['record_path']
-        if reason is None and path is not None:
-            why = check_record_path(path)
-            reason = f'cannot record to {path}: {why}' if why else None
-        return reason
+        if request.model_changed or 'real_time_factor' in settings:
+            factor = settings.get('real_time_factor', self._value('real_time_factor'))
+            reason = realtime_reason(request.params, self._scales.omega0 * factor)
+            if reason:
+                return reason
+        path = settings.get('record_path')
+        if settings.get('record') and not self._recording.active:
+            path = path or self._value('record_path') or default_record_path()
+        if path == self._recording.path and self._recording.active:
+            return None     # the file being recorded
+        why = check_record_path(path) if path else None
+        return f'cannot record to {path}: {why}' if why else None
 
     def _validate_request(self, parameters):
         """On-set: accept or refuse the request's candidate; nothing changes if refused."""
@@ -307,44 +279,10 @@ class RigNode(Node):
 
     # ------------------------------------------------------------------ inputs
 
-    def _on_input(self, spec, data):
-        """Take this message and every other one waiting on the topic (bursts drain fast)."""
-        self._input(spec, data)
-        sub = self._subs[spec.kind]
-        with sub.handle:
-            while True:
-                taken = sub.handle.take_message(sub.msg_type, True)
-                if taken is None:
-                    break
-                self._input(spec, taken[0])
-
-    def _input(self, spec, data):
-        receipt_ns = time.time_ns()
-        try:
-            msg = decode_strict(data, spec.topic.type)
-        except CdrError as exc:
-            self._counts['inputs_malformed'] += 1
-            self.controller.submit(Reject(spec.kind, f'malformed message: {exc}'))
-            return
-        source = Source(spec.topic.name, data, receipt_ns)
-        disturbance = spec.convert(msg, self._units)
-        if isinstance(disturbance, str):
-            self.controller.submit(Reject(spec.kind, disturbance, source))
-            return
-        self.controller.submit(Disturb(disturbance, source))
-        if spec.kind == 'setpoint':
-            # `setpoint` shows what the drive heads for once the input is applied.
-            self._params = self._params.replace(setpoint=disturbance.velocity)
-            self._mirror('setpoint', disturbance.velocity)
-
-    def _on_lost(self, spec, info):
-        self._counts['inputs_lost'] += info.total_count_change
-        now = time.monotonic()
-        if now - self._lost_warned > LOST_WARN_PERIOD_S:
-            self._lost_warned = now
-            self.get_logger().warning(
-                f'{info.total_count_change} {spec.kind} inputs lost in transport '
-                f'({self._counts["inputs_lost"]} in all): the sender outpaces the rig')
+    def _setpoint_queued(self, velocity):
+        """`setpoint` shows what the drive heads for once the queued input is applied."""
+        self._params = self._params.replace(setpoint=velocity)
+        self._mirror('setpoint', velocity)
 
     # ---------------------------------------------------------------- services
 
@@ -424,8 +362,8 @@ class RigNode(Node):
     def _on_record(self, request, response):
         # Through the parameter so that `record` shows the state.
         result = self.set_parameters([Parameter('record', value=bool(request.data))])[0]
-        response.success = result.successful and (self._recorder is not None) == request.data
-        response.message = self._recorder_path if response.success else result.reason
+        response.success = result.successful and self._recording.active == request.data
+        response.message = self._recording.path if response.success else result.reason
         return response
 
     # ------------------------------------------------------------------- ticks
@@ -447,27 +385,14 @@ class RigNode(Node):
         self._outbox.put(wire, keep=bool(result.events))
         if self.foxglove is not None:
             self.foxglove.tick(result, wire)
-        recorder = self._recorder
-        if recorder is not None:   # after publishing: a tick is recorded whole or not at all
-            wall_ns = time.time_ns()
-            for source, tau in result.applied:
-                recorder.record_serialized(self.resolve_topic_name(source.topic),
-                                           self._subs_type(source.topic), source.message,
-                                           source.receipt_ns, self._units.stamp_ns(tau))
-            self._record(recorder, wire, wall_ns, self._units.stamp_ns(result.tau))
+        self._recording.record_tick(result.applied, wire, time.time_ns(),
+                                    self._units.stamp_ns(result.tau), self._name_and_type,
+                                    self._units.stamp_ns)
         self._log_lines.extend(self._narrator.lines(result.events))
-
-    def _record(self, recorder, wire, log_ns, sim_ns):
-        for w in wire:
-            recorder.record_serialized(self._pubs[w.topic].topic_name, w.topic.type, w.data,
-                                       log_ns, sim_ns)
 
     def _publish(self, wire):
         for w in wire:
             self._pubs[w.topic].publish(w.data)
-
-    def _subs_type(self, topic_name):
-        return next(s.topic.type for s in messages.INPUT_TOPICS if s.topic.name == topic_name)
 
     # ------------------------------------------------------------- diagnostics
 
@@ -488,15 +413,14 @@ class RigNode(Node):
         sim_ns = self._units.stamp_ns(self.controller.tau)
         array = diagnostics(self.get_name(), self._diagnostics_count, sim_ns, window, total,
                             assessment, self.controller, self._last_snapshot, counts,
-                            self._recorder_diagnostics(), self._value('tick_rate'),
+                            self._recording.diagnostics(), self._value('tick_rate'),
                             self._value('real_time_factor'))
         wire = [Wire(messages.DIAGNOSTICS_TOPIC, array, serialize(array))]
         self._publish(wire)
         if self.foxglove is not None:
             self.foxglove.publish(wire, self.controller.tau)
-        recorder = self._recorder
-        if recorder is not None:
-            self._record(recorder, wire, time.time_ns(), sim_ns)
+        self._recording.record_tick((), wire, time.time_ns(), sim_ns, self._name_and_type,
+                                    self._units.stamp_ns)
         self._diagnostics_count += 1
         if self._diagnostics_count == 2:   # discovery has had a second
             self._warn_if_named_twice()
@@ -511,54 +435,27 @@ class RigNode(Node):
                 'topics, services and parameters mix; give this rig another name '
                 '(--ros-args -r __node:=NAME) or namespace')
 
-    def _recorder_diagnostics(self):
-        recorder = self._recorder
-        if recorder is None:
-            return 'off', {}
-        stats = recorder.stats()
-        state = stats.pop('state')
-        return state, {f'recorder_{k}': ('' if v is None else v) for k, v in stats.items()}
-
     # --------------------------------------------------------------- recording
 
     def _check_recorder(self):
         """Stop a recorder that failed while recording (disk full); `record` reads false."""
-        recorder = self._recorder
-        if recorder is not None and recorder.state == 'error':
+        if self._recording.failed:
             self._stop_recording()
 
     def _start_recording(self):
-        if self._recorder is not None:
-            return
-        from stickslip_ros.sessions.recorder import Recorder   # mcap only when recording
         path = self._value('record_path') or default_record_path()
-        recorder = Recorder(path, self._session_metadata(),
-                            queue_size=self._value('record_queue_size'))
-        if recorder.state == 'error':   # unwritable path: say so, keep running
-            self.get_logger().error(recorder.last_error or f'cannot record to {path}')
+        channels = [(pub.topic_name, topic.type, pub.qos_profile)
+                    for topic, pub in self._pubs.items()]
+        channels += [(sub.topic_name, sub.msg_type, sub.qos_profile)
+                     for sub in self._inputs.subscriptions.values()]
+        if not self._recording.start(path, self._session_metadata(), channels,
+                                     self._value('record_queue_size')):
             self._mirror('record', False)
-            return
-        # Channels first, with the QoS each endpoint offers (rosbag2 keeps it per channel).
-        for topic, pub in self._pubs.items():
-            recorder.add_channel(pub.topic_name, topic.type, pub.qos_profile)
-        for sub in self._subs.values():
-            recorder.add_channel(sub.topic_name, sub.msg_type, sub.qos_profile)
-        with self._holding_rig():
-            self._recorder, self._recorder_path = recorder, path
-        self.get_logger().info(f'recording to {path}')
+        self._flush_log()
 
     def _stop_recording(self):
-        with self._holding_rig():
-            recorder, self._recorder = self._recorder, None
-        if recorder is None:
-            return
-        stats = recorder.close()
-        logger = self._live_logger()
-        if stats.get('state') == 'error':
-            logger.error(f'{stats.get("last_error") or "recording failed"}; recording stopped')
-        else:
-            logger.info(f'recording finished: {self._recorder_path} ({stats.get("written")} '
-                        f'messages, {stats.get("dropped")} dropped)')
+        self._recording.stop()
+        self._flush_log()
         if self.context.ok() and self._value('record'):
             self._mirror('record', False)
 
@@ -568,6 +465,13 @@ class RigNode(Node):
             self._units, self.get_fully_qualified_name(), self.controller.tau,
             'log time = wall time of publish/receipt; publish time = simulation time',
             diagnostics_sequence=self._diagnostics_count)
+
+    def _name_and_type(self, topic):
+        """Return the full name and type of a Topic, or of an input's Source topic."""
+        if isinstance(topic, str):
+            sub = self._inputs.by_topic[topic]
+            return sub.topic_name, sub.msg_type
+        return self._pubs[topic].topic_name, topic.type
 
     # ----------------------------------------------------------------- teardown
 
@@ -581,83 +485,3 @@ class RigNode(Node):
         self._stop_recording()
         self._flush_log()
         return super().destroy_node()
-
-
-def parse_arguments(args=None):
-    """
-    Parse the node's own (non-ROS) command line flags.
-
-    ``--record [PATH]`` switches recording on from the start (the ``record`` parameter),
-    optionally to PATH (``record_path``).  Returns the parameter overrides.
-    """
-    argv = remove_ros_args(sys.argv if args is None else args)[1:]
-    parser = argparse.ArgumentParser(prog='rig', description='The stickslip_ros rig node.')
-    parser.add_argument('--record', nargs='?', const='', default=None, metavar='PATH',
-                        help='record the session to MCAP (default path '
-                             'sessions/<UTC timestamp>.mcap)')
-    options = parser.parse_args(argv)
-    overrides = []
-    if options.record is not None:
-        overrides.append(Parameter('record', value=True))
-        if options.record:
-            overrides.append(Parameter('record_path', value=options.record))
-    return overrides
-
-
-def startup_error(exc) -> str:
-    """Return a startup failure as one line: the parameter or file, and the reason."""
-    text = str(exc)
-    if isinstance(exc, ParameterException):
-        # rclpy's text is '<message>: <name>', the message perhaps '... Reason: <reason>'
-        message, _, name = text.rpartition(': ')
-        text = f'parameter {name}: {message.split("Reason: ", 1)[-1]}'
-    elif 'params file' in text:
-        text = text.replace('Failed to parse ROS arguments: ', '')
-    # rcl appends where in its C sources an error arose: not the user's business
-    text = re.sub(r',? at /[^,]*:\d+', '', ' '.join(text.split()))
-    return text or type(exc).__name__
-
-
-def main(args=None):
-    """
-    Run the rig node until SIGINT, SIGTERM or SIGHUP (each finalizes a recording).
-
-    A signal only asks for shutdown (``stickslip_ros.ros.shutdown``); the main thread then stops
-    the tick thread, finalizes the recording, destroys the node and shuts down, in that order.
-    A parameter the rig cannot start with is one line on stderr and exit code 2.
-    """
-    # The tick thread must get the interpreter promptly when its sleep ends, also while the
-    # executor thread runs Python; the default switch interval is 5 ms.
-    sys.setswitchinterval(0.0002)
-    with shutdown.requested_by_signals() as stop:
-        node = executor = None
-        try:
-            overrides = parse_arguments(args)
-            shutdown.init(args)
-            if not stop.is_set():
-                node = RigNode(parameter_overrides=overrides)
-                executor = SingleThreadedExecutor()
-                executor.add_node(node)
-                # The interpreter, rclpy, numpy and scipy make ~60k long-lived objects; a full
-                # cyclic collection over them holds the GIL for ~35 ms and stalls the ticks.
-                # Frozen, the collector only ever scans what the running rig allocates.
-                gc.freeze()
-                # The wait returns at least every SIGNAL_POLL_S so that the request is seen.
-                while not stop.is_set() and rclpy.ok():
-                    executor.spin_once(timeout_sec=SIGNAL_POLL_S)
-        except ExternalShutdownException:
-            pass
-        except (StartupError, ParameterException, RCLError, RCLInvalidROSArgsError) as exc:
-            print(f'rig: {startup_error(exc)}', file=sys.stderr)
-            return 2
-        finally:
-            if executor is not None:
-                executor.shutdown()
-            if node is not None:
-                node.destroy_node()
-            rclpy.try_shutdown()
-    return 0
-
-
-if __name__ == '__main__':
-    sys.exit(main())

@@ -1,0 +1,116 @@
+# Copyright 2025 stickslip_ros contributors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The ``rig`` executable: the rig node until SIGINT, SIGTERM or SIGHUP.
+
+``ros2 run stickslip_ros rig --ros-args --params-file config/rig.yaml [-- --record [PATH]]``.
+"""
+
+import argparse
+import gc
+import re
+import sys
+
+import rclpy
+from rclpy._rclpy_pybind11 import RCLError, RCLInvalidROSArgsError
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.utilities import remove_ros_args
+
+from stickslip_ros.ros import shutdown
+from stickslip_ros.ros.rig_node import RigNode, StartupError
+
+SIGNAL_POLL_S = 0.05       # longest wait before the main thread sees a signal
+
+
+def parse_arguments(args=None):
+    """
+    Parse the node's own (non-ROS) command line flags.
+
+    ``--record [PATH]`` switches recording on from the start (the ``record`` parameter),
+    optionally to PATH (``record_path``).  Returns the parameter overrides.
+    """
+    argv = remove_ros_args(sys.argv if args is None else args)[1:]
+    parser = argparse.ArgumentParser(prog='rig', description='The stickslip_ros rig node.')
+    parser.add_argument('--record', nargs='?', const='', default=None, metavar='PATH',
+                        help='record the session to MCAP (default path '
+                             'sessions/<UTC timestamp>.mcap)')
+    options = parser.parse_args(argv)
+    overrides = []
+    if options.record is not None:
+        overrides.append(Parameter('record', value=True))
+        if options.record:
+            overrides.append(Parameter('record_path', value=options.record))
+    return overrides
+
+
+def startup_error(exc) -> str:
+    """Return a startup failure as one line: the parameter or file, and the reason."""
+    text = str(exc)
+    if isinstance(exc, ParameterException):
+        # rclpy's text is '<message>: <name>', the message perhaps '... Reason: <reason>'
+        message, _, name = text.rpartition(': ')
+        text = f'parameter {name}: {message.split("Reason: ", 1)[-1]}'
+    elif 'params file' in text:
+        text = text.replace('Failed to parse ROS arguments: ', '')
+    # rcl appends where in its C sources an error arose: not the user's business
+    text = re.sub(r',? at /[^,]*:\d+', '', ' '.join(text.split()))
+    return text or type(exc).__name__
+
+
+def main(args=None):
+    """
+    Run the rig node until SIGINT, SIGTERM or SIGHUP (each finalizes a recording).
+
+    A signal only asks for shutdown (``stickslip_ros.ros.shutdown``); the main thread then stops
+    the tick thread, finalizes the recording, destroys the node and shuts down, in that order.
+    A parameter the rig cannot start with is one line on stderr and exit code 2.
+    """
+    # The tick thread must get the interpreter promptly when its sleep ends, also while the
+    # executor thread runs Python; the default switch interval is 5 ms.
+    sys.setswitchinterval(0.0002)
+    with shutdown.requested_by_signals() as stop:
+        node = executor = None
+        try:
+            overrides = parse_arguments(args)
+            shutdown.init(args)
+            if not stop.is_set():
+                node = RigNode(parameter_overrides=overrides)
+                executor = SingleThreadedExecutor()
+                executor.add_node(node)
+                # The interpreter, rclpy, numpy and scipy make ~60k long-lived objects; a full
+                # cyclic collection over them holds the GIL for ~35 ms and stalls the ticks.
+                # Frozen, the collector only ever scans what the running rig allocates.
+                gc.freeze()
+                # The wait returns at least every SIGNAL_POLL_S so that the request is seen.
+                while not stop.is_set() and rclpy.ok():
+                    executor.spin_once(timeout_sec=SIGNAL_POLL_S)
+        except ExternalShutdownException:
+            pass
+        except (StartupError, ParameterException, RCLError, RCLInvalidROSArgsError) as exc:
+            print(f'rig: {startup_error(exc)}', file=sys.stderr)
+            return 2
+        finally:
+            if executor is not None:
+                executor.shutdown()
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,104 @@
+"""
+The rig node's session recording: one recorder at a time, each tick recorded whole.
+
+:class:`SessionRecording` starts and stops a :class:`stickslip_ros.sessions.recorder.Recorder`
+with the node's channels (the QoS each endpoint offers, as rosbag2 keeps it), records a tick's
+applied inputs and messages (the bytes DDS publishes), and reports its state for
+/diagnostics.  Recording starts and stops between two ticks (``hold``), so that a tick is in
+the file whole or not at all.
+"""
+
+import datetime
+from typing import Callable, ContextManager, Optional
+
+
+def default_record_path(now: Optional[datetime.datetime] = None) -> str:
+    """Return sessions/<UTC timestamp>.mcap, relative to the working directory."""
+    now = now or datetime.datetime.now(datetime.timezone.utc)
+    return f'sessions/{now.strftime("%Y%m%dT%H%M%S.%fZ")}.mcap'
+
+
+class SessionRecording:
+    """
+    The recorder of a node, when it records.
+
+    ``hold()`` is a context manager holding the rig between ticks; ``log(level, text)`` takes
+    the recording's log lines.
+    """
+
+    def __init__(self, hold: Callable[[], ContextManager], log: Callable[[str, str], None]):
+        self._hold = hold
+        self._log = log
+        self.recorder = None
+        self.path = ''
+
+    @property
+    def active(self) -> bool:
+        """Return whether a recorder is recording (or was, and has not been stopped)."""
+        return self.recorder is not None
+
+    def start(self, path: str, metadata: dict, channels, queue_size: int) -> bool:
+        """
+        Start recording to ``path``; False (the reason logged) if the recorder cannot.
+
+        ``channels``: (topic name, message type, QoS profile) of every channel, declared first.
+        """
+        if self.recorder is not None:
+            return True
+        from stickslip_ros.sessions.recorder import Recorder   # mcap only when recording
+        recorder = Recorder(path, metadata, queue_size=queue_size)
+        if recorder.state == 'error':   # unwritable path: say so, keep running
+            self._log('error', recorder.last_error or f'cannot record to {path}')
+            return False
+        for topic, msg_type, qos in channels:
+            recorder.add_channel(topic, msg_type, qos)
+        with self._hold():
+            self.recorder, self.path = recorder, path
+        self._log('info', f'recording to {path}')
+        return True
+
+    def stop(self) -> None:
+        """Finalize the file (its summary) and say how it went."""
+        with self._hold():
+            recorder, self.recorder = self.recorder, None
+        if recorder is None:
+            return
+        stats = recorder.close()
+        if stats.get('state') == 'error':
+            self._log('error', f'{stats.get("last_error") or "recording failed"}; '
+                      'recording stopped')
+        else:
+            self._log('info', f'recording finished: {self.path} ({stats.get("written")} '
+                      f'messages, {stats.get("dropped")} dropped)')
+
+    @property
+    def failed(self) -> bool:
+        """Return whether the recorder stopped on an error (a full disk) while recording."""
+        return self.recorder is not None and self.recorder.state == 'error'
+
+    def record_tick(self, applied, wire, log_ns: int, sim_ns: int, names, stamp_ns) -> None:
+        """
+        Record a tick: its applied inputs at the tau they took effect at, then its messages.
+
+        ``applied``: (Source, tau) pairs; ``wire``: the tick's Wire items; ``names(topic)``
+        gives a Topic's or an input topic's full name and type; ``stamp_ns(tau)`` a stamp.
+        """
+        recorder = self.recorder
+        if recorder is None:
+            return
+        for source, tau in applied:
+            name, msg_type = names(source.topic)
+            recorder.record_serialized(name, msg_type, source.message, source.receipt_ns,
+                                       stamp_ns(tau))
+        for w in wire:
+            name, msg_type = names(w.topic)
+            recorder.record_serialized(name, msg_type, w.data, log_ns, sim_ns)
+
+    def diagnostics(self) -> tuple:
+        """Return (state, values) for /diagnostics: 'off', 'recording' or 'error'."""
+        recorder = self.recorder
+        if recorder is None:
+            return 'off', {}
+        stats = recorder.stats()
+        state = stats.pop('state')
+        return state, {f'recorder_{k}': ('' if v is None else v) for k, v in stats.items()}
