@@ -25,6 +25,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import ParameterType
+from rcl_interfaces.srv import GetParameters
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
@@ -219,6 +220,7 @@ class RigControl(Node):
                         and events.get_publisher_count() > 0,
                         f'{self.rig} does not subscribe to {publisher.topic_name} '
                         f'({discovery()})', EXIT_NO_RIG)
+        self._rig_has_matched(events)
         del answers[:]      # what came before this input is not about it
         publisher.publish(msg)
         self.spin_until(lambda: answers, f'{self.rig} did not report applying the {disturbance} '
@@ -227,6 +229,24 @@ class RigControl(Node):
             raise RigctlError(f'{self.rig} rejected the {disturbance}: '
                               f'{answers[0].get("reason")}')
         return answers[0]
+
+    def _rig_has_matched(self, events):
+        """
+        Wait until the rig's events writer has matched the reader ``events``.
+
+        Our side seeing the rig's writer does not mean the rig has seen our reader: an event
+        sent before that is lost to us (the topic is volatile). The rig learns our readers in
+        the order we create them, and its service answers only once it has matched the
+        client's reply reader; so an answer to a client created after ``events`` proves it.
+        """
+        probe = self.create_client(GetParameters, f'{self.rig}/get_parameters')
+        try:
+            self.spin_until(probe.service_is_ready,
+                            f'no rig {self.rig} found within {self.timeout:g} s on {discovery()}',
+                            EXIT_NO_RIG)
+            self._answer(probe.call_async(GetParameters.Request(names=[])), 'get_parameters')
+        finally:
+            self.destroy_client(probe)
 
     # -------------------------------------------------------------- following
 
