@@ -68,9 +68,13 @@ class SearchWork:
         """Count one split of [a, b]; raise WorkLimitExceeded past the phase's budget."""
         self.splits += 1
         if self.splits > self._limit:
-            raise WorkLimitExceeded(
-                f'the switching-point search split {MAX_SPLITS} intervals without deciding '
-                f"[{a!r}, {b!r}] of the phase (the |g''| bound cannot clear it)")
+            raise WorkLimitExceeded(split_limit_message(a, b))
+
+
+def split_limit_message(a: float, b: float) -> str:
+    """Say that one phase's search ran out of splits on [a, b]."""
+    return (f'the switching-point search split {MAX_SPLITS} intervals without deciding '
+            f"[{a!r}, {b!r}] of the phase (the |g''| bound cannot clear it)")
 
 
 def first_significant(f: EventFunction, order: int = TAYLOR_ORDER,

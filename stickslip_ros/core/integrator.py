@@ -39,10 +39,12 @@ from stickslip_ros.core.equations import (CONTACT_FORCE, MODE_NAMES, STATE_OUTPU
                                           XI1, XI1_DOT, XI2, XI2_DOT)
 from stickslip_ros.core.errors import IntegrationError, WorkLimitExceeded
 from stickslip_ros.core.events import SearchWork, ZERO_TOL
+from stickslip_ros.core.kernel import layout as kernel_codes
+from stickslip_ros.core.kernel.bridge import CompiledPhases
 from stickslip_ros.core.model import Parameters, RANGES
 from stickslip_ros.core.phase import SystemCache
 from stickslip_ros.core.results import Event, Samples, Snapshot
-from stickslip_ros.core.sampling import Piece, sample
+from stickslip_ros.core.sampling import Piece, sample, uniform_step
 from stickslip_ros.core.stability import initial_state
 from stickslip_ros.core.switching import (choose_mode, event_specs, find_end, PhaseEnd,
                                           violated_at_start)
@@ -51,25 +53,31 @@ _STATE_ROWS = np.array(STATE_OUTPUTS)
 _FROM_CONSTRUCTOR = object()
 
 
-class HybridIntegrator:
+class HybridIntegrator(CompiledPhases):
     """
     Stateful exact integrator: advance to any tau, apply disturbances between calls.
 
     ``max_phases`` bounds the work of one ``advance`` (None: unbounded); past it the call
     raises ``WorkLimitExceeded``.  Every ``IntegrationError`` leaves the integrator consistent
-    at the tau it reached.
+    at the tau it reached.  ``compiled``: None runs the phases in the compiled kernel where it
+    can (``kernel``), False on the numpy path, True insists on the kernel (ValueError where it
+    cannot run the parameters); both give the same events.
     """
 
     def __init__(self, params: Optional[Parameters] = None,
                  perturbation: Optional[Perturbation] = None, audit_energy: bool = True,
-                 phase_method: str = 'auto', max_phases: Optional[int] = DEFAULT_MAX_PHASES):
+                 phase_method: str = 'auto', max_phases: Optional[int] = DEFAULT_MAX_PHASES,
+                 compiled: Optional[bool] = None):
         self._params = (params or Parameters()).validate()
         self.phase_method = phase_method
         self.perturbation = perturbation
         self.audit_energy = audit_energy
         self.max_phases = max_phases
         self._systems = SystemCache(phase_method)
+        self._compiled = compiled
+        self._kernel = None
         self._phase = None
+        self._end = None
         self._search_work = SearchWork()
         self._phases = 0
         self.reset()
@@ -97,6 +105,11 @@ class HybridIntegrator:
         return self._drive
 
     @property
+    def compiled(self) -> bool:
+        """Whether the present parameters run in the compiled kernel."""
+        return self._pack is not None
+
+    @property
     def work(self) -> Work:
         """Phases finished, scan steps and splits since construction."""
         w = self._search_work
@@ -105,6 +118,7 @@ class HybridIntegrator:
     def reset(self) -> List[Event]:
         """Back to tau = 0 in the trivial solution, eqs. (11)-(13)."""
         p = self._params
+        self._choose_path()
         self._tau0 = (0.0, 0.0)
         self._offset = (0.0, 0.0)
         self._s = 0.0
@@ -165,10 +179,17 @@ class HybridIntegrator:
                                    or sample_at[-1] > tau_end):
                 raise ValueError('sample_at must be sorted and lie within [tau, tau_end]')
         events, self._pending = self._pending, []
-        pieces = []     # evaluated together at the end
+        pieces = []     # evaluated together at the end (numpy path)
+        out = step = None
+        if sample_at is not None and self._pack is not None:
+            # compiled: samples are evaluated into their rows phase by phase
+            out = Samples.allocate(sample_at.size)
+            out.tau[:] = sample_at
+            step = uniform_step(sample_at) or 0.0
         pos = 0
         finished = 0
         zero_length = 0
+        python_turn = False     # the kernel stopped before what this loop decides
         try:
             while True:
                 if self._end is None:
@@ -183,12 +204,23 @@ class HybridIntegrator:
                     tau_at_end = add(self._tau0, s_end)[0]
                 if tau_end < tau_at_end:
                     if sample_at is not None and pos < sample_at.size:
-                        pieces.append(self._piece(sample_at.size - pos))
-                        pos = sample_at.size
+                        pos = self._take_samples(sample_at, pos, sample_at.size - pos, pieces,
+                                                 out, step)
                     s_target = (tau_end - self._tau0[0]) - self._tau0[1]
                     self._move_to(min(max(s_target, self._s), s_end))
                     self._now = tau_end
                     break
+                if self._pack is not None and reason != 'setpoint' and not python_turn:
+                    code, finished, zero_length, pos = self._compiled_run(
+                        tau_end, limit, finished, zero_length, sample_at, pos, out, step)
+                    events.extend(self._kernel.take_events())
+                    if code == kernel_codes.STOP_CHATTER:
+                        raise self._chatter(events)
+                    if code == kernel_codes.STOP_SPLIT_LIMIT:
+                        raise self._split_limit([])
+                    python_turn = code in (kernel_codes.STOP_BUDGET, kernel_codes.STOP_DIVERGED)
+                    continue
+                python_turn = False
                 if limit is not None and finished >= limit:
                     raise WorkLimitExceeded(
                         f'advance to tau={tau_end!r} finished {finished} phases (max_phases) and '
@@ -205,14 +237,11 @@ class HybridIntegrator:
                     window = sample_at[pos:]
                     k = int(window.searchsorted(tau_at_end, side='left'))
                     if k:
-                        pieces.append(self._piece(k))
-                        pos += k
+                        pos = self._take_samples(sample_at, pos, k, pieces, out, step)
                 self._move_to(s_end)
                 zero_length = zero_length + 1 if s_end <= 0.0 else 0
                 if zero_length > CHATTER_LIMIT:
-                    raise WorkLimitExceeded(f'switching chatter: {CHATTER_LIMIT} zero-length '
-                                            f'phases at tau={self.tau!r}: {events[-3:]}',
-                                            tau=self.tau)
+                    raise self._chatter(events)
                 finished += 1
                 self._phases += 1
                 events.extend(self._finish(y_end))
@@ -222,7 +251,19 @@ class HybridIntegrator:
             raise
         if sample_at is None:
             return events
-        return events, sample(sample_at, pieces)
+        return events, (out if out is not None else sample(sample_at, pieces))
+
+    def _take_samples(self, sample_at, pos, count, pieces, out, step) -> int:
+        """Assign the next ``count`` samples to the current phase; return the next position."""
+        if out is not None:
+            self._compiled_samples(sample_at, pos, count, step, out)
+        else:
+            pieces.append(self._piece(count))
+        return pos + count
+
+    def _chatter(self, events) -> WorkLimitExceeded:
+        return WorkLimitExceeded(f'switching chatter: {CHATTER_LIMIT} zero-length phases at '
+                                 f'tau={self.tau!r}: {events[-3:]}', tau=self.tau)
 
     def stop_mass(self) -> List[Event]:
         """Sudden disturbance of section 6: xi2' := 0 now."""
@@ -320,6 +361,9 @@ class HybridIntegrator:
         the search raises, the end stays unknown (None) and ``advance`` searches again; the
         error carries the events ``happened`` at this instant.
         """
+        if self._pack is not None:
+            self._compiled_search(s_from, happened)
+            return
         self._end = None
         self._s = s_from
         system = self._phase_system
@@ -340,8 +384,11 @@ class HybridIntegrator:
     def _move_to(self, s):
         if s > self._s:
             if self.audit_energy:
-                panel = panel_length(self._phase_system.grid_step)
-                self._account.add(Stretch(self._phase, self._s, s, panel, self._params))
+                if self._pack is not None:
+                    self._compiled_audit(self._s, s)
+                else:
+                    panel = panel_length(self._phase_system.grid_step)
+                    self._account.add(Stretch(self._phase, self._s, s, panel, self._params))
             self._s = s
 
     def _state_at(self, s):
@@ -393,7 +440,8 @@ class HybridIntegrator:
             # The stick that would restart here is this one continued: if its threshold
             # function crosses with a clear slope, sticking is inadmissible (eq. 6) without
             # building that phase again.
-            f = next(f for f, name in self._functions if name == reason)
+            functions = self._functions or self._event_functions(self._mode, self._phase)
+            f = next(f for f, name in functions if name == reason)
             if f.value_and_derivative(s_end)[1] < -ZERO_TOL:
                 leaving = reason
         return self._settle(cause=reason, touch=touch, leaving=leaving)
@@ -405,6 +453,8 @@ class HybridIntegrator:
         ``leaving``: the name of the stick's event function already known to be violated here.
         ``prior``: events already produced at this instant (carried by a search error).
         """
+        if self._pack is not None and not touch and leaving is None:
+            return self._compiled_settle(cause, prior)
         self._shift_offset()
         x = self._x
         before = self._mode
@@ -468,6 +518,7 @@ class HybridIntegrator:
         self._x = x
         if params is not None:
             self._params = params
+            self._choose_path()
         if drive is not None:
             self._drive = drive(self._drive)
             self._restart_ramp()

@@ -1,0 +1,150 @@
+"""
+The compiled phase kernel: the per-phase work of the integrator over plain arrays (numba).
+
+``HybridIntegrator`` hands its state to the kernel (``KernelState``), which builds phases from
+the mode systems' maps (``SystemPack``), searches their ends with the rigorous bound, refines
+the roots, switches and samples, all compiled; the Python layer keeps the orchestration, the
+disturbances, the drive ramp's end, the errors and the API.  The numpy path of ``phase``,
+``events`` and ``switching`` is the reference the kernel is tested against (the same events
+at the same times), and what runs where the kernel cannot: without numba (``AVAILABLE``
+False: not installed, or ``STICKSLIP_NO_KERNEL=1``), and for a parameter set whose modes
+need the augmented fallback.
+
+``warm_up()`` compiles (or loads from the disk cache) every compiled function before a live
+caller's first tick.
+"""
+
+import time
+from typing import List
+
+import numpy as np
+
+from stickslip_ros.core.equations import MODE_NAMES
+from stickslip_ros.core.kernel import layout as L
+from stickslip_ros.core.kernel.jit import AVAILABLE, cache_location, REASON
+from stickslip_ros.core.phase import RESTART_STEPS
+from stickslip_ros.core.results import Event, Snapshot
+
+__all__ = ['AVAILABLE', 'cache_location', 'KernelState', 'REASON', 'SystemPack', 'warm_up']
+
+if AVAILABLE:
+    from stickslip_ros.core.kernel.outputs import point, samples
+    from stickslip_ros.core.kernel.phases import step
+else:   # the numpy path serves; nothing calls these
+    point = samples = step = None
+
+_NO_SAMPLES = np.zeros(0)
+_NO_BLOCK = np.zeros((8, 0))
+_NO_MODES = np.zeros(0, dtype=np.int8)
+
+
+class SystemPack:
+    """The three mode systems of one parameter set as the kernel's arrays (``layout.SYS_*``)."""
+
+    def __init__(self, params, systems):
+        self.usable = all(s.modal for s in systems.values())
+        self.systems = systems
+        self.sysf = np.zeros((3, L.SYS_SIZE))
+        self.sysi = np.zeros((3, L.MAX_N), dtype=np.int64)
+        self.rmap = np.zeros((3, 7 * L.MAX_COLUMNS, L.MAX_MAP_COLUMNS))
+        self.modes = np.zeros((3, L.MAX_N), dtype=np.complex128)
+        self.ext = np.zeros((3, L.MAX_TABLE_ROWS, RESTART_STEPS + 1))
+        self.prm = np.zeros(L.PRM_SIZE)
+        law = params.friction_law
+        self.prm[[L.PRM_STATIC, L.PRM_BIDIRECTIONAL, L.PRM_ONE_MASS, L.PRM_SIGMA, L.PRM_D]] = (
+            law.static, params.direction == 'bidirectional', params.model == 'one_mass',
+            params.sigma, params.D)
+        if not self.usable:
+            return
+        from stickslip_ros.core.energy import panel_length
+        for mode, system in systems.items():
+            i = mode + 1
+            k = system.modes.size
+            self.sysf[i] = (system.n, k, system.grid_step, system.restart_length,
+                            system.growth, panel_length(system.grid_step))
+            rows = np.arange(5)[system.state_index]
+            self.sysi[i, :rows.size] = rows
+            if system.n:
+                self.rmap[i, :system.R_map.shape[0], :system.R_map.shape[1]] = system.R_map
+            else:
+                self.rmap[i, :system.Q_map.shape[0], :system.Q_map.shape[1]] = system.Q_map
+            self.modes[i, :k] = system.modes
+            table = system.scan_grid(RESTART_STEPS).extended
+            self.ext[i, :table.shape[0]] = table
+
+
+class KernelState:
+    """The arrays one integrator's kernel calls work on (state, phase, counters, events)."""
+
+    def __init__(self):
+        self.st = np.zeros(L.ST_SIZE)
+        self.R = np.zeros((7, L.MAX_COLUMNS))
+        self.work = np.zeros(L.WORK_SIZE, dtype=np.int64)
+        self.events = np.zeros((L.EVENT_CAPACITY, L.EV_SIZE))
+        self.audit = np.zeros(3)
+        self.prm = np.zeros(L.PRM_SIZE)      # the pack's, with this integrator's audit flag
+
+    def call(self, action: int, pack: SystemPack, tau_end: float = 0.0, limit: int = -1,
+             sample_at=_NO_SAMPLES, sample_step: float = 0.0, out=_NO_BLOCK,
+             out_mode=_NO_MODES) -> int:
+        """Run one kernel action (``layout.RUN``, ``SETTLE``, ``SEARCH``); return its stop code."""
+        return int(step(action, self.st, self.R, self.work, pack.sysf, pack.sysi, pack.rmap,
+                        pack.modes, pack.ext, self.prm, float(tau_end), int(limit), sample_at,
+                        float(sample_step), out, out_mode, self.audit, self.events))
+
+    def take_events(self, cause_name: str = '') -> List[Event]:
+        """Return the buffered events as ``Event`` objects and empty the buffer."""
+        count = int(self.st[L.ST_EVENTS])
+        self.st[L.ST_EVENTS] = 0.0
+        if not count:
+            return []
+        out = []
+        for row in self.events[:count].tolist():
+            tau = row[L.EV_TAU]
+            kind, before, after = int(row[L.EV_KIND]), int(row[L.EV_BEFORE]), int(row[L.EV_AFTER])
+            hi, lo = row[L.EV_OFF_HI], row[L.EV_OFF_LO]
+            xi1, xi2, xi1_dot, xi2_dot, force, eta, eta_dot = row[L.EV_Y:L.EV_Y + 7]
+            snap = Snapshot(tau=tau, xi1=(xi1 + lo) + hi, xi2=(xi2 + lo) + hi,
+                            xi1_dot=xi1_dot, xi2_dot=xi2_dot, eta=(eta + lo) + hi,
+                            eta_dot=eta_dot, contact_force=force, mode=int(row[L.EV_SNAP_MODE]))
+            if kind == L.KIND_INADMISSIBLE:
+                out.append(Event(tau, 'inadmissible_stick', before, after, snap,
+                                 {'contact_force': force}))
+                continue
+            cause = int(row[L.EV_CAUSE])
+            info = {'cause': cause_name if cause == L.CAUSE_EXTERNAL else L.END_NAMES[cause]}
+            flags = int(row[L.EV_FLAGS])
+            if flags & L.FLAG_DEGENERATE:
+                info['degenerate'] = True
+            if flags & L.FLAG_REVERSAL:
+                info['reversal'] = True
+            if flags & L.FLAG_TOUCH:
+                info['touch'] = True
+            name = MODE_NAMES[after] if kind == L.KIND_MODE else 'touch'
+            out.append(Event(tau, name, before, after, snap, info))
+        return out
+
+
+def warm_up() -> float:
+    """
+    Compile every function of the kernel, or load it from the disk cache; return the seconds.
+
+    A live caller calls it before its first tick, so that no tick pays for compilation.  Runs
+    a short exact run through each kernel entry point (phases, samples, the energy audit, a
+    disturbance).  0.0 without numba (the numpy path needs no warm-up).
+    """
+    if not AVAILABLE:
+        return 0.0
+    from stickslip_ros.core.integrator import HybridIntegrator
+    from stickslip_ros.core.model import Parameters
+    start = time.perf_counter()
+    for law in ('II', 'III'):
+        rig = HybridIntegrator(Parameters(law=law, v=0.05 * np.pi, a=-0.01))
+        rig.advance(3.0, sample_at=np.linspace(0.0, 3.0, 40))
+        rig.kick(0.0, 0.1)
+        rig.stop_mass()
+        rig.advance(rig.tau + 30.0, sample_at=np.array([rig.tau + 1.0, rig.tau + 2.5]))
+        rig.snapshot()
+        _ = rig.energy
+    return time.perf_counter() - start
+

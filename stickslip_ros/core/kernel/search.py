@@ -1,0 +1,457 @@
+"""
+The switching-point search of ``events``, compiled: one modal phase's event functions on its grid.
+
+The same method and the same decisions as ``events.first_event_on_grid`` (the numpy path, the
+reference it is tested against): the chord bound min g >= min(g(a), g(b)) - M2 (b - a)**2 / 8 on
+every grid interval, refinement of the intervals it cannot clear, a local minimum located from
+g', roots by Brent's method (scipy's brentq, step for step).  The grid is scanned in order and
+the search stops at the first interval that holds a zero; g' is evaluated only where needed.
+
+An event function is a row c of a phase's real form R (``phase.Phase``), signed and shifted:
+g(s) = c0 + c1 s + c2 s**2 + c3 sin(theta0 + alpha s) + c4 cos(theta0 + alpha s)
++ Re sum_j gamma_j exp(lambda_j s), gamma_j = c[5 + 2j] - i c[6 + 2j].
+
+Status codes: FOUND (res = [s, touch]), NONE, SPLIT_LIMIT (res[2:4] = the interval [a, b]).
+"""
+
+import cmath
+import math
+
+import numpy as np
+
+from stickslip_ros.core.events import (GRID_PREFIX, MAX_SPLITS, MIN_WIDTH, TAYLOR_ORDER,
+                                       TOUCH_TOL, ZERO_TOL)
+from stickslip_ros.core.kernel.jit import compiled
+
+FOUND, NONE, SPLIT_LIMIT = 1, 0, -1
+_RTOL = 4 * np.finfo(float).eps
+_XTOL = 1e-15
+_MAXITER = 200
+# work counters: grid intervals scanned, intervals split, the split budget of this phase
+SCAN_STEPS, SPLITS, SPLIT_BUDGET = 0, 1, 2
+
+
+@compiled
+def value(c, k, modes, theta0, alpha, s):
+    """Return g(s) (``ScalarFunction.__call__``)."""
+    theta = theta0 + alpha * s
+    g = c[0] + s * (c[1] + s * c[2]) + c[3] * math.sin(theta) + c[4] * math.cos(theta)
+    for j in range(k):
+        gamma = complex(c[5 + 2 * j], -c[6 + 2 * j])
+        if gamma != 0:
+            g += (gamma * cmath.exp(modes[j] * s)).real
+    return g
+
+
+@compiled
+def value_and_derivative(c, k, modes, theta0, alpha, s):
+    """Return g(s), g'(s) (``ScalarFunction.value_and_derivative``)."""
+    theta = theta0 + alpha * s
+    sn, cs = math.sin(theta), math.cos(theta)
+    g = c[0] + s * (c[1] + s * c[2]) + c[3] * sn + c[4] * cs
+    dg = c[1] + 2.0 * c[2] * s + alpha * (c[3] * cs - c[4] * sn)
+    for j in range(k):
+        gamma = complex(c[5 + 2 * j], -c[6 + 2 * j])
+        if gamma != 0:
+            e = gamma * cmath.exp(modes[j] * s)
+            g += e.real
+            dg += (e * modes[j]).real
+    return g, dg
+
+
+@compiled
+def _power(x, n):
+    """Return x**n for a complex x as CPython computes it for a small integer n (c_powu)."""
+    r = complex(1.0, 0.0)
+    p = x
+    mask = 1
+    while mask > 0 and n >= mask:
+        if n & mask:
+            r = r * p
+        mask <<= 1
+        p = p * p
+    return r
+
+
+@compiled
+def derivative_at_zero(c, k, modes, theta0, alpha, j):
+    """Return g^(j)(0) (``ScalarFunction.derivative_at_zero``)."""
+    angle = theta0 + 0.5 * math.pi * j
+    if j == 0:
+        poly = c[0]
+    elif j == 1:
+        poly = c[1]
+    elif j == 2:
+        poly = 2.0 * c[2]
+    else:
+        poly = 0.0
+    out = poly + math.pow(alpha, j) * (c[3] * math.sin(angle) + c[4] * math.cos(angle))
+    for i in range(k):
+        gamma = complex(c[5 + 2 * i], -c[6 + 2 * i])
+        if gamma != 0:
+            out += (gamma * _power(modes[i], j)).real
+    return out
+
+
+@compiled
+def derivative_bound(c, k, modes, alpha, j, a, b):
+    """Return an upper bound of |g^(j)| on [a, b] (``ScalarFunction.derivative_bound``)."""
+    m = max(abs(a), abs(b))
+    if j == 0:
+        poly = abs(c[0]) + m * (abs(c[1]) + abs(c[2]) * m)
+    elif j == 1:
+        poly = abs(c[1]) + 2.0 * abs(c[2]) * m
+    elif j == 2:
+        poly = 2.0 * abs(c[2])
+    else:
+        poly = 0.0
+    bound = poly + math.hypot(c[3], c[4]) * math.pow(alpha, j)
+    for i in range(k):
+        gamma = complex(c[5 + 2 * i], -c[6 + 2 * i])
+        re = modes[i].real
+        bound += abs(gamma) * math.pow(abs(modes[i]), j) * math.exp(max(re * a, re * b))
+    return bound
+
+
+@compiled
+def first_significant(c, k, modes, theta0, alpha):
+    """Return (j, g^(j)(0)) of the first derivative beyond ZERO_TOL; (-1, 0.0) if none."""
+    for j in range(TAYLOR_ORDER + 1):
+        v = derivative_at_zero(c, k, modes, theta0, alpha, j)
+        if abs(v) > ZERO_TOL:
+            return j, v
+    return -1, 0.0
+
+
+@compiled
+def starts_admissible(c, k, modes, theta0, alpha):
+    """Whether g >= 0 just after s = 0 (``events.starts_admissible``)."""
+    j, v = first_significant(c, k, modes, theta0, alpha)
+    return j < 0 or v > 0.0
+
+
+@compiled
+def start_exclusion(c, k, modes, theta0, alpha, h):
+    """Length of [0, delta] on which a g starting on zero is provably positive."""
+    j, v = first_significant(c, k, modes, theta0, alpha)
+    if j <= 0 or v < 0.0:
+        return 0.0
+    bound = derivative_bound(c, k, modes, alpha, j + 1, 0.0, h)
+    if bound <= 0.0:
+        return h
+    return min(h, 0.5 * (j + 1) * v / bound)
+
+
+@compiled
+def _g(c, k, modes, theta0, alpha, s, slope):
+    if slope:
+        return value_and_derivative(c, k, modes, theta0, alpha, s)[1]
+    return value(c, k, modes, theta0, alpha, s)
+
+
+@compiled
+def brent(c, k, modes, theta0, alpha, xa, xb, slope):
+    """
+    Zero of g (or of g' with ``slope``) in [xa, xb] by scipy's brentq (xtol 1e-15, rtol 4 eps).
+
+    Returns (ok, x); ok False where the values at the ends have one sign (brentq's ValueError).
+    """
+    xpre, xcur = xa, xb
+    xblk, fblk, spre, scur = 0.0, 0.0, 0.0, 0.0
+    fpre = _g(c, k, modes, theta0, alpha, xpre, slope)
+    fcur = _g(c, k, modes, theta0, alpha, xcur, slope)
+    if fpre == 0:
+        return True, xpre
+    if fcur == 0:
+        return True, xcur
+    if np.signbit(fpre) == np.signbit(fcur):
+        return False, 0.0
+    for _ in range(_MAXITER):
+        if fpre != 0 and fcur != 0 and np.signbit(fpre) != np.signbit(fcur):
+            xblk = xpre
+            fblk = fpre
+            spre = scur = xcur - xpre
+        if abs(fblk) < abs(fcur):
+            xpre, xcur, xblk = xcur, xblk, xcur
+            fpre, fcur, fblk = fcur, fblk, fcur
+        delta = (_XTOL + _RTOL * abs(xcur)) / 2
+        sbis = (xblk - xcur) / 2
+        if fcur == 0 or abs(sbis) < delta:
+            return True, xcur
+        if abs(spre) > delta and abs(fcur) < abs(fpre):
+            if xpre == xblk:
+                stry = -fcur * (xcur - xpre) / (fcur - fpre)       # interpolate
+            else:
+                dpre = (fpre - fcur) / (xpre - xcur)                 # extrapolate
+                dblk = (fblk - fcur) / (xblk - xcur)
+                stry = -fcur * (fblk * dblk - fpre * dpre) / (dblk * dpre * (fblk - fpre))
+            if 2 * abs(stry) < min(abs(spre), 3 * abs(sbis) - delta):
+                spre = scur
+                scur = stry
+            else:
+                spre = sbis
+                scur = sbis
+        else:
+            spre = sbis
+            scur = sbis
+        xpre = xcur
+        fpre = fcur
+        if abs(scur) > delta:
+            xcur += scur
+        else:
+            xcur += delta if sbis > 0 else -delta
+        fcur = _g(c, k, modes, theta0, alpha, xcur, slope)
+    return True, xcur
+
+
+@compiled
+def _root(c, k, modes, theta0, alpha, a, b):
+    """``events._root``: (ok, s); not ok where g's own values at a and b have one sign."""
+    ok, s = brent(c, k, modes, theta0, alpha, a, b, False)
+    if ok:
+        return True, s
+    if value_and_derivative(c, k, modes, theta0, alpha, a)[0] <= 0.0:
+        return True, a
+    return False, 0.0
+
+
+@compiled
+def _crossing(c, k, modes, theta0, alpha, a, b):
+    ok, s = _root(c, k, modes, theta0, alpha, a, b)
+    return s if ok else b
+
+
+@compiled
+def _minimum(c, k, modes, theta0, alpha, a, b):
+    ok, s = brent(c, k, modes, theta0, alpha, a, b, True)
+    if ok:
+        return s
+    ga = value_and_derivative(c, k, modes, theta0, alpha, a)[0]
+    gb = value_and_derivative(c, k, modes, theta0, alpha, b)[0]
+    return a if ga <= gb else b
+
+
+@compiled
+def _split(work, a, b, res):
+    """Count one split; False past the phase's budget (the interval kept in res[2:4])."""
+    work[SPLITS] += 1
+    if work[SPLITS] > work[SPLIT_BUDGET]:
+        res[2] = a
+        res[3] = b
+        return False
+    return True
+
+
+@compiled
+def first_zero(c, k, modes, theta0, alpha, a, b, ga, gb, da, db, work, res):
+    """``events._first_zero`` depth first on a stack: first zero in (a, b] given g(a) > 0."""
+    stack = [(a, b, ga, gb, da, db)]
+    while len(stack):
+        a, b, ga, gb, da, db = stack.pop()
+        if gb <= 0.0:
+            ok, s = _root(c, k, modes, theta0, alpha, a, b)
+            if ok:
+                res[0], res[1] = s, 0.0
+                return FOUND
+            gb, db = value_and_derivative(c, k, modes, theta0, alpha, b)
+        width = b - a
+        m2 = derivative_bound(c, k, modes, alpha, 2, a, b)
+        if min(ga, gb) > m2 * width * width / 8.0:
+            continue
+        if da < 0.0 < db:
+            s_min = _minimum(c, k, modes, theta0, alpha, a, b)
+            g_min = value_and_derivative(c, k, modes, theta0, alpha, s_min)[0]
+            if g_min <= 0.0:
+                res[0], res[1] = _crossing(c, k, modes, theta0, alpha, a, s_min), 0.0
+                return FOUND
+            if g_min <= TOUCH_TOL:
+                res[0], res[1] = s_min, 1.0
+                return FOUND
+            if not _split(work, a, b, res):
+                return SPLIT_LIMIT
+            stack.append((s_min, b, g_min, gb, 0.0, db))
+            stack.append((a, s_min, ga, g_min, da, 0.0))
+            continue
+        if width < MIN_WIDTH:
+            continue
+        if not _split(work, a, b, res):
+            return SPLIT_LIMIT
+        mid = 0.5 * (a + b)
+        gm, dm = value_and_derivative(c, k, modes, theta0, alpha, mid)
+        if gm <= 0.0:
+            res[0], res[1] = _crossing(c, k, modes, theta0, alpha, a, mid), 0.0
+            return FOUND
+        stack.append((mid, b, gm, gb, dm, db))
+        stack.append((a, mid, ga, gm, da, dm))
+    return NONE
+
+
+@compiled
+def scan_rows(c, k, theta0, alpha, rows):
+    """
+    Fill rows[0:3] with [c; c'; m] of ``ScalarFunction.scan_coefficients``.
+
+    With the system's grid table they give g, g' and the |g''| bound at every grid point.
+    """
+    rows[:, :] = 0.0
+    sn, cs = math.sin(theta0), math.cos(theta0)
+    a_cos = c[3] * sn + c[4] * cs
+    a_sin = c[3] * cs - c[4] * sn
+    rows[0, 0], rows[0, 1], rows[0, 2], rows[0, 3], rows[0, 4] = c[0], c[1], c[2], a_cos, a_sin
+    rows[1, 0], rows[1, 1], rows[1, 3], rows[1, 4] = c[1], 2.0 * c[2], alpha * a_sin, -alpha * a_cos
+    return rows
+
+
+@compiled
+def _scan_modes(c, k, modes, alpha, rows):
+    """The modal columns of ``scan_rows`` (and the |g''| weights of the growth rows)."""
+    base = 5 + 2 * k
+    for j in range(k):
+        gamma = complex(c[5 + 2 * j], -c[6 + 2 * j])
+        gl = gamma * modes[j]
+        rows[0, 5 + 2 * j], rows[0, 6 + 2 * j] = gamma.real, -gamma.imag
+        rows[1, 5 + 2 * j], rows[1, 6 + 2 * j] = gl.real, -gl.imag
+        rows[2, base + j] = abs(gamma) * abs(modes[j]) ** 2
+    rows[2, base + k] = 2.0 * abs(c[2]) + math.hypot(c[3], c[4]) * alpha ** 2
+
+
+@compiled
+def _dot_column(row, ext, j, count):
+    total = 0.0
+    for r in range(count):
+        total += row[r] * ext[r, j]
+    return total
+
+
+@compiled
+def grid_search(F, nf, k, modes, theta0, alpha, ext, h, steps, length, s_lo, work, res):
+    """
+    Earliest zero in (s_lo, length] of the event functions F[:nf] on the tabulated grid.
+
+    ``events.first_event_on_grid``: res = [s, touch, a, b, index].  ``ext`` is the system's
+    ``ScanGrid.extended`` (steps + 1 points of spacing h).
+    """
+    if length <= s_lo or nf == 0:
+        return NONE
+    n = min(steps, max(1, int(math.ceil(length / h - 1e-12))))
+    ncol = 5 + 2 * k
+    nrow = ncol + k + 1
+    rows = np.zeros((nf, 3, nrow))
+    for f in range(nf):
+        scan_rows(F[f], k, theta0, alpha, rows[f])
+        _scan_modes(F[f], k, modes, alpha, rows[f])
+    if s_lo > 0.0:
+        i0 = min(int(s_lo // h), n - 1)
+        return _scan(F, nf, k, modes, theta0, alpha, ext, h, rows, i0, n, s_lo, length,
+                     True, work, res)
+    whole = n <= GRID_PREFIX
+    n_first = min(n, GRID_PREFIX)
+    status = _scan(F, nf, k, modes, theta0, alpha, ext, h, rows, 0, n_first, 0.0,
+                   length if whole else ext[1, n_first], False, work, res)
+    if status != NONE or whole:
+        return status
+    s_lo = ext[1, n_first]
+    i0 = min(int(s_lo // h), n - 1)
+    return _scan(F, nf, k, modes, theta0, alpha, ext, h, rows, i0, n, s_lo, length, True,
+                 work, res)
+
+
+@compiled
+def _scan(F, nf, k, modes, theta0, alpha, ext, h, rows, i0, n, s_lo, length, cont, work, res):
+    """
+    The grid intervals i0 .. n-1 in order (``first_event_on_grid`` and ``_continue_on_grid``).
+
+    ``cont``: a continued search (its first point s_lo, its last length, exact); else the
+    first GRID_PREFIX intervals from 0, where functions starting on zero skip their provably
+    positive start and a phase ending between grid points ends exactly at ``length``.
+    """
+    ncol = 5 + 2 * k
+    nrow = ncol + k + 1
+    count = n - i0
+    work[SCAN_STEPS] += count
+    g = np.zeros((nf, count + 1))
+    m2 = np.zeros((nf, count + 1))
+    for f in range(nf):
+        for r in range(ncol):
+            cr = rows[f, 0, r]
+            if cr != 0.0:
+                for j in range(count + 1):
+                    g[f, j] += cr * ext[r, i0 + j]
+        for r in range(ncol, nrow):
+            mr = rows[f, 2, r]
+            if mr != 0.0:
+                for j in range(count + 1):
+                    m2[f, j] += mr * ext[r, i0 + j]
+    s_grid = ext[1, i0:n + 1].copy()
+    dg_first = np.full(nf, np.nan)
+    dg_last = np.full(nf, np.nan)
+    scale_first = np.ones(nf)
+    start_at = np.full(nf, np.nan)
+    scale_last = 1.0
+    if cont:
+        s_grid[0] = s_lo
+        s_grid[count] = length
+        for f in range(nf):
+            g[f, 0], dg_first[f] = value_and_derivative(F[f], k, modes, theta0, alpha, s_lo)
+            if ext[1, n] != length:
+                g[f, count], dg_last[f] = value_and_derivative(F[f], k, modes, theta0, alpha,
+                                                               length)
+    else:
+        if s_grid[count] != length:
+            # the phase ends between grid points (the ramp reaches its setpoint): end there
+            s_grid[count] = length
+            last = length - (count - 1) * h
+            scale_last = (last / h) ** 2
+            for f in range(nf):
+                g[f, count], dg_last[f] = value_and_derivative(F[f], k, modes, theta0, alpha,
+                                                               length)
+        for f in range(nf):
+            if abs(g[f, 0]) > ZERO_TOL:
+                continue
+            # starts on its boundary (admissibly): skip the provably positive start
+            h1 = s_grid[1]
+            delta = start_exclusion(F[f], k, modes, theta0, alpha, h1)
+            g[f, 0], dg_first[f] = value_and_derivative(F[f], k, modes, theta0, alpha, delta)
+            start_at[f] = delta
+            scale_first[f] = ((h1 - delta) / h1) ** 2
+    best_s, best_f, best_touch = 0.0, -1, 0.0
+    for i in range(count):
+        a0, b = s_grid[i], s_grid[i + 1]
+        width = b - a0
+        for f in range(nf):
+            if cont:
+                limit = m2[f, i] * (width * width / 8.0)
+            else:
+                limit = m2[f, i] * (h * h / 8.0)
+                if i == count - 1:
+                    limit *= scale_last
+                if i == 0:
+                    limit *= scale_first[f]
+            ga, gb = g[f, i], g[f, i + 1]
+            if not min(ga, gb) <= limit:
+                continue
+            a = a0
+            if i == 0 and not math.isnan(dg_first[f]):
+                da = dg_first[f]
+                if not math.isnan(start_at[f]):
+                    a = start_at[f]
+            else:
+                da = _dot_column(rows[f, 1], ext, i0 + i, ncol)
+            if i == count - 1 and not math.isnan(dg_last[f]):
+                db = dg_last[f]
+            else:
+                db = _dot_column(rows[f, 1], ext, i0 + i + 1, ncol)
+            if ga <= 0.0:
+                res[0], res[1] = a, 0.0     # right after an exclusion that was too optimistic
+                status = FOUND
+            else:
+                status = first_zero(F[f], k, modes, theta0, alpha, a, b, ga, gb, da, db, work,
+                                    res)
+            if status == SPLIT_LIMIT:
+                return SPLIT_LIMIT
+            if status == FOUND and (best_f < 0 or res[0] < best_s):
+                best_s, best_f, best_touch = res[0], f, res[1]
+        if best_f >= 0:
+            res[0], res[1], res[4] = best_s, best_touch, best_f
+            return FOUND
+    return NONE
