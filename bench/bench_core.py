@@ -25,16 +25,35 @@ omega0 = 100 rad/s) of quiet sliding on parameter sets from the paper's to the s
 phases each costs (counted) against ``work_per_tau``'s prediction, and the time per phase, from
 which a real-time limit on ``work_per_tau(params).phases`` follows.
 
-Prints figures only (no assertions).  Targets (issue 2): >= 100x faster than scipy, switching
-times within 1e-10 of the exact values.  The full run takes about four minutes on two cores,
-most of it in the 40-digit recomputation (law III has ~2000 events).
+After the study (skip with ``--no-extras``, or run only them with ``--extras-only``):
+
+* the kernel's cold compile time and its warm start (``core.kernel.warm_up`` in a fresh
+  interpreter with an empty numba cache, then again with it filled);
+* the core in this process on its numpy path (``compiled=False``) beside the kernel;
+* a rig tick, ``advance(tau + 0.01)`` plus ``snapshot()`` on law III: p50 / p99 / max;
+* disturbances at a tick boundary (kick, stop_mass, displace on a running law III rig): the
+  cost of each, and a burst of 100 inputs at one tau;
+* a sweep point of the section-8 map (``stickslip_ros.studies.sweep.evaluate_point``,
+  integrators reused) against the scipy reference for the same point;
+* the memory a 2400 pi run with dense output (every 0.05) holds: its samples and events,
+  and the peak allocated while it runs (tracemalloc).
+
+Prints figures only (no assertions).  Targets (issue 12): the study >= 250x DOP853 and
+>= 600x RK45, switching times within 1e-10 of the exact values, stick counts 109 / 104 / 849
+/ 99; a tick p99 <= 5 us; a sweep point >= 1000x scipy.  The full run takes about four
+minutes on two cores, most of it in the 40-digit recomputation (law III has ~2000 events).
 """
 
 import argparse
 import math
 import os
+import subprocess
 import sys
+import tempfile
 import time
+import tracemalloc
+
+import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
@@ -45,6 +64,12 @@ from oracles.scenarios import section7  # noqa: E402
 from oracles.scipy_reference import simulate_reference  # noqa: E402
 from stickslip_ros.core import (fastest_frequency, HybridIntegrator, Parameters,  # noqa: E402
                                 simulate, work_per_tau)
+import stickslip_ros.core.batch as batch  # noqa: E402
+
+try:
+    from stickslip_ros.core.kernel import AVAILABLE as KERNEL, warm_up  # noqa: E402
+except ImportError:     # a core without the kernel (a checkout before it)
+    KERNEL, warm_up = False, None
 
 DT = 0.05
 
@@ -108,6 +133,169 @@ def work_table(repeat):
               flush=True)
 
 
+def _load():
+    return '/'.join(f'{x:.2f}' for x in os.getloadavg())
+
+
+def _numpy_path():
+    """A context in which ``simulate`` runs on the numpy path (``compiled=False``)."""
+    class NumpyPath:
+        def __enter__(self):
+            self.original = batch.HybridIntegrator
+
+            def make(*args, **kwargs):
+                return self.original(*args, compiled=False, **kwargs)
+            batch.HybridIntegrator = make
+
+        def __exit__(self, *exc):
+            batch.HybridIntegrator = self.original
+    return NumpyPath()
+
+
+def _best(function, repeat):
+    best = math.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        function()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def bench_compile():
+    """Cold compile time and warm start of the kernel, each in a fresh interpreter."""
+    if warm_up is None:
+        print('kernel: none in this core')
+        return
+    code = ('import time; t = time.perf_counter(); from stickslip_ros.core.kernel import '
+            'warm_up, cache_location; w = warm_up(); print(time.perf_counter() - t, w, '
+            'cache_location())')
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache, OPENBLAS_NUM_THREADS='1')
+        times = []
+        for _ in range(2):
+            out = subprocess.run([sys.executable, '-c', code], env=env, cwd=os.path.dirname(HERE),
+                                 check=True, capture_output=True, text=True).stdout.split()
+            times.append((float(out[0]), float(out[1])))
+    (cold_all, cold), (warm_all, warm) = times
+    print(f'kernel warm_up(): cold {cold:.1f} s (compiling, empty cache), warm {warm:.2f} s '
+          f'(loaded from the disk cache); with the import {cold_all:.1f} s / {warm_all:.2f} s; '
+          f'load {_load()}')
+
+
+def bench_tick(ticks=100_000, dtau=0.01):
+    """A rig tick on law III: advance by dtau, then snapshot (no energy audit, as the rig)."""
+    rig = HybridIntegrator(Parameters.paper(law='III'), audit_energy=False)
+    rig.advance(200.0)
+    times = np.empty(ticks)
+    clock = time.perf_counter
+    for i in range(ticks):
+        t0 = clock()
+        rig.advance(rig.tau + dtau)
+        rig.snapshot()
+        times[i] = clock() - t0
+    p50, p99, p999 = np.percentile(times, [50, 99, 99.9]) * 1e6
+    print(f'rig tick (advance {dtau} tau + snapshot, law III, {ticks} ticks, '
+          f'{"compiled" if rig.compiled else "numpy path"}): p50 {p50:.2f} us, p99 {p99:.2f} '
+          f'us, p99.9 {p999:.1f} us, max {times.max() * 1e6:.0f} us; load {_load()}')
+
+
+def bench_disturbances(count=2000):
+    """The cost of a disturbance at a tick boundary on a running law III rig."""
+    rig = HybridIntegrator(Parameters.paper(law='III'), audit_energy=False)
+    rig.advance(300.0)
+    inputs = {'kick': lambda: rig.kick(0.0, 1e-3), 'stop_mass': rig.stop_mass,
+              'displace': lambda: rig.displace(0.0, 1e-4)}
+    cells = []
+    for name, apply in inputs.items():
+        times = np.empty(count)
+        for i in range(count):
+            rig.advance(rig.tau + 0.01)
+            t0 = time.perf_counter()
+            apply()
+            times[i] = time.perf_counter() - t0
+        cells.append(f'{name} {np.median(times) * 1e6:.0f} us (p99 '
+                     f'{np.percentile(times, 99) * 1e6:.0f})')
+    burst = 100
+    rig.advance(rig.tau + 0.01)
+    t0 = time.perf_counter()
+    for i in range(burst):
+        rig.kick(0.0, 1e-4 * (-1) ** i)
+    per_input = (time.perf_counter() - t0) / burst
+    rig.advance(rig.tau + 0.01)
+    print(f'disturbances at a tick boundary (law III, '
+          f'{"compiled" if rig.compiled else "numpy path"}): {", ".join(cells)}; a burst of '
+          f'{burst} kicks at one tau: {per_input * 1e6:.0f} us each, {1 / per_input:.0f} '
+          f'inputs/s; load {_load()}')
+
+
+def bench_sweep_point(points=6):
+    """A section-8 sweep point: the core (integrators reused) against the scipy reference."""
+    from stickslip_ros.studies.scenarios import load_scenario
+    from stickslip_ros.studies.sweep import evaluate_point, point_setup, RigCache
+    from oracles.scipy_reference import RefDisturbance
+    case = load_scenario('fig06_sudden_stop').cases[0]
+    rng = np.random.default_rng(1)
+    grid = [{'eta0': e * math.pi, 'D_star': d} for e, d in zip(
+        rng.uniform(0.02, 0.28, points), rng.uniform(-0.03, 0.01, points))]
+    cache = RigCache()
+    for point in grid:
+        evaluate_point(case, 'II', 0.05, point, cache)        # integrators built
+    core = _best(lambda: [evaluate_point(case, 'II', 0.05, point, cache)
+                          for point in grid], 5) / points
+    t0 = time.perf_counter()
+    for point in grid:
+        setup = point_setup(case, 'II', point)
+        ref = [RefDisturbance('stop', d.time(setup.params)) for d in setup.disturbances]
+        simulate_reference(setup.params, setup.params.stop_time, dt=setup.params.stop_time,
+                           disturbances=ref)
+    scipy = (time.perf_counter() - t0) / points
+    print(f'sweep point (Fig. 6 map, law II, {points} random points): core {core * 1e3:.3f} '
+          f'ms, scipy DOP853 reference {scipy * 1e3:.0f} ms: {scipy / core:.0f}x; 200 x 200 on '
+          f'2 idle cores would take about {core * 40000 / 2:.0f} s; load {_load()}')
+
+
+def bench_memory():
+    """What a 2400 pi run with dense output (every 0.05) holds, and its peak while it runs."""
+    scenario = section7('III')
+    tracemalloc.start()
+    run = simulate(scenario.params, scenario.tau_end, dt=DT)
+    held, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    samples = sum(a.nbytes for a in run.samples.as_dict().values())
+    print(f'memory, section 7 law III ({len(run.samples)} samples, {len(run.events)} events): '
+          f'the samples {samples / 2 ** 20:.1f} MiB, the run held {held / 2 ** 20:.1f} MiB, peak '
+          f'{peak / 2 ** 20:.1f} MiB while it ran')
+
+
+def numpy_path_table(laws, repeat):
+    """The section-7 runs on the numpy path beside the kernel (this process)."""
+    cells = []
+    total_numpy = total_kernel = 0.0
+    for law in laws:
+        scenario = section7(law)
+        with _numpy_path():
+            t_numpy = _best(lambda: simulate(scenario.params, scenario.tau_end, dt=DT), repeat)
+        t_kernel = _best(lambda: simulate(scenario.params, scenario.tau_end, dt=DT), repeat)
+        total_numpy += t_numpy
+        total_kernel += t_kernel
+        cells.append(f'{law} {t_numpy:.3f} / {t_kernel:.3f} s')
+    print(f'section 7, numpy path / kernel, this process: {", ".join(cells)}; all '
+          f'{total_numpy:.3f} / {total_kernel:.3f} s ({total_numpy / total_kernel:.1f}x); load '
+          f'{_load()}')
+
+
+def extras(laws, repeat):
+    """Print the figures after the study (see the module docstring)."""
+    print()
+    bench_compile()
+    if KERNEL:
+        numpy_path_table(laws, repeat)
+    bench_tick()
+    bench_disturbances()
+    bench_sweep_point()
+    bench_memory()
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--laws', nargs='+', default=['I', 'II', 'III', 'IV'])
@@ -121,9 +309,18 @@ def main(argv=None):
     parser.add_argument('--no-hp', action='store_true', help='skip the 40-digit check')
     parser.add_argument('--work', action='store_true',
                         help='only the cost per tick of quiet sliding (phases, time per phase)')
+    parser.add_argument('--no-extras', action='store_true',
+                        help='the study only (no compile, tick, disturbance, sweep, memory)')
+    parser.add_argument('--extras-only', action='store_true', help='only the figures after it')
     args = parser.parse_args(argv)
     if args.work:
         work_table(args.repeat)
+        return
+    if warm_up is not None:
+        warm_up()
+    print(f'load {_load()}; kernel {"compiled" if KERNEL else "absent: numpy path"}')
+    if args.extras_only:
+        extras(args.laws, args.repeat)
         return
 
     print(f'section 7: tau in [0, 2400 pi], u = 0.1, alpha = 0.85, output every {DT}; '
@@ -204,10 +401,13 @@ def main(argv=None):
     for method in args.methods:
         total_ref = sum(r['methods'][method]['s'] for r in rows)
         print(f'  vs scipy {method}: {total_ref:.2f} s, ratio {total_ref / total_core:.1f}x '
-              f'(without the audit {total_ref / total_plain:.1f}x; target >= 100x)')
+              f'(without the audit {total_ref / total_plain:.1f}x)')
     if not args.no_hp:
         worst = max(r['err'] for r in rows)
         print(f'core switching times: worst {worst:.2e} (target <= 1e-10)')
+    print(f'load {_load()}')
+    if not args.no_extras:
+        extras(args.laws, args.repeat)
 
 
 if __name__ == '__main__':

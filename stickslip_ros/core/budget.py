@@ -15,7 +15,7 @@ import numpy as np
 from stickslip_ros.core.equations import MODES, OUTPUTS
 from stickslip_ros.core.errors import StateDiverged
 from stickslip_ros.core.model import Parameters
-from stickslip_ros.core.phase import ModeSystem
+from stickslip_ros.core.phase import mode_system
 
 # Phases one advance may finish unless the caller says otherwise (None: no limit).
 DEFAULT_MAX_PHASES = 1_000_000
@@ -59,7 +59,7 @@ def work_per_tau(params: Parameters) -> WorkRate:
     """
     steps, phases, augmented = 0.0, 0.0, False
     for mode in MODES:
-        system = ModeSystem(params, mode)
+        system = mode_system(params, mode)
         steps = max(steps, 1.0 / system.grid_step)
         phases = max(phases, 1.0 / system.restart_length)
         augmented = augmented or not system.modal

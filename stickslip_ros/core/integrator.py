@@ -40,11 +40,11 @@ from stickslip_ros.core.equations import (CONTACT_FORCE, MODE_NAMES, STATE_OUTPU
 from stickslip_ros.core.errors import IntegrationError, WorkLimitExceeded
 from stickslip_ros.core.events import SearchWork, ZERO_TOL
 from stickslip_ros.core.kernel import layout as kernel_codes
-from stickslip_ros.core.kernel.bridge import CompiledPhases
+from stickslip_ros.core.kernel.bridge import CompiledPhases, compiled_uniform_step
 from stickslip_ros.core.model import Parameters, RANGES
 from stickslip_ros.core.phase import SystemCache
-from stickslip_ros.core.results import Event, Samples, Snapshot
-from stickslip_ros.core.sampling import Piece, sample, uniform_step
+from stickslip_ros.core.results import Event, Samples, Snapshot, snapshot_of
+from stickslip_ros.core.sampling import Piece, sample
 from stickslip_ros.core.stability import initial_state
 from stickslip_ros.core.switching import (choose_mode, event_specs, find_end, PhaseEnd,
                                           violated_at_start)
@@ -185,7 +185,7 @@ class HybridIntegrator(CompiledPhases):
             # compiled: samples are evaluated into their rows phase by phase
             out = Samples.allocate(sample_at.size)
             out.tau[:] = sample_at
-            step = uniform_step(sample_at) or 0.0
+            step = compiled_uniform_step(sample_at)
         pos = 0
         finished = 0
         zero_length = 0
@@ -538,9 +538,8 @@ class HybridIntegrator(CompiledPhases):
     def _snapshot_from(self, y, tau, mode):
         hi, lo = self._offset
         xi1, xi2, xi1_dot, xi2_dot, force, eta, eta_dot = y.tolist()   # the order of OUTPUTS
-        return Snapshot(tau=float(tau), xi1=(xi1 + lo) + hi, xi2=(xi2 + lo) + hi,
-                        xi1_dot=xi1_dot, xi2_dot=xi2_dot, eta=(eta + lo) + hi,
-                        eta_dot=eta_dot, contact_force=force, mode=int(mode))
+        return snapshot_of((float(tau), (xi1 + lo) + hi, (xi2 + lo) + hi, xi1_dot, xi2_dot,
+                            (eta + lo) + hi, eta_dot, force, int(mode)))
 
     def _piece(self, count):
         """Assign the next ``count`` samples to the current phase."""

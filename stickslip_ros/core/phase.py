@@ -406,12 +406,28 @@ def piecewise_outputs(phases: Sequence, s: np.ndarray, counts, step: Optional[fl
     return y
 
 
+# The ModeSystems built in this process, shared by all integrators (a sweep's integrators and
+# a batch run's new ones find theirs built); cleared whole when full.
+_BUILT = {}
+_BUILT_KEPT = 96
+
+
+def mode_system(params, mode: int, method: str = 'auto') -> ModeSystem:
+    """Return the ModeSystem of ``params`` in ``mode``, built once per process."""
+    key = (params, mode, method)
+    system = _BUILT.get(key)
+    if system is None:
+        if len(_BUILT) >= _BUILT_KEPT:
+            _BUILT.clear()
+        system = _BUILT[key] = ModeSystem(params, mode, method)
+    return system
+
+
 class SystemCache:
     """The ModeSystems of the parameter sets in use, built once each (eigen-decompositions)."""
 
-    def __init__(self, method: str = 'auto', size: int = 32):
-        self.method, self.size = method, size
-        self._systems = {}
+    def __init__(self, method: str = 'auto'):
+        self.method = method
         self._params, self._now = None, {}
 
     def get(self, params, mode: int) -> ModeSystem:
@@ -423,11 +439,5 @@ class SystemCache:
                 return system
         else:
             self._params, self._now = params, {}
-        key = (params, mode)
-        system = self._systems.get(key)
-        if system is None:
-            if len(self._systems) > self.size:
-                self._systems.clear()
-            system = self._systems[key] = ModeSystem(params, mode, self.method)
-        self._now[mode] = system
+        system = self._now[mode] = mode_system(params, mode, self.method)
         return system

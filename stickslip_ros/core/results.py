@@ -42,6 +42,22 @@ class Snapshot:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
+_SNAPSHOT_FIELDS = tuple(f.name for f in fields(Snapshot))
+_new = object.__new__
+
+
+def snapshot_of(values) -> Snapshot:
+    """
+    Return the Snapshot of ``values`` in field order, as ``Snapshot(*values)`` would.
+
+    What the integrator hands out per tick and per event: filled without the frozen
+    dataclass's per-field ``__setattr__`` calls (the same object, a third of the time).
+    """
+    snap = _new(Snapshot)
+    snap.__dict__.update(zip(_SNAPSHOT_FIELDS, values))
+    return snap
+
+
 @dataclass
 class Samples:
     """A sampled trajectory: one numpy array per quantity."""
@@ -108,6 +124,15 @@ class Event:
                 'mode_before': MODE_NAMES[self.mode_before],
                 'mode_after': MODE_NAMES[self.mode_after],
                 'state': self.snapshot.as_dict(), **self.info}
+
+
+def event_of(tau: float, kind: str, mode_before: int, mode_after: int, snapshot: Snapshot,
+             info: dict) -> Event:
+    """Return ``Event(tau, kind, mode_before, mode_after, snapshot, info)``, filled directly."""
+    event = _new(Event)
+    event.__dict__.update(tau=tau, kind=kind, mode_before=mode_before, mode_after=mode_after,
+                          snapshot=snapshot, info=info)
+    return event
 
 
 @dataclass

@@ -15,7 +15,7 @@ from stickslip_ros.core.drive import DriveState
 from stickslip_ros.core.equations import (equations, MODES, SLIP_BACKWARD, SLIP_FORWARD, STICK,
                                           XI1, XI1_DOT, XI2, XI2_DOT)
 from stickslip_ros.core.model import Parameters
-from stickslip_ros.core.phase import ModeSystem
+from stickslip_ros.core.phase import mode_system
 
 
 def trivial_solution(params: Parameters) -> np.ndarray:
@@ -28,7 +28,7 @@ def trivial_solution(params: Parameters) -> np.ndarray:
     """
     p = params.replace(u=0.0)
     direction = SLIP_BACKWARD if p.v < 0 else SLIP_FORWARD
-    system = ModeSystem(p, direction)
+    system = mode_system(p, direction)
     eta, eta_dot = DriveState.initial(p).coefficients(0.0, 0.0)
     Q = system.particular_outputs(eta, eta_dot)
     return np.array([Q[XI1, :3], Q[XI2, :3], Q[XI1_DOT, :3], Q[XI2_DOT, :3]])

@@ -23,7 +23,7 @@ from stickslip_ros.core.equations import MODE_NAMES
 from stickslip_ros.core.kernel import layout as L
 from stickslip_ros.core.kernel.jit import AVAILABLE, cache_location, REASON
 from stickslip_ros.core.phase import RESTART_STEPS
-from stickslip_ros.core.results import Event, Snapshot
+from stickslip_ros.core.results import Event, event_of, snapshot_of
 
 __all__ = ['AVAILABLE', 'cache_location', 'KernelState', 'REASON', 'SystemPack', 'warm_up']
 
@@ -36,6 +36,7 @@ else:   # the numpy path serves; nothing calls these
 _NO_SAMPLES = np.zeros(0)
 _NO_BLOCK = np.zeros((8, 0))
 _NO_MODES = np.zeros(0, dtype=np.int8)
+_NAMES = L.END_NAMES
 
 
 class SystemPack:
@@ -104,24 +105,24 @@ class KernelState:
             kind, before, after = int(row[L.EV_KIND]), int(row[L.EV_BEFORE]), int(row[L.EV_AFTER])
             hi, lo = row[L.EV_OFF_HI], row[L.EV_OFF_LO]
             xi1, xi2, xi1_dot, xi2_dot, force, eta, eta_dot = row[L.EV_Y:L.EV_Y + 7]
-            snap = Snapshot(tau=tau, xi1=(xi1 + lo) + hi, xi2=(xi2 + lo) + hi,
-                            xi1_dot=xi1_dot, xi2_dot=xi2_dot, eta=(eta + lo) + hi,
-                            eta_dot=eta_dot, contact_force=force, mode=int(row[L.EV_SNAP_MODE]))
+            snap = snapshot_of((tau, (xi1 + lo) + hi, (xi2 + lo) + hi, xi1_dot, xi2_dot,
+                                (eta + lo) + hi, eta_dot, force, int(row[L.EV_SNAP_MODE])))
             if kind == L.KIND_INADMISSIBLE:
-                out.append(Event(tau, 'inadmissible_stick', before, after, snap,
-                                 {'contact_force': force}))
+                out.append(event_of(tau, 'inadmissible_stick', before, after, snap,
+                                    {'contact_force': force}))
                 continue
             cause = int(row[L.EV_CAUSE])
-            info = {'cause': cause_name if cause == L.CAUSE_EXTERNAL else L.END_NAMES[cause]}
+            info = {'cause': cause_name if cause == L.CAUSE_EXTERNAL else _NAMES[cause]}
             flags = int(row[L.EV_FLAGS])
-            if flags & L.FLAG_DEGENERATE:
-                info['degenerate'] = True
-            if flags & L.FLAG_REVERSAL:
-                info['reversal'] = True
-            if flags & L.FLAG_TOUCH:
-                info['touch'] = True
-            name = MODE_NAMES[after] if kind == L.KIND_MODE else 'touch'
-            out.append(Event(tau, name, before, after, snap, info))
+            if flags:
+                if flags & L.FLAG_DEGENERATE:
+                    info['degenerate'] = True
+                if flags & L.FLAG_REVERSAL:
+                    info['reversal'] = True
+                if flags & L.FLAG_TOUCH:
+                    info['touch'] = True
+            out.append(event_of(tau, MODE_NAMES[after] if kind == L.KIND_MODE else 'touch',
+                                before, after, snap, info))
         return out
 
 

@@ -17,6 +17,7 @@ from stickslip_ros.core.errors import WorkLimitExceeded
 from stickslip_ros.core.events import split_limit_message
 from stickslip_ros.core.kernel import AVAILABLE, KernelState, layout as L, SystemPack
 from stickslip_ros.core.kernel.outputs import audit_stretch, samples
+from stickslip_ros.core.kernel.outputs import uniform_step as compiled_uniform_step
 from stickslip_ros.core.phase import Phase
 from stickslip_ros.core.results import Event
 from stickslip_ros.core.switching import PhaseEnd

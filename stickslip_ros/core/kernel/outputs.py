@@ -4,7 +4,8 @@ A phase's outputs, compiled: at one local time, at the samples of an advance, Ga
 A phase's outputs are y(s) = R b(s) with b(s) = [1, s, s**2, sin(theta0 + alpha s),
 cos(theta0 + alpha s), Re e^(lambda_0 s), Im e^(lambda_0 s), ...] (``phase.Phase``).  On a
 uniform sample grid the exponentials advance by one complex product per sample, taken afresh
-from exp every ``ANCHOR`` samples, so that rounding cannot accumulate.
+from exp every ``ANCHOR`` samples, so that rounding cannot accumulate; at the Gauss nodes of
+the energy audit they are the panel centre's times the nodes' fixed offsets.
 """
 
 import cmath
@@ -18,6 +19,7 @@ from stickslip_ros.core.equations import (CONTACT_FORCE, ETA, ETA_DOT, N_OUT, XI
 from stickslip_ros.core.kernel.jit import compiled
 
 ANCHOR = 32
+BLOCK = 64         # samples evaluated together
 GAUSS_X = _GAUSS_X.copy()
 GAUSS_W = _GAUSS_W.copy()
 
@@ -37,40 +39,88 @@ def point(R, k, modes, theta0, alpha, s, y):
 
 
 @compiled
+def _rates(k, modes, alpha):
+    """The rates of a phase's exponentials: the harmonic's i alpha, then the modes."""
+    rates = np.empty(k + 1, np.complex128)
+    rates[0] = complex(0.0, alpha)
+    for j in range(k):
+        rates[j + 1] = modes[j]
+    return rates
+
+
+@compiled
+def _outputs(R, ncol, basis, count, out, column, offset_hi, offset_lo):
+    """out[1 + r, column + i] = R[r] . basis[:, i] for i < count (positions offset)."""
+    total = np.empty(BLOCK)
+    for r in range(N_OUT):
+        first = R[r, 0]
+        for i in range(count):
+            total[i] = first
+        for c in range(1, ncol):
+            rc = R[r, c]
+            row = basis[c]
+            for i in range(count):
+                total[i] += rc * row[i]
+        target = out[1 + r]
+        if r == XI1 or r == XI2 or r == ETA:
+            for i in range(count):
+                target[column + i] = (total[i] + offset_lo) + offset_hi
+        else:
+            for i in range(count):
+                target[column + i] = total[i]
+
+
+@compiled
 def samples(R, k, modes, theta0, alpha, tau0_hi, tau0_lo, off_hi, off_lo, mode, sample_at,
             first, count, step, out, out_mode):
     """
     The samples first .. first + count - 1 of ``sample_at`` in this phase, into out[1:].
 
-    ``step`` > 0: the taus are uniform with that step (``sampling.uniform_step``).
+    ``step`` > 0: the taus are uniform with that step (``sampling.uniform_step``).  Evaluated
+    in blocks: the basis of a block's samples, then one product with R.
     """
+    ncol = 5 + 2 * k
+    rates = _rates(k, modes, alpha)
     z = np.empty(k + 1, np.complex128)
     e = np.empty(k + 1, np.complex128)
-    rates = np.empty(k + 1, np.complex128)
-    rates[0] = complex(0.0, alpha)
-    for j in range(k):
-        rates[j + 1] = modes[j]
     for j in range(k + 1):
         e[j] = cmath.exp(rates[j] * step)
+    basis = np.empty((ncol, BLOCK))
+    for block in range(0, count, BLOCK):
+        size = min(BLOCK, count - block)
+        for i in range(size):
+            s = (sample_at[first + block + i] - tau0_hi) - tau0_lo
+            if step <= 0.0 or (block + i) % ANCHOR == 0:
+                z[0] = cmath.exp(complex(0.0, theta0 + alpha * s))
+                for j in range(k):
+                    z[j + 1] = cmath.exp(modes[j] * s)
+            else:
+                for j in range(k + 1):
+                    z[j] = z[j] * e[j]
+            basis[1, i] = s
+            basis[2, i] = s * s
+            basis[3, i] = z[0].imag
+            basis[4, i] = z[0].real
+            for j in range(k):
+                basis[5 + 2 * j, i] = z[j + 1].real
+                basis[6 + 2 * j, i] = z[j + 1].imag
+        _outputs(R, ncol, basis, size, out, first + block, off_hi, off_lo)
     for i in range(count):
-        m = first + i
-        s = (sample_at[m] - tau0_hi) - tau0_lo
-        if step <= 0.0 or i % ANCHOR == 0:
-            z[0] = cmath.exp(complex(0.0, theta0 + alpha * s))
-            for j in range(k):
-                z[j + 1] = cmath.exp(modes[j] * s)
-        else:
-            for j in range(k + 1):
-                z[j] = z[j] * e[j]
-        sn, cs = z[0].imag, z[0].real
-        for r in range(N_OUT):
-            y = R[r, 0] + R[r, 1] * s + R[r, 2] * (s * s) + R[r, 3] * sn + R[r, 4] * cs
-            for j in range(k):
-                y += R[r, 5 + 2 * j] * z[j + 1].real + R[r, 6 + 2 * j] * z[j + 1].imag
-            out[1 + r, m] = y
-        for r in (XI1, XI2, ETA):
-            out[1 + r, m] = (out[1 + r, m] + off_lo) + off_hi
-        out_mode[m] = mode
+        out_mode[first + i] = mode
+
+
+@compiled
+def uniform_step(taus):
+    """``sampling.uniform_step``, compiled: the step of a uniform grid, else 0.0."""
+    n = taus.size
+    if n < 16:
+        return 0.0
+    step = (taus[n - 1] - taus[0]) / (n - 1)
+    tolerance = 8.0 * np.finfo(np.float64).eps * max(abs(taus[0]), abs(taus[n - 1]), step)
+    for i in range(n):
+        if abs(taus[i] - (taus[0] + step * i)) > tolerance:
+            return 0.0
+    return step
 
 
 @compiled
@@ -78,27 +128,51 @@ def audit_stretch(R, k, modes, theta0, alpha, sa, sb, panel, one_mass, sigma, D,
     """
     Add drive work, damper and friction dissipation over [sa, sb] to audit[0:3].
 
-    ``energy.EnergyAccount.flush`` for one stretch: Gauss panels of at most ``panel``.
+    ``energy.EnergyAccount.flush`` for one stretch: Gauss panels of at most ``panel``; the
+    exponentials at a panel's nodes from one exp at its centre and the nodes' offsets.
     """
     panels = max(1, int(math.ceil((sb - sa) / panel)))
     step = (sb - sa) / panels
     damping = 2.0 * D
-    y = np.empty(N_OUT)
-    for j in range(panels):
-        left = sa + j * step
-        right = sb if j == panels - 1 else left + step
+    nodes = GAUSS_X.size
+    ncol = 5 + 2 * k
+    rates = _rates(k, modes, alpha)
+    shift = np.empty((k + 1, nodes), np.complex128)
+    for j in range(k + 1):
+        for i in range(nodes):
+            shift[j, i] = cmath.exp(rates[j] * (0.5 * step * GAUSS_X[i]))
+    basis = np.empty((ncol, nodes))
+    y = np.empty((1 + N_OUT, nodes))
+    z = np.empty(k + 1, np.complex128)
+    for p in range(panels):
+        left = sa + p * step
+        right = sb if p == panels - 1 else left + step
         half = 0.5 * (right - left)
         centre = 0.5 * (right + left)
-        for i in range(GAUSS_X.size):
-            point(R, k, modes, theta0, alpha, centre + half * GAUSS_X[i], y)
+        z[0] = cmath.exp(complex(0.0, theta0 + alpha * centre))
+        for j in range(k):
+            z[j + 1] = cmath.exp(modes[j] * centre)
+        for i in range(nodes):
+            s = centre + half * GAUSS_X[i]
+            basis[1, i] = s
+            basis[2, i] = s * s
+            h = z[0] * shift[0, i]
+            basis[3, i] = h.imag
+            basis[4, i] = h.real
+            for j in range(k):
+                m = z[j + 1] * shift[j + 1, i]
+                basis[5 + 2 * j, i] = m.real
+                basis[6 + 2 * j, i] = m.imag
+        _outputs(R, ncol, basis, nodes, y, 0, 0.0, 0.0)
+        for i in range(nodes):
             w = half * GAUSS_W[i]
-            eta_dot = y[ETA_DOT]
+            eta_dot = y[1 + ETA_DOT, i]
             if one_mass:
-                spring = (y[ETA] - y[XI2]) + damping * (eta_dot - y[XI2_DOT])
-                damper = damping * (eta_dot - y[XI2_DOT]) ** 2
+                spring = (y[1 + ETA, i] - y[1 + XI2, i]) + damping * (eta_dot - y[1 + XI2_DOT, i])
+                damper = damping * (eta_dot - y[1 + XI2_DOT, i]) ** 2
             else:
-                spring = sigma * (y[ETA] - y[XI1])
-                damper = damping * (y[XI1_DOT] - y[XI2_DOT]) ** 2
+                spring = sigma * (y[1 + ETA, i] - y[1 + XI1, i])
+                damper = damping * (y[1 + XI1_DOT, i] - y[1 + XI2_DOT, i]) ** 2
             audit[0] += w * (spring * eta_dot)
             audit[1] += w * damper
-            audit[2] += w * (-y[CONTACT_FORCE] * y[XI2_DOT])
+            audit[2] += w * (-y[1 + CONTACT_FORCE, i] * y[1 + XI2_DOT, i])
