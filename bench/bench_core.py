@@ -228,30 +228,40 @@ def bench_disturbances(count=2000):
           f'inputs/s; load {_load()}')
 
 
-def bench_sweep_point(points=6):
-    """A section-8 sweep point: the core (integrators reused) against the scipy reference."""
+def bench_sweep_point(rows=3, columns=8):
+    """
+    Section-8 sweep points: the core (as a sweep runs them) against the scipy reference.
+
+    Points of one D* row share their parameter set (the sweep's integrators are kept per
+    parameter set and reset per point); the first point of a row also builds its mode systems
+    (reported apart).
+    """
     from stickslip_ros.studies.scenarios import load_scenario
     from stickslip_ros.studies.sweep import evaluate_point, point_setup, RigCache
     from oracles.scipy_reference import RefDisturbance
     case = load_scenario('fig06_sudden_stop').cases[0]
     rng = np.random.default_rng(1)
-    grid = [{'eta0': e * math.pi, 'D_star': d} for e, d in zip(
-        rng.uniform(0.02, 0.28, points), rng.uniform(-0.03, 0.01, points))]
+    grid = [[{'eta0': e * math.pi, 'D_star': d} for e in rng.uniform(0.02, 0.28, columns)]
+            for d in rng.uniform(-0.03, 0.01, rows)]
     cache = RigCache()
-    for point in grid:
-        evaluate_point(case, 'II', 0.05, point, cache)        # integrators built
+    first = _best(lambda: [evaluate_point(case, 'II', 0.05, row[0], RigCache())
+                           for row in grid], 1) / rows
+    for row in grid:
+        evaluate_point(case, 'II', 0.05, row[0], cache)       # integrators built
+    points = [point for row in grid for point in row]
     core = _best(lambda: [evaluate_point(case, 'II', 0.05, point, cache)
-                          for point in grid], 5) / points
+                          for point in points], 5) / len(points)
     t0 = time.perf_counter()
-    for point in grid:
+    for point in points[::2]:
         setup = point_setup(case, 'II', point)
         ref = [RefDisturbance('stop', d.time(setup.params)) for d in setup.disturbances]
         simulate_reference(setup.params, setup.params.stop_time, dt=setup.params.stop_time,
                            disturbances=ref)
-    scipy = (time.perf_counter() - t0) / points
-    print(f'sweep point (Fig. 6 map, law II, {points} random points): core {core * 1e3:.3f} '
-          f'ms, scipy DOP853 reference {scipy * 1e3:.0f} ms: {scipy / core:.0f}x; 200 x 200 on '
-          f'2 idle cores would take about {core * 40000 / 2:.0f} s; load {_load()}')
+    scipy = (time.perf_counter() - t0) / len(points[::2])
+    print(f'sweep point (Fig. 6 map, law II, {len(points)} random points in {rows} D* rows): '
+          f'core {core * 1e3:.3f} ms ({first * 1e3:.2f} ms for the first of a parameter set), '
+          f'scipy DOP853 reference {scipy * 1e3:.0f} ms: {scipy / core:.0f}x; 200 x 200 on 2 '
+          f'idle cores would take about {core * 40000 / 2:.0f} s; load {_load()}')
 
 
 def bench_memory():

@@ -75,9 +75,10 @@ class HybridIntegrator(CompiledPhases):
         self.max_phases = max_phases
         self._systems = SystemCache(phase_method)
         self._compiled = compiled
-        self._kernel = None
+        self._kernel = self._kernel_phase = None
         self._phase = None
-        self._end = None
+        self._end = self._timed_end = None
+        self._end_tau = math.inf
         self._search_work = SearchWork()
         self._phases = 0
         self.reset()
@@ -154,8 +155,11 @@ class HybridIntegrator(CompiledPhases):
 
     def snapshot(self) -> Snapshot:
         """Snapshot at the current tau."""
-        y = self._phase.point(self._s)
-        return self._snapshot_from(y, self.tau, self._mode)
+        if self._pack is not None:
+            y = self._compiled_point(self._s)
+        else:
+            y = self._phase.point(self._s).tolist()
+        return self._snapshot_from(y, self._now, self._mode)
 
     def advance(self, tau_end: float, sample_at=None, max_phases=_FROM_CONSTRUCTOR
                 ) -> Union[List[Event], Tuple[List[Event], Samples]]:
@@ -168,6 +172,14 @@ class HybridIntegrator(CompiledPhases):
         ``IntegrationError`` (``WorkLimitExceeded``, ``StateDiverged``) stops the call at the
         tau it reached, carrying the call's events so far; its samples are not returned.
         """
+        end = self._end
+        if (sample_at is None and end is not None and not self._pending
+                and self._now <= tau_end < self._tau_at(end)):
+            # within the present phase (a live rig's tick): the first step of the loop below
+            s_target = (tau_end - self._tau0[0]) - self._tau0[1]
+            self._move_to(min(max(s_target, self._s), end.s))
+            self._now = tau_end
+            return []
         if not math.isfinite(tau_end):
             raise ValueError(f'tau_end must be finite, got {tau_end}')
         if tau_end < self.tau:
@@ -198,10 +210,7 @@ class HybridIntegrator(CompiledPhases):
                 # the phase ends at the time its end event will report (the ramp's end is kept
                 # exact): the same time decides whether tau_end is inside and splits the
                 # samples, so a sample at an event's time shows the state after it
-                if reason == 'setpoint':
-                    tau_at_end = self._ramp_end()[0]
-                else:
-                    tau_at_end = add(self._tau0, s_end)[0]
+                tau_at_end = self._tau_at(self._end)
                 if tau_end < tau_at_end:
                     if sample_at is not None and pos < sample_at.size:
                         pos = self._take_samples(sample_at, pos, sample_at.size - pos, pieces,
@@ -210,7 +219,7 @@ class HybridIntegrator(CompiledPhases):
                     self._move_to(min(max(s_target, self._s), s_end))
                     self._now = tau_end
                     break
-                if self._pack is not None and reason != 'setpoint' and not python_turn:
+                if self._pack is not None and not python_turn:
                     code, finished, zero_length, pos = self._compiled_run(
                         tau_end, limit, finished, zero_length, sample_at, pos, out, step)
                     events.extend(self._kernel.take_events())
@@ -252,6 +261,20 @@ class HybridIntegrator(CompiledPhases):
         if sample_at is None:
             return events
         return events, (out if out is not None else sample(sample_at, pieces))
+
+    def _tau_at(self, end: PhaseEnd) -> float:
+        """
+        Return the tau at which the phase ends at ``end`` (the ramp's end is kept exact).
+
+        Kept for the present end: a tick inside a phase only compares with it.
+        """
+        if end is not self._timed_end:
+            if end.reason == 'setpoint':
+                self._end_tau = self._ramp_end()[0]
+            else:
+                self._end_tau = add(self._tau0, end.s)[0]
+            self._timed_end = end
+        return self._end_tau
 
     def _take_samples(self, sample_at, pos, count, pieces, out, step) -> int:
         """Assign the next ``count`` samples to the current phase; return the next position."""
@@ -336,10 +359,13 @@ class HybridIntegrator(CompiledPhases):
         """Return the absolute (hi, lo) time the ramp reaches its setpoint, or None."""
         return self._ramp.end(self._drive)
 
-    def _start(self):
+    def _start(self, happened=()):
         """Shift the offset and start a phase at the current state; find its end."""
+        if self._pack is not None:
+            self._compiled_start(happened)
+            return
         self._begin()
-        self._search()
+        self._search(happened=happened)
 
     def _begin(self, built=None):
         """
@@ -430,8 +456,7 @@ class HybridIntegrator(CompiledPhases):
                             {'drive_velocity': self._drive.w})]
             if before == STICK:
                 return events + self._settle(cause=kind, prior=events)
-            self._begin()
-            self._search(happened=events)
+            self._start(happened=events)
             return events
         if reason == 'zero_velocity':
             x[XI2_DOT] = 0.0
@@ -537,7 +562,9 @@ class HybridIntegrator(CompiledPhases):
 
     def _snapshot_from(self, y, tau, mode):
         hi, lo = self._offset
-        xi1, xi2, xi1_dot, xi2_dot, force, eta, eta_dot = y.tolist()   # the order of OUTPUTS
+        if isinstance(y, np.ndarray):
+            y = y.tolist()
+        xi1, xi2, xi1_dot, xi2_dot, force, eta, eta_dot = y     # the order of OUTPUTS
         return snapshot_of((float(tau), (xi1 + lo) + hi, (xi2 + lo) + hi, xi1_dot, xi2_dot,
                             (eta + lo) + hi, eta_dot, force, int(mode)))
 

@@ -6,6 +6,7 @@ the small when every root of its characteristic equation has a negative real par
 2(D - D*) of the asymmetric damping matrix makes D* > D act as negative damping (law III).
 """
 
+from functools import lru_cache
 from typing import Optional, Tuple
 
 import numpy as np
@@ -26,12 +27,18 @@ def trivial_solution(params: Parameters) -> np.ndarray:
     eq. (8) under the unperturbed drive (u = 0).  Returns a (4, 3) array for
     [xi1, xi2, xi1', xi2'] (for the one-mass model xi1 is the drive).
     """
+    return np.array(_trivial_coefficients(params))
+
+
+@lru_cache(maxsize=256)
+def _trivial_coefficients(params: Parameters) -> tuple:
+    """``trivial_solution`` as nested tuples, computed once per parameter set (every reset)."""
     p = params.replace(u=0.0)
     direction = SLIP_BACKWARD if p.v < 0 else SLIP_FORWARD
     system = mode_system(p, direction)
     eta, eta_dot = DriveState.initial(p).coefficients(0.0, 0.0)
     Q = system.particular_outputs(eta, eta_dot)
-    return np.array([Q[XI1, :3], Q[XI2, :3], Q[XI1_DOT, :3], Q[XI2_DOT, :3]])
+    return tuple(tuple(Q[row, :3].tolist()) for row in (XI1, XI2, XI1_DOT, XI2_DOT))
 
 
 def initial_state(params: Parameters, drive: DriveState) -> Tuple[np.ndarray, int]:
@@ -41,7 +48,7 @@ def initial_state(params: Parameters, drive: DriveState) -> Tuple[np.ndarray, in
     Sliding with the drive if it moves (v != 0), else at rest and sticking.
     """
     if params.v != 0.0:
-        xi1, xi2, xi1_dot, xi2_dot = trivial_solution(params)[:, 0]
+        xi1, xi2, xi1_dot, xi2_dot = (row[0] for row in _trivial_coefficients(params))
         x = np.array([xi1, xi2, xi1_dot, xi2_dot, 0.0])
         mode = SLIP_FORWARD if params.v > 0 else SLIP_BACKWARD
     else:

@@ -36,7 +36,7 @@ else:   # the numpy path serves; nothing calls these
 _NO_SAMPLES = np.zeros(0)
 _NO_BLOCK = np.zeros((8, 0))
 _NO_MODES = np.zeros(0, dtype=np.int8)
-_NAMES = L.END_NAMES
+_NAMES = L.CAUSE_NAMES
 
 
 class SystemPack:
@@ -110,6 +110,10 @@ class KernelState:
             if kind == L.KIND_INADMISSIBLE:
                 out.append(event_of(tau, 'inadmissible_stick', before, after, snap,
                                     {'contact_force': force}))
+                continue
+            if kind == L.KIND_DRIVE_STOP or kind == L.KIND_SETPOINT_REACHED:
+                out.append(event_of(tau, _NAMES[kind], before, after, snap,
+                                    {'drive_velocity': row[L.EV_VALUE]}))
                 continue
             cause = int(row[L.EV_CAUSE])
             info = {'cause': cause_name if cause == L.CAUSE_EXTERNAL else _NAMES[cause]}

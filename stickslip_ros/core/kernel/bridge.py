@@ -12,16 +12,18 @@ from collections import OrderedDict
 from typing import List
 
 from stickslip_ros.core.double_double import add
+from stickslip_ros.core.drive import DriveState
 from stickslip_ros.core.equations import MODES
 from stickslip_ros.core.errors import WorkLimitExceeded
 from stickslip_ros.core.events import split_limit_message
 from stickslip_ros.core.kernel import AVAILABLE, KernelState, layout as L, SystemPack
-from stickslip_ros.core.kernel.outputs import audit_stretch, samples
+from stickslip_ros.core.kernel.outputs import audit_stretch, point_tuple, samples
 from stickslip_ros.core.kernel.outputs import uniform_step as compiled_uniform_step
 from stickslip_ros.core.phase import Phase
 from stickslip_ros.core.results import Event
 from stickslip_ros.core.switching import PhaseEnd
 
+_NO_PHASE = Phase(None, None, 0.0, 0.0, [])    # before the first phase: nothing to hand over
 _PACKS = OrderedDict()      # SystemPack per (parameter set, phase method), a few kept
 _PACKS_KEPT = 16
 
@@ -56,60 +58,73 @@ class CompiledPhases:
             raise ValueError('compiled=True, but the kernel cannot run these parameters '
                              '(no numba, or a mode needs the augmented fallback)')
 
-    def _pack_state(self) -> list:
+    def _pack_state(self) -> float:
+        """Write the integrator's state into the kernel's arrays; return the build count."""
         ks = self._kernel
         st = ks.st
         end = self._end
         d, ramp = self._drive, self._ramp
+        phase = self._phase or _NO_PHASE
         if end is None:
-            end_s, code, touch, tau_at_end = 0.0, L.END_UNKNOWN, 0.0, 0.0
+            end_s, code, touch, tau_at_end = 0.0, L.END_UNKNOWN, False, 0.0
         else:
-            end_s, code, touch = end.s, L.END_CODES[end.reason], float(end.touch)
-            if end.reason != 'setpoint':
+            end_s, code, touch = end.s, L.END_CODES[end.reason], end.touch
+            if end is self._timed_end:
+                tau_at_end = self._end_tau
+            elif end.reason != 'setpoint':
                 tau_at_end = add(self._tau0, end.s)[0]
             else:   # (the ramp has no end once its end is handled: a stale end, searched anew)
                 ramp_end = self._ramp_end()
                 tau_at_end = ramp_end[0] if ramp_end is not None else 0.0
+        tau0, offset, origin = self._tau0, self._offset, ramp.origin
         st[:L.ST_X] = [
-            self._tau0[0], self._tau0[1], self._offset[0], self._offset[1], self._s,
-            self._now, d.w, d.target, d.rate, float(d.running), d.u, d.alpha, ramp.origin[0],
-            ramp.origin[1], ramp.w, float(self._mode), float(self._inadmissible_reported),
-            float(self.stick_count), end_s, float(code), touch, self._phase.theta0, 0.0, 0.0,
-            0.0, 0.0, 0.0, 0.0, 0.0, tau_at_end]
+            tau0[0], tau0[1], offset[0], offset[1], self._s, self._now, d.w, d.target, d.rate,
+            d.running, d.u, d.alpha, origin[0], origin[1], ramp.w, self._mode,
+            self._inadmissible_reported, self.stick_count, end_s, code, touch, phase.theta0,
+            0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, tau_at_end]
         st[L.ST_X:L.ST_X + 5] = self._x
-        builds = st[L.ST_BUILDS]
-        ks.R[:, :self._phase.R.shape[1]] = self._phase.R
+        if self._phase is not None and phase is not self._kernel_phase:
+            ks.R[:, :phase.R.shape[1]] = phase.R
+            self._kernel_phase = phase
         w = self._search_work
         ks.work[:] = (w.scan_steps, w.splits, 0, self._phases)
-        return builds
+        return st[L.ST_BUILDS]
 
-    def _unpack_state(self, builds) -> list:
+    def _unpack_state(self, builds: float) -> list:
+        """Read the integrator's state back from the kernel's arrays; return them as floats."""
         ks = self._kernel
         values = ks.st.tolist()
         self._tau0 = (values[L.ST_TAU0_HI], values[L.ST_TAU0_LO])
         self._offset = (values[L.ST_OFF_HI], values[L.ST_OFF_LO])
         self._s = values[L.ST_S]
         self._now = values[L.ST_NOW]
-        if values[L.ST_W] != self._drive.w:
-            self._drive = self._drive.with_velocity(values[L.ST_W])
+        d = self._drive
+        running = values[L.ST_RUNNING] != 0.0
+        if values[L.ST_W] != d.w or running != d.running:
+            self._drive = DriveState(values[L.ST_W], d.target, d.rate, running, d.u, d.alpha)
         self._mode = int(values[L.ST_MODE])
         self._inadmissible_reported = values[L.ST_INADMISSIBLE] != 0.0
         self.stick_count = int(values[L.ST_STICKS])
         code = int(values[L.ST_END_REASON])
-        self._end = (None if code == L.END_UNKNOWN else
-                     PhaseEnd(values[L.ST_END_S], L.END_NAMES[code], values[L.ST_END_TOUCH] != 0.0))
+        if code == L.END_UNKNOWN:
+            self._end = None
+        else:
+            self._end = self._timed_end = PhaseEnd(values[L.ST_END_S], L.END_NAMES[code],
+                                                   values[L.ST_END_TOUCH] != 0.0)
+            self._end_tau = values[L.ST_TAU_AT_END]
         self._x = ks.st[L.ST_X:L.ST_X + 5].copy()
         if values[L.ST_BUILDS] != builds:
             system = self._systems.get(self._params, self._mode)
             ended = self._phase
-            self._phase = Phase(ks.R[:, :5 + 2 * system.modes.size].copy(), system.modes,
-                                values[L.ST_THETA0], system.alpha, system.mode_rates)
+            self._phase = self._kernel_phase = Phase(
+                ks.R[:, :5 + 2 * system.modes.size].copy(), system.modes,
+                values[L.ST_THETA0], system.alpha, system.mode_rates)
             self._phase_system = system
             self._functions = None
-            ended.release()
-        work = ks.work.tolist()
+            if ended is not None:
+                ended.release()
         w = self._search_work
-        w.scan_steps, w.splits, self._phases = work[0], work[1], work[L.WORK_PHASES]
+        w.scan_steps, w.splits, _, self._phases = ks.work.tolist()
         return values
 
     def _compiled_run(self, tau_end, limit, finished, zero_length, sample_at, pos, out, step):
@@ -127,6 +142,14 @@ class CompiledPhases:
         self._fold_audit()
         return (code, int(values[L.ST_FINISHED]), int(values[L.ST_ZERO_LENGTH]),
                 int(values[L.ST_POS]))
+
+    def _compiled_start(self, happened=()) -> None:
+        """``_start`` compiled: build the phase of the present mode and search its end."""
+        builds = self._pack_state()
+        code = self._kernel.call(L.START, self._pack)
+        self._unpack_state(builds)
+        if code == L.STOP_SPLIT_LIMIT:
+            raise self._split_limit(list(happened))
 
     def _compiled_search(self, s_from: float, happened=()) -> None:
         """``_search`` compiled."""
@@ -155,6 +178,11 @@ class CompiledPhases:
         from stickslip_ros.core.equations import MODE_NAMES
         return WorkLimitExceeded(f'{message} at tau={self._now!r} ({MODE_NAMES[self._mode]})',
                                  tau=self._now, events=happened)
+
+    def _compiled_point(self, s: float) -> tuple:
+        """Return the outputs of the current phase at local time s (compiled)."""
+        phase = self._phase
+        return point_tuple(phase.R, phase.lam.size, phase.lam, phase.theta0, phase.alpha, s)
 
     def _compiled_samples(self, sample_at, pos: int, count: int, step: float, out) -> None:
         """The next ``count`` samples, in the current phase, into ``out`` (compiled)."""

@@ -36,22 +36,26 @@ WORK_SIZE = 4
 # phase ends (the reasons of switching.PhaseEnd), and a settle's cause from outside
 END_UNKNOWN, END_RESTART, END_SETPOINT, END_ZERO_VELOCITY = -1, 0, 1, 2
 END_BREAKAWAY_FORWARD, END_BREAKAWAY_BACKWARD, END_INADMISSIBLE = 3, 4, 5
-CAUSE_EXTERNAL = 6
+CAUSE_EXTERNAL, CAUSE_DRIVE_STOP, CAUSE_SETPOINT_REACHED = 6, 7, 8
 END_NAMES = {END_RESTART: 'restart', END_SETPOINT: 'setpoint',
              END_ZERO_VELOCITY: 'zero_velocity', END_BREAKAWAY_FORWARD: 'breakaway_forward',
              END_BREAKAWAY_BACKWARD: 'breakaway_backward', END_INADMISSIBLE: 'inadmissible'}
 END_CODES = {name: code for code, name in END_NAMES.items()}
+CAUSE_NAMES = {**END_NAMES, CAUSE_DRIVE_STOP: 'drive_stop',
+               CAUSE_SETPOINT_REACHED: 'setpoint_reached'}
 
 # the event buffer: one row per event
 (EV_TAU, EV_KIND, EV_BEFORE, EV_AFTER, EV_SNAP_MODE, EV_OFF_HI, EV_OFF_LO, EV_CAUSE,
  EV_FLAGS) = range(9)
 EV_Y = 9            # the outputs there (equations.OUTPUTS), 7 entries
-EV_SIZE = 16
+EV_VALUE = 16       # the drive velocity of a drive stop or setpoint reached
+EV_SIZE = 17
 EVENT_CAPACITY = 512
 KIND_MODE, KIND_TOUCH, KIND_INADMISSIBLE = 0, 1, 2   # mode change: named by the new mode
+KIND_DRIVE_STOP, KIND_SETPOINT_REACHED = CAUSE_DRIVE_STOP, CAUSE_SETPOINT_REACHED
 FLAG_DEGENERATE, FLAG_REVERSAL, FLAG_TOUCH = 1, 2, 4
 
 # kernel actions and why a call returned
-RUN, SETTLE, SEARCH = 0, 1, 2
-(STOP_INSIDE, STOP_SETPOINT, STOP_BUDGET, STOP_DIVERGED, STOP_CHATTER, STOP_SPLIT_LIMIT,
- STOP_BUFFER, STOP_DONE) = range(8)
+RUN, SETTLE, SEARCH, START = 0, 1, 2, 3
+(STOP_INSIDE, STOP_BUDGET, STOP_DIVERGED, STOP_CHATTER, STOP_SPLIT_LIMIT, STOP_BUFFER,
+ STOP_DONE) = range(7)

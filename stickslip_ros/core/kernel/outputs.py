@@ -39,6 +39,13 @@ def point(R, k, modes, theta0, alpha, s, y):
 
 
 @compiled
+def point_tuple(R, k, modes, theta0, alpha, s):
+    """Return the outputs at local time s as a tuple (``point`` for a snapshot)."""
+    y = point(R, k, modes, theta0, alpha, s, np.empty(N_OUT))
+    return y[0], y[1], y[2], y[3], y[4], y[5], y[6]
+
+
+@compiled
 def _rates(k, modes, alpha):
     """The rates of a phase's exponentials: the harmonic's i alpha, then the modes."""
     rates = np.empty(k + 1, np.complex128)

@@ -2,10 +2,10 @@
 The phase loop, compiled: build a phase, search its end, switch (eqs. 5, 6, 9), go on.
 
 The rules of ``integrator``, ``switching`` and ``drive`` for the ends a phase reaches by
-itself (restart, a slide reaching xi2' = 0, breakaway, the inadmissible report), over the
-arrays of ``layout``.  ``step`` runs phases until the requested tau lies inside one, or until
-something the Python layer handles: the drive ramp's end, a work limit, divergence, a full
-event buffer.  ``SETTLE`` and ``SEARCH`` do one of its parts for a disturbance or a
+itself (restart, the drive ramp's end, a slide reaching xi2' = 0, breakaway, the inadmissible
+report), over the arrays of ``layout``.  ``step`` runs phases until the requested tau lies
+inside one, or until something the Python layer handles: a work limit, divergence, switching
+chatter, a search out of splits, a full event buffer.  ``SETTLE`` and ``SEARCH`` do one of its parts for a disturbance or a
 restart decided in Python.
 """
 
@@ -19,17 +19,17 @@ from stickslip_ros.core.equations import (CONTACT_FORCE, ETA, SLIP_BACKWARD, SLI
 from stickslip_ros.core.events import MAX_SPLITS, ZERO_TOL
 from stickslip_ros.core.kernel.jit import compiled
 from stickslip_ros.core.kernel.layout import (
-    CAUSE_EXTERNAL, END_BREAKAWAY_BACKWARD, END_BREAKAWAY_FORWARD, END_INADMISSIBLE,
+    CAUSE_DRIVE_STOP, CAUSE_SETPOINT_REACHED, END_BREAKAWAY_BACKWARD, END_BREAKAWAY_FORWARD, END_INADMISSIBLE,
     END_RESTART, END_SETPOINT, END_UNKNOWN, END_ZERO_VELOCITY, EV_AFTER, EV_BEFORE, EV_CAUSE,
-    EV_FLAGS, EV_KIND, EV_OFF_HI, EV_OFF_LO, EV_SNAP_MODE, EV_TAU, EV_Y, EVENT_CAPACITY,
+    EV_FLAGS, EV_KIND, EV_OFF_HI, EV_OFF_LO, EV_SNAP_MODE, EV_TAU, EV_VALUE, EV_Y, EVENT_CAPACITY,
     FLAG_DEGENERATE, FLAG_REVERSAL, FLAG_TOUCH, KIND_INADMISSIBLE, KIND_MODE, KIND_TOUCH,
     PRM_AUDIT, PRM_BIDIRECTIONAL, PRM_D, PRM_ONE_MASS, PRM_SIGMA, PRM_STATIC, RUN, SEARCH,
-    SETTLE, ST_ALPHA, ST_BUILDS, ST_CAUSE, ST_END_REASON, ST_END_S, ST_END_TOUCH, ST_EVENTS, ST_FINISHED,
+    SETTLE, START, ST_ALPHA, ST_BUILDS, ST_CAUSE, ST_END_REASON, ST_END_S, ST_END_TOUCH, ST_EVENTS, ST_FINISHED,
     ST_INADMISSIBLE, ST_MODE, ST_NOW, ST_OFF_HI, ST_OFF_LO, ST_POS, ST_RAMP_HI, ST_RAMP_LO,
     ST_RAMP_W, ST_RATE, ST_RUNNING, ST_S, ST_SPLIT_A, ST_SPLIT_B, ST_STICKS, ST_TARGET,
     ST_TAU0_HI, ST_TAU0_LO, ST_TAU_AT_END, ST_THETA0, ST_U, ST_W, ST_X, ST_ZERO_LENGTH,
     STOP_BUDGET, STOP_BUFFER, STOP_CHATTER, STOP_DIVERGED, STOP_DONE, STOP_INSIDE,
-    STOP_SETPOINT, STOP_SPLIT_LIMIT, SYS_GROWTH, SYS_H, SYS_K, SYS_N, SYS_PANEL, SYS_RESTART,
+    STOP_SPLIT_LIMIT, SYS_GROWTH, SYS_H, SYS_K, SYS_N, SYS_PANEL, SYS_RESTART,
     WORK_PHASES)
 from stickslip_ros.core.kernel.outputs import audit_stretch, point, samples
 from stickslip_ros.core.kernel.search import (FOUND, grid_search, SPLIT_BUDGET, SPLIT_LIMIT,
@@ -257,6 +257,7 @@ def record(st, evb, kind, before, after, snap_mode, y, cause, flags):
     evb[i, EV_OFF_HI], evb[i, EV_OFF_LO] = st[ST_OFF_HI], st[ST_OFF_LO]
     for r in range(7):
         evb[i, EV_Y + r] = y[r]
+    evb[i, EV_VALUE] = st[ST_W]
     st[ST_EVENTS] = i + 1
 
 
@@ -353,10 +354,18 @@ def finish(st, y, R, work, sysf, sysi, rmap, modes, ext, prm, evb):
     for r in range(4):
         st[ST_X + r] = y[r]
     st[ST_X + X_ETA] = y[ETA]
-    st[ST_TAU0_HI], st[ST_TAU0_LO] = add(st[ST_TAU0_HI], st[ST_TAU0_LO], s_end)
+    if reason == END_SETPOINT:
+        # the ramp's end is kept exact in absolute time, not as tau0 + s
+        _, st[ST_TAU0_HI], st[ST_TAU0_LO] = ramp_end(st)
+    else:
+        st[ST_TAU0_HI], st[ST_TAU0_LO] = add(st[ST_TAU0_HI], st[ST_TAU0_LO], s_end)
     st[ST_S] = 0.0
     st[ST_NOW] = max(st[ST_NOW], st[ST_TAU0_HI])
-    if st[ST_RUNNING] != 0.0:
+    if st[ST_RUNNING] != 0.0 and reason == END_SETPOINT:
+        st[ST_W] = st[ST_TARGET]                                 # DriveState.advanced
+        if st[ST_W] == 0.0:
+            st[ST_RUNNING] = 0.0
+    elif st[ST_RUNNING] != 0.0:
         st[ST_W] = st[ST_W] + acceleration(st) * s_end          # DriveState.advanced
         acc = acceleration(st)                                   # Ramp.synced
         if acc:
@@ -368,7 +377,13 @@ def finish(st, y, R, work, sysf, sysi, rmap, modes, ext, prm, evb):
             velocity = st[ST_W] + st[ST_U] * st[ST_ALPHA] * math.cos(st[ST_ALPHA]
                                                                      * st[ST_TAU0_HI])
         st[ST_X + XI1_DOT] = velocity
-    if reason == END_RESTART:
+    if reason == END_SETPOINT:
+        before = int(st[ST_MODE])
+        kind = CAUSE_DRIVE_STOP if st[ST_RUNNING] == 0.0 else CAUSE_SETPOINT_REACHED
+        record(st, evb, kind, before, before, before, y, kind, 0)
+        if before == STICK:
+            return settle(st, kind, False, -1, R, work, sysf, sysi, rmap, modes, ext, prm, evb)
+    if reason == END_RESTART or reason == END_SETPOINT:
         shift_offset(st)
         st[ST_THETA0] = build(st, int(st[ST_MODE]), sysf, sysi, rmap, R)
         return search(st, 0.0, R, work, sysf, modes, ext, prm)
@@ -381,7 +396,8 @@ def finish(st, y, R, work, sysf, sysi, rmap, modes, ext, prm, evb):
 def step(action, st, R, work, sysf, sysi, rmap, modes, ext, prm, tau_end, limit, sample_at,
          sample_step, out, out_mode, audit, evb):
     """
-    One kernel call: RUN phases towards tau_end, SETTLE at the present state, or SEARCH.
+    One kernel call: RUN phases towards tau_end, SETTLE at the present state, SEARCH the
+    present phase's end, or START a phase of the present mode at the present state.
 
     RUN stops where tau_end lies inside the current phase (STOP_INSIDE) or before what the
     Python layer handles (``layout.STOP_*``).  ``limit`` < 0: no phase budget.
@@ -392,6 +408,10 @@ def step(action, st, R, work, sysf, sysi, rmap, modes, ext, prm, tau_end, limit,
         return status
     if action == SEARCH:
         return search(st, st[ST_S], R, work, sysf, modes, ext, prm)
+    if action == START:
+        shift_offset(st)
+        st[ST_THETA0] = build(st, int(st[ST_MODE]), sysf, sysi, rmap, R)
+        return search(st, 0.0, R, work, sysf, modes, ext, prm)
     if action != RUN:
         return STOP_DONE
     y = np.empty(7)
@@ -403,8 +423,6 @@ def step(action, st, R, work, sysf, sysi, rmap, modes, ext, prm, tau_end, limit,
         tau_at_end = st[ST_TAU_AT_END]
         if tau_end < tau_at_end:
             return STOP_INSIDE
-        if reason == END_SETPOINT:
-            return STOP_SETPOINT
         if limit >= 0 and st[ST_FINISHED] >= limit:
             return STOP_BUDGET
         mi = int(st[ST_MODE]) + 1

@@ -363,14 +363,15 @@ def _scan(F, nf, k, modes, theta0, alpha, ext, h, rows, i0, n, s_lo, length, con
 
     ``cont``: a continued search (its first point s_lo, its last length, exact); else the
     first GRID_PREFIX intervals from 0, where functions starting on zero skip their provably
-    positive start and a phase ending between grid points ends exactly at ``length``.
+    positive start and a phase ending between grid points ends exactly at ``length``.  g and
+    the chord bound's limit of every interval first, then the intervals it cannot clear.
     """
     ncol = 5 + 2 * k
     nrow = ncol + k + 1
     count = n - i0
     work[SCAN_STEPS] += count
     g = np.zeros((nf, count + 1))
-    m2 = np.zeros((nf, count + 1))
+    limit = np.zeros((nf, count))
     for f in range(nf):
         for r in range(ncol):
             cr = rows[f, 0, r]
@@ -380,14 +381,12 @@ def _scan(F, nf, k, modes, theta0, alpha, ext, h, rows, i0, n, s_lo, length, con
         for r in range(ncol, nrow):
             mr = rows[f, 2, r]
             if mr != 0.0:
-                for j in range(count + 1):
-                    m2[f, j] += mr * ext[r, i0 + j]
+                for j in range(count):
+                    limit[f, j] += mr * ext[r, i0 + j]
     s_grid = ext[1, i0:n + 1].copy()
     dg_first = np.full(nf, np.nan)
     dg_last = np.full(nf, np.nan)
-    scale_first = np.ones(nf)
     start_at = np.full(nf, np.nan)
-    scale_last = 1.0
     if cont:
         s_grid[0] = s_lo
         s_grid[count] = length
@@ -396,16 +395,22 @@ def _scan(F, nf, k, modes, theta0, alpha, ext, h, rows, i0, n, s_lo, length, con
             if ext[1, n] != length:
                 g[f, count], dg_last[f] = value_and_derivative(F[f], k, modes, theta0, alpha,
                                                                length)
+            for i in range(count):
+                width = s_grid[i + 1] - s_grid[i]
+                limit[f, i] *= width * width / 8.0
     else:
+        scale_last = 1.0
         if s_grid[count] != length:
             # the phase ends between grid points (the ramp reaches its setpoint): end there
             s_grid[count] = length
-            last = length - (count - 1) * h
-            scale_last = (last / h) ** 2
+            scale_last = ((length - (count - 1) * h) / h) ** 2
             for f in range(nf):
                 g[f, count], dg_last[f] = value_and_derivative(F[f], k, modes, theta0, alpha,
                                                                length)
         for f in range(nf):
+            for i in range(count):
+                limit[f, i] *= h * h / 8.0
+            limit[f, count - 1] *= scale_last
             if abs(g[f, 0]) > ZERO_TOL:
                 continue
             # starts on its boundary (admissibly): skip the provably positive start
@@ -413,22 +418,19 @@ def _scan(F, nf, k, modes, theta0, alpha, ext, h, rows, i0, n, s_lo, length, con
             delta = start_exclusion(F[f], k, modes, theta0, alpha, h1)
             g[f, 0], dg_first[f] = value_and_derivative(F[f], k, modes, theta0, alpha, delta)
             start_at[f] = delta
-            scale_first[f] = ((h1 - delta) / h1) ** 2
-    best_s, best_f, best_touch = 0.0, -1, 0.0
+            limit[f, 0] *= ((h1 - delta) / h1) ** 2
     for i in range(count):
-        a0, b = s_grid[i], s_grid[i + 1]
-        width = b - a0
+        flagged = False
         for f in range(nf):
-            if cont:
-                limit = m2[f, i] * (width * width / 8.0)
-            else:
-                limit = m2[f, i] * (h * h / 8.0)
-                if i == count - 1:
-                    limit *= scale_last
-                if i == 0:
-                    limit *= scale_first[f]
+            if min(g[f, i], g[f, i + 1]) <= limit[f, i]:
+                flagged = True
+        if not flagged:
+            continue
+        best_s, best_f, best_touch = 0.0, -1, 0.0
+        a0, b = s_grid[i], s_grid[i + 1]
+        for f in range(nf):
             ga, gb = g[f, i], g[f, i + 1]
-            if not min(ga, gb) <= limit:
+            if not min(ga, gb) <= limit[f, i]:
                 continue
             a = a0
             if i == 0 and not math.isnan(dg_first[f]):
