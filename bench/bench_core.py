@@ -138,8 +138,9 @@ def _load():
 
 
 def _numpy_path():
-    """A context in which ``simulate`` runs on the numpy path (``compiled=False``)."""
+    """Return a context in which ``simulate`` runs on the numpy path (``compiled=False``)."""
     class NumpyPath:
+
         def __enter__(self):
             self.original = batch.HybridIntegrator
 
@@ -183,7 +184,7 @@ def bench_compile():
 
 
 def bench_tick(ticks=100_000, dtau=0.01):
-    """A rig tick on law III: advance by dtau, then snapshot (no energy audit, as the rig)."""
+    """Time a rig tick on law III: advance by dtau, then snapshot (no energy audit, as the rig)."""
     rig = HybridIntegrator(Parameters.paper(law='III'), audit_energy=False)
     rig.advance(200.0)
     times = np.empty(ticks)
@@ -200,7 +201,7 @@ def bench_tick(ticks=100_000, dtau=0.01):
 
 
 def bench_disturbances(count=2000):
-    """The cost of a disturbance at a tick boundary on a running law III rig."""
+    """Time a disturbance at a tick boundary on a running law III rig."""
     rig = HybridIntegrator(Parameters.paper(law='III'), audit_energy=False)
     rig.advance(300.0)
     inputs = {'kick': lambda: rig.kick(0.0, 1e-3), 'stop_mass': rig.stop_mass,
@@ -265,7 +266,7 @@ def bench_sweep_point(rows=3, columns=8):
 
 
 def bench_memory():
-    """What a 2400 pi run with dense output (every 0.05) holds, and its peak while it runs."""
+    """Measure what a 2400 pi run with dense output (every 0.05) holds, and its peak."""
     scenario = section7('III')
     tracemalloc.start()
     run = simulate(scenario.params, scenario.tau_end, dt=DT)
@@ -278,7 +279,7 @@ def bench_memory():
 
 
 def numpy_path_table(laws, repeat):
-    """The section-7 runs on the numpy path beside the kernel (this process)."""
+    """Time the section-7 runs on the numpy path beside the kernel (this process)."""
     cells = []
     total_numpy = total_kernel = 0.0
     for law in laws:

@@ -40,7 +40,8 @@ from stickslip_ros.core.equations import (CONTACT_FORCE, MODE_NAMES, STATE_OUTPU
 from stickslip_ros.core.errors import IntegrationError, WorkLimitExceeded
 from stickslip_ros.core.events import SearchWork, ZERO_TOL
 from stickslip_ros.core.kernel import layout as kernel_codes
-from stickslip_ros.core.kernel.bridge import CompiledPhases, compiled_uniform_step
+from stickslip_ros.core.kernel.bridge import CompiledPhases
+from stickslip_ros.core.kernel.outputs import uniform_step as compiled_uniform_step
 from stickslip_ros.core.model import Parameters, RANGES
 from stickslip_ros.core.phase import SystemCache
 from stickslip_ros.core.results import Event, Samples, Snapshot, snapshot_of

@@ -20,8 +20,8 @@ from typing import List
 import numpy as np
 
 from stickslip_ros.core.equations import MODE_NAMES
+from stickslip_ros.core.jit import AVAILABLE, cache_location, REASON
 from stickslip_ros.core.kernel import layout as L
-from stickslip_ros.core.kernel.jit import AVAILABLE, cache_location, REASON
 from stickslip_ros.core.phase import RESTART_STEPS
 from stickslip_ros.core.results import Event, event_of, snapshot_of
 
@@ -152,4 +152,3 @@ def warm_up() -> float:
         rig.snapshot()
         _ = rig.energy
     return time.perf_counter() - start
-

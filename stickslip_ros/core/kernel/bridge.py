@@ -18,7 +18,6 @@ from stickslip_ros.core.errors import WorkLimitExceeded
 from stickslip_ros.core.events import split_limit_message
 from stickslip_ros.core.kernel import AVAILABLE, KernelState, layout as L, SystemPack
 from stickslip_ros.core.kernel.outputs import audit_stretch, point_tuple, samples
-from stickslip_ros.core.kernel.outputs import uniform_step as compiled_uniform_step
 from stickslip_ros.core.phase import Phase
 from stickslip_ros.core.results import Event
 from stickslip_ros.core.switching import PhaseEnd
@@ -64,7 +63,10 @@ class CompiledPhases:
         st = ks.st
         end = self._end
         d, ramp = self._drive, self._ramp
-        phase = self._phase or _NO_PHASE
+        phase = self._phase
+        if not isinstance(phase, Phase):
+            # none yet, or an augmented one that the kernel replaces (settle, start)
+            phase = _NO_PHASE
         if end is None:
             end_s, code, touch, tau_at_end = 0.0, L.END_UNKNOWN, False, 0.0
         else:
@@ -83,7 +85,7 @@ class CompiledPhases:
             self._inadmissible_reported, self.stick_count, end_s, code, touch, phase.theta0,
             0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, tau_at_end]
         st[L.ST_X:L.ST_X + 5] = self._x
-        if self._phase is not None and phase is not self._kernel_phase:
+        if phase is not _NO_PHASE and phase is not self._kernel_phase:
             ks.R[:, :phase.R.shape[1]] = phase.R
             self._kernel_phase = phase
         w = self._search_work
@@ -185,7 +187,7 @@ class CompiledPhases:
         return point_tuple(phase.R, phase.lam.size, phase.lam, phase.theta0, phase.alpha, s)
 
     def _compiled_samples(self, sample_at, pos: int, count: int, step: float, out) -> None:
-        """The next ``count`` samples, in the current phase, into ``out`` (compiled)."""
+        """Evaluate the next ``count`` samples in the current phase into ``out`` (compiled)."""
         phase = self._phase
         samples(phase.R, phase.lam.size, phase.lam, phase.theta0, phase.alpha, self._tau0[0],
                 self._tau0[1], self._offset[0], self._offset[1], self._mode, sample_at, pos,

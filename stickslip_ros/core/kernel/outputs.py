@@ -16,7 +16,7 @@ import numpy as np
 from stickslip_ros.core.energy import _GAUSS_W, _GAUSS_X
 from stickslip_ros.core.equations import (CONTACT_FORCE, ETA, ETA_DOT, N_OUT, XI1, XI1_DOT,
                                           XI2, XI2_DOT)
-from stickslip_ros.core.kernel.jit import compiled
+from stickslip_ros.core.jit import compiled
 
 ANCHOR = 32
 BLOCK = 64         # samples evaluated together
@@ -47,7 +47,7 @@ def point_tuple(R, k, modes, theta0, alpha, s):
 
 @compiled
 def _rates(k, modes, alpha):
-    """The rates of a phase's exponentials: the harmonic's i alpha, then the modes."""
+    """Return the rates of a phase's exponentials: the harmonic's i alpha, then the modes."""
     rates = np.empty(k + 1, np.complex128)
     rates[0] = complex(0.0, alpha)
     for j in range(k):
@@ -81,7 +81,7 @@ def _outputs(R, ncol, basis, count, out, column, offset_hi, offset_lo):
 def samples(R, k, modes, theta0, alpha, tau0_hi, tau0_lo, off_hi, off_lo, mode, sample_at,
             first, count, step, out, out_mode):
     """
-    The samples first .. first + count - 1 of ``sample_at`` in this phase, into out[1:].
+    Evaluate the samples first .. first + count - 1 of ``sample_at`` into out[1:], mode too.
 
     ``step`` > 0: the taus are uniform with that step (``sampling.uniform_step``).  Evaluated
     in blocks: the basis of a block's samples, then one product with R.

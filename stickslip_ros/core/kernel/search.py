@@ -19,9 +19,8 @@ import math
 
 import numpy as np
 
-from stickslip_ros.core.events import (GRID_PREFIX, MAX_SPLITS, MIN_WIDTH, TAYLOR_ORDER,
-                                       TOUCH_TOL, ZERO_TOL)
-from stickslip_ros.core.kernel.jit import compiled
+from stickslip_ros.core.events import GRID_PREFIX, MIN_WIDTH, TAYLOR_ORDER, TOUCH_TOL, ZERO_TOL
+from stickslip_ros.core.jit import compiled
 
 FOUND, NONE, SPLIT_LIMIT = 1, 0, -1
 _RTOL = 4 * np.finfo(float).eps
@@ -298,13 +297,14 @@ def scan_rows(c, k, theta0, alpha, rows):
     a_cos = c[3] * sn + c[4] * cs
     a_sin = c[3] * cs - c[4] * sn
     rows[0, 0], rows[0, 1], rows[0, 2], rows[0, 3], rows[0, 4] = c[0], c[1], c[2], a_cos, a_sin
-    rows[1, 0], rows[1, 1], rows[1, 3], rows[1, 4] = c[1], 2.0 * c[2], alpha * a_sin, -alpha * a_cos
+    rows[1, 0], rows[1, 1] = c[1], 2.0 * c[2]
+    rows[1, 3], rows[1, 4] = alpha * a_sin, -alpha * a_cos
     return rows
 
 
 @compiled
 def _scan_modes(c, k, modes, alpha, rows):
-    """The modal columns of ``scan_rows`` (and the |g''| weights of the growth rows)."""
+    """Fill the modal columns of ``scan_rows`` (and the |g''| weights of the growth rows)."""
     base = 5 + 2 * k
     for j in range(k):
         gamma = complex(c[5 + 2 * j], -c[6 + 2 * j])
@@ -359,7 +359,7 @@ def grid_search(F, nf, k, modes, theta0, alpha, ext, h, steps, length, s_lo, wor
 @compiled
 def _scan(F, nf, k, modes, theta0, alpha, ext, h, rows, i0, n, s_lo, length, cont, work, res):
     """
-    The grid intervals i0 .. n-1 in order (``first_event_on_grid`` and ``_continue_on_grid``).
+    Search the grid intervals i0 .. n-1 in order (``first_event_on_grid``, its continuation).
 
     ``cont``: a continued search (its first point s_lo, its last length, exact); else the
     first GRID_PREFIX intervals from 0, where functions starting on zero skip their provably

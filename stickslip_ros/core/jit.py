@@ -9,8 +9,10 @@ writable (a read-only install run by a user without a home) ``CACHE_DIR`` here, 
 of the system's temporary folder, is used.  ``NUMBA_CACHE_DIR`` set by the user wins.
 
 numba stamps a cached function with its own source file only; the kernel's functions call
-each other across files, so each is stamped with the hash of all the kernel's sources
-(``SOURCE_STAMP``): any change to any of them recompiles the whole kernel.
+each other across files and compile in constants of the core's modules, so each is stamped
+with the hash of all the core's sources (``SOURCE_STAMP``): any change to any of them
+recompiles the whole kernel.  ``jitable`` marks a plain function of the core that compiled
+code calls too (one source for both paths).
 
 Without numba (not installed, or ``STICKSLIP_NO_KERNEL=1``) ``AVAILABLE`` is False and
 ``compiled`` returns the plain Python function: the integrator then runs its numpy path.
@@ -22,6 +24,7 @@ import os
 import tempfile
 
 _HERE = os.path.dirname(os.path.abspath(__file__))
+_KERNEL = os.path.join(_HERE, 'kernel')
 REASON = ''
 try:
     if os.environ.get('STICKSLIP_NO_KERNEL', '') not in ('', '0'):
@@ -36,9 +39,10 @@ except ImportError as exc:      # the numpy path serves
 
 
 def _stamp() -> str:
-    """Return the hash of every source file of the kernel (the cache's freshness)."""
+    """Return the hash of every source file of the core (the cache's freshness)."""
     digest = hashlib.sha256()
-    for path in sorted(glob.glob(os.path.join(_HERE, '*.py'))):
+    for path in sorted(glob.glob(os.path.join(_HERE, '*.py'))
+                       + glob.glob(os.path.join(_KERNEL, '*.py'))):
         with open(path, 'rb') as f:
             digest.update(f.read())
     return digest.hexdigest()
@@ -63,7 +67,7 @@ def _user_cache_dir() -> str:
     return os.path.join(base, 'numba')
 
 
-def cache_dir_fallback(package_dir: str = _HERE, user_dir: str = None,
+def cache_dir_fallback(package_dir: str = _KERNEL, user_dir: str = None,
                        environ=os.environ) -> str:
     """
     Return the directory to force as numba's cache, or '' where numba's own choice works.
@@ -102,6 +106,14 @@ def compiled(function):
         cache_file._source_stamp = SOURCE_STAMP
     DISPATCHERS.append(dispatcher)
     return dispatcher
+
+
+def jitable(function):
+    """Return ``function``, callable from compiled code as well (numba's register_jitable)."""
+    if not AVAILABLE:
+        return function
+    from numba.extending import register_jitable
+    return register_jitable(function)
 
 
 def cache_location() -> str:
