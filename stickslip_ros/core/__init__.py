@@ -1,7 +1,9 @@
 """
 The physics core: the paper's model, friction laws, drive and the exact hybrid integrator.
 
-No ROS and no I/O in here: plain Python and numpy, tested with plain pytest.  The other
+No ROS and no I/O in here: plain Python and numpy, its phase loop compiled by numba
+(``kernel``; a live caller calls ``warm_up()`` before its first tick), tested with plain
+pytest.  The other
 layers (rig, sessions, ros, studies) import the core through the names exported here, so
 the modules behind them can be rearranged without touching those layers.  A live caller
 catches ``IntegrationError`` (``WorkLimitExceeded``, ``StateDiverged``) around ``advance`` and
@@ -17,6 +19,7 @@ from stickslip_ros.core.energy import EnergyAudit
 from stickslip_ros.core.equations import MODE_NAMES, SLIP_BACKWARD, SLIP_FORWARD, STICK
 from stickslip_ros.core.errors import IntegrationError, StateDiverged, WorkLimitExceeded
 from stickslip_ros.core.integrator import HybridIntegrator
+from stickslip_ros.core.kernel import warm_up
 from stickslip_ros.core.model import (DIRECTIONS, FrictionLaw, LAW_NAMES, LAWS, MODELS,
                                       ParameterRange, Parameters, PhysicalParameters, RANGES,
                                       Scales)
@@ -33,6 +36,6 @@ __all__ = [
     'ParameterRange', 'Parameters', 'Perturbation', 'PhysicalParameters', 'RANGES', 'Run',
     'SAMPLE_FIELDS', 'Samples', 'Scales', 'Setpoint', 'simulate', 'SLIP_BACKWARD',
     'SLIP_FORWARD', 'sliding_eigenvalues', 'Snapshot', 'stability_boundary', 'STATE_LIMIT',
-    'StateDiverged', 'STICK', 'Stop', 'trivial_solution', 'Work', 'work_per_tau',
+    'StateDiverged', 'STICK', 'Stop', 'trivial_solution', 'warm_up', 'Work', 'work_per_tau',
     'WorkLimitExceeded', 'WorkRate',
 ]

@@ -28,9 +28,10 @@ from typing import List, Optional, Tuple, Union
 
 import numpy as np
 
-from stickslip_ros.core.budget import (CHATTER_LIMIT, check_outputs, DEFAULT_MAX_PHASES,
-                                       STATE_LIMIT, Work, work_per_tau)
+from stickslip_ros.core.budget import (CHATTER_LIMIT, check_outputs, DEFAULT_MAX_PHASES, Work,
+                                       work_per_tau)
 from stickslip_ros.core.disturbances import Perturbation
+from stickslip_ros.core.disturbing import Disturbing
 from stickslip_ros.core.double_double import add, difference, Pair, phase_angle
 from stickslip_ros.core.drive import DriveState, Ramp
 from stickslip_ros.core.energy import (EnergyAccount, EnergyAudit, panel_length, stored_energy,
@@ -42,7 +43,7 @@ from stickslip_ros.core.events import SearchWork, ZERO_TOL
 from stickslip_ros.core.kernel import layout as kernel_codes
 from stickslip_ros.core.kernel.bridge import CompiledPhases
 from stickslip_ros.core.kernel.outputs import uniform_step as compiled_uniform_step
-from stickslip_ros.core.model import Parameters, RANGES
+from stickslip_ros.core.model import Parameters
 from stickslip_ros.core.phase import SystemCache
 from stickslip_ros.core.results import Event, Samples, Snapshot, snapshot_of
 from stickslip_ros.core.sampling import Piece, sample
@@ -54,7 +55,7 @@ _STATE_ROWS = np.array(STATE_OUTPUTS)
 _FROM_CONSTRUCTOR = object()
 
 
-class HybridIntegrator(CompiledPhases):
+class HybridIntegrator(CompiledPhases, Disturbing):
     """
     Stateful exact integrator: advance to any tau, apply disturbances between calls.
 
@@ -289,45 +290,6 @@ class HybridIntegrator(CompiledPhases):
         return WorkLimitExceeded(f'switching chatter: {CHATTER_LIMIT} zero-length phases at '
                                  f'tau={self.tau!r}: {events[-3:]}', tau=self.tau)
 
-    def stop_mass(self) -> List[Event]:
-        """Sudden disturbance of section 6: xi2' := 0 now."""
-        return self._disturb('stop', set_xi2_dot=0.0)
-
-    def kick(self, d_xi1_dot: float = 0.0, d_xi2_dot: float = 0.0) -> List[Event]:
-        """Velocity kick on the masses now."""
-        return self._disturb('impulse', dx=(0.0, 0.0, d_xi1_dot, d_xi2_dot),
-                             info={'d_xi1_dot': d_xi1_dot, 'd_xi2_dot': d_xi2_dot})
-
-    def displace(self, d_xi1: float = 0.0, d_xi2: float = 0.0) -> List[Event]:
-        """Displacement kick on the masses now."""
-        return self._disturb('displacement', dx=(d_xi1, d_xi2, 0.0, 0.0),
-                             info={'d_xi1': d_xi1, 'd_xi2': d_xi2})
-
-    def set_setpoint(self, velocity: float) -> List[Event]:
-        """Set the drive velocity setpoint, reached at rate |a| from the present mean velocity."""
-        lo, hi, meaning = RANGES['setpoint']
-        if not lo <= velocity <= hi:
-            raise ValueError(f'setpoint ({meaning}) must lie in [{lo:g}, {hi:g}], '
-                             f'got {velocity!r}')
-        return self._disturb('setpoint', drive=lambda d: d.with_setpoint(velocity),
-                             info={'velocity': velocity})
-
-    def set_parameters(self, params: Parameters) -> List[Event]:
-        """Adopt new parameters now; the state is kept (a model change needs ``reset``)."""
-        params = params.validate()
-        if params.model != self._params.model:
-            raise ValueError('changing the model needs a reset')
-        old = self._params
-
-        def drive(d):
-            d = d.with_parameters(params)
-            if params.setpoint != old.setpoint:
-                d = d.with_setpoint(params.setpoint)
-            return d
-        return self._disturb('parameters', params=params, drive=drive,
-                             info={'changed': {k: v for k, v in params.as_dict().items()
-                                               if old.as_dict()[k] != v}})
-
     # ------------------------------------------------------------- phase handling
 
     def _build(self, mode, x):
@@ -519,44 +481,6 @@ class HybridIntegrator(CompiledPhases):
             events.append(Event(tau, 'inadmissible_stick', mode, mode, snap,
                                 {'contact_force': float(y[CONTACT_FORCE])}))
         self._search(happened=list(prior) + events)
-        return events
-
-    def _disturb(self, kind, dx=None, set_xi2_dot=None, drive=None, params=None, info=None):
-        """Change state, drive or parameters at the current tau and restart."""
-        s = self._s
-        y, x = self._state_at(s)
-        changed = x.copy()
-        if dx is not None:
-            if self._params.model == 'one_mass' and (dx[0] or dx[2]):
-                raise ValueError('the one-mass model (Fig. 12) has no xi1 degree of freedom')
-            changed[[XI1, XI2, XI1_DOT, XI2_DOT]] += dx
-        if set_xi2_dot is not None:
-            changed[XI2_DOT] = set_xi2_dot
-        if not np.max(np.abs(changed)) <= STATE_LIMIT:
-            raise ValueError(f'{kind} refused: it would put the state beyond {STATE_LIMIT:g} '
-                             f'(or make it non-finite): {info}')
-        self._tau0 = add(self._tau0, s)
-        self._s = 0.0
-        self._drive = self._drive.advanced(s)
-        self._drive = self._ramp.synced(self._drive, self._tau0)
-        energy_before = stored_energy(self._params, x)
-        x = changed
-        self._x = x
-        if params is not None:
-            self._params = params
-            self._choose_path()
-        if drive is not None:
-            self._drive = drive(self._drive)
-            self._restart_ramp()
-        if self._params.model == 'one_mass':
-            x[XI1_DOT] = self._drive.velocity(self._tau0[0])
-        self._account.audit.disturbance_work += stored_energy(self._params, x) - energy_before
-        tau = self._now
-        before = self._mode
-        snap_before = self._snapshot_from(y, tau, before)
-        events = [Event(tau, 'disturbance', before, before, snap_before,
-                        {'type': kind, **(info or {})})]
-        events.extend(self._settle(cause=kind, prior=events))
         return events
 
     # --------------------------------------------------------------- outputs

@@ -50,7 +50,7 @@ from rclpy.qos_overriding_options import QoSOverridingOptions
 from rclpy.utilities import remove_ros_args
 from std_srvs.srv import SetBool, Trigger
 
-from stickslip_ros.core import Parameters, Scales
+from stickslip_ros.core import Parameters, Scales, warm_up
 from stickslip_ros.rig import messages
 from stickslip_ros.rig.controller import realtime_reason, RigController
 from stickslip_ros.rig.health import Health
@@ -114,6 +114,9 @@ class RigNode(Node):
         reason = realtime_reason(self._params, dtau * value('tick_rate'))
         if reason:
             raise StartupError(reason)
+        # the compiled core ready (compiled, or loaded from its disk cache) before the rig's
+        # first integrator and its first tick: no tick compiles
+        ready = warm_up()
         self.controller = RigController(
             self._params, dtau, value('tick_rate'),
             perturbation=rp.perturbation_of(value('perturbation_size'),
@@ -154,7 +157,9 @@ class RigNode(Node):
             f'D={p.D}, v={p.v:.6g}, a={p.a}, u={p.u}, alpha={p.alpha}; omega0={s.omega0:.6g} '
             f'rad/s, X0={s.X0:.6g} m; {value("tick_rate"):g} Hz ticks, real_time_factor '
             f'{value("real_time_factor"):g}, units {self._units.system}'
-            + (', paused' if self.controller.paused else ''))
+            + (', paused' if self.controller.paused else '')
+            + (f'; compiled core ready in {ready:.2f} s' if ready is not None
+               else '; numpy core (numba not available)'))
 
     def _value(self, name):
         return self.get_parameter(name).value

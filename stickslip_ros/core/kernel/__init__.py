@@ -15,7 +15,7 @@ caller's first tick.
 """
 
 import time
-from typing import List
+from typing import List, Optional
 
 import numpy as np
 
@@ -130,16 +130,16 @@ class KernelState:
         return out
 
 
-def warm_up() -> float:
+def warm_up() -> Optional[float]:
     """
     Compile every function of the kernel, or load it from the disk cache; return the seconds.
 
     A live caller calls it before its first tick, so that no tick pays for compilation.  Runs
     a short exact run through each kernel entry point (phases, samples, the energy audit, a
-    disturbance).  0.0 without numba (the numpy path needs no warm-up).
+    disturbance).  None without numba: the integrator runs its numpy path, which needs none.
     """
     if not AVAILABLE:
-        return 0.0
+        return None
     from stickslip_ros.core.integrator import HybridIntegrator
     from stickslip_ros.core.model import Parameters
     start = time.perf_counter()

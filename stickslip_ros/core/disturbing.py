@@ -1,0 +1,101 @@
+"""
+Disturbances of a running integrator: what can be done to the rig at its present tau.
+
+``Disturbing`` is a part of ``HybridIntegrator``: the sudden disturbance of section 6
+(``stop_mass``), velocity and displacement kicks, a new drive setpoint, new parameters.  Each
+changes the state, the drive or the parameters at the present tau, reports a ``disturbance``
+event with the state before, and settles the mode there (eqs. 5, 6, 9) as a switching point
+does.
+"""
+
+from typing import List
+
+import numpy as np
+
+from stickslip_ros.core.budget import STATE_LIMIT
+from stickslip_ros.core.double_double import add
+from stickslip_ros.core.energy import stored_energy
+from stickslip_ros.core.equations import XI1, XI1_DOT, XI2, XI2_DOT
+from stickslip_ros.core.model import Parameters, RANGES
+from stickslip_ros.core.results import Event
+
+
+class Disturbing:
+    """The disturbances of ``HybridIntegrator`` (a mixin: it reads and sets its attributes)."""
+
+    def stop_mass(self) -> List[Event]:
+        """Sudden disturbance of section 6: xi2' := 0 now."""
+        return self._disturb('stop', set_xi2_dot=0.0)
+
+    def kick(self, d_xi1_dot: float = 0.0, d_xi2_dot: float = 0.0) -> List[Event]:
+        """Velocity kick on the masses now."""
+        return self._disturb('impulse', dx=(0.0, 0.0, d_xi1_dot, d_xi2_dot),
+                             info={'d_xi1_dot': d_xi1_dot, 'd_xi2_dot': d_xi2_dot})
+
+    def displace(self, d_xi1: float = 0.0, d_xi2: float = 0.0) -> List[Event]:
+        """Displacement kick on the masses now."""
+        return self._disturb('displacement', dx=(d_xi1, d_xi2, 0.0, 0.0),
+                             info={'d_xi1': d_xi1, 'd_xi2': d_xi2})
+
+    def set_setpoint(self, velocity: float) -> List[Event]:
+        """Set the drive velocity setpoint, reached at rate |a| from the present mean velocity."""
+        lo, hi, meaning = RANGES['setpoint']
+        if not lo <= velocity <= hi:
+            raise ValueError(f'setpoint ({meaning}) must lie in [{lo:g}, {hi:g}], '
+                             f'got {velocity!r}')
+        return self._disturb('setpoint', drive=lambda d: d.with_setpoint(velocity),
+                             info={'velocity': velocity})
+
+    def set_parameters(self, params: Parameters) -> List[Event]:
+        """Adopt new parameters now; the state is kept (a model change needs ``reset``)."""
+        params = params.validate()
+        if params.model != self._params.model:
+            raise ValueError('changing the model needs a reset')
+        old = self._params
+
+        def drive(d):
+            d = d.with_parameters(params)
+            if params.setpoint != old.setpoint:
+                d = d.with_setpoint(params.setpoint)
+            return d
+        return self._disturb('parameters', params=params, drive=drive,
+                             info={'changed': {k: v for k, v in params.as_dict().items()
+                                               if old.as_dict()[k] != v}})
+
+    def _disturb(self, kind, dx=None, set_xi2_dot=None, drive=None, params=None, info=None):
+        """Change state, drive or parameters at the current tau and restart."""
+        s = self._s
+        y, x = self._state_at(s)
+        changed = x.copy()
+        if dx is not None:
+            if self._params.model == 'one_mass' and (dx[0] or dx[2]):
+                raise ValueError('the one-mass model (Fig. 12) has no xi1 degree of freedom')
+            changed[[XI1, XI2, XI1_DOT, XI2_DOT]] += dx
+        if set_xi2_dot is not None:
+            changed[XI2_DOT] = set_xi2_dot
+        if not np.max(np.abs(changed)) <= STATE_LIMIT:
+            raise ValueError(f'{kind} refused: it would put the state beyond {STATE_LIMIT:g} '
+                             f'(or make it non-finite): {info}')
+        self._tau0 = add(self._tau0, s)
+        self._s = 0.0
+        self._drive = self._drive.advanced(s)
+        self._drive = self._ramp.synced(self._drive, self._tau0)
+        energy_before = stored_energy(self._params, x)
+        x = changed
+        self._x = x
+        if params is not None:
+            self._params = params
+            self._choose_path()
+        if drive is not None:
+            self._drive = drive(self._drive)
+            self._restart_ramp()
+        if self._params.model == 'one_mass':
+            x[XI1_DOT] = self._drive.velocity(self._tau0[0])
+        self._account.audit.disturbance_work += stored_energy(self._params, x) - energy_before
+        tau = self._now
+        before = self._mode
+        snap_before = self._snapshot_from(y, tau, before)
+        events = [Event(tau, 'disturbance', before, before, snap_before,
+                        {'type': kind, **(info or {})})]
+        events.extend(self._settle(cause=kind, prior=events))
+        return events
