@@ -29,7 +29,8 @@ After the study (skip with ``--no-extras``, or run only them with ``--extras-onl
 
 * the kernel's cold compile time and its warm start (``core.kernel.warm_up`` in a fresh
   interpreter with an empty numba cache, then again with it filled);
-* the core in this process on its numpy path (``compiled=False``) beside the kernel;
+* the core in this process on its numpy path (``simulate(..., compiled=False)``, the
+  reference the kernel is tested against) beside the kernel;
 * a rig tick, ``advance(tau + 0.01)`` plus ``snapshot()`` on law III: p50 / p99 / max;
 * disturbances at a tick boundary (kick, stop_mass, displace on a running law III rig): the
   cost of each, and a burst of 100 inputs at one tau;
@@ -64,7 +65,6 @@ from oracles.scenarios import section7  # noqa: E402
 from oracles.scipy_reference import simulate_reference  # noqa: E402
 from stickslip_ros.core import (fastest_frequency, HybridIntegrator, Parameters,  # noqa: E402
                                 simulate, work_per_tau)
-import stickslip_ros.core.batch as batch  # noqa: E402
 
 try:
     from stickslip_ros.core.kernel import AVAILABLE as KERNEL, warm_up  # noqa: E402
@@ -135,22 +135,6 @@ def work_table(repeat):
 
 def _load():
     return '/'.join(f'{x:.2f}' for x in os.getloadavg())
-
-
-def _numpy_path():
-    """Return a context in which ``simulate`` runs on the numpy path (``compiled=False``)."""
-    class NumpyPath:
-
-        def __enter__(self):
-            self.original = batch.HybridIntegrator
-
-            def make(*args, **kwargs):
-                return self.original(*args, compiled=False, **kwargs)
-            batch.HybridIntegrator = make
-
-        def __exit__(self, *exc):
-            batch.HybridIntegrator = self.original
-    return NumpyPath()
 
 
 def _best(function, repeat):
@@ -284,8 +268,8 @@ def numpy_path_table(laws, repeat):
     total_numpy = total_kernel = 0.0
     for law in laws:
         scenario = section7(law)
-        with _numpy_path():
-            t_numpy = _best(lambda: simulate(scenario.params, scenario.tau_end, dt=DT), repeat)
+        t_numpy = _best(lambda: simulate(scenario.params, scenario.tau_end, dt=DT,
+                                         compiled=False), repeat)
         t_kernel = _best(lambda: simulate(scenario.params, scenario.tau_end, dt=DT), repeat)
         total_numpy += t_numpy
         total_kernel += t_kernel

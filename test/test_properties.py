@@ -9,7 +9,8 @@ random times:
 * while sticking xi2' = 0 and the passive force is admissible (eq. 9): F >= -1, and
   |F| <= 1 in the bidirectional mode (forward_only reports a stick beyond +1);
 * while sliding the contact force follows the law, F = -rho sgn(xi2') + 2 D* xi2' (eq. 10);
-* nothing is NaN; the energy audit closes to 1e-8;
+* nothing is NaN; the energy audit closes to 1e-8 (on the compiled kernel and on the numpy
+  path alike);
 * advancing in many small steps gives the events and trajectory of one big step (1e-9), also
   across new parameters set mid-run (what the node does on a parameter change).
 """
@@ -18,6 +19,7 @@ import math
 
 from hypothesis import example, given, HealthCheck, settings, strategies as st
 import numpy as np
+import pytest
 from stickslip_ros.core import (Displacement, HybridIntegrator, Impulse, Parameters, SAMPLE_FIELDS,
                                 Setpoint, simulate, Stop)
 
@@ -109,13 +111,14 @@ KICKED_TO_THE_STOP = (Parameters(mu=1.0, sigma=2.0, D=0.0625, v=1.0, a=-0.049707
                       [Impulse(1.4973425737763488, 0.0, 0.0)])
 
 
+@pytest.mark.parametrize('compiled', [None, False], ids=['kernel', 'numpy_path'])
 @EXAMPLES
 @given(scenarios())
 @example(STIFF_KICKED)
 @example(TWO_STOPS_AT_ONE_TAU)
-def test_stick_slip_invariants_and_energy(case):
+def test_stick_slip_invariants_and_energy(compiled, case):
     p, tau_end, disturbances = case
-    run = simulate(p, tau_end, dt=0.05, disturbances=disturbances)
+    run = simulate(p, tau_end, dt=0.05, disturbances=disturbances, compiled=compiled)
     s = run.samples
     assert s.tau[0] == 0.0 and s.tau[-1] <= tau_end < s.tau[-1] + 0.05 + 1e-9
     assert np.allclose(np.diff(s.tau), 0.05, rtol=0.0, atol=1e-9)

@@ -18,15 +18,16 @@ from stickslip_ros.core.results import Run, Samples
 def simulate(params: Parameters, tau_end: float, dt: float = 0.05, t_out_start: float = 0.0,
              disturbances: Sequence[Disturbance] = (),
              perturbation: Optional[Perturbation] = None, audit_energy: bool = True,
-             max_phases: Optional[int] = None) -> Run:
+             max_phases: Optional[int] = None, compiled: Optional[bool] = None) -> Run:
     """
     Batch run: sampled trajectory every ``dt`` from ``t_out_start`` plus the exact events.
 
     ``max_phases`` bounds the phases between two disturbances (None: no bound, the run is
-    asked for); the run raises what ``HybridIntegrator.advance`` raises.
+    asked for); the run raises what ``HybridIntegrator.advance`` raises.  ``compiled``: as
+    ``HybridIntegrator``'s (False: the numpy path).
     """
     rig = HybridIntegrator(params, perturbation=perturbation, audit_energy=audit_energy,
-                           max_phases=max_phases)
+                           max_phases=max_phases, compiled=compiled)
     n = int(math.floor((tau_end - t_out_start) / dt + 1e-9)) + 1 if dt else 0
     grid = t_out_start + dt * np.arange(max(n, 0))
     grid = grid[(grid >= 0.0) & (grid <= tau_end)]
