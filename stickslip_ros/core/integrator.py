@@ -28,9 +28,10 @@ from typing import List, Optional, Tuple, Union
 
 import numpy as np
 
-from stickslip_ros.core.budget import (CHATTER_LIMIT, check_outputs, DEFAULT_MAX_PHASES,
-                                       STATE_LIMIT, Work, work_per_tau)
+from stickslip_ros.core.budget import (CHATTER_LIMIT, check_outputs, DEFAULT_MAX_PHASES, Work,
+                                       work_per_tau)
 from stickslip_ros.core.disturbances import Perturbation
+from stickslip_ros.core.disturbing import Disturbing
 from stickslip_ros.core.double_double import add, difference, Pair, phase_angle
 from stickslip_ros.core.drive import DriveState, Ramp
 from stickslip_ros.core.energy import (EnergyAccount, EnergyAudit, panel_length, stored_energy,
@@ -39,9 +40,12 @@ from stickslip_ros.core.equations import (CONTACT_FORCE, MODE_NAMES, STATE_OUTPU
                                           XI1, XI1_DOT, XI2, XI2_DOT)
 from stickslip_ros.core.errors import IntegrationError, WorkLimitExceeded
 from stickslip_ros.core.events import SearchWork, ZERO_TOL
-from stickslip_ros.core.model import Parameters, RANGES
+from stickslip_ros.core.kernel import layout as kernel_codes
+from stickslip_ros.core.kernel.bridge import CompiledPhases
+from stickslip_ros.core.kernel.outputs import uniform_step as compiled_uniform_step
+from stickslip_ros.core.model import Parameters
 from stickslip_ros.core.phase import SystemCache
-from stickslip_ros.core.results import Event, Samples, Snapshot
+from stickslip_ros.core.results import Event, Samples, Snapshot, snapshot_of
 from stickslip_ros.core.sampling import Piece, sample
 from stickslip_ros.core.stability import initial_state
 from stickslip_ros.core.switching import (choose_mode, event_specs, find_end, PhaseEnd,
@@ -51,25 +55,32 @@ _STATE_ROWS = np.array(STATE_OUTPUTS)
 _FROM_CONSTRUCTOR = object()
 
 
-class HybridIntegrator:
+class HybridIntegrator(CompiledPhases, Disturbing):
     """
     Stateful exact integrator: advance to any tau, apply disturbances between calls.
 
     ``max_phases`` bounds the work of one ``advance`` (None: unbounded); past it the call
     raises ``WorkLimitExceeded``.  Every ``IntegrationError`` leaves the integrator consistent
-    at the tau it reached.
+    at the tau it reached.  ``compiled``: None runs the phases in the compiled kernel where it
+    can (``kernel``), False on the numpy path, True insists on the kernel (ValueError where it
+    cannot run the parameters); both give the same events.
     """
 
     def __init__(self, params: Optional[Parameters] = None,
                  perturbation: Optional[Perturbation] = None, audit_energy: bool = True,
-                 phase_method: str = 'auto', max_phases: Optional[int] = DEFAULT_MAX_PHASES):
+                 phase_method: str = 'auto', max_phases: Optional[int] = DEFAULT_MAX_PHASES,
+                 compiled: Optional[bool] = None):
         self._params = (params or Parameters()).validate()
         self.phase_method = phase_method
         self.perturbation = perturbation
         self.audit_energy = audit_energy
         self.max_phases = max_phases
         self._systems = SystemCache(phase_method)
+        self._compiled = compiled
+        self._kernel = self._kernel_phase = None
         self._phase = None
+        self._end = self._timed_end = None
+        self._end_tau = math.inf
         self._search_work = SearchWork()
         self._phases = 0
         self.reset()
@@ -97,6 +108,11 @@ class HybridIntegrator:
         return self._drive
 
     @property
+    def compiled(self) -> bool:
+        """Whether the present parameters run in the compiled kernel."""
+        return self._pack is not None
+
+    @property
     def work(self) -> Work:
         """Phases finished, scan steps and splits since construction."""
         w = self._search_work
@@ -105,6 +121,7 @@ class HybridIntegrator:
     def reset(self) -> List[Event]:
         """Back to tau = 0 in the trivial solution, eqs. (11)-(13)."""
         p = self._params
+        self._choose_path()
         self._tau0 = (0.0, 0.0)
         self._offset = (0.0, 0.0)
         self._s = 0.0
@@ -140,8 +157,11 @@ class HybridIntegrator:
 
     def snapshot(self) -> Snapshot:
         """Snapshot at the current tau."""
-        y = self._phase.point(self._s)
-        return self._snapshot_from(y, self.tau, self._mode)
+        if self._pack is not None:
+            y = self._compiled_point(self._s)
+        else:
+            y = self._phase.point(self._s).tolist()
+        return self._snapshot_from(y, self._now, self._mode)
 
     def advance(self, tau_end: float, sample_at=None, max_phases=_FROM_CONSTRUCTOR
                 ) -> Union[List[Event], Tuple[List[Event], Samples]]:
@@ -154,6 +174,14 @@ class HybridIntegrator:
         ``IntegrationError`` (``WorkLimitExceeded``, ``StateDiverged``) stops the call at the
         tau it reached, carrying the call's events so far; its samples are not returned.
         """
+        end = self._end
+        if (sample_at is None and end is not None and not self._pending
+                and self._now <= tau_end < self._tau_at(end)):
+            # within the present phase (a live rig's tick): the first step of the loop below
+            s_target = (tau_end - self._tau0[0]) - self._tau0[1]
+            self._move_to(min(max(s_target, self._s), end.s))
+            self._now = tau_end
+            return []
         if not math.isfinite(tau_end):
             raise ValueError(f'tau_end must be finite, got {tau_end}')
         if tau_end < self.tau:
@@ -165,10 +193,17 @@ class HybridIntegrator:
                                    or sample_at[-1] > tau_end):
                 raise ValueError('sample_at must be sorted and lie within [tau, tau_end]')
         events, self._pending = self._pending, []
-        pieces = []     # evaluated together at the end
+        pieces = []     # evaluated together at the end (numpy path)
+        out = step = None
+        if sample_at is not None and self._pack is not None:
+            # compiled: samples are evaluated into their rows phase by phase
+            out = Samples.allocate(sample_at.size)
+            out.tau[:] = sample_at
+            step = compiled_uniform_step(sample_at)
         pos = 0
         finished = 0
         zero_length = 0
+        python_turn = False     # the kernel stopped before what this loop decides
         try:
             while True:
                 if self._end is None:
@@ -177,18 +212,26 @@ class HybridIntegrator:
                 # the phase ends at the time its end event will report (the ramp's end is kept
                 # exact): the same time decides whether tau_end is inside and splits the
                 # samples, so a sample at an event's time shows the state after it
-                if reason == 'setpoint':
-                    tau_at_end = self._ramp_end()[0]
-                else:
-                    tau_at_end = add(self._tau0, s_end)[0]
+                tau_at_end = self._tau_at(self._end)
                 if tau_end < tau_at_end:
                     if sample_at is not None and pos < sample_at.size:
-                        pieces.append(self._piece(sample_at.size - pos))
-                        pos = sample_at.size
+                        pos = self._take_samples(sample_at, pos, sample_at.size - pos, pieces,
+                                                 out, step)
                     s_target = (tau_end - self._tau0[0]) - self._tau0[1]
                     self._move_to(min(max(s_target, self._s), s_end))
                     self._now = tau_end
                     break
+                if self._pack is not None and not python_turn:
+                    code, finished, zero_length, pos = self._compiled_run(
+                        tau_end, limit, finished, zero_length, sample_at, pos, out, step)
+                    events.extend(self._kernel.take_events())
+                    if code == kernel_codes.STOP_CHATTER:
+                        raise self._chatter(events)
+                    if code == kernel_codes.STOP_SPLIT_LIMIT:
+                        raise self._split_limit([])
+                    python_turn = code in (kernel_codes.STOP_BUDGET, kernel_codes.STOP_DIVERGED)
+                    continue
+                python_turn = False
                 if limit is not None and finished >= limit:
                     raise WorkLimitExceeded(
                         f'advance to tau={tau_end!r} finished {finished} phases (max_phases) and '
@@ -205,14 +248,11 @@ class HybridIntegrator:
                     window = sample_at[pos:]
                     k = int(window.searchsorted(tau_at_end, side='left'))
                     if k:
-                        pieces.append(self._piece(k))
-                        pos += k
+                        pos = self._take_samples(sample_at, pos, k, pieces, out, step)
                 self._move_to(s_end)
                 zero_length = zero_length + 1 if s_end <= 0.0 else 0
                 if zero_length > CHATTER_LIMIT:
-                    raise WorkLimitExceeded(f'switching chatter: {CHATTER_LIMIT} zero-length '
-                                            f'phases at tau={self.tau!r}: {events[-3:]}',
-                                            tau=self.tau)
+                    raise self._chatter(events)
                 finished += 1
                 self._phases += 1
                 events.extend(self._finish(y_end))
@@ -222,46 +262,33 @@ class HybridIntegrator:
             raise
         if sample_at is None:
             return events
-        return events, sample(sample_at, pieces)
+        return events, (out if out is not None else sample(sample_at, pieces))
 
-    def stop_mass(self) -> List[Event]:
-        """Sudden disturbance of section 6: xi2' := 0 now."""
-        return self._disturb('stop', set_xi2_dot=0.0)
+    def _tau_at(self, end: PhaseEnd) -> float:
+        """
+        Return the tau at which the phase ends at ``end`` (the ramp's end is kept exact).
 
-    def kick(self, d_xi1_dot: float = 0.0, d_xi2_dot: float = 0.0) -> List[Event]:
-        """Velocity kick on the masses now."""
-        return self._disturb('impulse', dx=(0.0, 0.0, d_xi1_dot, d_xi2_dot),
-                             info={'d_xi1_dot': d_xi1_dot, 'd_xi2_dot': d_xi2_dot})
+        Kept for the present end: a tick inside a phase only compares with it.
+        """
+        if end is not self._timed_end:
+            if end.reason == 'setpoint':
+                self._end_tau = self._ramp_end()[0]
+            else:
+                self._end_tau = add(self._tau0, end.s)[0]
+            self._timed_end = end
+        return self._end_tau
 
-    def displace(self, d_xi1: float = 0.0, d_xi2: float = 0.0) -> List[Event]:
-        """Displacement kick on the masses now."""
-        return self._disturb('displacement', dx=(d_xi1, d_xi2, 0.0, 0.0),
-                             info={'d_xi1': d_xi1, 'd_xi2': d_xi2})
+    def _take_samples(self, sample_at, pos, count, pieces, out, step) -> int:
+        """Assign the next ``count`` samples to the current phase; return the next position."""
+        if out is not None:
+            self._compiled_samples(sample_at, pos, count, step, out)
+        else:
+            pieces.append(self._piece(count))
+        return pos + count
 
-    def set_setpoint(self, velocity: float) -> List[Event]:
-        """Set the drive velocity setpoint, reached at rate |a| from the present mean velocity."""
-        lo, hi, meaning = RANGES['setpoint']
-        if not lo <= velocity <= hi:
-            raise ValueError(f'setpoint ({meaning}) must lie in [{lo:g}, {hi:g}], '
-                             f'got {velocity!r}')
-        return self._disturb('setpoint', drive=lambda d: d.with_setpoint(velocity),
-                             info={'velocity': velocity})
-
-    def set_parameters(self, params: Parameters) -> List[Event]:
-        """Adopt new parameters now; the state is kept (a model change needs ``reset``)."""
-        params = params.validate()
-        if params.model != self._params.model:
-            raise ValueError('changing the model needs a reset')
-        old = self._params
-
-        def drive(d):
-            d = d.with_parameters(params)
-            if params.setpoint != old.setpoint:
-                d = d.with_setpoint(params.setpoint)
-            return d
-        return self._disturb('parameters', params=params, drive=drive,
-                             info={'changed': {k: v for k, v in params.as_dict().items()
-                                               if old.as_dict()[k] != v}})
+    def _chatter(self, events) -> WorkLimitExceeded:
+        return WorkLimitExceeded(f'switching chatter: {CHATTER_LIMIT} zero-length phases at '
+                                 f'tau={self.tau!r}: {events[-3:]}', tau=self.tau)
 
     # ------------------------------------------------------------- phase handling
 
@@ -295,10 +322,13 @@ class HybridIntegrator:
         """Return the absolute (hi, lo) time the ramp reaches its setpoint, or None."""
         return self._ramp.end(self._drive)
 
-    def _start(self):
+    def _start(self, happened=()):
         """Shift the offset and start a phase at the current state; find its end."""
+        if self._pack is not None:
+            self._compiled_start(happened)
+            return
         self._begin()
-        self._search()
+        self._search(happened=happened)
 
     def _begin(self, built=None):
         """
@@ -320,6 +350,9 @@ class HybridIntegrator:
         the search raises, the end stays unknown (None) and ``advance`` searches again; the
         error carries the events ``happened`` at this instant.
         """
+        if self._pack is not None:
+            self._compiled_search(s_from, happened)
+            return
         self._end = None
         self._s = s_from
         system = self._phase_system
@@ -340,8 +373,11 @@ class HybridIntegrator:
     def _move_to(self, s):
         if s > self._s:
             if self.audit_energy:
-                panel = panel_length(self._phase_system.grid_step)
-                self._account.add(Stretch(self._phase, self._s, s, panel, self._params))
+                if self._pack is not None:
+                    self._compiled_audit(self._s, s)
+                else:
+                    panel = panel_length(self._phase_system.grid_step)
+                    self._account.add(Stretch(self._phase, self._s, s, panel, self._params))
             self._s = s
 
     def _state_at(self, s):
@@ -383,8 +419,7 @@ class HybridIntegrator:
                             {'drive_velocity': self._drive.w})]
             if before == STICK:
                 return events + self._settle(cause=kind, prior=events)
-            self._begin()
-            self._search(happened=events)
+            self._start(happened=events)
             return events
         if reason == 'zero_velocity':
             x[XI2_DOT] = 0.0
@@ -393,7 +428,8 @@ class HybridIntegrator:
             # The stick that would restart here is this one continued: if its threshold
             # function crosses with a clear slope, sticking is inadmissible (eq. 6) without
             # building that phase again.
-            f = next(f for f, name in self._functions if name == reason)
+            functions = self._functions or self._event_functions(self._mode, self._phase)
+            f = next(f for f, name in functions if name == reason)
             if f.value_and_derivative(s_end)[1] < -ZERO_TOL:
                 leaving = reason
         return self._settle(cause=reason, touch=touch, leaving=leaving)
@@ -405,6 +441,8 @@ class HybridIntegrator:
         ``leaving``: the name of the stick's event function already known to be violated here.
         ``prior``: events already produced at this instant (carried by a search error).
         """
+        if self._pack is not None and not touch and leaving is None:
+            return self._compiled_settle(cause, prior)
         self._shift_offset()
         x = self._x
         before = self._mode
@@ -445,51 +483,15 @@ class HybridIntegrator:
         self._search(happened=list(prior) + events)
         return events
 
-    def _disturb(self, kind, dx=None, set_xi2_dot=None, drive=None, params=None, info=None):
-        """Change state, drive or parameters at the current tau and restart."""
-        s = self._s
-        y, x = self._state_at(s)
-        changed = x.copy()
-        if dx is not None:
-            if self._params.model == 'one_mass' and (dx[0] or dx[2]):
-                raise ValueError('the one-mass model (Fig. 12) has no xi1 degree of freedom')
-            changed[[XI1, XI2, XI1_DOT, XI2_DOT]] += dx
-        if set_xi2_dot is not None:
-            changed[XI2_DOT] = set_xi2_dot
-        if not np.max(np.abs(changed)) <= STATE_LIMIT:
-            raise ValueError(f'{kind} refused: it would put the state beyond {STATE_LIMIT:g} '
-                             f'(or make it non-finite): {info}')
-        self._tau0 = add(self._tau0, s)
-        self._s = 0.0
-        self._drive = self._drive.advanced(s)
-        self._drive = self._ramp.synced(self._drive, self._tau0)
-        energy_before = stored_energy(self._params, x)
-        x = changed
-        self._x = x
-        if params is not None:
-            self._params = params
-        if drive is not None:
-            self._drive = drive(self._drive)
-            self._restart_ramp()
-        if self._params.model == 'one_mass':
-            x[XI1_DOT] = self._drive.velocity(self._tau0[0])
-        self._account.audit.disturbance_work += stored_energy(self._params, x) - energy_before
-        tau = self._now
-        before = self._mode
-        snap_before = self._snapshot_from(y, tau, before)
-        events = [Event(tau, 'disturbance', before, before, snap_before,
-                        {'type': kind, **(info or {})})]
-        events.extend(self._settle(cause=kind, prior=events))
-        return events
-
     # --------------------------------------------------------------- outputs
 
     def _snapshot_from(self, y, tau, mode):
         hi, lo = self._offset
-        xi1, xi2, xi1_dot, xi2_dot, force, eta, eta_dot = y.tolist()   # the order of OUTPUTS
-        return Snapshot(tau=float(tau), xi1=(xi1 + lo) + hi, xi2=(xi2 + lo) + hi,
-                        xi1_dot=xi1_dot, xi2_dot=xi2_dot, eta=(eta + lo) + hi,
-                        eta_dot=eta_dot, contact_force=force, mode=int(mode))
+        if isinstance(y, np.ndarray):
+            y = y.tolist()
+        xi1, xi2, xi1_dot, xi2_dot, force, eta, eta_dot = y     # the order of OUTPUTS
+        return snapshot_of((float(tau), (xi1 + lo) + hi, (xi2 + lo) + hi, xi1_dot, xi2_dot,
+                            (eta + lo) + hi, eta_dot, force, int(mode)))
 
     def _piece(self, count):
         """Assign the next ``count`` samples to the current phase."""
