@@ -25,6 +25,9 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-rich</exec_depend>
+  <!-- numba: the core's compiled phase kernel; without it (or with a numba that cannot
+       compile, as STICKSLIP_NO_KERNEL=1 simulates) the core runs its numpy path, same events. -->
+  <exec_depend>python3-numba</exec_depend>
   <!-- No rosdep key (checked against rosdistro's rosdep/python.yaml): mcap and
        mcap-ros2-support (run), mpmath (test). On a ROS machine install them with pip at the
        versions pinned in requirements.txt:
