@@ -41,27 +41,15 @@ def _same_info(a: dict, b: dict) -> bool:
                if isinstance(a[k], float) else a[k] == b[k] for k in a)
 
 
-def _inside(events, tau_end):
-    """
-    The events before ``tau_end``, less a rounding margin.
-
-    An event the exact solution puts at ``tau_end`` (a stick at the ramp's end, where a
-    sliding mass that follows the drive reaches xi2' = 0 with it) falls on either side of the
-    run's end by the last bits of a path's arithmetic; both outcomes are right.
-    """
-    return [e for e in events if e.tau < tau_end - 1e-9]
-
-
 @EXAMPLES
 @given(scenarios())
 def test_kernel_and_numpy_path_give_the_same_run(case):
     p, tau_end, disturbances = case
     kernel, reference = (simulate(p, tau_end, dt=0.05, disturbances=disturbances,
                                   compiled=compiled) for compiled in (None, False))
-    pairs = list(zip(_inside(kernel.events, tau_end), _inside(reference.events, tau_end)))
-    assert [(e.kind, e.mode_before, e.mode_after) for e in _inside(kernel.events, tau_end)] == [
-        (e.kind, e.mode_before, e.mode_after) for e in _inside(reference.events, tau_end)]
-    for a, b in pairs:
+    assert [(e.kind, e.mode_before, e.mode_after) for e in kernel.events] == [
+        (e.kind, e.mode_before, e.mode_after) for e in reference.events]
+    for a, b in zip(kernel.events, reference.events):
         assert abs(a.tau - b.tau) <= TAU_TOL, (a, b)
         assert _same_info(a.info, b.info), (a.info, b.info)
         assert a.snapshot.mode == b.snapshot.mode
@@ -98,18 +86,15 @@ def test_kernel_and_numpy_path_tick_alike(case, step):
                 applied[i] += 1
             out += rig.advance(tau)
         a, b = (rig.snapshot() for rig in rigs)
-        assert abs(a.xi2_dot - b.xi2_dot) <= 1e-9
-        if tau < tau_end - 1e-9:
-            assert a.mode == b.mode
-    inside = [_inside(e, tau_end) for e in events]
-    assert [e.kind for e in inside[0]] == [e.kind for e in inside[1]]
-    assert all(abs(a.tau - b.tau) <= TAU_TOL for a, b in zip(*inside))
-    if [e.kind for e in events[0]] == [e.kind for e in events[1]]:
-        assert rigs[0].stick_count == rigs[1].stick_count and rigs[0].work == rigs[1].work
+        assert a.mode == b.mode and abs(a.xi2_dot - b.xi2_dot) <= 1e-9
+    assert [e.kind for e in events[0]] == [e.kind for e in events[1]]
+    assert all(abs(a.tau - b.tau) <= TAU_TOL for a, b in zip(*events))
+    assert rigs[0].stick_count == rigs[1].stick_count
+    assert rigs[0].work.phases == rigs[1].work.phases
 
 
 def _phase_functions(p: Parameters, mode: int, seed: int):
-    """A modal phase of ``p`` in ``mode`` from a random state, and its event functions."""
+    """Return a modal phase of ``p`` in ``mode`` from a random state, and its event functions."""
     system = ModeSystem(p, mode)
     rng = np.random.default_rng(seed)
     x0 = rng.normal(0.0, 1.0, system.n)

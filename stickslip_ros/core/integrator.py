@@ -49,7 +49,7 @@ from stickslip_ros.core.results import Event, Samples, Snapshot, snapshot_of
 from stickslip_ros.core.sampling import Piece, sample
 from stickslip_ros.core.stability import initial_state
 from stickslip_ros.core.switching import (choose_mode, event_specs, find_end, PhaseEnd,
-                                          violated_at_start)
+                                          SETPOINT_TIE, violated_at_start)
 
 _STATE_ROWS = np.array(STATE_OUTPUTS)
 _FROM_CONSTRUCTOR = object()
@@ -419,6 +419,11 @@ class HybridIntegrator(CompiledPhases, Disturbing):
                             {'drive_velocity': self._drive.w})]
             if before == STICK:
                 return events + self._settle(cause=kind, prior=events)
+            if abs(x[XI2_DOT]) <= SETPOINT_TIE:
+                # a slide that stops with the drive (a mass following it reaches xi2' = 0
+                # with it): m is at rest here, and eqs. (5), (9) decide, not rounding's sign
+                x[XI2_DOT] = 0.0
+                return events + self._settle(cause='zero_velocity', prior=events)
             self._start(happened=events)
             return events
         if reason == 'zero_velocity':

@@ -19,7 +19,9 @@ from stickslip_ros.core.model import Parameters
 from stickslip_ros.core.phase import ModeSystem, RESTART_STEPS
 
 FIRST_BLOCK = 8        # first block of the block scan (augmented phases), in scan steps
-SETPOINT_TIE = 1e-12   # an event this close before the ramp's end is left to the next phase
+# An event this close before the ramp's end is left to the next phase; a slide this slow at
+# the ramp's end (xi2', dimensionless) is a mass that stops with the drive.
+SETPOINT_TIE = 1e-12
 
 
 class EventSpec(NamedTuple):

@@ -339,6 +339,11 @@ def finish(st, y, R, work, sysf, sysi, rmap, modes, ext, prm, evb):
         record(st, evb, kind, before, before, before, y, kind, 0)
         if before == STICK:
             return settle(st, kind, False, -1, R, work, sysf, sysi, rmap, modes, ext, prm, evb)
+        if abs(st[L.ST_X + XI2_DOT]) <= SETPOINT_TIE:
+            # a slide that stops with the drive: m at rest, as integrator._finish decides
+            st[L.ST_X + XI2_DOT] = 0.0
+            return settle(st, L.END_ZERO_VELOCITY, False, -1, R, work, sysf, sysi, rmap, modes,
+                          ext, prm, evb)
     if reason == L.END_RESTART or reason == L.END_SETPOINT:
         shift_offset(st)
         st[L.ST_THETA0] = build(st, int(st[L.ST_MODE]), sysf, sysi, rmap, R)
