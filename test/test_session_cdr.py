@@ -24,8 +24,10 @@ def test_float64_fast_path_is_the_rclpy_serialization(value):
     assert back == value or (math.isnan(back) and math.isnan(value))
 
 
-# No NUL: it ends a C string (rclpy cuts the text there, and so does any reader).
-TEXT = st.text(st.characters(blacklist_characters='\0'), max_size=12)
+# No NUL: it ends a C string (rclpy cuts the text there, and so does any reader). No lone
+# surrogate: it has no UTF-8 form (the test below shows both serializers refuse it alike).
+TEXT = st.text(st.characters(blacklist_characters='\0', blacklist_categories=('Cs',)),
+               max_size=12)
 DOUBLES = st.lists(st.floats(allow_nan=False), max_size=4)
 STAMPS = st.tuples(st.integers(-2**31, 2**31 - 1), st.integers(0, 2**32 - 1))
 
@@ -55,6 +57,14 @@ def per_tick_messages(draw):
     for vector, part in ((msg.wrench.force, values[:3]), (msg.wrench.torque, values[3:])):
         vector.x, vector.y, vector.z = part
     return msg
+
+
+def test_text_without_utf8_form_is_refused_as_rclpy_refuses_it():
+    for msg in (String(data='\ud800'), JointState(name=['x1', '\udfff'])):
+        with pytest.raises(UnicodeEncodeError):
+            serialize_message(msg)
+        with pytest.raises(UnicodeEncodeError):
+            serialize(msg)
 
 
 @settings(max_examples=300, deadline=None)
