@@ -49,7 +49,7 @@ rig:
     record: false            # MCAP recording (also ~/record)
     record_path: ''          # '' = sessions/<UTC timestamp>.mcap
     record_queue_size: 100000
-    # --- Foxglove (docs/foxglove.md): the topics, inputs, parameters and services over a
+    # --- Foxglove (README, "Foxglove"): the topics, inputs, parameters and services over a
     # WebSocket without authentication
     foxglove: true           # false: no server
     foxglove_host: 127.0.0.1 # beyond the loopback interface anyone who reaches it drives the rig
