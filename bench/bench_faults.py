@@ -152,6 +152,8 @@ def drain(client, args):
     applied = lambda: sum(1 for _, e in client.events  # noqa: E731
                           if e.get('kind') == 'disturbance' and e.get('type') == 'impulse')
     before = applied()
+    counted = lambda d: int(d['inputs_applied']) + int(d['inputs_rejected'])  # noqa: E731
+    rig_before = counted(client.diagnostics[-1][1])
     t0 = time.monotonic()
     for k in range(n):
         client.impulse.publish(client.Vector3(x=0.0, y=1e-6, z=0.0))
@@ -164,10 +166,18 @@ def drain(client, args):
     windows = client.windows_since(t0)
     worst, mean, _ = on_time(windows[:max(1, int(done - t0) + 1)])
     last = windows[-1]
+    # The rig's own count (1 Hz diagnostics): when it had taken every input.
+    taken = [(when, counted(d) - rig_before) for when, d in client.diagnostics if when > t0]
+    rig_done = next((when for when, k in taken if k >= n), None)
     print(f'  drain: {n} impulses sent in {sent - t0:.3f} s, {applied() - before} applied in '
-          f'{done - t0:.2f} s = {n / (done - t0):.0f} inputs/s; ticks on time during the '
-          f'drain: worst 1 s window {100 * worst:.1f} %, mean {100 * mean:.1f} %; '
-          f'inputs_lost {last["inputs_lost"]}, inputs_rejected {last["inputs_rejected"]}')
+          f'{done - t0:.2f} s = {n / (done - t0):.0f} inputs/s (their events received '
+          f'here); ticks on time during the drain: worst 1 s window {100 * worst:.1f} %, '
+          f'mean {100 * mean:.1f} %; inputs_lost {last["inputs_lost"]}, inputs_rejected '
+          f'{last["inputs_rejected"]}')
+    print(f'    the rig\'s diagnostics: {taken[-1][1] if taken else 0} applied or refused'
+          + (f', all {n} within {rig_done - t0:.1f} s (1 s resolution) = '
+             f'{n / (rig_done - t0):.0f} inputs/s or more' if rig_done else '')
+          + '; per 1 s window: ' + ', '.join(str(k) for _, k in taken[:12]))
 
 
 def services(client, args):
