@@ -98,8 +98,9 @@ def bench_timing(path, seconds):
     rclpy.init(context=context)
     node = rclpy.create_node('bench_replay_subscriber', context=context)
     arrivals = []
+    # best effort: the QoS the session recorded for the state streams, which replay offers
     node.create_subscription(Float64, '/rig/xi1', lambda d: arrivals.append(time.monotonic_ns()),
-                             QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE),
+                             QoSProfile(depth=10000, reliability=ReliabilityPolicy.BEST_EFFORT),
                              raw=True)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
