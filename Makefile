@@ -47,5 +47,8 @@ $(STAMP):
 	touch $(VENV_DIR)/share/ament_index/resource_index/packages/stickslip_ros
 	ln -sfn $(CURDIR)/package.xml $(VENV_DIR)/share/stickslip_ros/package.xml
 	ln -sfn $(CURDIR)/config $(VENV_DIR)/share/stickslip_ros/config
+	@# The core's compiled kernel into numba's disk cache now, not at the rig's first start.
+	$(RUN_ENV) $(PY) -c 'from stickslip_ros.core import warm_up; s = warm_up(); \
+	  print("compiled kernel ready" if s is not None else "no numba: the numpy core serves")'
 	rm -f $(VENV_DIR)/.stickslip_ros-setup-*
 	touch $@
