@@ -174,7 +174,7 @@ def drain(client, args):
           f'here); ticks on time during the drain: worst 1 s window {100 * worst:.1f} %, '
           f'mean {100 * mean:.1f} %; inputs_lost {last["inputs_lost"]}, inputs_rejected '
           f'{last["inputs_rejected"]}')
-    print(f'    the rig\'s diagnostics: {taken[-1][1] if taken else 0} applied or refused'
+    print(f'    per the rig (diagnostics): {taken[-1][1] if taken else 0} applied or refused'
           + (f', all {n} within {rig_done - t0:.1f} s (1 s resolution) = '
              f'{n / (rig_done - t0):.0f} inputs/s or more' if rig_done else '')
           + '; per 1 s window: ' + ', '.join(str(k) for _, k in taken[:12]))
