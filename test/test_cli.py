@@ -9,10 +9,9 @@ import csv
 import json
 import math
 import os
-import shutil
 import subprocess
-import sys
 
+from console_scripts import console_script
 import numpy as np
 from PIL import Image
 import pytest
@@ -331,9 +330,7 @@ def test_a_refused_dt_writes_nothing(tmp_path):
 
 
 def test_console_script_error_has_no_traceback():
-    exe = shutil.which('stickslip', path=os.path.dirname(sys.executable))
-    if exe is None:
-        pytest.skip('stickslip console script not installed')
+    exe = console_script('stickslip')
     proc = subprocess.run([exe, 'run', 'no_such_scenario'], capture_output=True, text=True,
                           timeout=60)
     assert proc.returncode == 2

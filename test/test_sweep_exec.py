@@ -10,13 +10,12 @@ KeyboardInterrupt where Ctrl-C raises it, in the loop that collects the finished
 import csv
 import os
 import re
-import shutil
 import signal
 import subprocess
-import sys
 import threading
 import time
 
+from console_scripts import console_script
 import numpy as np
 import pytest
 
@@ -54,10 +53,7 @@ def test_a_sweep_on_dask_equals_the_local_one(tmp_path, cluster):
 
 
 def _stickslip():
-    exe = shutil.which('stickslip', path=os.path.dirname(sys.executable))
-    if exe is None:
-        pytest.skip('stickslip console script not installed')
-    return exe
+    return console_script('stickslip')
 
 
 def _interrupt(argv, out):
