@@ -6,6 +6,7 @@ at the tick boundaries, so each test checks the controller against the core, not
 itself.
 """
 
+import json
 import math
 
 import numpy as np
@@ -220,6 +221,15 @@ def test_every_event_reads_back_from_its_json():
         back = event_from_json(event.to_json(0.01))
         assert back == event, event.kind
         assert type(back) is type(event)
+
+
+def test_event_json_is_strict_json_with_non_finite_values_as_null():
+    event = MotionEvent(tau=2.0, kind='stick', mode_before='slip_forward', mode_after='stick',
+                        state={'xi1': float('nan'), 'xi2': float('inf'), 'xi2_dot': 0.0},
+                        info={'cause': 'zero_velocity', 'count': np.int64(3)})
+    record = json.loads(event.to_json(0.01))      # no NaN or Infinity tokens: strict JSON
+    assert record['state'] == {'xi1': None, 'xi2': None, 'xi2_dot': 0.0}
+    assert record['count'] == 3 and record['t'] == 0.02 and record['kind'] == 'stick'
 
 
 def test_too_stiff_parameters_are_refused_for_real_time():

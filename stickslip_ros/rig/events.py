@@ -65,7 +65,11 @@ class RigEvent:
         """Return the JSON text ``~/events`` carries; ``t`` = tau * seconds_per_tau."""
         record = self.as_dict()
         record['t'] = self.tau * seconds_per_tau
-        return json.dumps(json_safe(record), allow_nan=False)
+        try:
+            # plain finite data (every event of a healthy run) needs no json_safe walk
+            return json.dumps(record, allow_nan=False)
+        except (TypeError, ValueError):
+            return json.dumps(json_safe(record), allow_nan=False)
 
 
 @dataclass(frozen=True, kw_only=True)
