@@ -178,6 +178,12 @@ def drain(client, args):
           + (f', all {n} within {rig_done - t0:.1f} s (1 s resolution) = '
              f'{n / (rig_done - t0):.0f} inputs/s or more' if rig_done else '')
           + '; per 1 s window: ' + ', '.join(str(k) for _, k in taken[:12]))
+    # where the inputs wait: in the controller's queue (the tick is the limit) or in DDS
+    windows = [d for when, d in client.diagnostics if when > t0][:12]
+    print('    queued in the rig, per 1 s window: '
+          + ', '.join(d.get('inputs_queued', '?') for d in windows)
+          + '; ticks on time: ' + ', '.join(f'{100 * float(d["ticks_on_time_fraction"]):.0f} %'
+                                            for d in windows))
 
 
 def services(client, args):
