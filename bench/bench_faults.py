@@ -41,7 +41,7 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from bench_rig import bench_env, start_rig  # noqa: E402, I100
+from bench_rig import bench_env, start_rig, stop_rig  # noqa: E402, I100
 import rclpy  # noqa: E402, I100
 from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
@@ -179,11 +179,10 @@ def drain(client, args):
              f'{n / (rig_done - t0):.0f} inputs/s or more' if rig_done else '')
           + '; per 1 s window: ' + ', '.join(str(k) for _, k in taken[:12]))
     # where the inputs wait: in the controller's queue (the tick is the limit) or in DDS
-    windows = [d for when, d in client.diagnostics if when > t0][:12]
     print('    queued in the rig, per 1 s window: '
-          + ', '.join(d.get('inputs_queued', '?') for d in windows)
+          + ', '.join(d.get('inputs_queued', '?') for d in windows[:12])
           + '; ticks on time: ' + ', '.join(f'{100 * float(d["ticks_on_time_fraction"]):.0f} %'
-                                            for d in windows))
+                                            for d in windows[:12]))
 
 
 def services(client, args):
@@ -288,11 +287,7 @@ def main():
             print(f'    (load average now {load()})')
         client.node.destroy_node()
     finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=20.0)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        stop_rig(proc)
         context.try_shutdown()
     errors = [line for line in log if 'ERROR' in line or 'Traceback' in line]
     if errors:

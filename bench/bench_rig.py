@@ -106,6 +106,15 @@ def start_rig(args, env):
     return proc, lines
 
 
+def stop_rig(proc):
+    """Ask the rig to stop (SIGTERM: it finalizes in order); kill it after 20 s."""
+    proc.terminate()
+    try:
+        proc.wait(timeout=20.0)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+
+
 class FoxgloveReader:
     """A Foxglove WebSocket client that subscribes to every channel and reads everything."""
 
@@ -252,11 +261,7 @@ def main():
 
     if fox is not None:
         fox.close()
-    proc.terminate()
-    try:
-        proc.wait(timeout=20.0)
-    except subprocess.TimeoutExpired:
-        proc.kill()
+    stop_rig(proc)
     node.destroy_node()
     context.try_shutdown()
 
