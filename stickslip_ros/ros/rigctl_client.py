@@ -220,7 +220,7 @@ class RigControl(Node):
                         and events.get_publisher_count() > 0,
                         f'{self.rig} does not subscribe to {publisher.topic_name} '
                         f'({discovery()})', EXIT_NO_RIG)
-        self._rig_has_matched(events)
+        self._rig_has_matched_our_readers()
         del answers[:]      # what came before this input is not about it
         publisher.publish(msg)
         self.spin_until(lambda: answers, f'{self.rig} did not report applying the {disturbance} '
@@ -230,14 +230,14 @@ class RigControl(Node):
                               f'{answers[0].get("reason")}')
         return answers[0]
 
-    def _rig_has_matched(self, events):
+    def _rig_has_matched_our_readers(self):
         """
-        Wait until the rig's events writer has matched the reader ``events``.
+        Wait until the rig has matched the readers this node created so far (its events).
 
         Our side seeing the rig's writer does not mean the rig has seen our reader: an event
         sent before that is lost to us (the topic is volatile). The rig learns our readers in
         the order we create them, and its service answers only once it has matched the
-        client's reply reader; so an answer to a client created after ``events`` proves it.
+        client's reply reader; so an answer to a client created now proves it.
         """
         probe = self.create_client(GetParameters, f'{self.rig}/get_parameters')
         try:
