@@ -176,7 +176,7 @@ def test_a_new_timing_starts_its_grid_at_the_present_tau_and_pausing_leaves_it_a
 
 
 def test_the_input_budget_defers_the_rest_in_order():
-    rig = make(input_budget_s=0.0)                    # one input per tick
+    rig = make(input_share=0.0)                      # one input per tick
     for k in range(3):
         rig.submit(Disturb(Impulse(d_xi2_dot=0.01 * (k + 1))))
     kicks = []

@@ -97,14 +97,15 @@ class RigController:
 
     ``dtau`` is the tau one tick advances, ``tick_rate`` the ticks per wall second (their
     product is the tau per wall second the real-time check uses); ``input_limit`` bounds the
-    magnitude of every dimensionless disturbance value; ``input_budget_s`` bounds the wall
-    time a tick spends on inputs (the rest wait for the next tick, in order; None: no bound,
-    as re-simulation needs); ``publish_clock`` whether a tick's messages include /clock.
+    magnitude of every dimensionless disturbance value; ``input_share`` bounds the wall time a
+    tick spends applying inputs, as a fraction of the tick period (the rest wait for the next
+    tick, in order; None: no bound, as re-simulation needs); ``publish_clock`` whether a
+    tick's messages include /clock.
     """
 
     def __init__(self, params: Parameters, dtau: float, tick_rate: float,
                  perturbation: Optional[Perturbation] = None, paused: bool = False,
-                 input_limit: float = 1e4, input_budget_s: Optional[float] = None,
+                 input_limit: float = 1e4, input_share: Optional[float] = None,
                  publish_clock: bool = True):
         self.lock = threading.RLock()
         self._queue = collections.deque()
@@ -113,7 +114,7 @@ class RigController:
         self._perturbation = perturbation
         self._paused = bool(paused)
         self.input_limit = float(input_limit)
-        self.input_budget_s = input_budget_s
+        self.input_share = input_share
         self.publish_clock = bool(publish_clock)    # whether a tick's messages include /clock
         self.counts = collections.Counter()
         self.fault = ''              # why the integrator stopped, until the run restarts
@@ -145,6 +146,11 @@ class RigController:
     def grid(self) -> TickGrid:
         """Return the tick grid in force."""
         return self._grid
+
+    @property
+    def tick_rate(self) -> float:
+        """Return the ticks per wall second the grid is meant for [Hz]."""
+        return self._tick_rate
 
     @property
     def index(self) -> int:
@@ -263,9 +269,10 @@ class RigController:
         """Apply queued inputs in order; return whether the run restarted at tau = 0."""
         restarted = False
         start = time.perf_counter()
+        budget = None if self.input_share is None else self.input_share / self._tick_rate
         while self._queue:
-            if (self.input_budget_s is not None and result.applied
-                    and time.perf_counter() - start > self.input_budget_s):
+            if (budget is not None and result.applied
+                    and time.perf_counter() - start > budget):
                 break     # the rest at the next tick, in the same order
             item = self._queue.popleft()
             restarted |= self._apply(item, result)
