@@ -102,6 +102,21 @@ def test_a_burst_of_inputs_is_applied_whole_and_in_order(make_rig):
     assert got == {'inputs_applied': n, 'inputs_rejected': 0, 'inputs_lost': 0}
 
 
+def test_inputs_are_applied_while_the_executor_is_busy_elsewhere(make_rig):
+    # The input topics have a thread of their own: with the rig's executor not spinning at
+    # all (as while it answers a slow service call), a burst is still taken and applied.
+    rig = make_rig(tick_rate=20.0)
+    rig.executor.remove_node(rig.rig)
+    n = 200
+    for k in range(n):
+        rig.pub_impulse.publish(Vector3(x=0.0, y=1e-6 * (k + 1), z=0.0))
+    rig.spin_until(lambda: len(rig.events_of('disturbance', type='impulse')) == n,
+                   what=f'{n} impulses applied without the executor', timeout=30.0)
+    kicks = [e['d_xi2_dot'] for e in rig.events_of('disturbance', type='impulse')]
+    assert kicks == pytest.approx([1e-6 * (k + 1) for k in range(n)], rel=1e-12)
+    rig.executor.add_node(rig.rig)
+
+
 def test_every_service_call_of_a_burst_is_answered(make_rig):
     rig = make_rig()
     futures = []

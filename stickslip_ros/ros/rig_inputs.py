@@ -3,22 +3,60 @@ The rig node's input topics: strict decoding, conversion, the controller's queue
 
 One subscription per row of :data:`stickslip_ros.rig.messages.INPUT_TOPICS`, raw (the node
 decodes the CDR itself, so that malformed input is refused and counted instead of dropped
-inside rclpy), reliable with a deep history, and with DDS's message-lost events counted.  A
-callback takes every message waiting on its topic, so that a burst drains in one wake-up.
-Nothing here waits for the tick: each input is one deque append to the controller's queue.
+inside rclpy), reliable with a deep history, and with DDS's message-lost events counted.
+
+The executor never takes these messages: their callback group (:class:`TakenByIntake`) keeps
+the subscriptions out of its wait set, and a thread of their own (``rig_inputs``) waits on
+them alone and takes every message as it arrives.  DDS's history then stays short (a take
+from a long history costs many times more), a burst costs no executor wake-ups (each builds a
+wait set over every entity of the node in Python), and inputs wait in the controller's queue,
+in the order they were received, for the tick boundary that applies them.  A service that
+must see the inputs sent before it calls :meth:`InputTopics.take` itself.  The subscription's
+callback handles one message handed over by other transports (Foxglove).
 """
 
+import contextlib
 import functools
+import heapq
+import os
+import threading
 import time
 from typing import Callable
 
+from rclpy.callback_groups import CallbackGroup
 from rclpy.event_handler import SubscriptionEventCallbacks
+# The wait set rclpy's executors are built on: one over the input subscriptions alone.
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.subscription import Subscription
 
 from stickslip_ros.rig import messages
 from stickslip_ros.rig.inputs import Disturb, Reject, Source
 from stickslip_ros.sessions import CdrError, decode_strict
 
 LOST_WARN_PERIOD_S = 5.0
+TAKE_ROUND = 16          # messages taken from one topic before the next topic's turn
+WAIT_NS = 50_000_000     # longest wait: a stop is seen within it
+# Inputs the controller may hold before the intake leaves the rest in DDS's history (whose
+# overflow is counted as lost): bounds the node's memory under an endless flood.
+QUEUE_LIMIT = 100_000
+
+
+class TakenByIntake(CallbackGroup):
+    """
+    A callback group whose subscriptions' messages the intake thread takes, never an executor.
+
+    The executor leaves its subscriptions out of the wait set (``can_execute`` is False for
+    them) and still runs its other entities: the subscriptions' QoS event handlers.
+    """
+
+    def can_execute(self, entity):
+        return not isinstance(entity, Subscription)
+
+    def beginning_execution(self, entity):
+        return self.can_execute(entity)
+
+    def ending_execution(self, entity):
+        pass
 
 
 class InputTopics:
@@ -26,41 +64,114 @@ class InputTopics:
     Subscribe ``node`` to the rig's inputs and hand them to ``controller``.
 
     ``counts`` receives ``inputs_malformed`` and ``inputs_lost``; ``on_setpoint(velocity)`` is
-    told of every setpoint queued (the node mirrors its parameter); ``qos`` is the profile.
+    told of every setpoint queued (from the thread that queued it); ``qos`` is the profile.
     """
 
     def __init__(self, node, controller, units, counts, qos: Callable, options: Callable,
-                 on_setpoint: Callable[[float], None]):
+                 on_setpoint: Callable[[float], None], priority: int = 0):
         self._node = node
+        self._priority = priority
         self._controller = controller
         self._units = units
         self._counts = counts
         self._on_setpoint = on_setpoint
         self._lost_warned = 0.0
         self.subscriptions = {}
+        group = TakenByIntake()
         for spec in messages.INPUT_TOPICS:
             events = SubscriptionEventCallbacks(
                 message_lost=functools.partial(self._on_lost, spec))
             self.subscriptions[spec.kind] = node.create_subscription(
-                spec.topic.type, spec.topic.name, functools.partial(self._on_message, spec),
-                qos(), raw=True, event_callbacks=events, qos_overriding_options=options())
+                spec.topic.type, spec.topic.name, functools.partial(self._input, spec),
+                qos(), callback_group=group, raw=True, event_callbacks=events,
+                qos_overriding_options=options())
+        self._taking = [(spec, self.subscriptions[spec.kind]) for spec in messages.INPUT_TOPICS]
         # by the relative name an input's Source carries
         self.by_topic = {spec.topic.name: self.subscriptions[spec.kind]
                          for spec in messages.INPUT_TOPICS}
+        self._taking_lock = threading.Lock()
+        self._stopping = threading.Event()
+        self._thread = threading.Thread(target=self._run, name='rig_inputs', daemon=True)
 
-    def _on_message(self, spec, data):
-        """Take this message and every other one waiting on the topic (bursts drain fast)."""
-        self._input(spec, data)
-        sub = self.subscriptions[spec.kind]
-        with sub.handle:
-            while True:
-                taken = sub.handle.take_message(sub.msg_type, True)
-                if taken is None:
-                    break
-                self._input(spec, taken[0])
+    def start(self) -> None:
+        """Start taking the input topics' messages as they arrive."""
+        self._thread.start()
 
-    def _input(self, spec, data):
-        receipt_ns = time.time_ns()
+    def stop(self, timeout: float = 1.0) -> bool:
+        """Stop the intake thread; return whether it ended within ``timeout`` seconds."""
+        self._stopping.set()
+        if self._thread.ident is not None:
+            self._thread.join(timeout)
+        return not self._thread.is_alive()
+
+    def _run(self) -> None:
+        if self._priority:
+            # as the tick thread: DDS's history drained as data arrives keeps each take cheap
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self._priority))
+            except (AttributeError, OSError):
+                pass     # the tick thread reports what scheduling it got
+        try:
+            self._wait_and_take()
+        except Exception as exc:   # noqa: B902 - the thread must not end silently
+            if not self._stopping.is_set() and self._node.context.ok():
+                self._node.get_logger().error(f'input thread failed: {exc!r}; inputs are '
+                                              'taken only when a service is called')
+
+    def _wait_and_take(self) -> None:
+        context = self._node.context
+        subs = [sub for _, sub in self._taking]
+        with contextlib.ExitStack() as handles:
+            for sub in subs:
+                handles.enter_context(sub.handle)
+            handles.enter_context(context.handle)
+            wait_set = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, context.handle)
+            while not self._stopping.is_set() and context.ok():
+                if self._controller.queued >= QUEUE_LIMIT:
+                    time.sleep(0.001)
+                    continue
+                wait_set.clear_entities()
+                for sub in subs:
+                    wait_set.add_subscription(sub.handle)
+                wait_set.wait(WAIT_NS)     # without the interpreter lock
+                self.take()
+
+    def take(self) -> int:
+        """
+        Queue the messages waiting on the input topics, in the order they were received.
+
+        Takes in rounds of TAKE_ROUND per topic until none waits; return the number taken.
+        """
+        with self._taking_lock:
+            per_topic = []
+            busy = self._taking
+            while busy:
+                still = []
+                for spec, sub in busy:
+                    taken = []
+                    with sub.handle:
+                        for _ in range(TAKE_ROUND):
+                            message = sub.handle.take_message(sub.msg_type, True)
+                            if message is None:
+                                break
+                            data, info = message
+                            taken.append((info.get('received_timestamp') or time.time_ns(),
+                                          spec, data))
+                        else:
+                            still.append((spec, sub))
+                    if taken:
+                        per_topic.append(taken)
+                busy = still
+            count = 0
+            # each round's messages of a topic come in order of receipt: merge the rounds
+            for receipt_ns, spec, data in heapq.merge(*per_topic, key=lambda m: m[0]):
+                self._input(spec, data, receipt_ns)
+                count += 1
+            return count
+
+    def _input(self, spec, data, receipt_ns=None):
+        if receipt_ns is None:
+            receipt_ns = time.time_ns()
         try:
             msg = decode_strict(data, spec.topic.type)
         except CdrError as exc:

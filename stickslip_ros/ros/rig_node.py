@@ -21,8 +21,9 @@ ROS plumbing only.  What an input means, the tick grid and the node-level events
 This node declares the parameters, turns topics, services and parameter changes into the
 controller's inputs, publishes and records each tick, and reports /diagnostics.
 
-The executor thread never waits for the tick thread longer than ``SERVICE_WAIT_S``: inputs are
-queued without a lock, and a service that must see its effect takes the controller's lock
+The executor thread never waits for the tick thread longer than ``SERVICE_WAIT_S``: the input
+topics' messages are taken by a thread of their own (:mod:`stickslip_ros.ros.rig_inputs`) into
+the controller's queue, and a service that must see its effect takes the controller's lock
 with that timeout.
 """
 
@@ -61,6 +62,7 @@ from stickslip_ros.sessions import check_record_path, serialize
 DIAGNOSTICS_PERIOD_S = 1.0
 SERVICE_WAIT_S = 0.5       # longest a service waits for the tick thread
 SERVICE_DEPTH = 1000       # requests a service queues (as rclpy's parameter services do)
+INPUT_SHARE = 0.3          # share of a tick's period for applying inputs
 
 
 def qos_profile(kind):
@@ -106,7 +108,7 @@ class RigNode(Node):
             perturbation=rp.perturbation_of(value('perturbation_size'),
                                             value('perturbation_seed')),
             paused=value('start_paused'), input_limit=value('input_limit'),
-            input_budget_s=0.3 / value('tick_rate'), publish_clock=value('publish_clock'))
+            input_share=INPUT_SHARE, publish_clock=value('publish_clock'))
         self._builder = MessageBuilder(self._units)
         self._narrator = Narrator(self._units)
         self._health = Health(DIAGNOSTICS_PERIOD_S)
@@ -116,6 +118,8 @@ class RigNode(Node):
         self._recording = SessionRecording(self._holding_rig, self._log)
         self._last_snapshot = None
         self._diagnostics_count = 0
+        self._setpoint_to_mirror = None         # the last setpoint queued, for the parameter
+        self._setpoint_guard = self.create_guard_condition(self._mirror_setpoint)
 
         self.add_pre_set_parameters_callback(self._complete_request)
         self.add_on_set_parameters_callback(self._validate_request)
@@ -140,6 +144,7 @@ class RigNode(Node):
         self._loop = TickLoop(self.controller, value('tick_rate'), self._on_tick, self._log,
                               priority=value('realtime_priority'))
         self._loop.start()
+        self._inputs.start()
         p, s = self._params, self._scales
         self.get_logger().info(
             f'rig running: law {p.law} (rho={p.rho}, D*={p.D_star}), mu={p.mu}, sigma={p.sigma}, '
@@ -162,7 +167,8 @@ class RigNode(Node):
                       for t in messages.OUTPUT_TOPICS}
         self._inputs = InputTopics(self, self.controller, self._units, self._counts,
                                    functools.partial(qos_profile, messages.INPUT), options,
-                                   self._setpoint_queued)
+                                   self._setpoint_queued,
+                                   priority=self.get_parameter('realtime_priority').value)
         # Deep request queues: a burst of calls is answered, not dropped by DDS.
         services = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SERVICE_DEPTH,
                               reliability=ReliabilityPolicy.RELIABLE)
@@ -285,9 +291,16 @@ class RigNode(Node):
     # ------------------------------------------------------------------ inputs
 
     def _setpoint_queued(self, velocity):
+        """Have the executor show the setpoint in the parameter (any thread)."""
+        self._setpoint_to_mirror = velocity
+        self._setpoint_guard.trigger()
+
+    def _mirror_setpoint(self):
         """`setpoint` shows what the drive heads for once the queued input is applied."""
-        self._params = self._params.replace(setpoint=velocity)
-        self._mirror('setpoint', velocity)
+        velocity, self._setpoint_to_mirror = self._setpoint_to_mirror, None
+        if velocity is not None:
+            self._params = self._params.replace(setpoint=velocity)
+            self._mirror('setpoint', velocity)
 
     # ---------------------------------------------------------------- services
 
@@ -304,6 +317,7 @@ class RigNode(Node):
                                 'seconds; try again')
             return response
         try:
+            self._inputs.take()     # what was sent before the call applies before it
             response = action()
         finally:
             self.controller.lock.release()
@@ -332,22 +346,22 @@ class RigNode(Node):
 
     def _on_reset(self, request, response):
         runs = self.controller.runs
-        self.controller.submit(Reset())
-        self._params = self._params.replace(setpoint=self.controller.start_setpoint)
-        self._mirror('setpoint', self.controller.start_setpoint)
 
         def reset():
+            self.controller.submit(Reset())
             self._on_tick(self.controller.tick(0))
             response.success = self.controller.runs > runs
-            # the tick thread may have applied the reset and ticked on since
             response.message = f'reset to tau=0; now tau={self.controller.tau:.12g}'
             return response
-        return self._with_rig(response, reset)
+        response = self._with_rig(response, reset)
+        if response.success:
+            self._params = self._params.replace(setpoint=self.controller.start_setpoint)
+            self._mirror('setpoint', self.controller.start_setpoint)
+        return response
 
     def _on_pause(self, request, response):
-        self.controller.submit(Pause(bool(request.data)))
-
         def pause():
+            self.controller.submit(Pause(bool(request.data)))
             self._on_tick(self.controller.tick(0))
             return self._answer(response, self.controller.paused == request.data,
                                 self.controller.tau)
@@ -482,6 +496,8 @@ class RigNode(Node):
 
     def destroy_node(self):
         """Stop the tick thread and finalize the recording, then destroy the node."""
+        if not self._inputs.stop(timeout=1.0):
+            self.get_logger().error('the input thread did not stop within 1 s')
         if not self._loop.stop(timeout=1.0):
             self.get_logger().error('the tick thread did not stop within 1 s')
         self._outbox.close(timeout=1.0)
