@@ -154,13 +154,17 @@ def drain(client, args):
     before = applied()
     counted = lambda d: int(d['inputs_applied']) + int(d['inputs_rejected'])  # noqa: E731
     rig_before = counted(client.diagnostics[-1][1])
+    print(f'  drain: sending {n} impulses', flush=True)
     t0 = time.monotonic()
     for k in range(n):
         client.impulse.publish(client.Vector3(x=0.0, y=1e-6, z=0.0))
     sent = time.monotonic()
+    # done when the rig has counted every input; its events may not all reach this reader
     deadline = sent + 120.0
-    while applied() - before < n and time.monotonic() < deadline:
+    while (applied() - before < n and time.monotonic() < deadline
+           and counted(client.diagnostics[-1][1]) - rig_before < n):
         client.spin(0.05)
+    client.spin(0.5)
     done = max(when for when, e in client.events if e.get('type') == 'impulse')
     client.spin(2.2)
     windows = client.windows_since(t0)
@@ -169,9 +173,9 @@ def drain(client, args):
     # The rig's own count (1 Hz diagnostics): when it had taken every input.
     taken = [(when, counted(d) - rig_before) for when, d in client.diagnostics if when > t0]
     rig_done = next((when for when, k in taken if k >= n), None)
-    print(f'  drain: {n} impulses sent in {sent - t0:.3f} s, {applied() - before} applied in '
-          f'{done - t0:.2f} s = {n / (done - t0):.0f} inputs/s (their events received '
-          f'here); ticks on time during the drain: worst 1 s window {100 * worst:.1f} %, '
+    print(f'  drain: {n} impulses sent in {sent - t0:.3f} s, the last applied {done - t0:.2f} s '
+          f'after the first was sent = {n / (done - t0):.0f} inputs/s ({applied() - before} '
+          f'of their events received here); ticks on time during the drain: worst 1 s window {100 * worst:.1f} %, '
           f'mean {100 * mean:.1f} %; inputs_lost {last["inputs_lost"]}, inputs_rejected '
           f'{last["inputs_rejected"]}')
     print(f'    per the rig (diagnostics): {taken[-1][1] if taken else 0} applied or refused'
