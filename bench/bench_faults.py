@@ -175,9 +175,9 @@ def drain(client, args):
     rig_done = next((when for when, k in taken if k >= n), None)
     print(f'  drain: {n} impulses sent in {sent - t0:.3f} s, the last applied {done - t0:.2f} s '
           f'after the first was sent = {n / (done - t0):.0f} inputs/s ({applied() - before} '
-          f'of their events received here); ticks on time during the drain: worst 1 s window {100 * worst:.1f} %, '
-          f'mean {100 * mean:.1f} %; inputs_lost {last["inputs_lost"]}, inputs_rejected '
-          f'{last["inputs_rejected"]}')
+          f'of their events received here); ticks on time during the drain: worst 1 s '
+          f'window {100 * worst:.1f} %, mean {100 * mean:.1f} %; inputs_lost '
+          f'{last["inputs_lost"]}, inputs_rejected {last["inputs_rejected"]}')
     print(f'    per the rig (diagnostics): {taken[-1][1] if taken else 0} applied or refused'
           + (f', all {n} within {rig_done - t0:.1f} s (1 s resolution) = '
              f'{n / (rig_done - t0):.0f} inputs/s or more' if rig_done else '')
