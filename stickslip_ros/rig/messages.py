@@ -61,7 +61,9 @@ QOS = {STATE: Qos('best_effort', 10), EVENTS: Qos('reliable', 10000),
        DIAGNOSTICS: Qos('reliable', 10), INPUT: Qos('reliable', 10000)}
 
 
-@dataclass(frozen=True)
+# eq=False: a topic is one of the constants below, hashed by identity (it keys the tick's
+# per-message lookups).
+@dataclass(frozen=True, eq=False)
 class Topic:
     """One topic of the rig: its name, type, QoS class and what it carries."""
 
