@@ -519,3 +519,21 @@ def test_a_bad_start_is_one_line_and_exit_code_2(arguments, words):
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and words in lines[0] and lines[0].startswith('rig: '), lines
     assert 'Traceback' not in result.stderr
+
+
+def test_a_state_topic_reaches_a_subscriber_that_comes_late_leaves_and_comes_back(make_rig):
+    # The node hands a state topic to DDS only while a subscription reads it.
+    from rig_harness import STATE_QOS
+    from stickslip_ros.rig.messages import FLOAT_TOPICS
+    topic, = [t for t in FLOAT_TOPICS if t.field == 'contact_force']
+    rig = make_rig(start_paused=False)
+    harness_sub, = [s for s in rig.client.subscriptions if s.topic_name == '/rig/contact_force']
+    rig.client.destroy_subscription(harness_sub)
+    for _ in range(2):
+        rig.spin_until(lambda: topic in rig.rig._unread, what='no reader of contact_force')
+        got = []
+        sub = rig.client.create_subscription(Float64, '/rig/contact_force', got.append,
+                                             STATE_QOS)
+        rig.spin_until(lambda: len(got) >= 5, what='contact_force ticks')
+        assert topic not in rig.rig._unread
+        rig.client.destroy_subscription(sub)

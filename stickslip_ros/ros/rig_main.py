@@ -33,7 +33,9 @@ from rclpy.utilities import remove_ros_args
 from stickslip_ros.ros import shutdown
 from stickslip_ros.ros.rig_node import RigNode, StartupError
 
-SIGNAL_POLL_S = 0.05       # longest wait before the main thread sees a signal
+# Longest wait before the main thread sees a signal: each wake-up of the executor builds a
+# wait set over every entity of the node in Python, so no more often than needed.
+SIGNAL_POLL_S = 0.1
 
 
 def parse_arguments(args=None):

@@ -35,6 +35,8 @@ import time
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.clock import Clock as RclpyClock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks
+from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -115,6 +117,10 @@ class RigNode(Node):
         self._counts = collections.Counter()    # the node's own: parameters, lost, malformed
         self._request = None                    # (Candidate, reason) of the set in progress
         self._internal = False                  # a set of the node's own (mirrors)
+        # rclpy's logger costs ~1 ms a line: other threads queue their lines and wake the
+        # executor thread to log them.
+        self._log_lines = collections.deque()
+        self._log_guard = self.create_guard_condition(self._flush_log)
         self._recording = SessionRecording(self._holding_rig, self._log)
         self._last_snapshot = None
         self._diagnostics_count = 0
@@ -127,9 +133,6 @@ class RigNode(Node):
         self._create_interfaces()
         self._outbox = Outbox(self._publish, on_error=lambda exc: self._log(
             'error', f'publishing failed: {exc!r}'), priority=value('realtime_priority'))
-        # rclpy's logger costs ~1 ms a line: the tick thread queues its lines for the
-        # executor thread.
-        self._log_lines = collections.deque()
         # Foxglove: the same topics, inputs, parameters and services over a WebSocket.
         self.foxglove = None
         if value('foxglove'):
@@ -137,7 +140,6 @@ class RigNode(Node):
             self.foxglove = FoxgloveBridge.start(self, self._units, self._log)
             self._flush_log()       # where it serves, or why not, before 'rig running'
         steady = RclpyClock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(0.05, self._flush_log, clock=steady)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics, clock=steady)
         if value('record'):
             self._start_recording()
@@ -162,9 +164,16 @@ class RigNode(Node):
 
     def _create_interfaces(self):
         options = QoSOverridingOptions.with_default_policies
-        self._pubs = {t: self.create_publisher(t.type, t.name, qos_profile(t.qos),
-                                               qos_overriding_options=options())
-                      for t in messages.OUTPUT_TOPICS}
+        # A state topic no subscription reads is not handed to DDS (its messages would go
+        # nowhere: volatile, superseded each tick); DDS's matched events keep the set.
+        self._unread = {t for t in messages.OUTPUT_TOPICS if t.qos == messages.STATE}
+        self._pubs = {}
+        for t in messages.OUTPUT_TOPICS:
+            matched = (PublisherEventCallbacks(matched=functools.partial(self._on_matched, t))
+                       if t.qos == messages.STATE else None)
+            self._pubs[t] = self.create_publisher(t.type, t.name, qos_profile(t.qos),
+                                                  event_callbacks=matched,
+                                                  qos_overriding_options=options())
         self._inputs = InputTopics(self, self.controller, self._units, self._counts,
                                    functools.partial(qos_profile, messages.INPUT), options,
                                    self._setpoint_queued,
@@ -178,7 +187,15 @@ class RigNode(Node):
         self.create_service(SetBool, '~/record', self._on_record, qos_profile=services)
 
     def _log(self, level, text):
+        """Log a line from any thread (the executor thread writes it)."""
         self._log_lines.append((level, text))
+        self._wake_logger()
+
+    def _wake_logger(self):
+        try:
+            self._log_guard.trigger()
+        except InvalidHandle:
+            pass     # the node is destroyed: destroy_node has written the last lines
 
     def _live_logger(self):
         """Return the node's logger; once the context is shut down, one without rosout."""
@@ -407,11 +424,22 @@ class RigNode(Node):
         self._recording.record_tick(result.applied, wire, time.time_ns(),
                                     self._units.stamp_ns(result.tau), self._name_and_type,
                                     self._units.stamp_ns)
-        self._log_lines.extend(self._narrator.lines(result.events))
+        lines = self._narrator.lines(result.events)
+        if lines:
+            self._log_lines.extend(lines)
+            self._wake_logger()
 
     def _publish(self, wire):
+        unread = self._unread
         for w in wire:
-            self._pubs[w.topic].publish(w.data)
+            if w.topic not in unread:
+                self._pubs[w.topic].publish(w.data)
+
+    def _on_matched(self, topic, info):
+        if info.current_count > 0:
+            self._unread.discard(topic)
+        else:
+            self._unread.add(topic)
 
     # ------------------------------------------------------------- diagnostics
 
