@@ -13,10 +13,11 @@ messages are out).
 """
 
 import collections
-import os
 import threading
 import time
 from typing import Callable, Optional
+
+from stickslip_ros.rig.realtime import request_fifo
 
 
 class Outbox:
@@ -78,10 +79,8 @@ class Outbox:
         if self._priority:
             # The sender holds the interpreter lock while it sends; descheduled by other
             # processes it would hold up a real-time tick thread waiting for that lock.
-            try:
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self._priority))
-            except (AttributeError, OSError):
-                pass     # the tick thread reports what scheduling it got
+            # (The tick thread reports what scheduling it got.)
+            request_fifo(self._priority)
         next_wake = 0.0
         while True:
             with self._wake:

@@ -21,6 +21,15 @@ from stickslip_ros.rig.pacing import Pacer, TickStats
 SLEEP_SLICE_NS = 100_000_000   # longest single sleep: a stop request is seen within it
 
 
+def request_fifo(priority: int) -> Optional[Exception]:
+    """Ask SCHED_FIFO at ``priority`` for the calling thread; return why not, or None."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (AttributeError, OSError) as exc:
+        return exc
+    return None
+
+
 class TickLoop:
     """
     Tick ``controller`` at ``tick_rate`` on a thread of its own.
@@ -101,9 +110,9 @@ class TickLoop:
     def _set_priority(self) -> None:
         if not self._priority:
             return
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self._priority))
+        refused = request_fifo(self._priority)
+        if refused is None:
             self._log('info', f'tick thread runs SCHED_FIFO priority {self._priority}')
-        except (AttributeError, OSError) as exc:
-            self._log('warning', f'realtime_priority {self._priority} not available: {exc}; '
-                      'normal scheduling')
+        else:
+            self._log('warning', f'realtime_priority {self._priority} not available: '
+                      f'{refused}; normal scheduling')

@@ -18,7 +18,6 @@ callback handles one message handed over by other transports (Foxglove).
 import contextlib
 import functools
 import heapq
-import os
 import threading
 import time
 from typing import Callable
@@ -31,6 +30,7 @@ from rclpy.subscription import Subscription
 
 from stickslip_ros.rig import messages
 from stickslip_ros.rig.inputs import Disturb, Reject, Source
+from stickslip_ros.rig.realtime import request_fifo
 from stickslip_ros.sessions import CdrError, decode_strict
 
 LOST_WARN_PERIOD_S = 5.0
@@ -107,10 +107,8 @@ class InputTopics:
     def _run(self) -> None:
         if self._priority:
             # as the tick thread: DDS's history drained as data arrives keeps each take cheap
-            try:
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self._priority))
-            except (AttributeError, OSError):
-                pass     # the tick thread reports what scheduling it got
+            # (the tick thread reports what scheduling it got)
+            request_fifo(self._priority)
         try:
             self._wait_and_take()
         except Exception as exc:   # noqa: B902 - the thread must not end silently
