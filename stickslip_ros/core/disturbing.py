@@ -73,14 +73,15 @@ class Disturbing:
             changed[[XI1, XI2, XI1_DOT, XI2_DOT]] += dx
         if set_xi2_dot is not None:
             changed[XI2_DOT] = set_xi2_dot
-        if not np.max(np.abs(changed)) <= STATE_LIMIT:
+        if not np.abs(changed).max() <= STATE_LIMIT:
             raise ValueError(f'{kind} refused: it would put the state beyond {STATE_LIMIT:g} '
                              f'(or make it non-finite): {info}')
         self._tau0 = add(self._tau0, s)
         self._s = 0.0
         self._drive = self._drive.advanced(s)
         self._drive = self._ramp.synced(self._drive, self._tau0)
-        energy_before = stored_energy(self._params, x)
+        # (the energy balance exists only where the integrator audits it)
+        energy_before = stored_energy(self._params, x) if self.audit_energy else 0.0
         x = changed
         self._x = x
         if params is not None:
@@ -91,7 +92,9 @@ class Disturbing:
             self._restart_ramp()
         if self._params.model == 'one_mass':
             x[XI1_DOT] = self._drive.velocity(self._tau0[0])
-        self._account.audit.disturbance_work += stored_energy(self._params, x) - energy_before
+        if self.audit_energy:
+            self._account.audit.disturbance_work += (stored_energy(self._params, x)
+                                                     - energy_before)
         tau = self._now
         before = self._mode
         snap_before = self._snapshot_from(y, tau, before)
