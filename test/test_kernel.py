@@ -16,11 +16,11 @@ import os
 import subprocess
 import sys
 
-from hypothesis import given, HealthCheck, settings, strategies as st
+from hypothesis import example, given, HealthCheck, settings, strategies as st
 import numpy as np
 import pytest
 from scipy.optimize import brentq
-from stickslip_ros.core import HybridIntegrator, Parameters, simulate, warm_up
+from stickslip_ros.core import HybridIntegrator, Parameters, simulate, Stop, warm_up
 from stickslip_ros.core import jit
 from stickslip_ros.core.equations import CONTACT_FORCE, MODES, XI2_DOT
 from stickslip_ros.core.events import first_event_on_grid, SearchWork
@@ -32,6 +32,10 @@ needs_numba = pytest.mark.skipif(not jit.AVAILABLE, reason=f'no kernel: {jit.REA
 pytestmark = needs_numba
 EXAMPLES = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 TAU_TOL = 1e-12
+# Both paths locate a switching point to ~1e-15 in the phase's local time; over random
+# scenarios, where xi2' reaches zero at a small slope, the ulp-level differences of the state
+# before it move the root by more (1.2e-12 at tau = 81.7 in the example below).
+SCENARIO_TAU_TOL = 1e-11
 
 
 def _same_info(a: dict, b: dict) -> bool:
@@ -43,6 +47,10 @@ def _same_info(a: dict, b: dict) -> bool:
 
 @EXAMPLES
 @given(scenarios())
+@example((Parameters(model='two_mass', mu=16.0, sigma=21.0, D=0.03125, v=1.0,
+                     a=-0.010752688172043012, u=0.125, alpha=0.21875, setpoint=0.0, law='I',
+                     rho=1.0, D_star=0.0, direction='forward_only'),
+          92.99999999999999, [Stop(tau=1.0)]))
 def test_kernel_and_numpy_path_give_the_same_run(case):
     p, tau_end, disturbances = case
     kernel, reference = (simulate(p, tau_end, dt=0.05, disturbances=disturbances,
@@ -50,7 +58,7 @@ def test_kernel_and_numpy_path_give_the_same_run(case):
     assert [(e.kind, e.mode_before, e.mode_after) for e in kernel.events] == [
         (e.kind, e.mode_before, e.mode_after) for e in reference.events]
     for a, b in zip(kernel.events, reference.events):
-        assert abs(a.tau - b.tau) <= TAU_TOL, (a, b)
+        assert abs(a.tau - b.tau) <= SCENARIO_TAU_TOL, (a, b)
         assert _same_info(a.info, b.info), (a.info, b.info)
         assert a.snapshot.mode == b.snapshot.mode
         assert abs(a.snapshot.xi2_dot - b.snapshot.xi2_dot) <= 1e-9
