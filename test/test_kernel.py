@@ -20,7 +20,8 @@ from hypothesis import example, given, HealthCheck, settings, strategies as st
 import numpy as np
 import pytest
 from scipy.optimize import brentq
-from stickslip_ros.core import HybridIntegrator, Parameters, simulate, Stop, warm_up
+from stickslip_ros.core import (Displacement, HybridIntegrator, Impulse, Parameters, simulate,
+                                Stop, warm_up)
 from stickslip_ros.core import jit
 from stickslip_ros.core.equations import CONTACT_FORCE, MODES, XI2_DOT
 from stickslip_ros.core.events import first_event_on_grid, SearchWork
@@ -34,7 +35,7 @@ EXAMPLES = settings(max_examples=60, deadline=None, suppress_health_check=[Healt
 TAU_TOL = 1e-12
 # Both paths locate a switching point to ~1e-15 in the phase's local time; over random
 # scenarios, where xi2' reaches zero at a small slope, the ulp-level differences of the state
-# before it move the root by more (1.2e-12 at tau = 81.7 in the example below).
+# before it move the root by more (1.2e-12 in the examples below, law I after a stop).
 SCENARIO_TAU_TOL = 1e-11
 
 
@@ -51,6 +52,10 @@ def _same_info(a: dict, b: dict) -> bool:
                      a=-0.010752688172043012, u=0.125, alpha=0.21875, setpoint=0.0, law='I',
                      rho=1.0, D_star=0.0, direction='forward_only'),
           92.99999999999999, [Stop(tau=1.0)]))
+@example((Parameters(model='two_mass', mu=7.0, sigma=4.0, D=0.0625, v=1.0,
+                     a=-0.034482758620689655, u=0.25, alpha=1.0, setpoint=0.0, law='I',
+                     rho=1.0, D_star=0.0, direction='forward_only'),
+          29.0, [Displacement(27.0, 1.0, 0.0), Impulse(27.0, 0.0, 0.0)]))
 def test_kernel_and_numpy_path_give_the_same_run(case):
     p, tau_end, disturbances = case
     kernel, reference = (simulate(p, tau_end, dt=0.05, disturbances=disturbances,
@@ -77,6 +82,9 @@ def test_kernel_and_numpy_path_give_the_same_run(case):
 
 @EXAMPLES
 @given(scenarios(), st.floats(0.01, 0.5))
+@example((Parameters(model='two_mass', mu=19.0, sigma=29.0, D=0.0625, v=1.0,
+                     a=-0.010309278350515464, u=0.0, alpha=1.0, setpoint=0.0, law='I', rho=1.0,
+                     D_star=0.0, direction='forward_only'), 97.0, [Stop(tau=8.875)]), 0.5)
 def test_kernel_and_numpy_path_tick_alike(case, step):
     """Ticks of a live rig: the same events, stick counts and work on both paths."""
     p, tau_end, disturbances = case
@@ -96,7 +104,7 @@ def test_kernel_and_numpy_path_tick_alike(case, step):
         a, b = (rig.snapshot() for rig in rigs)
         assert a.mode == b.mode and abs(a.xi2_dot - b.xi2_dot) <= 1e-9
     assert [e.kind for e in events[0]] == [e.kind for e in events[1]]
-    assert all(abs(a.tau - b.tau) <= TAU_TOL for a, b in zip(*events))
+    assert all(abs(a.tau - b.tau) <= SCENARIO_TAU_TOL for a, b in zip(*events))
     assert rigs[0].stick_count == rigs[1].stick_count
     assert rigs[0].work.phases == rigs[1].work.phases
 
@@ -170,6 +178,19 @@ def test_kernel_brent_and_function_values_agree_with_the_numpy_path(p, mode, see
             ok, root = search.brent(c, k, phase.lam, phase.theta0, phase.alpha, s[i], s[i + 1],
                                     False)
             assert ok and abs(root - expected) <= 1e-15 + 1e-14 * abs(expected)
+
+
+def test_a_zero_kick_right_after_a_displacement_gives_the_same_events_on_both_paths():
+    # The slip the displacement starts has xi2' = 0 exactly; evaluated at its own start it
+    # reads -1.1e-16 on one path and -5.6e-17 on the other, and a kick of nothing there must
+    # not reverse it on either.
+    p = Parameters(model='two_mass', mu=4.0, sigma=3.0, D=0.0625, v=1.0,
+                   a=-0.03571428571428571, u=0.25, alpha=1.0, setpoint=0.0, law='I', rho=1.0,
+                   D_star=0.0, direction='forward_only')
+    disturbances = [Displacement(27.0, 1.0, 0.0), Impulse(27.0, 0.0, 0.0)]
+    kernel, reference = (simulate(p, 28.0, dt=0.05, disturbances=disturbances,
+                                  compiled=compiled) for compiled in (None, False))
+    assert [e.kind for e in kernel.events] == [e.kind for e in reference.events]
 
 
 def test_section7_law_III_on_both_paths():

@@ -8,6 +8,7 @@ event with the state before, and settles the mode there (eqs. 5, 6, 9) as a swit
 does.
 """
 
+import math
 from typing import List
 
 import numpy as np
@@ -66,6 +67,11 @@ class Disturbing:
         """Change state, drive or parameters at the current tau and restart."""
         s = self._s
         y, x = self._state_at(s)
+        if s <= math.ulp(self._now):
+            # No time tau can show has passed since the phase began: its start state itself,
+            # not its evaluation (whose roundoff would give a sliding mass at rest a velocity
+            # of 1e-16, and a sign that chooses the next mode).
+            x = self._x.copy()
         changed = x.copy()
         if dx is not None:
             if self._params.model == 'one_mass' and (dx[0] or dx[2]):
