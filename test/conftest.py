@@ -16,7 +16,14 @@ import os
 from pathlib import Path
 import sys
 
+from hypothesis import settings
 import pytest
+
+# Every run draws the same examples (derandomized per test), so that a result is one that can
+# be repeated; HYPOTHESIS_PROFILE=explore draws new ones each run.
+settings.register_profile('repeatable', derandomize=True)
+settings.register_profile('explore', derandomize=False)
+settings.load_profile(os.environ.get('HYPOTHESIS_PROFILE', 'repeatable'))
 
 # Fast DDS maps a domain id to UDP ports 7400 + 250 * id + ...; 1..100 keeps them below
 # Linux's ephemeral port range and off the default domain 0.
