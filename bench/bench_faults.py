@@ -109,8 +109,9 @@ class Client:
         n = self.node
         n.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, DEEP)
         n.create_subscription(String, '/rig/events',
-                              lambda m: self.events.append((time.monotonic(),
-                                                            json.loads(m.data))), DEEP)
+                              lambda m: self.events.extend(
+                                  (time.monotonic(), json.loads(line))   # one event a line
+                                  for line in m.data.splitlines()), DEEP)
         self.impulse = n.create_publisher(Vector3, '/rig/disturbance/impulse', DEEP)
         self.displacement = n.create_publisher(Vector3, '/rig/disturbance/displacement', DEEP)
         self.stop = n.create_publisher(Empty, '/rig/disturbance/stop', DEEP)

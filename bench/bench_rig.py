@@ -203,9 +203,10 @@ def main():
     impulses = []         # stamp ns of the tick that applied each impulse, from ~/events
 
     def on_event(msg):
-        event = json.loads(msg.data)
-        if event.get('kind') == 'disturbance' and event.get('type') == 'impulse':
-            impulses.append(round(event['t'] * 1e9))
+        for line in msg.data.splitlines():     # a tick's events, one per line
+            event = json.loads(line)
+            if event.get('kind') == 'disturbance' and event.get('type') == 'impulse':
+                impulses.append(round(event['t'] * 1e9))
 
     node.create_subscription(String, '/rig/events', on_event, qos)
     node.create_subscription(Float64, '/rig/xi2_dot',

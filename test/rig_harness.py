@@ -21,7 +21,6 @@ inputs and calls services and the parameter services, and one executor spins
 both until a future completes or a condition holds.
 """
 
-import json
 import math
 import time
 
@@ -37,6 +36,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty, Float64, String
 from std_srvs.srv import SetBool, Trigger
 
+from stickslip_ros.rig.events import event_records
 from stickslip_ros.ros.rig_node import RigNode
 
 QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
@@ -82,7 +82,7 @@ class Harness:
             c.create_subscription(Float64, '/rig/' + name,
                                   lambda m, n=name: self.floats[n].append(m.data), STATE_QOS)
         c.create_subscription(String, '/rig/events',
-                              lambda m: self.events.append(json.loads(m.data)), EVENTS_QOS)
+                              lambda m: self.events.extend(event_records(m.data)), EVENTS_QOS)
         c.create_subscription(String, '/rig/phase', lambda m: self.phases.append(m.data),
                               STATE_QOS)
         c.create_subscription(Clock, '/clock',

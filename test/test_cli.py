@@ -17,6 +17,7 @@ from PIL import Image
 import pytest
 
 from stickslip_ros.core import critical_damping, growth_rate, Parameters
+from stickslip_ros.rig.events import event_records
 from stickslip_ros.sessions import load_session, SessionReader
 from stickslip_ros.studies import cli
 from stickslip_ros.studies.scenarios import list_scenarios, load_scenario
@@ -124,7 +125,7 @@ def test_run_writes_session_npz_and_plots(fig7):
     # log_time = start wall time + simulated time, the same offset for every message
     offsets = np.unique(xi2_dot.log_time - xi2_dot.publish_time)
     assert len(offsets) == 1 and offsets[0] > 1.6e18
-    events = [json.loads(s) for s in session['/rig/events']['data']]
+    events = [e for s in session['/rig/events']['data'] for e in event_records(s)]
     assert [e['kind'] for e in events] == kinds
     assert events[-1]['stick_count'] == kinds.count('stick')
     assert all(e['t'] == pytest.approx(e['tau'] / omega0) for e in events)

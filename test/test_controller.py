@@ -15,8 +15,9 @@ import pytest
 from stickslip_ros.core import (Displacement, Impulse, Parameters, Perturbation, Setpoint,
                                 simulate, Stop, work_per_tau)
 from stickslip_ros.rig.controller import MAX_PHASES_PER_SECOND, realtime_reason, RigController
-from stickslip_ros.rig.events import (event_from_json, FaultEvent, ModelEvent, MotionEvent,
-                                      PauseEvent, RejectedEvent, ResetEvent, TimingEvent)
+from stickslip_ros.rig.events import (event_from_dict, event_from_json, event_records, FaultEvent,
+                                      ModelEvent, MotionEvent, PauseEvent, RejectedEvent,
+                                      ResetEvent, TimingEvent)
 from stickslip_ros.rig.inputs import (Disturb, Pause, Reject, Reset, SetParameters,
                                       SetPerturbation, SetTiming, Source)
 
@@ -245,3 +246,26 @@ def test_too_stiff_parameters_are_refused_for_real_time():
     # A fast harmonic costs search steps, like a stiff system.
     assert realtime_reason(PAPER.replace(u=0.1, alpha=1e3), 1e4) is not None
     assert 'rho' in make().check_parameters(PAPER.replace(rho=1.5))
+
+
+def test_a_ticks_events_go_out_as_one_message_one_event_a_line():
+    # A burst of inputs costs one ~/events message a tick, which a reader keeps up with.
+    from stickslip_ros.core import Scales
+    from stickslip_ros.rig.messages import EVENTS_TOPIC, MessageBuilder
+    from stickslip_ros.rig.units import Units
+    builder = MessageBuilder(Units(Scales(1.0, 1e4, 10.0), 'dimensionless'))
+    rig = make()
+    rig.tick()
+    for k in range(3):
+        rig.submit(Disturb(Impulse(d_xi2_dot=0.01 * (k + 1))))
+    result = rig.tick()
+    assert len(result.events) >= 3
+    out = builder.tick(result.snapshot, rig.params, result.events)
+    events = [msg for topic, msg in out if topic is EVENTS_TOPIC]
+    assert len(events) == 1
+    records = event_records(events[0].data)
+    assert [event_from_dict(r) for r in records] == result.events
+    assert [r['d_xi2_dot'] for r in records if r['kind'] == 'disturbance'] == [0.01, 0.02, 0.03]
+    # a tick without events has no ~/events message
+    quiet = builder.tick(result.snapshot, rig.params, [])
+    assert all(topic is not EVENTS_TOPIC for topic, _ in quiet)

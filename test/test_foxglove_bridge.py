@@ -21,7 +21,6 @@ the harness's DDS client node sees the same rig: what Foxglove receives is compa
 DDS delivers at the same tick, and what Foxglove sends goes through the node's own paths.
 """
 
-import json
 import socket
 
 from foxglove_client import FoxgloveClient
@@ -31,6 +30,7 @@ from rclpy.serialization import deserialize_message
 from std_srvs.srv import SetBool, Trigger
 
 from stickslip_ros.rig import messages
+from stickslip_ros.rig.events import event_records
 from stickslip_ros.rig.units import Units
 from stickslip_ros.ros.foxglove_stream import is_loopback, start_server
 from stickslip_ros.sessions import message_definition, serialize, service_definitions, type_name
@@ -63,8 +63,8 @@ def decoded(client, topic, stamp_ns):
 
 
 def events(client):
-    return [json.loads(deserialize_message(p, messages.EVENTS_TOPIC.type).data)
-            for _, p in client.messages.get('/rig/events', ())]
+    return [e for _, p in client.messages.get('/rig/events', ())
+            for e in event_records(deserialize_message(p, messages.EVENTS_TOPIC.type).data)]
 
 
 def test_every_topic_is_served_in_ros2msg_and_cdr_as_dds_delivers_it(fox_rig):

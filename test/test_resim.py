@@ -23,7 +23,6 @@ copies of a session (a wrong parameter, an input left out) must not, so the comp
 vacuous.
 """
 
-import json
 import warnings
 
 from geometry_msgs.msg import Vector3
@@ -34,6 +33,7 @@ from std_msgs.msg import Empty, Float64, String
 from std_srvs.srv import SetBool, Trigger
 
 from stickslip_ros.core import Impulse, Parameters, Scales, simulate, Stop
+from stickslip_ros.rig.events import event_records
 from stickslip_ros.sessions import SessionError, SessionReader, SessionWriter
 from stickslip_ros.sessions.resim import main as resim_main, resimulate, TOLERANCE
 
@@ -121,7 +121,7 @@ def test_a_free_running_session_resimulates_within_1e12(make_rig, tmp_path):
 
 def not_kind(kind):
     """Keep every raw message but the node-level events of ``kind``."""
-    return lambda m: (event_of(m) or {}).get('kind') != kind
+    return lambda m: all(e.get('kind') != kind for e in events_of(m))
 
 
 def test_a_rate_change_is_compared_on_the_new_tick_grid(make_rig, tmp_path):
@@ -216,17 +216,17 @@ def copy_session(source, target, parameters=None, keep=lambda m: True):
                     writer.write_serialized(m.topic, m.message, m.log_time, m.publish_time)
 
 
-def event_of(m):
-    """Decode a raw /rig/events message, or None for another topic."""
+def events_of(m):
+    """Decode a raw /rig/events message (a tick's events); none for another topic."""
     if m.topic != '/rig/events':
-        return None
-    return json.loads(deserialize_message(m.message, String).data)
+        return []
+    return event_records(deserialize_message(m.message, String).data)
 
 
 def report_events(path):
     """Return the decoded events of a session file."""
     with SessionReader(path) as reader:
-        return [event_of(m) for m in reader.messages(raw=True) if m.topic == '/rig/events']
+        return [e for m in reader.messages(raw=True) for e in events_of(m)]
 
 
 def test_a_tampered_session_does_not_resimulate(make_rig, tmp_path):
@@ -242,8 +242,8 @@ def test_a_tampered_session_does_not_resimulate(make_rig, tmp_path):
     # The stop left out (its input message and its events): the re-simulation slides on.
 
     def not_the_stop(m):
-        event = event_of(m) or {}
-        return m.topic != '/rig/disturbance/stop' and event.get('type') != 'stop'
+        return m.topic != '/rig/disturbance/stop' and all(e.get('type') != 'stop'
+                                                          for e in events_of(m))
 
     no_stop = tmp_path / 'no_stop.mcap'
     copy_session(path, no_stop, keep=not_the_stop)
@@ -251,7 +251,8 @@ def test_a_tampered_session_does_not_resimulate(make_rig, tmp_path):
     assert not report.ok and report.max_deviation > 1e-6
     # The input message kept but its event dropped: the input matches nothing.
     no_event = tmp_path / 'no_event.mcap'
-    copy_session(path, no_event, keep=lambda m: (event_of(m) or {}).get('type') != 'impulse')
+    copy_session(path, no_event,
+                 keep=lambda m: all(e.get('type') != 'impulse' for e in events_of(m)))
     report = resimulate(no_event)
     assert not report.ok and report.inputs_matched == report.inputs_recorded - 1
 
@@ -293,8 +294,8 @@ def test_a_perturbation_changed_during_the_session_is_resimulated(make_rig, tmp_
     assert report.ok, str(report)
     assert report.actions.get('reset') == 1 and report.samples >= 10
     with SessionReader(str(path)) as session:
-        resets = [e for e in map(event_of, session.messages(topics={'/rig/events'}, raw=True))
-                  if e and e.get('kind') == 'reset']
+        resets = [e for m in session.messages(topics={'/rig/events'}, raw=True)
+                  for e in events_of(m) if e.get('kind') == 'reset']
     assert resets and resets[0]['perturbation'] == {'size': 1e-2, 'seed': 5}
 
 

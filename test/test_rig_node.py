@@ -22,7 +22,6 @@ k = 1e4 N/m (omega0 = 100 rad/s), R_S = 10 N; tick_rate 50 Hz, so one step is
 tau = 2 (real_time_factor 1).
 """
 
-import json
 import math
 import signal
 import subprocess
@@ -38,6 +37,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from stickslip_ros.core import (Displacement, HybridIntegrator, Impulse, Parameters, Scales,
                                 simulate, Stop)
+from stickslip_ros.rig.events import event_records
 
 OMEGA0 = 100.0
 PAPER = Parameters.paper(law='II')
@@ -448,7 +448,8 @@ def test_record_service_writes_a_session(make_rig, tmp_path):
         assert counts.get('/rig/disturbance/stop') == 1
         assert session.parameters['law'] == 'II'
         stops = list(session.messages('/rig/disturbance/stop'))
-        events = [json.loads(m.message.data) for m in session.messages('/rig/events')]
+        events = [e for m in session.messages('/rig/events')
+                  for e in event_records(m.message.data)]
     # The input is recorded at the simulation time it took effect at (publish time).
     stick = next(e for e in events if e['kind'] == 'stick')
     assert stops[0].publish_time == ns(stick['tau'])

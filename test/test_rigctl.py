@@ -48,6 +48,7 @@ from rich.console import Console
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
+from stickslip_ros.rig.events import event_records
 from stickslip_ros.rig.units import SYSTEMS
 from stickslip_ros.ros.rig_node import RigNode
 from stickslip_ros.ros.rigctl import main
@@ -76,7 +77,8 @@ class LiveRig:
         self.events = []
         self.stamps = []
         self.observer.create_subscription(String, '/rig/events',
-                                          lambda m: self.events.append(json.loads(m.data)), QOS)
+                                          lambda m: self.events.extend(event_records(m.data)),
+                                          QOS)
         self.observer.create_subscription(JointState, '/rig/joint_states', self._on_joints,
                                           STATE_QOS)
         self.impulse = self.observer.create_publisher(Vector3, '/rig/disturbance/impulse', QOS)

@@ -13,7 +13,9 @@ Two families share the form:
 
 Every event is a JSON object with ``kind``, ``tau``, ``t`` (seconds), ``stick_count`` (stick
 phases since the start or last reset) and its own fields; :func:`event_from_dict` reads it back
-into the same class.  Sessions and re-simulation use exactly this form.
+into the same class.  One ``~/events`` message carries the events of one tick, one object per
+line (:func:`events_text`, :func:`event_records`): a burst of inputs costs one message a tick,
+which a reader keeps up with.  Sessions and re-simulation use exactly this form.
 """
 
 from dataclasses import dataclass, field, fields
@@ -218,3 +220,26 @@ def event_from_json(text: str) -> RigEvent:
     if not isinstance(record, dict):
         raise ValueError(f'event is not a JSON object: {text[:80]!r}')
     return event_from_dict(record)
+
+
+def events_text(events, seconds_per_tau: float) -> str:
+    """Return the ``~/events`` text of a tick's events: one JSON object per line."""
+    return '\n'.join(e.to_json(seconds_per_tau) for e in events)
+
+
+def event_records(text: str) -> list:
+    """
+    Return the JSON objects of one ``~/events`` message, one per line, in order.
+
+    ValueError if a line is not a JSON object.
+    """
+    records = []
+    for line in text.splitlines():
+        try:
+            record = json.loads(line)
+        except ValueError as exc:
+            raise ValueError(f'event is not JSON: {exc}') from None
+        if not isinstance(record, dict):
+            raise ValueError(f'event is not a JSON object: {line[:80]!r}')
+        records.append(record)
+    return records

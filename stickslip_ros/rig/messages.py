@@ -25,7 +25,7 @@ from std_msgs.msg import Empty, Float64, String
 
 from stickslip_ros.core import (Displacement, Impulse, MODE_NAMES, Parameters,
                                 PhysicalParameters, Scales, Setpoint, Snapshot, Stop)
-from stickslip_ros.rig.events import json_safe, RigEvent
+from stickslip_ros.rig.events import events_text, json_safe
 from stickslip_ros.rig.units import Units
 
 NAMESPACE = '/rig'
@@ -102,7 +102,7 @@ CONTACT_WRENCH = Topic('~/contact_wrench', WrenchStamped, STATE,
                        "the contact force on m as force.x, frame 'contact'")
 PHASE = Topic('~/phase', String, STATE, "'slip_forward', 'stick' or 'slip_backward'")
 EVENTS_TOPIC = Topic('~/events', String, EVENTS,
-                     'one JSON object per event (stickslip_ros.rig.events)')
+                     "a tick's events, one JSON object per line (stickslip_ros.rig.events)")
 CLOCK = Topic('/clock', Clock, STATE, 'simulation time (parameter publish_clock)')
 DIAGNOSTICS_TOPIC = Topic('/diagnostics', DiagnosticArray, DIAGNOSTICS,
                           'tick health, counts, recorder state, at 1 Hz')
@@ -218,7 +218,7 @@ class MessageBuilder:
         Return the (Topic, message) pairs of one tick, in publishing order.
 
         The seven Float64 state topics, joint states, the contact wrench, the phase, one
-        ``~/events`` message per event, then /clock (if ``clock``).
+        ``~/events`` message with the tick's events (if any), then /clock (if ``clock``).
         """
         u = self.units
         out = [(t, Float64(data=float(self._convert[t.unit](getattr(snapshot, t.field)))))
@@ -239,14 +239,15 @@ class MessageBuilder:
         wrench.wrench.force.x = force
         out.append((CONTACT_WRENCH, wrench))
         out.append((PHASE, String(data=MODE_NAMES[snapshot.mode])))
-        out.extend((EVENTS_TOPIC, self.event(e)) for e in events)
+        if events:
+            out.append((EVENTS_TOPIC, self.events(events)))
         if clock:
             out.append((CLOCK, Clock(clock=time_stamp)))
         return out
 
-    def event(self, event: RigEvent) -> String:
-        """Return the ``~/events`` message of one event."""
-        return String(data=event.to_json(self._seconds_per_tau))
+    def events(self, events) -> String:
+        """Return the ``~/events`` message of a tick's events, one JSON object per line."""
+        return String(data=events_text(events, self._seconds_per_tau))
 
 
 def session_metadata(parameters: dict, params: Parameters, scales: Scales, units: Units,

@@ -112,15 +112,16 @@ class EventLog:
         self.channel = LogChannel(topic, context=context)
 
     def log(self, text: str, stamp_ns: int) -> None:
-        """Log one event's JSON text; its ``kind`` is the entry's name."""
+        """Log each event of an ``~/events`` text (one per line); its ``kind`` names it."""
         if not self.channel.has_sinks():
             return
-        try:
-            kind = str(json.loads(text).get('kind', ''))
-        except (ValueError, AttributeError):
-            kind = ''
-        self.channel.log(Log(timestamp=stamp(stamp_ns), name=kind, message=text,
-                             level=_LOG_LEVELS.get(kind, LogLevel.Info)), log_time=stamp_ns)
+        for line in text.splitlines():
+            try:
+                kind = str(json.loads(line).get('kind', ''))
+            except (ValueError, AttributeError):
+                kind = ''
+            self.channel.log(Log(timestamp=stamp(stamp_ns), name=kind, message=line,
+                                 level=_LOG_LEVELS.get(kind, LogLevel.Info)), log_time=stamp_ns)
 
 
 class TimeBroadcast:

@@ -409,7 +409,8 @@ class RigNode(Node):
         if result.timing is not None:
             self._loop.retime(result.timing.tick_rate)
         if result.snapshot is None:
-            out = [(messages.EVENTS_TOPIC, self._builder.event(e)) for e in result.events]
+            out = ([(messages.EVENTS_TOPIC, self._builder.events(result.events))]
+                   if result.events else [])
         else:
             self._last_snapshot = result.snapshot
             out = self._builder.tick(result.snapshot, self.controller.params, result.events,

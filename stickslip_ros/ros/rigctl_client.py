@@ -209,10 +209,10 @@ class RigControl(Node):
         answers = []
 
         def on_event(message):
-            event = _decode(message.data)
-            if (event.get('kind'), event.get('type')) == ('disturbance', disturbance) or \
-                    (event.get('kind'), event.get('input')) == ('rejected', disturbance):
-                answers.append(event)
+            for event in _decode(message.data):
+                if (event.get('kind'), event.get('type')) == ('disturbance', disturbance) or \
+                        (event.get('kind'), event.get('input')) == ('rejected', disturbance):
+                    answers.append(event)
 
         events = self.create_subscription(String, f'{self.rig}/events', on_event, RELIABLE)
         publisher = self.create_publisher(type(msg), f'{self.rig}/{topic}', RELIABLE)
@@ -251,9 +251,11 @@ class RigControl(Node):
     # -------------------------------------------------------------- following
 
     def follow_events(self, callback):
-        """Call ``callback(event)`` with each decoded ``~/events`` message."""
-        self.create_subscription(String, f'{self.rig}/events',
-                                 lambda m: callback(_decode(m.data)), RELIABLE)
+        """Call ``callback(event)`` with each event of the ``~/events`` messages, decoded."""
+        def on_events(message):
+            for event in _decode(message.data):
+                callback(event)
+        self.create_subscription(String, f'{self.rig}/events', on_events, RELIABLE)
 
     def follow(self, state: WatchState):
         """
@@ -308,9 +310,14 @@ class RigControl(Node):
         return super().destroy_node()
 
 
-def _decode(data: str) -> dict:
-    try:
-        event = json.loads(data)
-    except ValueError:
-        return {'kind': 'undecodable', 'data': data}
-    return event if isinstance(event, dict) else {'kind': 'undecodable', 'data': data}
+def _decode(data: str) -> list:
+    """Return the events of an ``~/events`` message (one JSON object per line)."""
+    events = []
+    for line in data.splitlines():
+        try:
+            event = json.loads(line)
+        except ValueError:
+            event = None
+        events.append(event if isinstance(event, dict) else
+                      {'kind': 'undecodable', 'data': line})
+    return events

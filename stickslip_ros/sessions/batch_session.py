@@ -95,5 +95,5 @@ def write_session(path, run: Run, scales: Optional[Scales] = None, units: str = 
 
 def _write_event(writer, builder, event, units, start):
     sim_ns = units.stamp_ns(event.tau)
-    writer.write(messages.EVENTS_TOPIC.resolve(), builder.event(event), start + sim_ns, sim_ns)
+    writer.write(messages.EVENTS_TOPIC.resolve(), builder.events([event]), start + sim_ns, sim_ns)
     return 1

@@ -36,9 +36,9 @@ import sys
 from stickslip_ros.core import Parameters, Perturbation, Scales
 from stickslip_ros.rig import messages
 from stickslip_ros.rig.controller import RigController
-from stickslip_ros.rig.events import (ClockEvent, event_from_dict, FaultEvent, ModelEvent,
-                                      MotionEvent, PauseEvent, RejectedEvent, ResetEvent,
-                                      TimingEvent)
+from stickslip_ros.rig.events import (ClockEvent, event_from_dict, event_records, FaultEvent,
+                                      ModelEvent, MotionEvent, PauseEvent, RejectedEvent,
+                                      ResetEvent, TimingEvent)
 from stickslip_ros.rig.inputs import (Disturb, Pause, Reject, Reset, SetParameters,
                                       SetPerturbation, SetPublishClock, SetTiming, Source)
 from stickslip_ros.rig.ticks import tick_dtau
@@ -193,7 +193,7 @@ class _Resimulation:
         events = []
         for msg in batch.pop(self.events_topic, []):
             try:
-                events.append(event_from_dict(json.loads(msg.data)))
+                events.extend(event_from_dict(r) for r in event_records(msg.data))
             except ValueError as exc:
                 self.report.notes.append(f'undecodable event at {key[1]} ns: {exc}')
                 self.report.complete = False
