@@ -211,15 +211,20 @@ def event_from_dict(record: dict) -> RigEvent:
         raise ValueError(f'{kind} event without its fields ({exc}): {record!r}') from None
 
 
-def event_from_json(text: str) -> RigEvent:
-    """Read an event's JSON text back; ValueError if it is not one."""
+def _record(text: str) -> dict:
+    """Return the JSON object of one event's text; ValueError if it is not one."""
     try:
         record = json.loads(text)
     except ValueError as exc:
         raise ValueError(f'event is not JSON: {exc}') from None
     if not isinstance(record, dict):
         raise ValueError(f'event is not a JSON object: {text[:80]!r}')
-    return event_from_dict(record)
+    return record
+
+
+def event_from_json(text: str) -> RigEvent:
+    """Read an event's JSON text back; ValueError if it is not one."""
+    return event_from_dict(_record(text))
 
 
 def events_text(events, seconds_per_tau: float) -> str:
@@ -233,13 +238,4 @@ def event_records(text: str) -> list:
 
     ValueError if a line is not a JSON object.
     """
-    records = []
-    for line in text.splitlines():
-        try:
-            record = json.loads(line)
-        except ValueError as exc:
-            raise ValueError(f'event is not JSON: {exc}') from None
-        if not isinstance(record, dict):
-            raise ValueError(f'event is not a JSON object: {line[:80]!r}')
-        records.append(record)
-    return records
+    return [_record(line) for line in text.splitlines()]
