@@ -71,7 +71,7 @@ class Disturbing:
             # No time tau can show has passed since the phase began: its start state itself,
             # not its evaluation (whose roundoff would give a sliding mass at rest a velocity
             # of 1e-16, and a sign that chooses the next mode).
-            x = self._x.copy()
+            x = self._x
         changed = x.copy()
         if dx is not None:
             if self._params.model == 'one_mass' and (dx[0] or dx[2]):

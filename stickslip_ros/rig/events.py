@@ -14,7 +14,8 @@ Two families share the form:
 Every event is a JSON object with ``kind``, ``tau``, ``t`` (seconds), ``stick_count`` (stick
 phases since the start or last reset) and its own fields; :func:`event_from_dict` reads it back
 into the same class.  One ``~/events`` message carries the events of one tick, one object per
-line (:func:`events_text`, :func:`event_records`): a burst of inputs costs one message a tick,
+line (:func:`events_text`; :func:`event_records`, :func:`event_lines` for a reader that shows
+what it cannot decode): a burst of inputs costs one message a tick,
 which a reader keeps up with.  Sessions and re-simulation use exactly this form.
 """
 
@@ -239,3 +240,15 @@ def event_records(text: str) -> list:
     ValueError if a line is not a JSON object.
     """
     return [_record(line) for line in text.splitlines()]
+
+
+def event_lines(text: str) -> list:
+    """Return (line, its JSON object or None if it is not one) for each line of ``text``."""
+    out = []
+    for line in text.splitlines():
+        try:
+            record = _record(line)
+        except ValueError:
+            record = None
+        out.append((line, record))
+    return out

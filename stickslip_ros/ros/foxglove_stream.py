@@ -33,7 +33,6 @@ loopback interface, and a port it cannot bind is one warning, not an error.
 """
 
 import ipaddress
-import json
 import time
 from typing import Callable, Optional
 
@@ -43,6 +42,7 @@ from foxglove.channels import LogChannel
 from foxglove.messages import Log, LogLevel, Timestamp
 
 from stickslip_ros.rig import messages
+from stickslip_ros.rig.events import event_lines
 from stickslip_ros.rig.outbox import Outbox
 from stickslip_ros.sessions import message_definition, type_name
 
@@ -115,11 +115,8 @@ class EventLog:
         """Log each event of an ``~/events`` text (one per line); its ``kind`` names it."""
         if not self.channel.has_sinks():
             return
-        for line in text.splitlines():
-            try:
-                kind = str(json.loads(line).get('kind', ''))
-            except (ValueError, AttributeError):
-                kind = ''
+        for line, record in event_lines(text):
+            kind = str(record.get('kind', '')) if record is not None else ''
             self.channel.log(Log(timestamp=stamp(stamp_ns), name=kind, message=line,
                                  level=_LOG_LEVELS.get(kind, LogLevel.Info)), log_time=stamp_ns)
 

@@ -134,11 +134,11 @@ class InputTopics:
                 wait_set.wait(WAIT_NS)     # without the interpreter lock
                 self.take()
 
-    def take(self) -> int:
+    def take(self) -> None:
         """
         Queue the messages waiting on the input topics, in the order they were received.
 
-        Takes in rounds of TAKE_ROUND per topic until none waits; return the number taken.
+        Takes in rounds of TAKE_ROUND per topic until none waits.
         """
         with self._taking_lock:
             per_topic = []
@@ -160,12 +160,9 @@ class InputTopics:
                     if taken:
                         per_topic.append(taken)
                 busy = still
-            count = 0
             # each round's messages of a topic come in order of receipt: merge the rounds
             for receipt_ns, spec, data in heapq.merge(*per_topic, key=lambda m: m[0]):
                 self._input(spec, data, receipt_ns)
-                count += 1
-            return count
 
     def _input(self, spec, data, receipt_ns=None):
         if receipt_ns is None:

@@ -177,7 +177,7 @@ class RigNode(Node):
         self._inputs = InputTopics(self, self.controller, self._units, self._counts,
                                    functools.partial(qos_profile, messages.INPUT), options,
                                    self._setpoint_queued,
-                                   priority=self.get_parameter('realtime_priority').value)
+                                   priority=self._value('realtime_priority'))
         # Deep request queues: a burst of calls is answered, not dropped by DDS.
         services = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SERVICE_DEPTH,
                               reliability=ReliabilityPolicy.RELIABLE)

@@ -19,7 +19,6 @@ Every wait is bounded by the timeout and ends early on Ctrl-C or SIGTERM; every 
 :class:`RigctlError` with a one-line message and the exit code ``rigctl`` returns.
 """
 
-import json
 import os
 import time
 
@@ -34,6 +33,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 
+from stickslip_ros.rig.events import event_lines
 from stickslip_ros.rig.units import Units
 from stickslip_ros.ros.rigctl_view import WatchState
 
@@ -312,12 +312,5 @@ class RigControl(Node):
 
 def _decode(data: str) -> list:
     """Return the events of an ``~/events`` message (one JSON object per line)."""
-    events = []
-    for line in data.splitlines():
-        try:
-            event = json.loads(line)
-        except ValueError:
-            event = None
-        events.append(event if isinstance(event, dict) else
-                      {'kind': 'undecodable', 'data': line})
-    return events
+    return [record if record is not None else {'kind': 'undecodable', 'data': line}
+            for line, record in event_lines(data)]
