@@ -55,7 +55,7 @@ from stickslip_ros.rig.outbox import Outbox
 from stickslip_ros.rig.realtime import TickLoop
 from stickslip_ros.rig.ticks import tick_dtau
 from stickslip_ros.rig.units import Units
-from stickslip_ros.ros import rig_parameters as rp
+from stickslip_ros.ros import fast_rcl, rig_parameters as rp
 from stickslip_ros.ros.rig_diagnostics import diagnostics
 from stickslip_ros.ros.rig_inputs import InputTopics
 from stickslip_ros.ros.rig_recording import default_record_path, SessionRecording
@@ -117,8 +117,8 @@ class RigNode(Node):
         self._counts = collections.Counter()    # the node's own: parameters, lost, malformed
         self._request = None                    # (Candidate, reason) of the set in progress
         self._internal = False                  # a set of the node's own (mirrors)
-        # rclpy's logger costs ~1 ms a line: other threads queue their lines and wake the
-        # executor thread to log them.
+        # The executor thread writes the log (and its rosout messages): other threads queue
+        # their lines and wake it.
         self._log_lines = collections.deque()
         self._log_guard = self.create_guard_condition(self._flush_log)
         self._recording = SessionRecording(self._holding_rig, self._log)
@@ -174,6 +174,9 @@ class RigNode(Node):
             self._pubs[t] = self.create_publisher(t.type, t.name, qos_profile(t.qos),
                                                   event_callbacks=matched,
                                                   qos_overriding_options=options())
+        # Writes with the interpreter lock released: a dead or slow reader's cost in DDS is
+        # not taken from the tick thread.
+        self._senders = {t: fast_rcl.serialized_sender(p) for t, p in self._pubs.items()}
         self._inputs = InputTopics(self, self.controller, self._units, self._counts,
                                    functools.partial(qos_profile, messages.INPUT), options,
                                    self._setpoint_queued,
@@ -208,13 +211,7 @@ class RigNode(Node):
         logger = self._live_logger()
         while self._log_lines:
             level, text = self._log_lines.popleft()
-            # One call site per severity: rclpy ties a call site to one severity.
-            if level == 'error':
-                logger.error(text)
-            elif level == 'warning':
-                logger.warning(text)
-            else:
-                logger.info(text)
+            fast_rcl.log(logger, level, text)
 
     # -------------------------------------------------------------- parameters
 
@@ -431,10 +428,10 @@ class RigNode(Node):
             self._wake_logger()
 
     def _publish(self, wire):
-        unread = self._unread
+        unread, senders = self._unread, self._senders
         for w in wire:
             if w.topic not in unread:
-                self._pubs[w.topic].publish(w.data)
+                senders[w.topic](w.data)
 
     def _on_matched(self, topic, info):
         if info.current_count > 0:

@@ -1,0 +1,159 @@
+# Copyright 2025 stickslip_ros contributors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Two rcl calls made without the interpreter costs of rclpy's Python paths.
+
+**A publish with the GIL released.**  rclpy's ``Publisher.publish`` holds the GIL through
+the whole DDS write.  A write is cheap to a live reader, but to a matched reader whose
+process died it burns CPU until that reader's lease ends (Fast DDS retries the dead
+locator), and a reliable write to a slow reader waits on its history; with the lock held,
+that time is taken from the tick thread.  The same write, ``rcl_publish_serialized_message``
+called through ctypes (a foreign call releases the GIL), runs beside the tick thread
+instead.  It calls the librcl that rclpy itself has loaded (found in the process's mappings,
+so one copy of rcl and its rmw), through the publisher's own handle held for the call (the
+handle cannot be destroyed under it).  Where that library or its symbol is missing, rclpy's
+``publish`` is used.
+
+**A log line without the caller's frame.**  rclpy's logger finds its caller on every call
+(``inspect.getframeinfo`` and ``os.path.realpath`` of each frame's file), which holds the
+GIL far longer than writing the line; :func:`log` passes rcutils a fixed call site instead.
+"""
+
+import ctypes
+import os
+from typing import Callable, Optional
+
+from rclpy.logging import LoggingSeverity
+
+RCL_RET_OK = 0
+
+
+class _Allocator(ctypes.Structure):
+    # rcutils_allocator_t: four function pointers and a state pointer (unused by a publish).
+    _fields_ = [('allocate', ctypes.c_void_p), ('deallocate', ctypes.c_void_p),
+                ('reallocate', ctypes.c_void_p), ('zero_allocate', ctypes.c_void_p),
+                ('state', ctypes.c_void_p)]
+
+
+class _SerializedMessage(ctypes.Structure):
+    # rcl_serialized_message_t (rcutils_uint8_array_t): the buffer is the bytes' own (no copy).
+    _fields_ = [('buffer', ctypes.c_char_p), ('buffer_length', ctypes.c_size_t),
+                ('buffer_capacity', ctypes.c_size_t), ('allocator', _Allocator)]
+
+
+class _ErrorString(ctypes.Structure):
+    _fields_ = [('str', ctypes.c_char * 1024)]   # rcutils_error_string_t
+
+
+def _loaded(name: str) -> Optional[str]:
+    """Return the path of the shared library ``name`` this process has mapped, if any."""
+    try:
+        with open('/proc/self/maps') as maps:
+            for line in maps:
+                path = line.rstrip().rpartition(' ')[2]
+                if os.path.basename(path) == name:
+                    return path
+    except OSError:
+        pass
+    return None
+
+
+class _Rcl:
+    """The two rcl / rcutils calls a publish needs, bound once."""
+
+    def __init__(self):
+        rcl, rcutils = _loaded('librcl.so'), _loaded('librcutils.so')
+        if rcl is None or rcutils is None:
+            raise OSError('librcl.so / librcutils.so are not loaded in this process')
+        self.publish = ctypes.CDLL(rcl).rcl_publish_serialized_message
+        self.publish.argtypes = [ctypes.c_void_p, ctypes.POINTER(_SerializedMessage),
+                                 ctypes.c_void_p]
+        self.publish.restype = ctypes.c_int32
+        utils = ctypes.CDLL(rcutils)
+        self._error = utils.rcutils_get_error_string
+        self._error.restype = _ErrorString
+        self._reset = utils.rcutils_reset_error
+
+    def error(self, ret: int) -> str:
+        """Return rcl's error text for a failed call, and clear it."""
+        text = self._error().str.decode(errors='replace')
+        self._reset()
+        return 'rcl_publish_serialized_message failed (%d): %s' % (ret, text)
+
+
+_rcl: Optional[_Rcl] = None
+
+
+def _bound() -> Optional[_Rcl]:
+    global _rcl
+    if _rcl is None:
+        try:
+            _rcl = _Rcl()
+        except (OSError, AttributeError):
+            return None
+    return _rcl
+
+
+def serialized_sender(publisher) -> Callable[[bytes], None]:
+    """
+    Return ``send(data)``: publish the CDR bytes ``data`` on ``publisher``, GIL released.
+
+    ``publisher`` is an rclpy Publisher whose type the bytes serialize.  A failed write
+    raises RuntimeError with rcl's reason, as rclpy's ``publish`` would raise.
+    """
+    rcl = _bound()
+    if rcl is None:
+        return publisher.publish
+    handle = publisher.handle
+    pointer = handle.pointer
+    publish, byref, message = rcl.publish, ctypes.byref, _SerializedMessage
+
+    def send(data: bytes) -> None:
+        serialized = message(data, len(data), len(data))
+        with handle:
+            ret = publish(pointer, byref(serialized), None)
+        if ret != RCL_RET_OK:
+            raise RuntimeError(rcl.error(ret))
+
+    return send
+
+
+def releases_gil() -> bool:
+    """Return whether :func:`serialized_sender` writes with the interpreter lock released."""
+    return _bound() is not None
+
+
+def log(logger, level: str, text: str) -> None:
+    """Write ``text`` at ``level`` ('error', 'warning' or 'info') to an rclpy ``logger``."""
+    severity = _SEVERITIES[level]
+    if not logger.is_enabled_for(severity):
+        return
+    if _rcutils_log is None:
+        logger.log(text, severity)
+    else:
+        _rcutils_log(severity, logger.name, text, 'log', __file__, 0)
+
+
+def _bind_log():
+    try:
+        from rclpy.impl.implementation_singleton import rclpy_implementation
+        return rclpy_implementation.rclpy_logging_rcutils_log
+    except (ImportError, AttributeError):
+        return None
+
+
+_rcutils_log = _bind_log()
+_SEVERITIES = {'error': LoggingSeverity.ERROR, 'warning': LoggingSeverity.WARN,
+               'info': LoggingSeverity.INFO}

@@ -1,0 +1,77 @@
+"""rcl calls without the interpreter costs of rclpy's Python paths (stickslip_ros.ros.fast_rcl)."""
+
+import time
+
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
+from std_msgs.msg import String
+
+from stickslip_ros.ros.fast_rcl import releases_gil, serialized_sender
+
+RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def test_bytes_sent_without_the_gil_arrive_whole_and_in_order(rclpy_context):
+    node = rclpy.create_node('gil_free_sender', context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    try:
+        publisher = node.create_publisher(String, 'gil_free_topic', RELIABLE)
+        received = []
+        node.create_subscription(String, 'gil_free_topic', lambda m: received.append(m.data),
+                                 RELIABLE)
+        executor.add_node(node)
+        # the wheels' librcl is loaded by rclpy: the ctypes path, not rclpy's publish
+        assert releases_gil()
+        send = serialized_sender(publisher)
+        assert send != publisher.publish
+        deadline = time.monotonic() + 10.0
+        while publisher.get_subscription_count() == 0 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        # CDR holds NUL bytes (lengths, padding): the buffer goes by its length, not to a NUL
+        texts = ['x' * n for n in range(0, 2000, 97)]
+        assert all(b'\x00' in serialize_message(String(data=t)) for t in texts)
+        for text in texts:
+            send(serialize_message(String(data=text)))
+        while len(received) < len(texts) and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        assert received == texts
+        node.destroy_publisher(publisher)
+        # a destroyed publisher refuses the call (its handle), never writes through a
+        # dangling pointer
+        with pytest.raises(Exception, match='destr|invalid|Invalid'):
+            send(serialize_message(String(data='after')))
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+
+
+def test_a_log_line_reaches_rosout_with_its_severity_and_the_logger_level_holds(rclpy_context):
+    from rcl_interfaces.msg import Log
+    from rclpy.logging import LoggingSeverity
+    from stickslip_ros.ros import fast_rcl
+    node = rclpy.create_node('fast_rcl_logger', context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    try:
+        lines = []
+        node.create_subscription(Log, '/rosout', lambda m: lines.append(m), RELIABLE)
+        executor.add_node(node)
+        logger = node.get_logger()
+        logger.set_level(LoggingSeverity.WARN)
+        deadline = time.monotonic() + 10.0
+        while node.count_publishers('/rosout') == 0 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        fast_rcl.log(logger, 'info', 'below the level')
+        fast_rcl.log(logger, 'warning', 'a warning')
+        fast_rcl.log(logger, 'error', 'an error')
+        while len(lines) < 2 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        executor.spin_once(timeout_sec=0.2)
+        ours = [(m.level, m.msg) for m in lines if m.name == 'fast_rcl_logger']
+        assert ours == [(int(LoggingSeverity.WARN), 'a warning'),
+                        (int(LoggingSeverity.ERROR), 'an error')]
+    finally:
+        executor.shutdown()
+        node.destroy_node()
