@@ -14,7 +14,8 @@ import pytest
 
 from stickslip_ros.core import (Displacement, Impulse, Parameters, Perturbation, Setpoint,
                                 simulate, Stop, work_per_tau)
-from stickslip_ros.rig.controller import MAX_PHASES_PER_SECOND, realtime_reason, RigController
+from stickslip_ros.rig.controller import (KICK_GROUP, MAX_PHASES_PER_SECOND, realtime_reason,
+                                          RigController)
 from stickslip_ros.rig.events import (event_from_dict, event_from_json, event_records, FaultEvent,
                                       ModelEvent, MotionEvent, PauseEvent, RejectedEvent,
                                       ResetEvent, TimingEvent)
@@ -177,13 +178,67 @@ def test_a_new_timing_starts_its_grid_at_the_present_tau_and_pausing_leaves_it_a
 
 
 def test_the_input_budget_defers_the_rest_in_order():
-    rig = make(input_share=0.0)                      # one input per tick
+    rig = make(input_share=0.0)                      # one input (or group of kicks) per tick
     for k in range(3):
-        rig.submit(Disturb(Impulse(d_xi2_dot=0.01 * (k + 1))))
-    kicks = []
+        rig.submit(Disturb(Displacement(d_xi2=0.01 * (k + 1))))
+    moves = []
     for _ in range(3):
-        kicks += [e.info['d_xi2_dot'] for e in rig.tick().events if e.kind == 'disturbance']
-    assert kicks == [0.01, 0.02, 0.03] and rig.queued == 0
+        moves.append([e.info['d_xi2'] for e in rig.tick().events if e.kind == 'disturbance'])
+    assert moves == [[0.01], [0.02], [0.03]] and rig.queued == 0
+
+
+def test_impulses_in_a_row_apply_together_at_most_a_group_a_tick():
+    rig = make(input_share=0.0)
+    count = KICK_GROUP + 2
+    for k in range(count):
+        rig.submit(Disturb(Impulse(d_xi2_dot=0.001 * (k + 1))))
+    rig.submit(Disturb(Displacement(d_xi2=0.01)))
+    per_tick = [[e.info['type'] for e in rig.tick().events if e.kind == 'disturbance']
+                for _ in range(4)]
+    assert per_tick == [['impulse'] * KICK_GROUP, ['impulse'] * 2, ['displacement'], []]
+    assert rig.counts['inputs_applied'] == count + 1
+
+
+def test_impulses_of_one_instant_equal_the_same_kicks_one_by_one():
+    # A stick (tau = 2 DTAU in law II's run is sliding; the stop makes it stick), then kicks
+    # that start a slip, reverse it and bring xi2' back to 0: the group's one settle must
+    # land where the kicks one after another land.
+    kicks = [Impulse(d_xi2_dot=0.4), Impulse(d_xi1_dot=0.1, d_xi2_dot=-0.9),
+             Impulse(d_xi2_dot=0.5)]
+    rig = make()
+    rig.tick(2)
+    rig.submit(Disturb(Stop()))
+    sources = [Source('~/disturbance/impulse', b'%d' % i, i) for i in range(3)]
+    for kick, source in zip(kicks, sources):
+        rig.submit(Disturb(kick, source))
+    result = rig.tick(3)
+    at = 2 * DTAU
+    disturbances = [e for e in result.events if e.kind == 'disturbance']
+    assert [e.info['type'] for e in disturbances] == ['stop', 'impulse', 'impulse', 'impulse']
+    assert [(e.info['d_xi1_dot'], e.info['d_xi2_dot']) for e in disturbances[1:]] == \
+        [(0.0, 0.4), (0.1, -0.9), (0.0, 0.5)]
+    assert result.applied == [(s, at) for s in sources]
+    # every kick of the instant reports the state before the instant's kicks
+    assert all(e.state == disturbances[1].state for e in disturbances[1:])
+    assert disturbances[1].state['xi2_dot'] == 0.0
+    run = simulate(PAPER, 5 * DTAU, dt=DTAU, disturbances=[Stop(tau=at)] + [
+        Impulse(tau=at, d_xi1_dot=k.d_xi1_dot, d_xi2_dot=k.d_xi2_dot) for k in kicks])
+    np.testing.assert_allclose(state(result.snapshot), batch_state(run, 5), rtol=0,
+                               atol=1e-12)
+    assert result.snapshot.mode == run.samples.mode[5]
+
+
+def test_a_refused_kick_in_a_group_is_reported_in_its_place_and_the_rest_apply():
+    rig = make()
+    rig.tick()
+    for kick in (Impulse(d_xi2_dot=0.1), Impulse(d_xi2_dot=math.nan), Impulse(d_xi2_dot=0.2)):
+        rig.submit(Disturb(kick))
+    result = rig.tick()
+    named = [(e.kind, e.info.get('d_xi2_dot')) if e.kind == 'disturbance' else
+             ('rejected', None) for e in result.events
+             if e.kind == 'disturbance' or isinstance(e, RejectedEvent)]
+    assert named == [('disturbance', 0.1), ('rejected', None), ('disturbance', 0.2)]
+    assert rig.counts['inputs_applied'] == 2 and rig.counts['inputs_rejected'] == 1
 
 
 def test_a_failing_integration_pauses_the_rig_with_a_fault():
@@ -253,7 +308,8 @@ def test_a_ticks_events_go_out_as_one_message_one_event_a_line():
     from stickslip_ros.core import Scales
     from stickslip_ros.rig.messages import EVENTS_TOPIC, MessageBuilder
     from stickslip_ros.rig.units import Units
-    builder = MessageBuilder(Units(Scales(1.0, 1e4, 10.0), 'dimensionless'))
+    units = Units(Scales(1.0, 1e4, 10.0), 'dimensionless')
+    builder = MessageBuilder(units)
     rig = make()
     rig.tick()
     for k in range(3):
@@ -266,6 +322,9 @@ def test_a_ticks_events_go_out_as_one_message_one_event_a_line():
     records = event_records(events[0].data)
     assert [event_from_dict(r) for r in records] == result.events
     assert [r['d_xi2_dot'] for r in records if r['kind'] == 'disturbance'] == [0.01, 0.02, 0.03]
+    # the kicks share one state, written once per event all the same
+    assert records == [json.loads(e.to_json(units.seconds(1.0))) for e in result.events]
+    assert len({id(e.state) for e in result.events if e.kind == 'disturbance'}) == 1
     # a tick without events has no ~/events message
     quiet = builder.tick(result.snapshot, rig.params, [])
     assert all(topic is not EVENTS_TOPIC for topic, _ in quiet)

@@ -227,3 +227,30 @@ def test_new_parameters_mid_run_are_tick_independent(p, q, tau_change, mean_step
         else:
             law = -q.rho * x.mode + 2.0 * q.D_star * x.xi2_dot           # eq. (10)
             assert abs(x.contact_force - law) <= 1e-12
+
+
+@given(parameters(), st.floats(1.0, 100.0),
+       st.lists(st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0)), min_size=1, max_size=6),
+       st.booleans())
+@EXAMPLES
+def test_kicks_of_one_instant_together_equal_them_one_by_one(p, tau, kicks, compiled):
+    # The rig applies the impulses queued in a row at a tick together (kick_all, one settle);
+    # no time passes between them, so the motion must be that of the kicks one after another.
+    if p.model == 'one_mass':
+        kicks = [(0.0, d2) for _, d2 in kicks]
+    together, one_by_one = (HybridIntegrator(p, compiled=compiled) for _ in range(2))
+    for rig in (together, one_by_one):
+        rig.advance(tau)
+    events, refused = together.kick_all(kicks)
+    assert refused == {}
+    assert [e.info for e in events[:len(kicks)]] == [
+        {'type': 'impulse', 'd_xi1_dot': d1, 'd_xi2_dot': d2} for d1, d2 in kicks]
+    for d1, d2 in kicks:
+        one_by_one.kick(d1, d2)
+    for rig in (together, one_by_one):
+        rig.advance(tau + 15.0)
+    a, b = together.snapshot(), one_by_one.snapshot()
+    assert a.mode == b.mode
+    np.testing.assert_allclose([a.xi1, a.xi2, a.xi1_dot, a.xi2_dot, a.contact_force],
+                               [b.xi1, b.xi2, b.xi1_dot, b.xi2_dot, b.contact_force],
+                               rtol=1e-9, atol=1e-9)

@@ -123,6 +123,10 @@ class Impulse(Disturbance):
         """Kick the masses' velocities now."""
         return rig.kick(self.d_xi1_dot, self.d_xi2_dot)
 
+    def info(self) -> dict:
+        """Return the kicks (what ``Disturbance.info`` gives, without a walk of the fields)."""
+        return {'d_xi1_dot': self.d_xi1_dot, 'd_xi2_dot': self.d_xi2_dot}
+
 
 @dataclass(frozen=True)
 class Displacement(Disturbance):

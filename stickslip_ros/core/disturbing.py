@@ -9,14 +9,14 @@ does.
 """
 
 import math
-from typing import List
+from typing import List, Sequence, Tuple
 
 import numpy as np
 
 from stickslip_ros.core.budget import STATE_LIMIT
 from stickslip_ros.core.double_double import add
 from stickslip_ros.core.energy import stored_energy
-from stickslip_ros.core.equations import XI1, XI1_DOT, XI2, XI2_DOT
+from stickslip_ros.core.equations import X_ETA, XI1, XI1_DOT, XI2, XI2_DOT
 from stickslip_ros.core.model import Parameters, RANGES
 from stickslip_ros.core.results import Event
 
@@ -29,9 +29,11 @@ class Disturbing:
         return self._disturb('stop', set_xi2_dot=0.0)
 
     def kick(self, d_xi1_dot: float = 0.0, d_xi2_dot: float = 0.0) -> List[Event]:
-        """Velocity kick on the masses now."""
-        return self._disturb('impulse', dx=(0.0, 0.0, d_xi1_dot, d_xi2_dot),
-                             info={'d_xi1_dot': d_xi1_dot, 'd_xi2_dot': d_xi2_dot})
+        """Velocity kick on the masses now (ValueError, with the reason, if refused)."""
+        events, refused = self.kick_all([(d_xi1_dot, d_xi2_dot)])
+        if refused:
+            raise ValueError(refused[0])
+        return events
 
     def displace(self, d_xi1: float = 0.0, d_xi2: float = 0.0) -> List[Event]:
         """Displacement kick on the masses now."""
@@ -63,8 +65,41 @@ class Disturbing:
                              info={'changed': {k: v for k, v in params.as_dict().items()
                                                if old.as_dict()[k] != v}})
 
-    def _disturb(self, kind, dx=None, set_xi2_dot=None, drive=None, params=None, info=None):
-        """Change state, drive or parameters at the current tau and restart."""
+    def kick_all(self, kicks: Sequence[Tuple[float, float]]) -> Tuple[List[Event], dict]:
+        """
+        Velocity kicks at one instant, applied together; the mode settles once, after them.
+
+        No time passes between kicks at one instant, so the contact acts on the state after
+        all of them: their velocities add, and eqs. (5), (6), (9) choose the mode there, once.
+        ``kicks`` holds (d_xi1_dot, d_xi2_dot) pairs.  Return (events, refused): one
+        ``disturbance`` event per applied kick, in order, each with the state at the instant
+        before the kicks, then the settle's events; ``refused`` maps the index of a kick
+        that is not applied to the reason (it would put the state beyond STATE_LIMIT, or
+        kick the absent mass M of the one-mass model).
+        """
+        y, x = self._instant_state()
+        changed = x.copy()
+        infos, refused = [], {}
+        positions_fine = all(abs(changed[i]) <= STATE_LIMIT for i in (XI1, XI2, X_ETA))
+        one_mass = self._params.model == 'one_mass'
+        for i, (d_xi1_dot, d_xi2_dot) in enumerate(kicks):
+            info = {'d_xi1_dot': d_xi1_dot, 'd_xi2_dot': d_xi2_dot}
+            if one_mass and d_xi1_dot:
+                refused[i] = NO_XI1
+                continue
+            xi1_dot, xi2_dot = changed[XI1_DOT] + d_xi1_dot, changed[XI2_DOT] + d_xi2_dot
+            if not (positions_fine and abs(xi1_dot) <= STATE_LIMIT
+                    and abs(xi2_dot) <= STATE_LIMIT):
+                refused[i] = _beyond('impulse', info)
+                continue
+            changed[XI1_DOT], changed[XI2_DOT] = xi1_dot, xi2_dot
+            infos.append(info)
+        if not infos:
+            return [], refused
+        return self._restart('impulse', y, x, changed, infos), refused
+
+    def _instant_state(self):
+        """Return the outputs and the state at the present tau."""
         s = self._s
         y, x = self._state_at(s)
         if s <= math.ulp(self._now):
@@ -72,16 +107,25 @@ class Disturbing:
             # not its evaluation (whose roundoff would give a sliding mass at rest a velocity
             # of 1e-16, and a sign that chooses the next mode).
             x = self._x
+        return y, x
+
+    def _disturb(self, kind, dx=None, set_xi2_dot=None, drive=None, params=None, info=None):
+        """Change state, drive or parameters at the current tau and restart."""
+        y, x = self._instant_state()
         changed = x.copy()
         if dx is not None:
             if self._params.model == 'one_mass' and (dx[0] or dx[2]):
-                raise ValueError('the one-mass model (Fig. 12) has no xi1 degree of freedom')
+                raise ValueError(NO_XI1)
             changed[[XI1, XI2, XI1_DOT, XI2_DOT]] += dx
         if set_xi2_dot is not None:
             changed[XI2_DOT] = set_xi2_dot
         if not np.abs(changed).max() <= STATE_LIMIT:
-            raise ValueError(f'{kind} refused: it would put the state beyond {STATE_LIMIT:g} '
-                             f'(or make it non-finite): {info}')
+            raise ValueError(_beyond(kind, info))
+        return self._restart(kind, y, x, changed, [info or {}], drive=drive, params=params)
+
+    def _restart(self, kind, y, x, changed, infos, drive=None, params=None):
+        """Restart the phase at the current tau from ``changed``; one event per ``infos``."""
+        s = self._s
         self._tau0 = add(self._tau0, s)
         self._s = 0.0
         self._drive = self._drive.advanced(s)
@@ -104,7 +148,15 @@ class Disturbing:
         tau = self._now
         before = self._mode
         snap_before = self._snapshot_from(y, tau, before)
-        events = [Event(tau, 'disturbance', before, before, snap_before,
-                        {'type': kind, **(info or {})})]
+        events = [Event(tau, 'disturbance', before, before, snap_before, {'type': kind, **info})
+                  for info in infos]
         events.extend(self._settle(cause=kind, prior=events))
         return events
+
+
+NO_XI1 = 'the one-mass model (Fig. 12) has no xi1 degree of freedom'
+
+
+def _beyond(kind, info) -> str:
+    return (f'{kind} refused: it would put the state beyond {STATE_LIMIT:g} '
+            f'(or make it non-finite): {info}')

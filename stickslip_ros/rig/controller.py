@@ -20,8 +20,9 @@ import threading
 import time
 from typing import List, Optional
 
-from stickslip_ros.core import (fastest_frequency, HybridIntegrator, ParameterChange, Parameters,
-                                Perturbation, Setpoint, Snapshot, STICK, work_per_tau)
+from stickslip_ros.core import (fastest_frequency, HybridIntegrator, Impulse, ParameterChange,
+                                Parameters, Perturbation, Setpoint, Snapshot, STICK,
+                                work_per_tau)
 from stickslip_ros.rig.events import (ClockEvent, FaultEvent, ModelEvent, MotionEvent,
                                       PauseEvent, RejectedEvent, ResetEvent, RigEvent,
                                       TimingEvent)
@@ -38,6 +39,10 @@ INTEGRATOR_ERRORS = (RuntimeError, ValueError, ArithmeticError)
 MAX_PHASES_PER_SECOND = 3000.0
 MAX_SCAN_STEPS_PER_SECOND = 2.0e6
 AUGMENTED_STEP_COST = 100.0
+# Impulses queued one after another are applied together, at most this many at once: the
+# work of one tick stays bounded, and a group is a constant of the code, which re-simulation
+# repeats.
+KICK_GROUP = 8
 
 
 @dataclass
@@ -57,6 +62,14 @@ class TickResult:
     applied: list = field(default_factory=list)
     timing: Optional[TimingEvent] = None
     paused: bool = False
+
+
+def _is_impulse(item) -> bool:
+    return isinstance(item, Disturb) and isinstance(item.disturbance, Impulse)
+
+
+def _topic(source: Optional[Source]) -> Optional[str]:
+    return source.topic if source is not None else None
 
 
 def stick_counts(events, count: int) -> list:
@@ -270,13 +283,62 @@ class RigController:
         restarted = False
         start = time.perf_counter()
         budget = None if self.input_share is None else self.input_share / self._tick_rate
-        while self._queue:
-            if (budget is not None and result.applied
-                    and time.perf_counter() - start > budget):
+        queue = self._queue
+        # Only the inputs queued when the tick began: what arrives meanwhile waits for the
+        # next tick.  A tick's inputs are then exactly what its events record, and
+        # re-simulation, given them, groups the impulses among them as this tick did.
+        waiting = len(queue)
+        first = True
+        while waiting:
+            if budget is not None and not first and time.perf_counter() - start > budget:
                 break     # the rest at the next tick, in the same order
-            item = self._queue.popleft()
-            restarted |= self._apply(item, result)
+            first = False
+            item = queue.popleft()
+            waiting -= 1
+            if _is_impulse(item):
+                group = [item]
+                while waiting and len(group) < KICK_GROUP and _is_impulse(queue[0]):
+                    group.append(queue.popleft())
+                    waiting -= 1
+                self._apply_kicks(group, result)
+            else:
+                restarted |= self._apply(item, result)
         return restarted
+
+    def _apply_kicks(self, group: list, result: TickResult) -> None:
+        """Apply impulses queued one after another, together (``kick_all``: one settle)."""
+        tau = self.tau
+        reasons, kicks, kicked = {}, [], []
+        for i, item in enumerate(group):
+            reason = self._input_reason(item)
+            if reason is None:
+                kicks.append((item.disturbance.d_xi1_dot, item.disturbance.d_xi2_dot))
+                kicked.append(i)
+            else:
+                reasons[i] = reason
+        events = []
+        if kicks:
+            before = self._rig.stick_count
+            try:
+                events, refused = self._rig.kick_all(kicks)
+            except ValueError as exc:
+                refused = dict.fromkeys(range(len(kicks)), str(exc))
+            for k, reason in refused.items():
+                reasons[kicked[k]] = reason
+            counts = stick_counts(events, before)
+        applied = iter(zip(events, counts) if events else ())
+        state = events[0].snapshot.as_dict() if events else None   # the kicks' one instant
+        for i, item in enumerate(group):
+            if i in reasons:
+                self._reject(item, reasons[i], result, tau)
+                continue
+            event, count = next(applied)
+            result.events.append(MotionEvent.from_core(
+                event, count, input_topic=_topic(item.source), state=state))
+            self.counts['inputs_applied'] += 1
+            self._applied(result, item.source, tau)
+        # the settle's events, after the kicks'
+        result.events.extend(MotionEvent.from_core(event, count) for event, count in applied)
 
     def _apply(self, item, result: TickResult) -> bool:
         """Apply one input at the present tau; return whether it restarted the run."""
@@ -298,11 +360,7 @@ class RigController:
                     return False
             item = Reject(item.name, reason, item.source)
         if isinstance(item, Reject):
-            self.counts['inputs_rejected'] += 1
-            result.events.append(RejectedEvent(
-                tau=tau, stick_count=self.stick_count, input=item.name, reason=item.reason,
-                input_topic=item.source.topic if item.source is not None else None))
-            self._applied(result, item.source, tau)
+            self._reject(item, item.reason, result, tau)
             return False
         if isinstance(item, SetParameters):
             params = item.params
@@ -356,6 +414,13 @@ class RigController:
             if reason is not None:
                 return reason
         return None
+
+    def _reject(self, item, reason: str, result: TickResult, tau: float) -> None:
+        self.counts['inputs_rejected'] += 1
+        result.events.append(RejectedEvent(tau=tau, stick_count=self.stick_count,
+                                           input=item.name, reason=reason,
+                                           input_topic=_topic(item.source)))
+        self._applied(result, item.source, tau)
 
     def _applied(self, result: TickResult, source: Optional[Source], tau: float) -> None:
         if source is not None:
