@@ -44,6 +44,15 @@ def json_safe(value):
 
 
 _NODE_KINDS = {}
+_ENCODER = json.JSONEncoder(allow_nan=False)
+
+
+def _dumps(record: dict) -> str:
+    try:
+        # plain finite data (every event of a healthy run) needs no json_safe walk
+        return _ENCODER.encode(record)
+    except (TypeError, ValueError):
+        return _ENCODER.encode(json_safe(record))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -64,15 +73,23 @@ class RigEvent:
         """Return the JSON object (without ``t``, which needs the time scale)."""
         return {'kind': self.kind, **{f.name: getattr(self, f.name) for f in fields(self)}}
 
-    def to_json(self, seconds_per_tau: float) -> str:
-        """Return the JSON text ``~/events`` carries; ``t`` = tau * seconds_per_tau."""
+    def to_json(self, seconds_per_tau: float, states: Optional[dict] = None) -> str:
+        """
+        Return the JSON text ``~/events`` carries; ``t`` = tau * seconds_per_tau.
+
+        ``states`` (a dict kept by the caller) memoizes the text of the ``state`` objects
+        seen: the impulses of one instant share one, and its floats cost most of the text.
+        """
         record = self.as_dict()
         record['t'] = self.tau * seconds_per_tau
-        try:
-            # plain finite data (every event of a healthy run) needs no json_safe walk
-            return json.dumps(record, allow_nan=False)
-        except (TypeError, ValueError):
-            return json.dumps(json_safe(record), allow_nan=False)
+        state = record.get('state') if states is not None else None
+        if not isinstance(state, dict):
+            return _dumps(record)
+        del record['state']
+        seen = states.get(id(state))
+        if seen is None or seen[0] is not state:
+            seen = states[id(state)] = (state, _dumps(state))
+        return _dumps(record)[:-1] + ', "state": ' + seen[1] + '}'
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -87,14 +104,14 @@ class MotionEvent(RigEvent):
     input_topic: Optional[str] = None   # a disturbance applied from this input topic
 
     @classmethod
-    def from_core(cls, event: Event, stick_count: int,
-                  input_topic: Optional[str] = None) -> 'MotionEvent':
-        """Wrap an integrator event."""
+    def from_core(cls, event: Event, stick_count: int, input_topic: Optional[str] = None,
+                  state: Optional[dict] = None) -> 'MotionEvent':
+        """Wrap an integrator event (``state``: its snapshot's ``as_dict``, if at hand)."""
         return cls(tau=event.tau, stick_count=stick_count, kind=event.kind,
                    mode_before=MODE_NAMES[event.mode_before],
                    mode_after=MODE_NAMES[event.mode_after],
-                   state=event.snapshot.as_dict(), info=dict(event.info),
-                   input_topic=input_topic)
+                   state=event.snapshot.as_dict() if state is None else state,
+                   info=dict(event.info), input_topic=input_topic)
 
     def as_dict(self) -> dict:
         """Return the JSON object: the integrator event's fields and its info, flat."""
@@ -230,7 +247,8 @@ def event_from_json(text: str) -> RigEvent:
 
 def events_text(events, seconds_per_tau: float) -> str:
     """Return the ``~/events`` text of a tick's events: one JSON object per line."""
-    return '\n'.join(e.to_json(seconds_per_tau) for e in events)
+    states = {}
+    return '\n'.join(e.to_json(seconds_per_tau, states) for e in events)
 
 
 def event_records(text: str) -> list:

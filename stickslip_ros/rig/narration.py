@@ -15,6 +15,16 @@ from stickslip_ros.rig.events import (FaultEvent, ModelEvent, MotionEvent, Pause
 from stickslip_ros.rig.units import Units
 
 
+INPUT_TYPES = ('setpoint', 'stop', 'impulse', 'displacement')
+
+
+def _is_input(event: RigEvent) -> bool:
+    """Return whether ``event`` reports an input topic's message (applied or refused)."""
+    return isinstance(event, RejectedEvent) or (
+        isinstance(event, MotionEvent) and event.kind == 'disturbance'
+        and event.info.get('type') in INPUT_TYPES)
+
+
 class Narrator:
     """Describe rig events for the log, in the node's units."""
 
@@ -42,40 +52,38 @@ class Narrator:
                                     'in the last second'))
             self._second, self._inputs_this_second, self._unlogged = second, 0, 0
         for event in events:
-            line = self._line(event)
-            if line is None:
-                continue
-            if line[2]:     # an input: throttled
+            if _is_input(event):     # throttled, and not even worded beyond the burst
                 self._inputs_this_second += 1
                 if self._inputs_this_second > self.burst:
                     self._unlogged += 1
                     continue
-            out.append(line[:2])
+            line = self._line(event)
+            if line is not None:
+                out.append(line)
         return out
 
     def _line(self, event: RigEvent):
-        """Return (level, text, is_input) or None."""
+        """Return (level, text) or None."""
         u = self.units
         if isinstance(event, ResetEvent):
             self._first_stick_told = False
             return ('info', f'reset: the run restarts at tau=0 in the trivial solution, the '
                             f'drive heading for {u.velocity(event.setpoint):.6g} '
-                            f'{u.label("velocity")}', False)
+                            f'{u.label("velocity")}')
         if isinstance(event, ModelEvent):
             self._first_stick_told = False
             return ('warning', f'model changed to {event.parameters.get("model")}: the run '
-                               'restarts at tau=0 in the trivial solution', False)
+                               'restarts at tau=0 in the trivial solution')
         if isinstance(event, TimingEvent):
             return ('info', f'ticks at {event.tick_rate:g} Hz, real_time_factor '
                             f'{event.real_time_factor:g} (dtau={event.dtau:.6g}) from '
-                            f'{self._when(event)}', False)
+                            f'{self._when(event)}')
         if isinstance(event, PauseEvent):
-            return ('info', f'{"paused" if event.paused else "resumed"} at {self._when(event)}',
-                    False)
+            return ('info', f'{"paused" if event.paused else "resumed"} at {self._when(event)}')
         if isinstance(event, RejectedEvent):
-            return ('warning', f'{event.input} refused: {event.reason}', True)
+            return ('warning', f'{event.input} refused: {event.reason}')
         if isinstance(event, FaultEvent):
-            return ('error', event.reason, False)
+            return ('error', event.reason)
         if isinstance(event, MotionEvent):
             return self._motion(event)
         return None
@@ -85,31 +93,31 @@ class Narrator:
         kind = event.kind
         if kind == 'drive_stop':
             return ('info', f'the drive stopped at {self._when(event)}; {event.stick_count} '
-                            f'stick phase{"" if event.stick_count == 1 else "s"} so far', False)
+                            f'stick phase{"" if event.stick_count == 1 else "s"} so far')
         if kind == 'setpoint_reached':
             return ('info', f'the drive reached its setpoint '
                             f'{u.velocity(event.info.get("drive_velocity", 0.0)):.6g} '
-                            f'{u.label("velocity")} at {self._when(event)}', False)
+                            f'{u.label("velocity")} at {self._when(event)}')
         if kind == 'stick' and not self._first_stick_told and event.info.get('cause') == \
                 'zero_velocity':
             self._first_stick_told = True
             return ('info', 'stick-slip: m sticks for the first time in this run at '
-                            f"{self._when(event)} (xi2' reached 0, eq. 5)", False)
+                            f"{self._when(event)} (xi2' reached 0, eq. 5)")
         if kind == 'inadmissible_stick':
             return ('warning', f'the passive force reached +1 during a stick at '
                                f'{self._when(event)}: outside the forward-only model '
-                               '(section 3); direction=bidirectional follows it', False)
+                               '(section 3); direction=bidirectional follows it')
         if kind != 'disturbance':
             return None
         kind = event.info.get('type')
         if kind == 'parameters':
             changed = ', '.join(f'{k}={v!r}' for k, v in (event.info.get('changed') or {}).items())
-            return ('info', f'parameters in force from {self._when(event)}: {changed}', False)
+            return ('info', f'parameters in force from {self._when(event)}: {changed}')
         if kind == 'setpoint':
             return ('info', f'drive setpoint {u.velocity(event.info["velocity"]):.6g} '
-                            f'{u.label("velocity")} from {self._when(event)}', True)
+                            f'{u.label("velocity")} from {self._when(event)}')
         if kind in ('stop', 'impulse', 'displacement'):
             values = ', '.join(f'{k}={v:.6g}' for k, v in event.info.items() if k != 'type')
             return ('info', f'{kind} applied at {self._when(event)}'
-                            + (f' ({values}, dimensionless)' if values else ''), True)
+                            + (f' ({values}, dimensionless)' if values else ''))
         return None
