@@ -75,3 +75,37 @@ def test_a_log_line_reaches_rosout_with_its_severity_and_the_logger_level_holds(
     finally:
         executor.shutdown()
         node.destroy_node()
+
+
+def test_a_taker_returns_every_message_whole_with_its_reception_time(rclpy_context):
+    from stickslip_ros.ros.fast_rcl import SerializedTaker
+    node = rclpy.create_node('fast_rcl_taker', context=rclpy_context)
+    try:
+        publisher = node.create_publisher(String, 'fast_rcl_take', RELIABLE)
+        subscription = node.create_subscription(String, 'fast_rcl_take', lambda m: None,
+                                                RELIABLE, raw=True)
+        taker = SerializedTaker(subscription)
+        assert taker.take() is None
+        deadline = time.monotonic() + 10.0
+        while publisher.get_subscription_count() == 0 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        # larger than the taker's first buffer too: rmw grows it
+        texts = ['y' * n for n in (0, 5, SerializedTaker.CAPACITY * 4, 3)]
+        sent_ns = time.time_ns()
+        for text in texts:
+            publisher.publish(String(data=text))
+        taken = []
+        while len(taken) < len(texts) and time.monotonic() < deadline:
+            message = taker.take()
+            if message is None:
+                time.sleep(0.01)
+            else:
+                taken.append(message)
+        assert [data for data, _ in taken] == [serialize_message(String(data=t)) for t in texts]
+        stamps = [ns for _, ns in taken]
+        assert stamps == sorted(stamps) and sent_ns - 1e9 < stamps[0] < time.time_ns()
+        assert taker.take() is None
+        taker.close()
+        node.destroy_subscription(subscription)
+    finally:
+        node.destroy_node()

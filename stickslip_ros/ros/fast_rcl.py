@@ -26,6 +26,12 @@ so one copy of rcl and its rmw), through the publisher's own handle held for the
 handle cannot be destroyed under it).  Where that library or its symbol is missing, rclpy's
 ``publish`` is used.
 
+**A take with the GIL released.**  rclpy's ``take_message`` also holds the GIL in DDS, and a
+take from a history with a backlog costs many times one from a drained history: in a burst of
+inputs that time was the tick thread's.  :class:`SerializedTaker` takes through
+``rcl_take_serialized_message`` into a buffer of its own and returns the bytes and their
+reception time.
+
 **A log line without the caller's frame.**  rclpy's logger finds its caller on every call
 (``inspect.getframeinfo`` and ``os.path.realpath`` of each frame's file), which holds the
 GIL far longer than writing the line; :func:`log` passes rcutils a fixed call site instead.
@@ -38,6 +44,7 @@ from typing import Callable, Optional
 from rclpy.logging import LoggingSeverity
 
 RCL_RET_OK = 0
+RCL_RET_SUBSCRIPTION_TAKE_FAILED = 401    # nothing to take
 
 
 class _Allocator(ctypes.Structure):
@@ -51,6 +58,21 @@ class _SerializedMessage(ctypes.Structure):
     # rcl_serialized_message_t (rcutils_uint8_array_t): the buffer is the bytes' own (no copy).
     _fields_ = [('buffer', ctypes.c_char_p), ('buffer_length', ctypes.c_size_t),
                 ('buffer_capacity', ctypes.c_size_t), ('allocator', _Allocator)]
+
+
+class _OwnedMessage(ctypes.Structure):
+    # rcl_serialized_message_t again, its buffer allocated by rcutils (rmw may grow it)
+    _fields_ = [('buffer', ctypes.c_void_p), ('buffer_length', ctypes.c_size_t),
+                ('buffer_capacity', ctypes.c_size_t), ('allocator', _Allocator)]
+
+
+class _MessageInfo(ctypes.Structure):
+    # rmw_message_info_t: the stamps and sequence numbers, then room for the publisher's gid
+    # and the intra-process flag (read by nobody here)
+    _fields_ = [('source_timestamp', ctypes.c_int64), ('received_timestamp', ctypes.c_int64),
+                ('publication_sequence_number', ctypes.c_uint64),
+                ('reception_sequence_number', ctypes.c_uint64),
+                ('rest', ctypes.c_uint8 * 64)]
 
 
 class _ErrorString(ctypes.Structure):
@@ -81,16 +103,29 @@ class _Rcl:
         self.publish.argtypes = [ctypes.c_void_p, ctypes.POINTER(_SerializedMessage),
                                  ctypes.c_void_p]
         self.publish.restype = ctypes.c_int32
+        self.take = ctypes.CDLL(rcl).rcl_take_serialized_message
+        self.take.argtypes = [ctypes.c_void_p, ctypes.POINTER(_OwnedMessage),
+                              ctypes.POINTER(_MessageInfo), ctypes.c_void_p]
+        self.take.restype = ctypes.c_int32
         utils = ctypes.CDLL(rcutils)
+        self.default_allocator = utils.rcutils_get_default_allocator
+        self.default_allocator.restype = _Allocator
+        self.array_init = utils.rcutils_uint8_array_init
+        self.array_init.argtypes = [ctypes.POINTER(_OwnedMessage), ctypes.c_size_t,
+                                    ctypes.POINTER(_Allocator)]
+        self.array_init.restype = ctypes.c_int32
+        self.array_fini = utils.rcutils_uint8_array_fini
+        self.array_fini.argtypes = [ctypes.POINTER(_OwnedMessage)]
+        self.array_fini.restype = ctypes.c_int32
         self._error = utils.rcutils_get_error_string
         self._error.restype = _ErrorString
         self._reset = utils.rcutils_reset_error
 
-    def error(self, ret: int) -> str:
+    def error(self, call: str, ret: int) -> str:
         """Return rcl's error text for a failed call, and clear it."""
         text = self._error().str.decode(errors='replace')
         self._reset()
-        return 'rcl_publish_serialized_message failed (%d): %s' % (ret, text)
+        return '%s failed (%d): %s' % (call, ret, text)
 
 
 _rcl: Optional[_Rcl] = None
@@ -125,9 +160,62 @@ def serialized_sender(publisher) -> Callable[[bytes], None]:
         with handle:
             ret = publish(pointer, byref(serialized), None)
         if ret != RCL_RET_OK:
-            raise RuntimeError(rcl.error(ret))
+            raise RuntimeError(rcl.error('rcl_publish_serialized_message', ret))
 
     return send
+
+
+class SerializedTaker:
+    """
+    Take a subscription's messages as CDR bytes with the GIL released.
+
+    ``take()`` returns (bytes, reception time [ns, wall clock]) or None when nothing waits.
+    Where the library is missing, rclpy's ``take_message`` serves (the subscription is raw).
+    Call ``close()`` when done (the buffer is rcutils'); calls from several threads must be
+    serialized by the caller.
+    """
+
+    CAPACITY = 256      # bytes; rmw grows the buffer for a larger message
+
+    def __init__(self, subscription):
+        self._subscription = subscription
+        self._handle = subscription.handle
+        self._rcl = _bound()
+        self._message = None
+        if self._rcl is not None:
+            message = _OwnedMessage()
+            allocator = self._rcl.default_allocator()
+            if self._rcl.array_init(ctypes.byref(message), self.CAPACITY,
+                                    ctypes.byref(allocator)) == RCL_RET_OK:
+                self._message, self._info = message, _MessageInfo()
+                self._args = (self._handle.pointer, ctypes.byref(message),
+                              ctypes.byref(self._info), None)
+
+    def take(self):
+        """Return the next message's (bytes, received_timestamp ns), or None."""
+        if self._message is None:
+            with self._handle:
+                taken = self._handle.take_message(self._subscription.msg_type, True)
+            if taken is None:
+                return None
+            data, info = taken
+            return data, info.get('received_timestamp') or 0
+        with self._handle:
+            ret = self._rcl.take(*self._args)
+        if ret == RCL_RET_SUBSCRIPTION_TAKE_FAILED:
+            return None
+        if ret != RCL_RET_OK:
+            raise RuntimeError(self._rcl.error('rcl_take_serialized_message', ret))
+        message = self._message
+        return (ctypes.string_at(message.buffer, message.buffer_length),
+                self._info.received_timestamp)
+
+    def close(self) -> None:
+        """Free the buffer."""
+        if self._message is not None:
+            self._rcl.array_fini(ctypes.byref(self._message))
+            self._message = None
+            self._rcl = None
 
 
 def releases_gil() -> bool:
