@@ -31,6 +31,7 @@ from rclpy.subscription import Subscription
 from stickslip_ros.rig import messages
 from stickslip_ros.rig.inputs import Disturb, Reject, Source
 from stickslip_ros.rig.realtime import request_fifo
+from stickslip_ros.ros.fast_rcl import SerializedTaker
 from stickslip_ros.sessions import CdrError, decode_strict
 
 LOST_WARN_PERIOD_S = 5.0
@@ -79,13 +80,17 @@ class InputTopics:
         self.subscriptions = {}
         group = TakenByIntake()
         for spec in messages.INPUT_TOPICS:
+            # (as the publishers: no default handlers, the sender's side reports QoS misfits)
             events = SubscriptionEventCallbacks(
-                message_lost=functools.partial(self._on_lost, spec))
+                message_lost=functools.partial(self._on_lost, spec), use_default_callbacks=False)
             self.subscriptions[spec.kind] = node.create_subscription(
                 spec.topic.type, spec.topic.name, functools.partial(self._input, spec),
                 qos(), callback_group=group, raw=True, event_callbacks=events,
                 qos_overriding_options=options())
-        self._taking = [(spec, self.subscriptions[spec.kind]) for spec in messages.INPUT_TOPICS]
+        # taken with the interpreter lock released (a take from a backlog is slow)
+        self._taking = [(spec, self.subscriptions[spec.kind],
+                         SerializedTaker(self.subscriptions[spec.kind]))
+                        for spec in messages.INPUT_TOPICS]
         # by the relative name an input's Source carries
         self.by_topic = {spec.topic.name: self.subscriptions[spec.kind]
                          for spec in messages.INPUT_TOPICS}
@@ -102,7 +107,12 @@ class InputTopics:
         self._stopping.set()
         if self._thread.ident is not None:
             self._thread.join(timeout)
-        return not self._thread.is_alive()
+        stopped = not self._thread.is_alive()
+        if stopped:
+            with self._taking_lock:
+                for _, _, taker in self._taking:
+                    taker.close()
+        return stopped
 
     def _run(self) -> None:
         if self._priority:
@@ -118,12 +128,13 @@ class InputTopics:
 
     def _wait_and_take(self) -> None:
         context = self._node.context
-        subs = [sub for _, sub in self._taking]
+        subs = [sub for _, sub, _ in self._taking]
         with contextlib.ExitStack() as handles:
             for sub in subs:
                 handles.enter_context(sub.handle)
             handles.enter_context(context.handle)
             wait_set = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, context.handle)
+            taken_at = 0.0
             while not self._stopping.is_set() and context.ok():
                 if self._controller.queued >= QUEUE_LIMIT:
                     time.sleep(0.001)
@@ -132,6 +143,13 @@ class InputTopics:
                 for sub in subs:
                     wait_set.add_subscription(sub.handle)
                 wait_set.wait(WAIT_NS)     # without the interpreter lock
+                # At most one take a tick period: a stream is taken a tick's worth at a time,
+                # one wake-up and hold of the interpreter lock instead of one per message (a
+                # message after a quiet spell is taken at once).
+                gather = taken_at + 1.0 / self._controller.tick_rate - time.monotonic()
+                if gather > 0:
+                    time.sleep(gather)
+                taken_at = time.monotonic()
                 self.take()
 
     def take(self) -> None:
@@ -145,18 +163,16 @@ class InputTopics:
             busy = self._taking
             while busy:
                 still = []
-                for spec, sub in busy:
+                for spec, sub, taker in busy:
                     taken = []
-                    with sub.handle:
-                        for _ in range(TAKE_ROUND):
-                            message = sub.handle.take_message(sub.msg_type, True)
-                            if message is None:
-                                break
-                            data, info = message
-                            taken.append((info.get('received_timestamp') or time.time_ns(),
-                                          spec, data))
-                        else:
-                            still.append((spec, sub))
+                    for _ in range(TAKE_ROUND):
+                        message = taker.take()
+                        if message is None:
+                            break
+                        data, received_ns = message
+                        taken.append((received_ns or time.time_ns(), spec, data))
+                    else:
+                        still.append((spec, sub, taker))
                     if taken:
                         per_topic.append(taken)
                 busy = still
