@@ -169,10 +169,13 @@ class RigNode(Node):
         self._unread = {t for t in messages.OUTPUT_TOPICS if t.qos == messages.STATE}
         self._pubs = {}
         for t in messages.OUTPUT_TOPICS:
-            matched = (PublisherEventCallbacks(matched=functools.partial(self._on_matched, t))
-                       if t.qos == messages.STATE else None)
+            # No default (incompatible QoS / type) handlers: the subscriber's side reports
+            # those, and each handler is an entity every executor wake-up walks in Python.
+            events = PublisherEventCallbacks(
+                matched=(functools.partial(self._on_matched, t) if t.qos == messages.STATE
+                         else None), use_default_callbacks=False)
             self._pubs[t] = self.create_publisher(t.type, t.name, qos_profile(t.qos),
-                                                  event_callbacks=matched,
+                                                  event_callbacks=events,
                                                   qos_overriding_options=options())
         # Writes with the interpreter lock released: a dead or slow reader's cost in DDS is
         # not taken from the tick thread.
