@@ -23,6 +23,7 @@ tau = 2 (real_time_factor 1).
 """
 
 import math
+import os
 import signal
 import subprocess
 import sys
@@ -426,6 +427,25 @@ def test_a_second_signal_insists():
     assert stop.is_set()
     with pytest.raises(KeyboardInterrupt):
         handler(signal.SIGINT, None)
+
+
+def test_a_signal_wakes_a_main_thread_blocked_outside_python():
+    # The rig's main thread waits in the executor (C, no Python handler runs there): the
+    # signal itself must end that wait, not a timeout.
+    import threading
+    from stickslip_ros.ros.shutdown import wake_on_signals
+    woken = threading.Event()
+    previous = signal.signal(signal.SIGUSR1, lambda number, frame: None)
+    try:
+        with wake_on_signals(woken.set):
+            assert not woken.is_set()
+            os.kill(os.getpid(), signal.SIGUSR1)
+            assert woken.wait(5.0)
+        woken.clear()
+        os.kill(os.getpid(), signal.SIGUSR1)      # out of the block: no more wakes
+        assert not woken.wait(0.3)
+    finally:
+        signal.signal(signal.SIGUSR1, previous)
 
 
 def test_record_service_writes_a_session(make_rig, tmp_path):

@@ -33,9 +33,9 @@ from rclpy.utilities import remove_ros_args
 from stickslip_ros.ros import shutdown
 from stickslip_ros.ros.rig_node import RigNode, StartupError
 
-# Longest wait before the main thread sees a signal: each wake-up of the executor builds a
-# wait set over every entity of the node in Python, so no more often than needed.
-SIGNAL_POLL_S = 0.1
+# The executor's longest wait.  A signal ends a wait at once (shutdown.wake_on_signals); this
+# only bounds it should that wake be lost.
+SIGNAL_POLL_S = 1.0
 
 
 def parse_arguments(args=None):
@@ -97,9 +97,13 @@ def main(args=None):
                 # cyclic collection over them holds the GIL for ~35 ms and stalls the ticks.
                 # Frozen, the collector only ever scans what the running rig allocates.
                 gc.freeze()
-                # The wait returns at least every SIGNAL_POLL_S so that the request is seen.
-                while not stop.is_set() and rclpy.ok():
-                    executor.spin_once(timeout_sec=SIGNAL_POLL_S)
+                # A signal ends the executor's wait (each wait costs a wait set built in
+                # Python over every entity of the node: no polling); SIGNAL_POLL_S is the
+                # fallback.
+                woken = node.create_guard_condition(lambda: None)
+                with shutdown.wake_on_signals(woken.trigger):
+                    while not stop.is_set() and rclpy.ok():
+                        executor.spin_once(timeout_sec=SIGNAL_POLL_S)
         except ExternalShutdownException:
             pass
         except (StartupError, ParameterException, RCLError, RCLInvalidROSArgsError) as exc:

@@ -24,7 +24,9 @@ its nodes and shuts rclpy down itself, in that order.
 
 import contextlib
 import signal
+import socket
 import threading
+from typing import Callable
 
 import rclpy
 from rclpy.signals import SignalHandlerOptions
@@ -51,6 +53,40 @@ def requested_by_signals():
     finally:
         for number, handler in previous.items():
             signal.signal(number, handler)
+
+
+@contextlib.contextmanager
+def wake_on_signals(wake: Callable[[], None]):
+    """
+    Call ``wake`` (from a thread of its own) whenever a signal arrives, while in the block.
+
+    A Python signal handler runs only when the main thread next runs Python, and a main
+    thread blocked in an executor's wait runs none until the wait ends.  The signal's number,
+    written to a wakeup fd by the interpreter's C handler, ends that wait at once through
+    ``wake`` (a guard condition's trigger), instead of a periodic timeout.
+    """
+    reader, writer = socket.socketpair()
+    writer.setblocking(False)
+    previous = signal.set_wakeup_fd(writer.fileno(), warn_on_full_buffer=False)
+
+    def run():
+        while True:
+            try:
+                if not reader.recv(64):
+                    return
+            except OSError:
+                return
+            wake()
+    thread = threading.Thread(target=run, name='signal_wake', daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        signal.set_wakeup_fd(previous)
+        reader.shutdown(socket.SHUT_RDWR)     # the thread's recv returns
+        thread.join(1.0)
+        reader.close()
+        writer.close()
 
 
 def init(args=None, context=None):
