@@ -99,7 +99,7 @@ def compiled(function):
     """Compile ``function`` with numba (cached on disk, stamped with the kernel's sources)."""
     if not AVAILABLE:
         return function
-    dispatcher = numba.njit(cache=True, error_model='numpy', nogil=True)(function)
+    dispatcher = numba.njit(cache=True, error_model='numpy', nogil=False)(function)
     cache = getattr(dispatcher, '_cache', None)
     cache_file = getattr(cache, '_cache_file', None)
     if hasattr(cache_file, '_source_stamp'):
