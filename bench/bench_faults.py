@@ -21,6 +21,9 @@ talks to it over DDS.  Scenarios (``--only`` picks some):
 * drain: ``--inputs`` impulses published as fast as one publisher can; the drain rate (inputs
   applied per second, from the first send to the ~/events report of the last) and the tick
   figures of the node's /diagnostics windows meanwhile; every input applied, refused or lost;
+* stream: ``--rate`` impulses a second (5000) for ``--stream`` seconds, paced in 10 ms slots;
+  the rate the rig applies them at and its ticks on time, over its 1 s windows inside the
+  stream;
 * services: ``--calls`` asynchronous ~/step, ~/pause and ~/reset calls at once; answers and
   the time to the last one;
 * kill: a subscriber process takes every topic of the rig and is killed with SIGKILL; the
@@ -28,7 +31,7 @@ talks to it over DDS.  Scenarios (``--only`` picks some):
 * soak: ``--soak`` seconds with random inputs (about 10 a second); simulated against wall
   time from first to last /diagnostics, ticks on time, the rig's RSS at start and end.
 
-  python bench/bench_faults.py [--only drain services kill soak] [--soak 600]
+  python bench/bench_faults.py [--only drain stream services kill soak] [--soak 600]
 """
 
 import argparse
@@ -190,6 +193,47 @@ def drain(client, args):
                                             for d in windows[:12]))
 
 
+def stream(client, args):
+    """Send a paced stream of impulses; print the rate the rig applies them at, its ticks."""
+    rate, seconds = args.rate, args.stream
+    counted = lambda d: int(d['inputs_applied']) + int(d['inputs_rejected'])  # noqa: E731
+    quiet_from = time.monotonic()
+    client.spin(3.2)                   # the baseline: windows without inputs, just before
+    quiet = [d for when, d in client.diagnostics if when > quiet_from]
+    print(f'  stream: {rate:g} impulses/s for {seconds:g} s', flush=True)
+    slot = 0.01                        # sent in slots of 10 ms
+    per_slot = max(1, round(rate * slot))
+    t0 = time.monotonic()
+    sent, k = 0, 0
+    while sent < rate * seconds:
+        for _ in range(per_slot):
+            client.impulse.publish(client.Vector3(x=0.0, y=1e-6, z=0.0))
+        sent += per_slot
+        k += 1
+        while time.monotonic() < t0 + k * slot:
+            client.executor.spin_once(timeout_sec=max(0.0, t0 + k * slot - time.monotonic()))
+    t_end = time.monotonic()
+    client.spin(2.2)
+    # the rig's 1 s windows that lie wholly inside the stream
+    inside = [(when, d) for when, d in client.diagnostics if t0 + 1.0 < when <= t_end]
+    if len(inside) < 2:
+        print('    too few diagnostics windows inside the stream')
+        return
+    applied = (counted(inside[-1][1]) - counted(inside[0][1])) / (inside[-1][0] - inside[0][0])
+    worst, mean, _ = on_time([d for _, d in inside[1:]])
+    _, quiet_mean, _ = on_time(quiet)
+    last = client.diagnostics[-1][1]
+    print(f'  stream: {sent} impulses sent in {t_end - t0:.2f} s ({sent / (t_end - t0):.0f}/s); '
+          f'the rig applied {applied:.0f} inputs/s over its {len(inside) - 1} whole 1 s windows '
+          f'inside the stream, ticks on time: worst window {100 * worst:.1f} %, mean '
+          f'{100 * mean:.2f} %; ticks a second, worst lateness [ms] and queued inputs at '
+          f'the end, per window: '
+          + ', '.join(f'{float(d["tick_rate_achieved"]):.0f} / {float(d["lateness_max_ms"]):.1f}'
+                      f' / {d.get("inputs_queued", "?")}' for _, d in inside[1:])
+          + f'; inputs_lost {last["inputs_lost"]}, inputs_rejected {last["inputs_rejected"]}; '
+          f'without inputs, just before: {100 * quiet_mean:.2f} % on time ({len(quiet)} windows)')
+
+
 def services(client, args):
     calls = []
     t0 = time.monotonic()
@@ -262,9 +306,13 @@ def soak(client, args, rig_pid):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--only', nargs='+', default=['drain', 'services', 'kill', 'soak'],
-                        choices=['drain', 'services', 'kill', 'soak'])
+    parser.add_argument('--only', nargs='+',
+                        default=['drain', 'stream', 'services', 'kill', 'soak'],
+                        choices=['drain', 'stream', 'services', 'kill', 'soak'])
     parser.add_argument('--inputs', type=int, default=20000)
+    parser.add_argument('--rate', type=float, default=5000.0,
+                        help='impulses per second of the stream')
+    parser.add_argument('--stream', type=float, default=6.0, help='seconds of the stream')
     parser.add_argument('--calls', type=int, default=1000)
     parser.add_argument('--after-kill', type=float, default=5.0)
     parser.add_argument('--soak', type=float, default=600.0)
@@ -283,6 +331,8 @@ def main():
         for scenario in args.only:
             if scenario == 'drain':
                 drain(client, args)
+            elif scenario == 'stream':
+                stream(client, args)
             elif scenario == 'services':
                 services(client, args)
             elif scenario == 'kill':
