@@ -109,3 +109,34 @@ def test_a_taker_returns_every_message_whole_with_its_reception_time(rclpy_conte
         node.destroy_subscription(subscription)
     finally:
         node.destroy_node()
+
+
+class _Recorder:
+    """An rclpy-logger stand-in: what fast_rcl.log writes through its fallback."""
+
+    name = 'recorder'
+
+    def __init__(self):
+        self.lines = []
+
+    def is_enabled_for(self, severity):
+        return True
+
+    def log(self, text, severity):
+        self.lines.append((int(severity), text))
+
+
+def test_the_log_writer_writes_every_line_in_order_also_after_close(monkeypatch):
+    from rclpy.logging import LoggingSeverity
+    from stickslip_ros.ros import fast_rcl
+    monkeypatch.setattr(fast_rcl, '_rcutils_log', None)    # through the stand-in's log
+    recorder = _Recorder()
+    writer = fast_rcl.LogWriter(lambda: recorder)
+    lines = [('info', f'line {k}') for k in range(200)] + [('error', 'bad'), ('warning', 'hm')]
+    for k in range(0, len(lines), 7):
+        writer.put(lines[k:k + 7])
+    writer.close()
+    assert recorder.lines == [(int(LoggingSeverity.INFO), f'line {k}') for k in range(200)] + [
+        (int(LoggingSeverity.ERROR), 'bad'), (int(LoggingSeverity.WARN), 'hm')]
+    writer.put([('info', 'after the end')])      # no thread any more: written at once
+    assert recorder.lines[-1] == (int(LoggingSeverity.INFO), 'after the end')

@@ -34,11 +34,15 @@ reception time.
 
 **A log line without the caller's frame.**  rclpy's logger finds its caller on every call
 (``inspect.getframeinfo`` and ``os.path.realpath`` of each frame's file), which holds the
-GIL far longer than writing the line; :func:`log` passes rcutils a fixed call site instead.
+GIL far longer than writing the line; :func:`log` passes rcutils a fixed call site instead,
+and :class:`LogWriter` writes the lines of any thread on a thread of its own (an executor
+woken for them would walk every entity of its node in Python first).
 """
 
+import collections
 import ctypes
 import os
+import threading
 from typing import Callable, Optional
 
 from rclpy.logging import LoggingSeverity
@@ -245,3 +249,52 @@ def _bind_log():
 _rcutils_log = _bind_log()
 _SEVERITIES = {'error': LoggingSeverity.ERROR, 'warning': LoggingSeverity.WARN,
                'info': LoggingSeverity.INFO}
+
+
+class LogWriter:
+    """
+    Log lines queued from any thread (``put``, never blocks), written by a thread of its own.
+
+    ``logger()`` returns the rclpy logger to write to, asked each time lines are written;
+    :meth:`flush` writes what is queued now (the caller's thread), :meth:`close` the rest.
+    """
+
+    def __init__(self, logger: Callable[[], object], name: str = 'rig_log'):
+        self._logger = logger
+        self._lines = collections.deque()
+        self._writing = threading.Lock()     # lines go out in order, from one thread at a time
+        self._wake = threading.Event()
+        self._closed = False
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self._thread.start()
+
+    def put(self, lines) -> None:
+        """Queue (level, text) pairs ('error', 'warning' or 'info')."""
+        self._lines.extend(lines)
+        if self._closed:
+            self.flush()     # no thread any more: written here
+        else:
+            self._wake.set()
+
+    def flush(self) -> None:
+        """Write every line queued so far."""
+        with self._writing:
+            if not self._lines:
+                return
+            logger = self._logger()
+            while self._lines:
+                level, text = self._lines.popleft()
+                log(logger, level, text)
+
+    def close(self, timeout: float = 1.0) -> None:
+        """Write what is queued and stop the thread."""
+        self._closed = True
+        self._wake.set()
+        self._thread.join(timeout)
+        self.flush()
+
+    def _run(self) -> None:
+        while not self._closed:
+            self._wake.wait()
+            self._wake.clear()
+            self.flush()
