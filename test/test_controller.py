@@ -328,3 +328,21 @@ def test_a_ticks_events_go_out_as_one_message_one_event_a_line():
     # a tick without events has no ~/events message
     quiet = builder.tick(result.snapshot, rig.params, [])
     assert all(topic is not EVENTS_TOPIC for topic, _ in quiet)
+
+
+def test_a_tick_builds_only_the_topics_asked_for():
+    # The node asks for the topics someone reads: nothing is built for nobody.
+    from stickslip_ros.core import Scales
+    from stickslip_ros.rig import messages
+    from stickslip_ros.rig.units import Units
+    builder = messages.MessageBuilder(Units(Scales(1.0, 1e4, 10.0), 'si'))
+    rig = make()
+    rig.submit(Disturb(Impulse(d_xi2_dot=0.1)))
+    result = rig.tick()
+    every = builder.tick(result.snapshot, rig.params, result.events)
+    assert {t for t, _ in every} == set(messages.OUTPUT_TOPICS) - {messages.DIAGNOSTICS_TOPIC}
+    some = {messages.JOINT_STATES, messages.CLOCK, messages.EVENTS_TOPIC}
+    picked = builder.tick(result.snapshot, rig.params, result.events, only=some)
+    assert [t for t, _ in picked] == [t for t, _ in every if t in some]
+    assert [m for t, m in picked] == [m for t, m in every if t in some]
+    assert builder.tick(result.snapshot, rig.params, result.events, only=set()) == []

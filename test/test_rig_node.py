@@ -558,3 +558,24 @@ def test_a_state_topic_reaches_a_subscriber_that_comes_late_leaves_and_comes_bac
         rig.spin_until(lambda: len(got) >= 5, what='contact_force ticks')
         assert topic not in rig.rig._unread
         rig.client.destroy_subscription(sub)
+
+
+def test_events_are_made_while_someone_reads_them_and_a_late_reader_gets_the_next(make_rig):
+    # ~/events is volatile: with no reader, the tick writes no JSON for it.
+    from rig_harness import EVENTS_QOS
+    from std_msgs.msg import String
+    from stickslip_ros.rig.events import event_records
+    from stickslip_ros.rig.messages import EVENTS_TOPIC
+    rig = make_rig(start_paused=False)
+    harness_sub, = [s for s in rig.client.subscriptions if s.topic_name == '/rig/events']
+    rig.client.destroy_subscription(harness_sub)
+    rig.spin_until(lambda: EVENTS_TOPIC in rig.rig._unread, what='no reader of ~/events')
+    got = []
+    sub = rig.client.create_subscription(
+        String, '/rig/events', lambda m: got.extend(event_records(m.data)), EVENTS_QOS)
+    rig.spin_until(lambda: EVENTS_TOPIC not in rig.rig._unread, what='a reader of ~/events')
+    rig.pub_impulse.publish(Vector3(x=0.0, y=0.25, z=0.0))
+    rig.spin_until(lambda: any(e.get('type') == 'impulse' for e in got), what='the impulse')
+    kick, = [e for e in got if e.get('type') == 'impulse']
+    assert kick['d_xi2_dot'] == 0.25          # (the harness's rig: dimensionless units)
+    rig.client.destroy_subscription(sub)

@@ -213,35 +213,40 @@ class MessageBuilder:
         self._seconds_per_tau = units.seconds(1.0)
 
     def tick(self, snapshot: Snapshot, params: Parameters, events=(),
-             clock: bool = True) -> list:
+             clock: bool = True, only=None) -> list:
         """
         Return the (Topic, message) pairs of one tick, in publishing order.
 
         The seven Float64 state topics, joint states, the contact wrench, the phase, one
         ``~/events`` message with the tick's events (if any), then /clock (if ``clock``).
+        ``only``: a collection of topics; those alone are built (None: all).
         """
         u = self.units
+        wanted = (lambda t: True) if only is None else only.__contains__
         out = [(t, Float64(data=float(self._convert[t.unit](getattr(snapshot, t.field)))))
-               for t in FLOAT_TOPICS]
+               for t in FLOAT_TOPICS if wanted(t)]
         time_stamp = stamp(u.stamp_ns(snapshot.tau))
         force = u.force(snapshot.contact_force)
-        joints = JointState()
-        joints.header.stamp = time_stamp
-        joints.header.frame_id = 'rig'
-        joints.name = list(JOINT_NAMES)
-        joints.position = [u.position(snapshot.xi1), u.position(snapshot.xi2)]
-        joints.velocity = [u.velocity(snapshot.xi1_dot), u.velocity(snapshot.xi2_dot)]
-        joints.effort = [u.force(drive_force(snapshot, params)), force]
-        out.append((JOINT_STATES, joints))
-        wrench = WrenchStamped()
-        wrench.header.stamp = time_stamp
-        wrench.header.frame_id = 'contact'
-        wrench.wrench.force.x = force
-        out.append((CONTACT_WRENCH, wrench))
-        out.append((PHASE, String(data=MODE_NAMES[snapshot.mode])))
-        if events:
+        if wanted(JOINT_STATES):
+            joints = JointState()
+            joints.header.stamp = time_stamp
+            joints.header.frame_id = 'rig'
+            joints.name = list(JOINT_NAMES)
+            joints.position = [u.position(snapshot.xi1), u.position(snapshot.xi2)]
+            joints.velocity = [u.velocity(snapshot.xi1_dot), u.velocity(snapshot.xi2_dot)]
+            joints.effort = [u.force(drive_force(snapshot, params)), force]
+            out.append((JOINT_STATES, joints))
+        if wanted(CONTACT_WRENCH):
+            wrench = WrenchStamped()
+            wrench.header.stamp = time_stamp
+            wrench.header.frame_id = 'contact'
+            wrench.wrench.force.x = force
+            out.append((CONTACT_WRENCH, wrench))
+        if wanted(PHASE):
+            out.append((PHASE, String(data=MODE_NAMES[snapshot.mode])))
+        if events and wanted(EVENTS_TOPIC):
             out.append((EVENTS_TOPIC, self.events(events)))
-        if clock:
+        if clock and wanted(CLOCK):
             out.append((CLOCK, Clock(clock=time_stamp)))
         return out
 

@@ -201,6 +201,10 @@ class FoxgloveBridge(ServerListener):
         """Queue messages made between ticks (diagnostics), stamped at ``tau``."""
         self._stream.publish(out, tau)
 
+    def read(self) -> set:
+        """Return the output topics a Foxglove client subscribes to now."""
+        return self._stream.read() if self._stream is not None else set()
+
     @property
     def dropped(self) -> int:
         """Return the ticks not sent to Foxglove because its sender was behind."""

@@ -168,6 +168,11 @@ class TickStream:
         self._outbox.put((result.tau, out, result.applied, result.events),
                          keep=bool(result.events))
 
+    def read(self) -> set:
+        """Return the output topics a Foxglove client subscribes to now."""
+        return {t for t in messages.OUTPUT_TOPICS if self._channels[t].has_sinks()} | (
+            {messages.EVENTS_TOPIC} if self._events.channel.has_sinks() else set())
+
     def publish(self, out: list, tau: float) -> None:
         """Queue messages made between ticks (diagnostics; Wire), stamped at ``tau``."""
         self._outbox.put((tau, out, (), ()), keep=True)

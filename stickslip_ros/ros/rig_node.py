@@ -36,7 +36,6 @@ from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.clock import Clock as RclpyClock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks
-from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -117,10 +116,8 @@ class RigNode(Node):
         self._counts = collections.Counter()    # the node's own: parameters, lost, malformed
         self._request = None                    # (Candidate, reason) of the set in progress
         self._internal = False                  # a set of the node's own (mirrors)
-        # The executor thread writes the log (and its rosout messages): other threads queue
-        # their lines and wake it.
-        self._log_lines = collections.deque()
-        self._log_guard = self.create_guard_condition(self._flush_log)
+        # Lines of every thread are written by a thread of their own (and go to rosout).
+        self._log_writer = fast_rcl.LogWriter(self._live_logger)
         self._recording = SessionRecording(self._holding_rig, self._log)
         self._last_snapshot = None
         self._diagnostics_count = 0
@@ -164,16 +161,18 @@ class RigNode(Node):
 
     def _create_interfaces(self):
         options = QoSOverridingOptions.with_default_policies
-        # A state topic no subscription reads is not handed to DDS (its messages would go
-        # nowhere: volatile, superseded each tick); DDS's matched events keep the set.
-        self._unread = {t for t in messages.OUTPUT_TOPICS if t.qos == messages.STATE}
+        # A topic no subscription reads is neither built nor handed to DDS: its messages
+        # would go nowhere (volatile: a later subscriber gets none of them).  DDS's matched
+        # events keep the set; diagnostics (1 Hz) always go out.
+        lazy = (messages.STATE, messages.EVENTS)
+        self._unread = {t for t in messages.OUTPUT_TOPICS if t.qos in lazy}
         self._pubs = {}
         for t in messages.OUTPUT_TOPICS:
             # No default (incompatible QoS / type) handlers: the subscriber's side reports
             # those, and each handler is an entity every executor wake-up walks in Python.
             events = PublisherEventCallbacks(
-                matched=(functools.partial(self._on_matched, t) if t.qos == messages.STATE
-                         else None), use_default_callbacks=False)
+                matched=(functools.partial(self._on_matched, t) if t.qos in lazy else None),
+                use_default_callbacks=False)
             self._pubs[t] = self.create_publisher(t.type, t.name, qos_profile(t.qos),
                                                   event_callbacks=events,
                                                   qos_overriding_options=options())
@@ -193,15 +192,8 @@ class RigNode(Node):
         self.create_service(SetBool, '~/record', self._on_record, qos_profile=services)
 
     def _log(self, level, text):
-        """Log a line from any thread (the executor thread writes it)."""
-        self._log_lines.append((level, text))
-        self._wake_logger()
-
-    def _wake_logger(self):
-        try:
-            self._log_guard.trigger()
-        except InvalidHandle:
-            pass     # the node is destroyed: destroy_node has written the last lines
+        """Log a line from any thread (the log thread writes it)."""
+        self._log_writer.put(((level, text),))
 
     def _live_logger(self):
         """Return the node's logger; once the context is shut down, one without rosout."""
@@ -211,10 +203,7 @@ class RigNode(Node):
         return rclpy.logging.get_logger(f'{self.get_name()}_shutdown')
 
     def _flush_log(self):
-        logger = self._live_logger()
-        while self._log_lines:
-            level, text = self._log_lines.popleft()
-            fast_rcl.log(logger, level, text)
+        self._log_writer.flush()
 
     # -------------------------------------------------------------- parameters
 
@@ -414,21 +403,33 @@ class RigNode(Node):
         else:
             self._last_snapshot = result.snapshot
             out = self._builder.tick(result.snapshot, self.controller.params, result.events,
-                                     clock=self.controller.publish_clock)
+                                     clock=self.controller.publish_clock, only=self._read())
         # Serialized once: DDS, the recording and Foxglove take the same bytes.
         wire = [Wire(topic, msg, serialize(msg)) for topic, msg in out]
         # DDS publishing on a thread of its own: a dead or slow subscriber costs the tick
         # nothing (a tick's state may be dropped there when far behind; events never are).
-        self._outbox.put(wire, keep=bool(result.events))
-        if self.foxglove is not None:
+        # A tick with nothing anyone reads on DDS does not wake that thread.
+        unread = self._unread
+        dds = [w for w in wire if w.topic not in unread]
+        if dds:
+            self._outbox.put(dds, keep=bool(result.events))
+        if self.foxglove is not None and (wire or result.applied or result.events):
             self.foxglove.tick(result, wire)
         self._recording.record_tick(result.applied, wire, time.time_ns(),
                                     self._units.stamp_ns(result.tau), self._name_and_type,
                                     self._units.stamp_ns)
         lines = self._narrator.lines(result.events)
         if lines:
-            self._log_lines.extend(lines)
-            self._wake_logger()
+            self._log_writer.put(lines)
+
+    def _read(self):
+        """Return the topics someone reads (DDS, Foxglove), or None: all (a recording)."""
+        if self._recording.active:
+            return None
+        read = {t for t in messages.OUTPUT_TOPICS if t not in self._unread}
+        if self.foxglove is not None:
+            read |= self.foxglove.read()
+        return read
 
     def _publish(self, wire):
         unread, senders = self._unread, self._senders
@@ -533,5 +534,5 @@ class RigNode(Node):
         if self.foxglove is not None:
             self.foxglove.close()
         self._stop_recording()
-        self._flush_log()
+        self._log_writer.close()
         return super().destroy_node()
