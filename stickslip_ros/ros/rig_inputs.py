@@ -143,6 +143,7 @@ class InputTopics:
                 for sub in subs:
                     wait_set.add_subscription(sub.handle)
                 wait_set.wait(WAIT_NS)     # without the interpreter lock
+                ready = set(wait_set.get_ready_entities('subscription'))
                 # At most one take a tick period: a stream is taken a tick's worth at a time,
                 # one wake-up and hold of the interpreter lock instead of one per message (a
                 # message after a quiet spell is taken at once).
@@ -150,17 +151,19 @@ class InputTopics:
                 if gather > 0:
                     time.sleep(gather)
                 taken_at = time.monotonic()
-                self.take()
+                # (a topic that had nothing: not asked, each take is a call into DDS)
+                self.take([t for t in self._taking if t[1].handle.pointer in ready])
 
-    def take(self) -> None:
+    def take(self, topics=None) -> None:
         """
         Queue the messages waiting on the input topics, in the order they were received.
 
-        Takes in rounds of TAKE_ROUND per topic until none waits.
+        Takes in rounds of TAKE_ROUND per topic until none waits; ``topics``: only those of
+        ``self._taking`` (default: all).
         """
         with self._taking_lock:
             per_topic = []
-            busy = self._taking
+            busy = self._taking if topics is None else topics
             while busy:
                 still = []
                 for spec, sub, taker in busy:
