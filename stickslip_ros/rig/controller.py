@@ -42,7 +42,7 @@ AUGMENTED_STEP_COST = 100.0
 # Impulses queued one after another are applied together, at most this many at once: the
 # work of one tick stays bounded, and a group is a constant of the code, which re-simulation
 # repeats.
-KICK_GROUP = 8
+KICK_GROUP = 32
 
 
 @dataclass
