@@ -21,9 +21,9 @@ talks to it over DDS.  Scenarios (``--only`` picks some):
 * drain: ``--inputs`` impulses published as fast as one publisher can; the drain rate (inputs
   applied per second, from the first send to the ~/events report of the last) and the tick
   figures of the node's /diagnostics windows meanwhile; every input applied, refused or lost;
-* stream: ``--rate`` impulses a second (5000) for ``--stream`` seconds, paced in 10 ms slots;
-  the rate the rig applies them at and its ticks on time, over its 1 s windows inside the
-  stream;
+* stream: ``--rate`` impulses a second (5000) for ``--stream`` seconds, paced in 10 ms slots,
+  without a reader of ~/events; the rate the rig applies them at and its ticks on time, over
+  its 1 s windows inside the stream, and the ticks on time of the quiet windows before;
 * services: ``--calls`` asynchronous ~/step, ~/pause and ~/reset calls at once; answers and
   the time to the last one;
 * kill: a subscriber process takes every topic of the rig and is killed with SIGKILL; the
@@ -111,10 +111,8 @@ class Client:
         self.events = []           # (monotonic, dict)
         n = self.node
         n.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, DEEP)
-        n.create_subscription(String, '/rig/events',
-                              lambda m: self.events.extend(
-                                  (time.monotonic(), json.loads(line))   # one event a line
-                                  for line in m.data.splitlines()), DEEP)
+        self.String = String
+        self.read_events(True)
         self.impulse = n.create_publisher(Vector3, '/rig/disturbance/impulse', DEEP)
         self.displacement = n.create_publisher(Vector3, '/rig/disturbance/displacement', DEEP)
         self.stop = n.create_publisher(Empty, '/rig/disturbance/stop', DEEP)
@@ -128,6 +126,16 @@ class Client:
                 and n.count_publishers('/rig/events')
                 and all(c.service_is_ready() for c in self.services)):
             self.spin(0.1)
+
+    def read_events(self, on: bool) -> None:
+        """Subscribe to ~/events (every event, parsed, into ``events``), or stop."""
+        if on:
+            self.events_sub = self.node.create_subscription(
+                self.String, '/rig/events', lambda m: self.events.extend(
+                    (time.monotonic(), json.loads(line))   # one event a line
+                    for line in m.data.splitlines()), DEEP)
+        else:
+            self.node.destroy_subscription(self.events_sub)
 
     def _on_diag(self, msg):
         for status in msg.status:
@@ -197,6 +205,9 @@ def stream(client, args):
     """Send a paced stream of impulses; print the rate the rig applies them at, its ticks."""
     rate, seconds = args.rate, args.stream
     counted = lambda d: int(d['inputs_applied']) + int(d['inputs_rejected'])  # noqa: E731
+    # This process reads no events meanwhile (parsing 5000 a second would take the CPU the
+    # rig shares with it); the drain has a reader.
+    client.read_events(False)
     quiet_from = time.monotonic()
     client.spin(3.2)                   # the baseline: windows without inputs, just before
     quiet = [d for when, d in client.diagnostics if when > quiet_from]
@@ -214,6 +225,7 @@ def stream(client, args):
             client.executor.spin_once(timeout_sec=max(0.0, t0 + k * slot - time.monotonic()))
     t_end = time.monotonic()
     client.spin(2.2)
+    client.read_events(True)
     # the rig's 1 s windows that lie wholly inside the stream
     inside = [(when, d) for when, d in client.diagnostics if t0 + 1.0 < when <= t_end]
     if len(inside) < 2:
