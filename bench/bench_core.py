@@ -207,10 +207,19 @@ def bench_disturbances(count=2000):
         rig.kick(0.0, 1e-4 * (-1) ** i)
     per_input = (time.perf_counter() - t0) / burst
     rig.advance(rig.tau + 0.01)
+    # the rig's way: the kicks of one instant together, in groups of the controller's size
+    group = 32
+    t0 = time.perf_counter()
+    for k in range(0, burst, group):
+        rig.kick_all([(0.0, 1e-4 * (-1) ** i) for i in range(k, min(k + group, burst))])
+    per_grouped = (time.perf_counter() - t0) / burst
+    rig.advance(rig.tau + 0.01)
     print(f'disturbances at a tick boundary (law III, '
           f'{"compiled" if rig.compiled else "numpy path"}): {", ".join(cells)}; a burst of '
           f'{burst} kicks at one tau: {per_input * 1e6:.0f} us each, {1 / per_input:.0f} '
-          f'inputs/s; load {_load()}')
+          f'inputs/s; together in groups of {group} (kick_all): {per_grouped * 1e6:.1f} us '
+          f'each, {1 / per_grouped:.0f} inputs/s ({per_input / per_grouped:.1f}x); '
+          f'load {_load()}')
 
 
 def bench_sweep_point(rows=3, columns=8):
