@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-Two rcl calls made without the interpreter costs of rclpy's Python paths.
+rcl calls made without the interpreter costs of rclpy's Python paths.
 
 **A publish with the GIL released.**  rclpy's ``Publisher.publish`` holds the GIL through
 the whole DDS write.  A write is cheap to a live reader, but to a matched reader whose
@@ -28,9 +28,9 @@ handle cannot be destroyed under it).  Where that library or its symbol is missi
 
 **A take with the GIL released.**  rclpy's ``take_message`` also holds the GIL in DDS, and a
 take from a history with a backlog costs many times one from a drained history: in a burst of
-inputs that time was the tick thread's.  :class:`SerializedTaker` takes through
-``rcl_take_serialized_message`` into a buffer of its own and returns the bytes and their
-reception time.
+inputs the tick thread would wait for the lock through all of them.  :class:`SerializedTaker`
+takes through ``rcl_take_serialized_message`` into a buffer of its own and returns the bytes
+and their reception time.
 
 **A log line without the caller's frame.**  rclpy's logger finds its caller on every call
 (``inspect.getframeinfo`` and ``os.path.realpath`` of each frame's file), which holds the
