@@ -204,3 +204,33 @@ def test_parameters_the_rig_cannot_integrate_in_real_time_are_refused(make_rig):
     result = rig.set_parameters_atomically(mu=1e-5, sigma=1e5)
     assert not result.successful and 'too stiff for real time' in result.reason
     assert rig.get_parameters('mu', 'sigma') == {'mu': 5.0, 'sigma': 10.0}
+
+
+class _Flood:
+    """A taker whose topic never runs dry: message k, received at k ns."""
+
+    def __init__(self, start=1):
+        self.k = start - 1
+
+    def take(self):
+        self.k += 1
+        return b'%d' % self.k, self.k
+
+
+def test_a_take_of_the_input_thread_comes_back_under_an_endless_flood():
+    # Each wake-up of the input thread takes a bounded number of rounds, so it always gets
+    # back to its stop and queue-limit checks; the rest waits in DDS, in order.
+    import threading
+    from stickslip_ros.ros import rig_inputs
+    inputs = rig_inputs.InputTopics.__new__(rig_inputs.InputTopics)
+    got = []
+    inputs._input = lambda spec, data, receipt_ns: got.append((spec, receipt_ns))
+    inputs._taking_lock = threading.Lock()
+    floods = [('a', None, _Flood(1)), ('b', None, _Flood(2))]
+    inputs.take(floods, rounds=3)
+    per_topic = 3 * rig_inputs.TAKE_ROUND
+    assert len(got) == 2 * per_topic
+    assert [ns for _, ns in got] == sorted(ns for _, ns in got)      # merged by receipt
+    assert {spec for spec, _ in got} == {'a', 'b'}
+    inputs.take(floods, rounds=1)                                      # goes on where it was
+    assert [ns for spec, ns in got[2 * per_topic:] if spec == 'a'][0] == per_topic + 1

@@ -36,6 +36,7 @@ from stickslip_ros.sessions import CdrError, decode_strict
 
 LOST_WARN_PERIOD_S = 5.0
 TAKE_ROUND = 16          # messages taken from one topic before the next topic's turn
+WAKE_ROUNDS = 8          # rounds the input thread takes a wake-up at most
 WAIT_NS = 50_000_000     # longest wait: a stop is seen within it
 # Inputs the controller may hold before the intake leaves the rest in DDS's history (whose
 # overflow is counted as lost): bounds the node's memory under an endless flood.
@@ -151,20 +152,25 @@ class InputTopics:
                 if gather > 0:
                     time.sleep(gather)
                 taken_at = time.monotonic()
-                # (a topic that had nothing: not asked, each take is a call into DDS)
-                self.take([t for t in self._taking if t[1].handle.pointer in ready])
+                # (a topic that had nothing: not asked, each take is a call into DDS).  At most
+                # WAKE_ROUNDS rounds a wake-up: under an endless flood the loop still comes
+                # back to its stop and QUEUE_LIMIT checks, and the rest waits in DDS.
+                self.take([t for t in self._taking if t[1].handle.pointer in ready],
+                          rounds=WAKE_ROUNDS)
 
-    def take(self, topics=None) -> None:
+    def take(self, topics=None, rounds=None) -> None:
         """
         Queue the messages waiting on the input topics, in the order they were received.
 
-        Takes in rounds of TAKE_ROUND per topic until none waits; ``topics``: only those of
-        ``self._taking`` (default: all).
+        Takes in rounds of TAKE_ROUND per topic until none waits, or ``rounds`` rounds;
+        ``topics``: only those of ``self._taking`` (default: all).
         """
         with self._taking_lock:
             per_topic = []
             busy = self._taking if topics is None else topics
-            while busy:
+            done = 0
+            while busy and (rounds is None or done < rounds):
+                done += 1
                 still = []
                 for spec, sub, taker in busy:
                     taken = []
