@@ -316,7 +316,7 @@ class RigController:
                 kicked.append(i)
             else:
                 reasons[i] = reason
-        events = []
+        events, counts = [], []
         if kicks:
             before = self._rig.stick_count
             try:
@@ -326,7 +326,7 @@ class RigController:
             for k, reason in refused.items():
                 reasons[kicked[k]] = reason
             counts = stick_counts(events, before)
-        applied = iter(zip(events, counts) if events else ())
+        applied = iter(zip(events, counts))
         state = events[0].snapshot.as_dict() if events else None   # the kicks' one instant
         for i, item in enumerate(group):
             if i in reasons:
