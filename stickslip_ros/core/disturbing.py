@@ -114,7 +114,8 @@ class Disturbing:
         y, x = self._instant_state()
         changed = x.copy()
         if dx is not None:
-            if self._params.model == 'one_mass' and (dx[0] or dx[2]):
+            # (kicks, xi1' among them, go through kick_all)
+            if self._params.model == 'one_mass' and dx[0]:
                 raise ValueError(NO_XI1)
             changed[[XI1, XI2, XI1_DOT, XI2_DOT]] += dx
         if set_xi2_dot is not None:
