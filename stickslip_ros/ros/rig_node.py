@@ -64,6 +64,7 @@ DIAGNOSTICS_PERIOD_S = 1.0
 SERVICE_WAIT_S = 0.5       # longest a service waits for the tick thread
 SERVICE_DEPTH = 1000       # requests a service queues (as rclpy's parameter services do)
 INPUT_SHARE = 0.3          # share of a tick's period for applying inputs
+OUTPUTS = frozenset(messages.OUTPUT_TOPICS)
 
 
 def qos_profile(kind):
@@ -426,16 +427,15 @@ class RigNode(Node):
         """Return the topics someone reads (DDS, Foxglove), or None: all (a recording)."""
         if self._recording.active:
             return None
-        read = {t for t in messages.OUTPUT_TOPICS if t not in self._unread}
+        read = OUTPUTS - self._unread
         if self.foxglove is not None:
             read |= self.foxglove.read()
         return read
 
     def _publish(self, wire):
-        unread, senders = self._unread, self._senders
+        senders = self._senders
         for w in wire:
-            if w.topic not in unread:
-                senders[w.topic](w.data)
+            senders[w.topic](w.data)
 
     def _on_matched(self, topic, info):
         if info.current_count > 0:
