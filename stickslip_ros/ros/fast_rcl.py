@@ -103,11 +103,12 @@ class _Rcl:
         rcl, rcutils = _loaded('librcl.so'), _loaded('librcutils.so')
         if rcl is None or rcutils is None:
             raise OSError('librcl.so / librcutils.so are not loaded in this process')
-        self.publish = ctypes.CDLL(rcl).rcl_publish_serialized_message
+        librcl = ctypes.CDLL(rcl)
+        self.publish = librcl.rcl_publish_serialized_message
         self.publish.argtypes = [ctypes.c_void_p, ctypes.POINTER(_SerializedMessage),
                                  ctypes.c_void_p]
         self.publish.restype = ctypes.c_int32
-        self.take = ctypes.CDLL(rcl).rcl_take_serialized_message
+        self.take = librcl.rcl_take_serialized_message
         self.take.argtypes = [ctypes.c_void_p, ctypes.POINTER(_OwnedMessage),
                               ctypes.POINTER(_MessageInfo), ctypes.c_void_p]
         self.take.restype = ctypes.c_int32

@@ -7,10 +7,11 @@ inside rclpy), reliable with a deep history, and with DDS's message-lost events 
 
 The executor never takes these messages: their callback group (:class:`TakenByIntake`) keeps
 the subscriptions out of its wait set, and a thread of their own (``rig_inputs``) waits on
-them alone and takes every message as it arrives.  DDS's history then stays short (a take
-from a long history costs many times more), a burst costs no executor wake-ups (each builds a
-wait set over every entity of the node in Python), and inputs wait in the controller's queue,
-in the order they were received, for the tick boundary that applies them.  A service that
+them alone and takes what arrived, at most once a tick period and a bounded number of rounds
+a time, with the interpreter lock released in DDS (:mod:`stickslip_ros.ros.fast_rcl`).  A
+burst costs no executor wake-ups (each builds a wait set over every entity of the node in
+Python), and inputs wait in the controller's queue, in the order they were received, for the
+tick boundary that applies them.  A service that
 must see the inputs sent before it calls :meth:`InputTopics.take` itself.  The subscription's
 callback handles one message handed over by other transports (Foxglove).
 """
@@ -100,7 +101,7 @@ class InputTopics:
         self._thread = threading.Thread(target=self._run, name='rig_inputs', daemon=True)
 
     def start(self) -> None:
-        """Start taking the input topics' messages as they arrive."""
+        """Start the input thread."""
         self._thread.start()
 
     def stop(self, timeout: float = 1.0) -> bool:
