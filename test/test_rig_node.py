@@ -579,3 +579,29 @@ def test_events_are_made_while_someone_reads_them_and_a_late_reader_gets_the_nex
     kick, = [e for e in got if e.get('type') == 'impulse']
     assert kick['d_xi2_dot'] == 0.25          # (the harness's rig: dimensionless units)
     rig.client.destroy_subscription(sub)
+
+
+def test_an_input_sent_as_soon_as_dds_matched_a_new_events_reader_gets_its_event(make_rig):
+    # The executor, which would run the node's matched-event callback, does not spin until
+    # the input has been applied: the tick itself must see that DDS matched the reader.
+    from rig_harness import EVENTS_QOS
+    from std_msgs.msg import String
+    from stickslip_ros.rig.events import event_records
+    from stickslip_ros.rig.messages import EVENTS_TOPIC
+    rig = make_rig(start_paused=False)
+    harness_sub, = [s for s in rig.client.subscriptions if s.topic_name == '/rig/events']
+    rig.client.destroy_subscription(harness_sub)
+    rig.spin_until(lambda: EVENTS_TOPIC in rig.rig._unread, what='no reader of ~/events')
+    got = []
+    sub = rig.client.create_subscription(
+        String, '/rig/events', lambda m: got.extend(event_records(m.data)), EVENTS_QOS)
+    events_pub = rig.rig._pubs[EVENTS_TOPIC]
+    end = time.monotonic() + 10.0
+    while not events_pub.get_subscription_count() and time.monotonic() < end:
+        time.sleep(0.001)
+    assert events_pub.get_subscription_count() == 1
+    rig.pub_impulse.publish(Vector3(x=0.0, y=0.25, z=0.0))
+    time.sleep(0.3)                              # 15 ticks at 50 Hz: the impulse is applied
+    rig.spin_until(lambda: any(e.get('type') == 'impulse' for e in got), what='the impulse',
+                   timeout=5.0)
+    rig.client.destroy_subscription(sub)

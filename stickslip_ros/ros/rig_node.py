@@ -398,6 +398,11 @@ class RigNode(Node):
         """Publish and record one tick (called under the controller's lock)."""
         if result.timing is not None:
             self._loop.retime(result.timing.tick_rate)
+        if (result.events and messages.EVENTS_TOPIC in self._unread
+                and self._pubs[messages.EVENTS_TOPIC].get_subscription_count()):
+            # DDS has matched a reader the executor has not told of yet: a client that
+            # subscribes and at once sends an input still gets that input's event.
+            self._unread.discard(messages.EVENTS_TOPIC)
         if result.snapshot is None:
             out = ([(messages.EVENTS_TOPIC, self._builder.events(result.events))]
                    if result.events else [])
