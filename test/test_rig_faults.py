@@ -234,3 +234,21 @@ def test_a_take_of_the_input_thread_comes_back_under_an_endless_flood():
     assert {spec for spec, _ in got} == {'a', 'b'}
     inputs.take(floods, rounds=1)                                      # goes on where it was
     assert [ns for spec, ns in got[2 * per_topic:] if spec == 'a'][0] == per_topic + 1
+
+
+def test_a_full_disk_while_recording_turns_record_false_and_says_why(make_rig, tmp_path):
+    from session_files import small_tmpfs
+    with small_tmpfs(tmp_path / 'disk', size='64k') as disk:
+        rig = make_rig(start_paused=False, tick_rate=200.0,
+                       record_path=str(disk / 'session.mcap'))
+        assert rig.call(rig.srv_record, SetBool.Request(data=True)).success
+        assert rig.get_parameters('record') == {'record': True}
+        rig.spin_until(lambda: rig.diagnostics and rig.diagnostics[-1].get('recorder_last_error'),
+                       what='the disk to fill', timeout=60.0)
+        diagnostics = rig.diagnostics[-1]
+        assert diagnostics['recorder_state'] == 'off'
+        assert 'No space left on device' in diagnostics['recorder_last_error']
+        assert rig.get_parameters('record') == {'record': False}
+        # the rig goes on: ticks, and answers
+        assert float(rig.diagnostics_after()['tick_rate_achieved']) > 100.0
+        rig.destroy()       # the recorder's file closed before the tmpfs goes

@@ -75,6 +75,11 @@ def diagnostics(name: str, sequence: int, sim_ns: int, window, total, assessment
     elif rec_state == 'error':
         status.level = DiagnosticStatus.ERROR
         status.message = 'recorder error: ' + str(rec_values.get('recorder_last_error', ''))
+    elif rec_values.get('recorder_last_error'):
+        late = status.level == DiagnosticStatus.WARN
+        status.level = DiagnosticStatus.WARN
+        status.message = (('ticks late; ' if late else '') + 'recording stopped: '
+                          + str(rec_values['recorder_last_error']))
     status.values = [KeyValue(key=k, value=_format(v)) for k, v in values.items()]
     array = DiagnosticArray(status=[status])
     array.header.stamp = stamp(sim_ns)

@@ -31,6 +31,7 @@ class SessionRecording:
         self._log = log
         self.recorder = None
         self.path = ''
+        self.last_error = ''    # why the last recording failed ('' after a good start)
 
     @property
     def active(self) -> bool:
@@ -48,12 +49,13 @@ class SessionRecording:
         from stickslip_ros.sessions.recorder import Recorder   # mcap only when recording
         recorder = Recorder(path, metadata, queue_size=queue_size)
         if recorder.state == 'error':   # unwritable path: say so, keep running
-            self._log('error', recorder.last_error or f'cannot record to {path}')
+            self.last_error = recorder.last_error or f'cannot record to {path}'
+            self._log('error', self.last_error)
             return False
         for topic, msg_type, qos in channels:
             recorder.add_channel(topic, msg_type, qos)
         with self._hold():
-            self.recorder, self.path = recorder, path
+            self.recorder, self.path, self.last_error = recorder, path, ''
         self._log('info', f'recording to {path}')
         return True
 
@@ -65,8 +67,8 @@ class SessionRecording:
             return
         stats = recorder.close()
         if stats.get('state') == 'error':
-            self._log('error', f'{stats.get("last_error") or "recording failed"}; '
-                      'recording stopped')
+            self.last_error = stats.get('last_error') or 'recording failed'
+            self._log('error', f'{self.last_error}; recording stopped')
         else:
             self._log('info', f'recording finished: {self.path} ({stats.get("written")} '
                       f'messages, {stats.get("dropped")} dropped)')
@@ -95,10 +97,15 @@ class SessionRecording:
             recorder.record_serialized(name, msg_type, w.data, log_ns, sim_ns)
 
     def diagnostics(self) -> tuple:
-        """Return (state, values) for /diagnostics: 'off', 'recording' or 'error'."""
+        """
+        Return (state, values) for /diagnostics: 'off', 'recording' or 'error'.
+
+        Off after a failure (a full disk, a path that could not be created), the values keep
+        its reason (``recorder_last_error``) until a recording starts again.
+        """
         recorder = self.recorder
         if recorder is None:
-            return 'off', {}
+            return 'off', ({'recorder_last_error': self.last_error} if self.last_error else {})
         stats = recorder.stats()
         state = stats.pop('state')
         return state, {f'recorder_{k}': ('' if v is None else v) for k, v in stats.items()}
