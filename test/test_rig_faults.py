@@ -236,6 +236,17 @@ def test_a_take_of_the_input_thread_comes_back_under_an_endless_flood():
     assert [ns for spec, ns in got[2 * per_topic:] if spec == 'a'][0] == per_topic + 1
 
 
+def test_a_record_path_that_cannot_be_written_is_refused_when_set(make_rig, tmp_path):
+    blocker = tmp_path / 'a_file'
+    blocker.write_text('')
+    rig = make_rig()
+    before = rig.get_parameters('record_path')
+    result, = rig.set_parameters(record_path=str(blocker / 'session.mcap'))
+    assert not result.successful and str(blocker) in result.reason
+    assert rig.get_parameters('record_path') == before
+    assert counts(rig, 'parameters_rejected')['parameters_rejected'] == 1
+
+
 def test_a_full_disk_while_recording_turns_record_false_and_says_why(make_rig, tmp_path):
     from session_files import small_tmpfs
     with small_tmpfs(tmp_path / 'disk', size='64k') as disk:
@@ -252,3 +263,100 @@ def test_a_full_disk_while_recording_turns_record_false_and_says_why(make_rig, t
         # the rig goes on: ticks, and answers
         assert float(rig.diagnostics_after()['tick_rate_achieved']) > 100.0
         rig.destroy()       # the recorder's file closed before the tmpfs goes
+
+
+def test_a_service_answers_busy_when_a_tick_holds_the_rig(make_rig):
+    import threading
+    rig = make_rig()
+    held, release = threading.Event(), threading.Event()
+
+    def hold():
+        with rig.rig.controller.lock:
+            held.set()
+            release.wait(30.0)
+
+    holder = threading.Thread(target=hold)
+    holder.start()
+    try:
+        assert held.wait(5.0)
+        answer = rig.call(rig.srv_step, Trigger.Request())
+        law = rig.get_parameters('law')          # parameters answer meanwhile
+    finally:
+        release.set()
+        holder.join()
+    assert not answer.success and 'rig busy' in answer.message
+    assert law == {'law': 'II'}
+    assert rig.call(rig.srv_step, Trigger.Request()).success
+
+
+def test_every_parameter_set_of_a_burst_is_answered(make_rig):
+    from rclpy.parameter import Parameter
+    rig = make_rig()
+    assert rig.params.wait_for_services(timeout_sec=10.0)
+    values = [0.01 + 1e-4 * k for k in range(400)]
+    futures = [rig.params.set_parameters([Parameter('u', value=v)]) for v in values]
+    rig.spin_until(lambda: all(f.done() for f in futures), what='400 answers', timeout=60.0)
+    reasons = [r.reason for f in futures for r in f.result().results if not r.successful]
+    assert len([f for f in futures if f.result().results]) == 400 and reasons == []
+    assert rig.get_parameters('u') == {'u': values[-1]}
+
+
+def test_every_applied_setpoint_is_recorded_also_one_equal_to_the_current(make_rig, tmp_path):
+    from stickslip_ros.sessions import SessionReader
+    path = tmp_path / 'session.mcap'
+    rig = make_rig(tick_rate=20.0, record_path=str(path))
+    assert rig.call(rig.srv_record, SetBool.Request(data=True)).success
+    # each value twice: the second is a setpoint equal to the current one
+    values = [0.5 + 0.01 * (k // 2) for k in range(50)]
+    for v in values:
+        rig.pub_setpoint.publish(Float64(data=v))
+    rig.spin_until(lambda: int(rig.diagnostics_after()['inputs_applied']) >= 50,
+                   what='50 setpoints applied', timeout=30.0)
+    assert counts(rig, 'inputs_applied', 'inputs_rejected') == {'inputs_applied': 50,
+                                                                'inputs_rejected': 0}
+    assert rig.call(rig.srv_record, SetBool.Request(data=False)).success
+    with SessionReader(str(path)) as session:
+        recorded = [m.message.data for m in session.messages('/rig/drive_setpoint')]
+    assert recorded == values
+
+
+def test_inputs_lost_in_transport_are_counted_and_warned_of_once_a_period(make_rig, capfd):
+    from types import SimpleNamespace
+    from rclpy.event_handler import QoSSubscriptionEventType
+    from stickslip_ros.rig import messages
+    rig = make_rig()
+    inputs = rig.rig._inputs
+    lost = QoSSubscriptionEventType.RCL_SUBSCRIPTION_MESSAGE_LOST
+    for spec in messages.INPUT_TOPICS:     # DDS's message-lost event is asked for, per topic
+        handlers = inputs.subscriptions[spec.kind].event_handlers
+        assert [h.event_type for h in handlers] == [lost], spec.kind
+    impulse, = [s for s in messages.INPUT_TOPICS if s.kind == 'impulse']
+    capfd.readouterr()
+    for change in (3, 4):                  # what rclpy hands the callback: the count's change
+        inputs._on_lost(impulse, SimpleNamespace(total_count_change=change))
+    assert counts(rig, 'inputs_lost') == {'inputs_lost': 7}
+    err = capfd.readouterr().err
+    assert err.count('inputs lost in transport') == 1, err
+    assert '3 impulse inputs lost in transport (3 in all)' in err
+
+
+def test_every_parameter_refuses_a_wrong_type_and_values_out_of_its_range(make_rig):
+    from stickslip_ros.ros.rig_parameters import PARAMETERS
+    rig = make_rig()
+    before = rig.get_parameters(*PARAMETERS)
+    wrong_type = {float: 'five', int: 'five', bool: 'yes', str: 1.5}
+    tried = []
+    for name, (default, _, extras) in PARAMETERS.items():
+        bad = [wrong_type[type(default)]]
+        for kind in ('floating_point_range', 'integer_range'):
+            for r in extras.get(kind, []):
+                bad += [r.from_value - 1, r.to_value + 1 + abs(r.to_value)]
+        if 'floating_point_range' in extras:
+            bad.append(math.nan)
+        for value in bad:
+            result, = rig.set_parameters(**{name: value})
+            assert not result.successful and result.reason, (name, value)
+            tried.append(name)
+    assert set(tried) == set(PARAMETERS) and len(tried) > 2 * len(PARAMETERS)
+    assert rig.get_parameters(*PARAMETERS) == before
+    assert counts(rig, 'parameters_rejected')['parameters_rejected'] == len(tried)

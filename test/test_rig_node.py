@@ -392,6 +392,55 @@ def test_a_signal_finalizes_the_recording(tmp_path, signal_number):
     assert counts['/rig/joint_states'] == counts['/clock'] == counts['/rig/xi2_dot']
 
 
+# A tick that never ends (it holds the rig, as a stiff integration would): a signal must still
+# finalize the recording, without the tick's lock.
+STUCK_TICK = """
+import os, sys, time
+from stickslip_ros.rig.controller import RigController
+from stickslip_ros.ros import rig_main
+advance = RigController._advance
+def stuck_once_told(self, target, result):
+    if os.path.exists(sys.argv[1]):
+        time.sleep(600)
+    return advance(self, target, result)
+RigController._advance = stuck_once_told
+rig_main.main(sys.argv[2:])
+"""
+
+
+@pytest.mark.parametrize('signal_number', [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_finalizes_the_recording_while_a_tick_is_stuck(tmp_path, signal_number):
+    from stickslip_ros.sessions import SessionReader
+    path, flag = tmp_path / 'stuck.mcap', tmp_path / 'stick_now'
+    proc = subprocess.Popen(
+        [sys.executable, '-c', STUCK_TICK, str(flag), '--ros-args', '-p', 'tick_rate:=100.0',
+         '-p', 'record:=true', '-p', f'record_path:={path}'],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        for line in proc.stdout:
+            if 'rig running' in line:
+                break
+        while not path.exists() or path.stat().st_size < 2000:   # a first chunk is written
+            time.sleep(0.1)
+            assert proc.poll() is None
+        flag.write_text('')
+        time.sleep(0.5)                          # the tick thread is inside its sleep now
+        sent = time.monotonic()
+        proc.send_signal(signal_number)
+        out, _ = proc.communicate(timeout=30)
+        took = time.monotonic() - sent
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, out
+    assert took < 5.0, f'{took:.1f} s from the signal to the end'
+    assert 'recording finished' in out
+    with SessionReader(str(path)) as session:
+        assert session.finalized
+        counts = {c.topic: c.count for c in session.channels}
+    assert counts['/rig/joint_states'] > 0
+
+
 # A SIGINT that lands while the node is still being built (here: right after the tick
 # thread started) must still stop that thread and destroy the node before shutdown.
 SIGNAL_DURING_CONSTRUCTION = """
