@@ -189,7 +189,9 @@ def test_installed_rig_starts_and_stops_on_sigint(workspace):
     reader.start()
     output = []
     try:
-        deadline = time.monotonic() + 30.0
+        # A fresh install compiles its numba core at the first start (half a minute or more
+        # on a loaded machine); the log says so meanwhile.
+        deadline = time.monotonic() + 180.0
         running = False
         while not running and time.monotonic() < deadline:
             try:
@@ -201,6 +203,7 @@ def test_installed_rig_starts_and_stops_on_sigint(workspace):
             output.append(line)
             running = 'rig running' in line
         assert running, 'rig never logged "rig running":\n' + ''.join(output)
+        assert any('compiling the core with numba' in line for line in output), output
 
         process.send_signal(signal.SIGINT)
         returncode = process.wait(timeout=10.0)

@@ -30,6 +30,7 @@ with that timeout.
 import collections
 import contextlib
 import functools
+import threading
 import time
 
 from rcl_interfaces.msg import SetParametersResult
@@ -62,6 +63,7 @@ from stickslip_ros.sessions import check_record_path, serialize
 
 DIAGNOSTICS_PERIOD_S = 1.0
 SERVICE_WAIT_S = 0.5       # longest a service waits for the tick thread
+COMPILE_NOTICE_S = 2.0     # a core not ready by then is compiling: say so
 SERVICE_DEPTH = 1000       # requests a service queues (as rclpy's parameter services do)
 INPUT_SHARE = 0.3          # share of a tick's period for applying inputs
 OUTPUTS = frozenset(messages.OUTPUT_TOPICS)
@@ -103,8 +105,17 @@ class RigNode(Node):
         if reason:
             raise StartupError(reason)
         # the compiled core ready (compiled, or loaded from its disk cache) before the rig's
-        # first integrator and its first tick: no tick compiles
-        ready = warm_up()
+        # first integrator and its first tick: no tick compiles.  Loading takes well under
+        # COMPILE_NOTICE_S; past it, the core is being compiled and the log says so.
+        notice = threading.Timer(COMPILE_NOTICE_S, lambda: self.get_logger().info(
+            'compiling the core with numba: once per install, about half a minute; later '
+            'starts load it from disk'))
+        notice.daemon = True
+        notice.start()
+        try:
+            ready = warm_up()
+        finally:
+            notice.cancel()
         self.controller = RigController(
             self._params, dtau, value('tick_rate'),
             perturbation=rp.perturbation_of(value('perturbation_size'),
