@@ -360,3 +360,25 @@ def test_every_parameter_refuses_a_wrong_type_and_values_out_of_its_range(make_r
     assert set(tried) == set(PARAMETERS) and len(tried) > 2 * len(PARAMETERS)
     assert rig.get_parameters(*PARAMETERS) == before
     assert counts(rig, 'parameters_rejected')['parameters_rejected'] == len(tried)
+
+
+def test_no_executor_waits_on_an_input_subscription_or_its_lost_events(make_rig):
+    # In an executor's wait set, a subscription's event handler wakes it at every message.
+    rig = make_rig()
+    for kind, sub in rig.rig._inputs.subscriptions.items():
+        for entity in (sub, *sub.event_handlers):
+            assert not entity.callback_group.can_execute(entity), (kind, entity)
+
+
+def test_the_intake_hands_a_ready_event_to_its_callback():
+    from types import SimpleNamespace
+    from stickslip_ros.ros.rig_inputs import handle_events
+    got = []
+
+    def handler(ready, info):
+        return SimpleNamespace(is_ready=lambda wait_set: ready, take_data=lambda: info,
+                               callback=got.append)
+
+    handle_events([handler(True, 'lost 3'), handler(False, 'not ready'), handler(True, None)],
+                  wait_set=object())
+    assert got == ['lost 3']

@@ -6,13 +6,13 @@ decodes the CDR itself, so that malformed input is refused and counted instead o
 inside rclpy), reliable with a deep history, and with DDS's message-lost events counted.
 
 The executor never takes these messages: their callback group (:class:`TakenByIntake`) keeps
-the subscriptions out of its wait set, and a thread of their own (``rig_inputs``) waits on
-them alone and takes what arrived, at most once a tick period and a bounded number of rounds
-a time, with the interpreter lock released in DDS (:mod:`stickslip_ros.ros.fast_rcl`).  A
-burst costs no executor wake-ups (each builds a wait set over every entity of the node in
-Python), and inputs wait in the controller's queue, in the order they were received, for the
-tick boundary that applies them.  A service that
-must see the inputs sent before it calls :meth:`InputTopics.take` itself.  The subscription's
+the subscriptions and their message-lost events out of its wait set, and a thread of their
+own (``rig_inputs``) waits on them alone, counts the losses and takes what arrived, at most
+once a tick period and a bounded number of rounds a time, with the interpreter lock released
+in DDS (:mod:`stickslip_ros.ros.fast_rcl`).  A burst costs no executor wake-ups (each builds
+a wait set over every entity of the node in Python), and inputs wait in the controller's
+queue, in the order they were received, for the tick boundary that applies them.  A service
+that must see the inputs sent before it calls :meth:`InputTopics.take` itself.  The subscription's
 callback handles one message handed over by other transports (Foxglove).
 """
 
@@ -27,7 +27,6 @@ from rclpy.callback_groups import CallbackGroup
 from rclpy.event_handler import SubscriptionEventCallbacks
 # The wait set rclpy's executors are built on: one over the input subscriptions alone.
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-from rclpy.subscription import Subscription
 
 from stickslip_ros.rig import messages
 from stickslip_ros.rig.inputs import Disturb, Reject, Source
@@ -46,20 +45,32 @@ QUEUE_LIMIT = 100_000
 
 class TakenByIntake(CallbackGroup):
     """
-    A callback group whose subscriptions' messages the intake thread takes, never an executor.
+    A callback group the intake thread waits on and takes from, never an executor.
 
-    The executor leaves its subscriptions out of the wait set (``can_execute`` is False for
-    them) and still runs its other entities: the subscriptions' QoS event handlers.
+    The executor leaves its entities out of its wait set (``can_execute`` is False): the input
+    subscriptions and their message-lost event handlers.  (An event handler in a wait set
+    wakes it at every message of its subscription, as DDS's listener signals one condition
+    for both, and rclpy's executor then builds its wait set again in Python, finding nothing
+    to do.)
     """
 
     def can_execute(self, entity):
-        return not isinstance(entity, Subscription)
+        return False
 
     def beginning_execution(self, entity):
         return self.can_execute(entity)
 
     def ending_execution(self, entity):
         pass
+
+
+def handle_events(handlers, wait_set) -> None:
+    """Run the callback of each event handler ``wait_set`` found ready, with its event."""
+    for handler in handlers:
+        if handler.is_ready(wait_set):
+            info = handler.take_data()
+            if info:
+                handler.callback(info)
 
 
 class InputTopics:
@@ -131,11 +142,14 @@ class InputTopics:
     def _wait_and_take(self) -> None:
         context = self._node.context
         subs = [sub for _, sub, _ in self._taking]
+        events = [handler for sub in subs for handler in sub.event_handlers]
         with contextlib.ExitStack() as handles:
             for sub in subs:
                 handles.enter_context(sub.handle)
+            for handler in events:
+                handles.enter_context(handler)
             handles.enter_context(context.handle)
-            wait_set = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, context.handle)
+            wait_set = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, len(events), context.handle)
             taken_at = 0.0
             while not self._stopping.is_set() and context.ok():
                 if self._controller.queued >= QUEUE_LIMIT:
@@ -144,7 +158,10 @@ class InputTopics:
                 wait_set.clear_entities()
                 for sub in subs:
                     wait_set.add_subscription(sub.handle)
+                for handler in events:
+                    handler.add_to_wait_set(wait_set)
                 wait_set.wait(WAIT_NS)     # without the interpreter lock
+                handle_events(events, wait_set)
                 ready = set(wait_set.get_ready_entities('subscription'))
                 # At most one take a tick period: a stream is taken a tick's worth at a time,
                 # one wake-up and hold of the interpreter lock instead of one per message (a
