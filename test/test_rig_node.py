@@ -359,13 +359,17 @@ def test_free_running_rig_publishes_diagnostics_and_increasing_stamps(make_rig):
     assert response.success
 
 
-@pytest.mark.parametrize('signal_number', [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
-def test_a_signal_finalizes_the_recording(tmp_path, signal_number):
+def signal_a_recording_rig(command, path, signal_number, before_signal=lambda: None):
+    """
+    Start a recording rig and signal it once its file holds a chunk.
+
+    ``command``: what runs the rig, before its ROS arguments.  Returns its output, the seconds
+    from the signal to its end, and the finalized file's message count per topic.
+    """
     from stickslip_ros.sessions import SessionReader
-    path = tmp_path / 'signalled.mcap'
     proc = subprocess.Popen(
-        [sys.executable, '-m', 'stickslip_ros.ros.rig_main', '--ros-args',
-         '-p', 'tick_rate:=100.0', '-p', 'record:=true', '-p', f'record_path:={path}'],
+        [*command, '--ros-args', '-p', 'tick_rate:=100.0', '-p', 'record:=true',
+         '-p', f'record_path:={path}'],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         for line in proc.stdout:
@@ -374,6 +378,7 @@ def test_a_signal_finalizes_the_recording(tmp_path, signal_number):
         while not path.exists() or path.stat().st_size < 2000:   # a first chunk is written
             time.sleep(0.1)
             assert proc.poll() is None
+        before_signal()
         sent = time.monotonic()
         proc.send_signal(signal_number)
         out, _ = proc.communicate(timeout=30)
@@ -382,12 +387,20 @@ def test_a_signal_finalizes_the_recording(tmp_path, signal_number):
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 0, out
-    assert took < 5.0, f'{took:.1f} s from the signal to the end'
     assert 'recording finished' in out
-    assert 'Failed to publish log message to rosout' not in out
     with SessionReader(str(path)) as session:
         assert session.finalized
         counts = {c.topic: c.count for c in session.channels}
+    return out, took, counts
+
+
+@pytest.mark.parametrize('signal_number', [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
+def test_a_signal_finalizes_the_recording(tmp_path, signal_number):
+    out, took, counts = signal_a_recording_rig(
+        [sys.executable, '-m', 'stickslip_ros.ros.rig_main'], tmp_path / 'signalled.mcap',
+        signal_number)
+    assert took < 5.0, f'{took:.1f} s from the signal to the end'
+    assert 'Failed to publish log message to rosout' not in out
     assert counts['/rig/joint_states'] > 0
     assert counts['/rig/joint_states'] == counts['/clock'] == counts['/rig/xi2_dot']
 
@@ -410,34 +423,15 @@ rig_main.main(sys.argv[2:])
 
 @pytest.mark.parametrize('signal_number', [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_finalizes_the_recording_while_a_tick_is_stuck(tmp_path, signal_number):
-    from stickslip_ros.sessions import SessionReader
-    path, flag = tmp_path / 'stuck.mcap', tmp_path / 'stick_now'
-    proc = subprocess.Popen(
-        [sys.executable, '-c', STUCK_TICK, str(flag), '--ros-args', '-p', 'tick_rate:=100.0',
-         '-p', 'record:=true', '-p', f'record_path:={path}'],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        for line in proc.stdout:
-            if 'rig running' in line:
-                break
-        while not path.exists() or path.stat().st_size < 2000:   # a first chunk is written
-            time.sleep(0.1)
-            assert proc.poll() is None
+    flag = tmp_path / 'stick_now'
+
+    def stick():
         flag.write_text('')
         time.sleep(0.5)                          # the tick thread is inside its sleep now
-        sent = time.monotonic()
-        proc.send_signal(signal_number)
-        out, _ = proc.communicate(timeout=30)
-        took = time.monotonic() - sent
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 0, out
+
+    _, took, counts = signal_a_recording_rig([sys.executable, '-c', STUCK_TICK, str(flag)],
+                                             tmp_path / 'stuck.mcap', signal_number, stick)
     assert took < 5.0, f'{took:.1f} s from the signal to the end'
-    assert 'recording finished' in out
-    with SessionReader(str(path)) as session:
-        assert session.finalized
-        counts = {c.topic: c.count for c in session.channels}
     assert counts['/rig/joint_states'] > 0
 
 
@@ -609,19 +603,25 @@ def test_a_state_topic_reaches_a_subscriber_that_comes_late_leaves_and_comes_bac
         rig.client.destroy_subscription(sub)
 
 
-def test_events_are_made_while_someone_reads_them_and_a_late_reader_gets_the_next(make_rig):
-    # ~/events is volatile: with no reader, the tick writes no JSON for it.
+def new_events_reader(rig):
+    """Replace the harness's reader of ~/events, once the rig knows it has none: (got, sub)."""
     from rig_harness import EVENTS_QOS
     from std_msgs.msg import String
-    from stickslip_ros.rig.events import event_records
     from stickslip_ros.rig.messages import EVENTS_TOPIC
-    rig = make_rig(start_paused=False)
     harness_sub, = [s for s in rig.client.subscriptions if s.topic_name == '/rig/events']
     rig.client.destroy_subscription(harness_sub)
     rig.spin_until(lambda: EVENTS_TOPIC in rig.rig._unread, what='no reader of ~/events')
     got = []
     sub = rig.client.create_subscription(
         String, '/rig/events', lambda m: got.extend(event_records(m.data)), EVENTS_QOS)
+    return got, sub
+
+
+def test_events_are_made_while_someone_reads_them_and_a_late_reader_gets_the_next(make_rig):
+    # ~/events is volatile: with no reader, the tick writes no JSON for it.
+    from stickslip_ros.rig.messages import EVENTS_TOPIC
+    rig = make_rig(start_paused=False)
+    got, sub = new_events_reader(rig)
     rig.spin_until(lambda: EVENTS_TOPIC not in rig.rig._unread, what='a reader of ~/events')
     rig.pub_impulse.publish(Vector3(x=0.0, y=0.25, z=0.0))
     rig.spin_until(lambda: any(e.get('type') == 'impulse' for e in got), what='the impulse')
@@ -633,17 +633,9 @@ def test_events_are_made_while_someone_reads_them_and_a_late_reader_gets_the_nex
 def test_an_input_sent_as_soon_as_dds_matched_a_new_events_reader_gets_its_event(make_rig):
     # The executor, which would run the node's matched-event callback, does not spin until
     # the input has been applied: the tick itself must see that DDS matched the reader.
-    from rig_harness import EVENTS_QOS
-    from std_msgs.msg import String
-    from stickslip_ros.rig.events import event_records
     from stickslip_ros.rig.messages import EVENTS_TOPIC
     rig = make_rig(start_paused=False)
-    harness_sub, = [s for s in rig.client.subscriptions if s.topic_name == '/rig/events']
-    rig.client.destroy_subscription(harness_sub)
-    rig.spin_until(lambda: EVENTS_TOPIC in rig.rig._unread, what='no reader of ~/events')
-    got = []
-    sub = rig.client.create_subscription(
-        String, '/rig/events', lambda m: got.extend(event_records(m.data)), EVENTS_QOS)
+    got, sub = new_events_reader(rig)
     events_pub = rig.rig._pubs[EVENTS_TOPIC]
     end = time.monotonic() + 10.0
     while not events_pub.get_subscription_count() and time.monotonic() < end:
