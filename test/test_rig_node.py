@@ -33,6 +33,7 @@ from geometry_msgs.msg import Vector3
 import numpy as np
 import pytest
 from rig_harness import all_finite
+from signalled_rig import RIG, signal_a_recording_rig, stuck_rig
 from std_msgs.msg import Empty, Float64
 from std_srvs.srv import SetBool, Trigger
 
@@ -359,79 +360,28 @@ def test_free_running_rig_publishes_diagnostics_and_increasing_stamps(make_rig):
     assert response.success
 
 
-def signal_a_recording_rig(command, path, signal_number, before_signal=lambda: None):
-    """
-    Start a recording rig and signal it once its file holds a chunk.
-
-    ``command``: what runs the rig, before its ROS arguments.  Returns its output, the seconds
-    from the signal to its end, and the finalized file's message count per topic.
-    """
-    from stickslip_ros.sessions import SessionReader
-    proc = subprocess.Popen(
-        [*command, '--ros-args', '-p', 'tick_rate:=100.0', '-p', 'record:=true',
-         '-p', f'record_path:={path}'],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        for line in proc.stdout:
-            if 'rig running' in line:
-                break
-        while not path.exists() or path.stat().st_size < 2000:   # a first chunk is written
-            time.sleep(0.1)
-            assert proc.poll() is None
-        before_signal()
-        sent = time.monotonic()
-        proc.send_signal(signal_number)
-        out, _ = proc.communicate(timeout=30)
-        took = time.monotonic() - sent
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 0, out
-    assert 'recording finished' in out
-    with SessionReader(str(path)) as session:
-        assert session.finalized
-        counts = {c.topic: c.count for c in session.channels}
-    return out, took, counts
-
-
 @pytest.mark.parametrize('signal_number', [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
 def test_a_signal_finalizes_the_recording(tmp_path, signal_number):
-    out, took, counts = signal_a_recording_rig(
-        [sys.executable, '-m', 'stickslip_ros.ros.rig_main'], tmp_path / 'signalled.mcap',
-        signal_number)
+    out, took, counts = signal_a_recording_rig(RIG, tmp_path / 'signalled.mcap', signal_number)
     assert took < 5.0, f'{took:.1f} s from the signal to the end'
     assert 'Failed to publish log message to rosout' not in out
     assert counts['/rig/joint_states'] > 0
     assert counts['/rig/joint_states'] == counts['/clock'] == counts['/rig/xi2_dot']
 
 
-# A tick that never ends (it holds the rig, as a stiff integration would): a signal must still
-# finalize the recording, without the tick's lock.
-STUCK_TICK = """
-import os, sys, time
-from stickslip_ros.rig.controller import RigController
-from stickslip_ros.ros import rig_main
-advance = RigController._advance
-def stuck_once_told(self, target, result):
-    if os.path.exists(sys.argv[1]):
-        time.sleep(600)
-    return advance(self, target, result)
-RigController._advance = stuck_once_told
-rig_main.main(sys.argv[2:])
-"""
-
-
-@pytest.mark.parametrize('signal_number', [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize('signal_number', [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
 def test_a_signal_finalizes_the_recording_while_a_tick_is_stuck(tmp_path, signal_number):
+    # A tick that never ends holds the rig: the recording is finalized without it.
     flag = tmp_path / 'stick_now'
 
     def stick():
         flag.write_text('')
         time.sleep(0.5)                          # the tick thread is inside its sleep now
 
-    _, took, counts = signal_a_recording_rig([sys.executable, '-c', STUCK_TICK, str(flag)],
-                                             tmp_path / 'stuck.mcap', signal_number, stick)
+    out, took, counts = signal_a_recording_rig(stuck_rig(flag), tmp_path / 'stuck.mcap',
+                                               signal_number, stick)
     assert took < 5.0, f'{took:.1f} s from the signal to the end'
+    assert 'the tick thread did not stop' in out
     assert counts['/rig/joint_states'] > 0
 
 

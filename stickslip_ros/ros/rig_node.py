@@ -518,8 +518,8 @@ class RigNode(Node):
             self._mirror('record', False)
         self._flush_log()
 
-    def _stop_recording(self):
-        self._recording.stop()
+    def _stop_recording(self, between_ticks=True):
+        self._recording.stop(between_ticks)
         self._flush_log()
         if self.context.ok() and self._value('record'):
             self._mirror('record', False)
@@ -544,11 +544,14 @@ class RigNode(Node):
         """Stop the tick thread and finalize the recording, then destroy the node."""
         if not self._inputs.stop(timeout=1.0):
             self.get_logger().error('the input thread did not stop within 1 s')
-        if not self._loop.stop(timeout=1.0):
-            self.get_logger().error('the tick thread did not stop within 1 s')
+        # A stuck tick (it holds the rig) costs the shutdown SERVICE_WAIT_S once, not again
+        # for the recording, which is then finalized without it.
+        ticks_stopped = self._loop.stop(timeout=SERVICE_WAIT_S)
+        if not ticks_stopped:
+            self.get_logger().error(f'the tick thread did not stop within {SERVICE_WAIT_S} s')
         self._outbox.close(timeout=1.0)
         if self.foxglove is not None:
             self.foxglove.close()
-        self._stop_recording()
+        self._stop_recording(between_ticks=ticks_stopped)
         self._log_writer.close()
         return super().destroy_node()

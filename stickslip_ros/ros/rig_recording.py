@@ -8,6 +8,7 @@ applied inputs and messages (the bytes DDS publishes), and reports its state for
 the file whole or not at all.
 """
 
+import contextlib
 import datetime
 from typing import Callable, ContextManager, Optional
 
@@ -59,9 +60,14 @@ class SessionRecording:
         self._log('info', f'recording to {path}')
         return True
 
-    def stop(self) -> None:
-        """Finalize the file (its summary) and say how it went."""
-        with self._hold():
+    def stop(self, between_ticks: bool = True) -> None:
+        """
+        Finalize the file (its summary) and say how it went.
+
+        ``between_ticks=False``: without holding the rig (its tick thread is stuck, and
+        waiting again for it would only delay the file).
+        """
+        with (self._hold() if between_ticks else contextlib.nullcontext()):
             recorder, self.recorder = self.recorder, None
         if recorder is None:
             return
