@@ -28,10 +28,13 @@ talks to it over DDS.  Scenarios (``--only`` picks some):
   the time to the last one;
 * kill: a subscriber process takes every topic of the rig and is killed with SIGKILL; the
   fraction of ticks on time in the 1 s windows after the kill;
+* signals: SIGINT, SIGTERM and SIGHUP to rigs of their own recording at 1 kHz, running and
+  with a tick stuck holding the rig; the seconds from the signal to a finalized file and the
+  end of the process;
 * soak: ``--soak`` seconds with random inputs (about 10 a second); simulated against wall
   time from first to last /diagnostics, ticks on time, the rig's RSS at start and end.
 
-  python bench/bench_faults.py [--only drain stream services kill soak] [--soak 600]
+  python bench/bench_faults.py [--only drain stream services kill signals soak] [--soak 600]
 """
 
 import argparse
@@ -44,6 +47,9 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+# the tests' signalled rig (a stuck tick is a fault the node cannot be given from outside)
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                                'test'))
 from bench_rig import bench_env, start_rig, stop_rig  # noqa: E402, I100
 import rclpy  # noqa: E402, I100
 from rclpy.context import Context  # noqa: E402
@@ -281,6 +287,32 @@ def kill(client, args, env):
           f'windows after: {", ".join(fractions)} %')
 
 
+def signals(env):
+    """Signal recording rigs, healthy and with a stuck tick: the seconds to a finalized file."""
+    import tempfile
+    from pathlib import Path
+    from signalled_rig import RIG, signal_a_recording_rig, stuck_rig
+    # a domain of their own: the bench's client must not hear these rigs
+    env = {**env, 'ROS_DOMAIN_ID': str((int(env['ROS_DOMAIN_ID']) + 50) % 232)}
+    for stuck in (False, True):
+        took = []
+        for number in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+            with tempfile.TemporaryDirectory() as tmp:
+                flag = Path(tmp) / 'stick_now'
+
+                def stick():
+                    flag.write_text('')
+                    time.sleep(0.5)      # the tick thread is inside its sleep now
+
+                _, seconds, _ = signal_a_recording_rig(
+                    stuck_rig(flag) if stuck else RIG, Path(tmp) / 'session.mcap', number,
+                    stick if stuck else (lambda: None), tick_rate=1000.0, env=env)
+                took.append(f'{signal.Signals(number).name} {seconds:.2f} s')
+        print(f'  signals: {"a tick stuck holding the rig" if stuck else "a running rig"}, '
+              f'recording at 1 kHz: signal -> file finalized and process ended: '
+              + ', '.join(took))
+
+
 def soak(client, args, rig_pid):
     rng = random.Random(1)
     rss0 = rss_kib(rig_pid)
@@ -318,9 +350,8 @@ def soak(client, args, rig_pid):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--only', nargs='+',
-                        default=['drain', 'stream', 'services', 'kill', 'soak'],
-                        choices=['drain', 'stream', 'services', 'kill', 'soak'])
+    scenarios = ['drain', 'stream', 'services', 'kill', 'signals', 'soak']
+    parser.add_argument('--only', nargs='+', default=scenarios, choices=scenarios)
     parser.add_argument('--inputs', type=int, default=20000)
     parser.add_argument('--rate', type=float, default=5000.0,
                         help='impulses per second of the stream')
@@ -349,6 +380,8 @@ def main():
                 services(client, args)
             elif scenario == 'kill':
                 kill(client, args, env)
+            elif scenario == 'signals':
+                signals(env)
             else:
                 soak(client, args, proc.pid)
             print(f'    (load average now {load()})')
