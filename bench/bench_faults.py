@@ -28,13 +28,13 @@ talks to it over DDS.  Scenarios (``--only`` picks some):
   the time to the last one;
 * kill: a subscriber process takes every topic of the rig and is killed with SIGKILL; the
   fraction of ticks on time in the 1 s windows after the kill;
+* soak: ``--soak`` seconds with random inputs (about 10 a second); simulated against wall
+  time from first to last /diagnostics, ticks on time, the rig's RSS at start and end;
 * signals: SIGINT, SIGTERM and SIGHUP to rigs of their own recording at 1 kHz, running and
   with a tick stuck holding the rig; the seconds from the signal to a finalized file and the
-  end of the process;
-* soak: ``--soak`` seconds with random inputs (about 10 a second); simulated against wall
-  time from first to last /diagnostics, ticks on time, the rig's RSS at start and end.
+  end of the process.
 
-  python bench/bench_faults.py [--only drain stream services kill signals soak] [--soak 600]
+  python bench/bench_faults.py [--only drain stream services kill soak signals] [--soak 600]
 """
 
 import argparse
@@ -315,6 +315,7 @@ def signals(env):
 
 def soak(client, args, rig_pid):
     rng = random.Random(1)
+    client.spin(1.2)       # what the rig published while this process did not listen, read
     rss0 = rss_kib(rig_pid)
     first = client.diagnostics[-1]
     t0 = time.monotonic()
@@ -350,7 +351,7 @@ def soak(client, args, rig_pid):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    scenarios = ['drain', 'stream', 'services', 'kill', 'signals', 'soak']
+    scenarios = ['drain', 'stream', 'services', 'kill', 'soak', 'signals']
     parser.add_argument('--only', nargs='+', default=scenarios, choices=scenarios)
     parser.add_argument('--inputs', type=int, default=20000)
     parser.add_argument('--rate', type=float, default=5000.0,
