@@ -6,14 +6,16 @@ before anything imports rclpy (the RMW reads it when a context is initialised, a
 subprocesses started by tests inherit it):
 
 * ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST: DDS traffic never leaves this machine.
-* ROS_DOMAIN_ID: one per test run, derived from the pid, so two suites running at once
-  (or a rig someone left running) do not see each other's topics.
+* ROS_DOMAIN_ID: one per test process, derived from the run's pid and the pytest-xdist
+  worker, so two workers, two suites running at once (or a rig someone left running) do not
+  see each other's topics.
 * AMENT_PREFIX_PATH: the venv prefix when unset, where the ROS 2 Jazzy wheels install
   their ament index (rclpy looks up the RMW implementation there).
 """
 
 import os
 from pathlib import Path
+import signal
 import sys
 
 from hypothesis import settings
@@ -26,8 +28,20 @@ settings.register_profile('explore', derandomize=False)
 settings.load_profile(os.environ.get('HYPOTHESIS_PROFILE', 'repeatable'))
 
 # Fast DDS maps a domain id to UDP ports 7400 + 250 * id + ...; 1..100 keeps them below
-# Linux's ephemeral port range and off the default domain 0.
-TEST_DOMAIN_ID = 1 + os.getpid() % 100
+# Linux's ephemeral port range and off the default domain 0.  Workers of one run (gw0, gw1,
+# ...) are children of the run's controller and take consecutive ids from its pid.
+_WORKER = os.environ.get('PYTEST_XDIST_WORKER', '')
+if _WORKER.startswith('gw'):
+    TEST_DOMAIN_ID = 1 + (os.getppid() + int(_WORKER[2:]) + 1) % 100
+else:
+    TEST_DOMAIN_ID = 1 + os.getpid() % 100
+
+# A suite started as a background job (CI runners, nohup, `cmd &` in a script) inherits
+# SIGINT ignored, and so would every child it starts: the tests that Ctrl-C a child would then
+# interrupt nothing.  Python's own handler here means children start with the default
+# disposition (a handler is reset at exec, an ignored signal is not).
+if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ['ROS_DOMAIN_ID'] = str(TEST_DOMAIN_ID)
