@@ -46,6 +46,8 @@
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <test_depend>python3-pytest-timeout</test_depend>
+  <test_depend>python3-pytest-xdist</test_depend>
   <!-- test/test_package_layout.py also needs colcon (colcon-common-extensions): a developer
        tool that every ROS 2 machine has, so it is listed in requirements.txt only. -->
 
