@@ -183,7 +183,9 @@ def session(tmp_path_factory):
                 rig.pub_impulse.publish(Vector3(x=0.0, y=KICK_M_PER_S, z=0.0))
                 events['impulse'] = rig.wait_event('disturbance', type='impulse')
             unstamped[k] = read_unstamped(rig, expected[k], wrong)
-        rig.diagnostics_after()            # the file holds a /diagnostics too
+        # The file holds a /diagnostics too: the second after this call was published after it.
+        rig.diagnostics_after()
+        rig.diagnostics_after()
         response = rig.call(rig.srv_record, SetBool.Request(data=False))
         assert response.success, response.message
         yield {'expected': expected, 'run': run, 'path': path, 'taus': taus,
