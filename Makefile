@@ -11,6 +11,8 @@ PYTHON ?= python3
 VENV ?= .venv
 ARGS ?=
 PYTEST_ARGS ?=
+# pytest-xdist workers: most node tests wait on DDS, so two share the two cores well.
+TEST_WORKERS ?= 2
 
 VENV_DIR := $(abspath $(VENV))
 PY := $(VENV_DIR)/bin/python
@@ -27,7 +29,7 @@ run: setup
 	$(RUN_ENV) $(VENV_DIR)/bin/rig --ros-args --params-file config/rig.yaml $(ARGS)
 
 test: setup
-	$(RUN_ENV) $(PY) -m pytest test -q $(PYTEST_ARGS)
+	$(RUN_ENV) $(PY) -m pytest test -q -n $(TEST_WORKERS) $(PYTEST_ARGS)
 
 setup: $(STAMP)
 
