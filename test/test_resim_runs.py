@@ -23,6 +23,7 @@ in lockstep; the expected counts are the inputs this test sent.
 """
 
 from geometry_msgs.msg import Vector3
+import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from std_srvs.srv import SetBool, Trigger
 
@@ -32,40 +33,44 @@ from stickslip_ros.sessions.resim import main as resim_main, resimulate
 IMPULSE = '/rig/disturbance/impulse'
 
 
-def impulses(rig, values):
+def impulses(rig, values, lockstep):
     """Send one impulse per value of d_xi2_dot, each applied at a tick of its own."""
     for value in values:
         count = len(rig.events_of('disturbance', type='impulse'))
         rig.pub_impulse.publish(Vector3(x=0.0, y=value))
         rig.spin_until(lambda: len(rig.events_of('disturbance', type='impulse')) > count,
                        what=f'the impulse {value} applied')
-        rig.step(2)
+        if lockstep:
+            rig.step(2)
 
 
-def reset(rig):
-    """Reset the rig through ~/reset and step past it."""
+def reset(rig, lockstep):
+    """Reset the rig through ~/reset and wait for (or step past) its event."""
+    count = len(rig.events_of('reset'))
     assert rig.call(rig.srv_reset, Trigger.Request()).success
-    rig.step(3)
+    rig.spin_until(lambda: len(rig.events_of('reset')) > count, what='the reset event')
+    if lockstep:
+        rig.step(3)
 
 
-def late_recording(make_rig, path, resets):
-    """
-    Record a session started at tau > 0: 5 impulses, then per reset a reset and 5 more.
-
-    Return the tau at which the recording started.
-    """
-    rig = make_rig(units='dimensionless', record_path=str(path))
-    start = rig.step(40)
-    assert start > 0
+def late_recording(make_rig, path, resets, lockstep=True):
+    """Record a session started at tau > 0: 5 impulses, then per reset a reset and 5 more."""
+    rig = make_rig(units='dimensionless', record_path=str(path), start_paused=lockstep)
+    if lockstep:
+        assert rig.step(40) > 0
+    else:
+        rig.spin_until(lambda: rig.joints[-1][0] > 500_000_000, what='tau past 50')
     assert rig.call(rig.srv_record, SetBool.Request(data=True)).success
-    rig.step(2)
-    impulses(rig, [0.05 * k for k in range(1, 6)])
+    if lockstep:
+        rig.step(2)
+    impulses(rig, [0.05 * k for k in range(1, 6)], lockstep)
     for r in range(resets):
-        reset(rig)
-        impulses(rig, [-0.04 * k - r * 0.01 for k in range(1, 6)])
+        reset(rig, lockstep)
+        impulses(rig, [-0.04 * k - r * 0.01 for k in range(1, 6)], lockstep)
+    if not lockstep:
+        rig.pause(True)
     assert rig.call(rig.srv_record, SetBool.Request(data=False)).success
     rig.destroy()
-    return start
 
 
 def change_impulse(source, target, which):
@@ -90,17 +95,20 @@ def change_impulse(source, target, which):
     assert len(seen) > which
 
 
+@pytest.mark.parametrize('lockstep', [True, False], ids=['lockstep', 'free-running'])
 def test_a_reset_during_a_recording_resimulates_with_every_input_matched(make_rig, tmp_path,
-                                                                          capsys):
+                                                                          capsys, lockstep):
     path = tmp_path / 'reset.mcap'
-    late_recording(make_rig, path, resets=1)
+    late_recording(make_rig, path, resets=1, lockstep=lockstep)
     report = resimulate(path)
     assert report.ok, str(report)
     # 5 impulses before the reset (checked against their events), 5 after (re-simulated).
     assert report.inputs_recorded == report.inputs_matched == 10
     assert report.inputs_before_first_reset == 5
-    assert report.actions == {'reset': 1, 'impulse': 5}
-    assert report.samples_skipped > 0 and report.samples > 10
+    # (the free-running rig was paused before the recording stopped: a pause event)
+    assert report.actions == {'reset': 1, 'impulse': 5, **({} if lockstep else {'paused': 1})}
+    # every impulse was applied at a tick of its own: five ticks on each side of the reset
+    assert report.samples_skipped >= 5 and report.samples >= 5
     assert resim_main([str(path)]) == 0
     out = capsys.readouterr().out
     assert 'input messages: 10 recorded, 10 matched' in out and 'result: OK' in out

@@ -72,7 +72,9 @@ class ResimReport:
 
     ``deviations``: quantity -> Deviation; ``topics``: topic -> TopicCount; ``events``: the event
     comparison; ``inputs_recorded``/``inputs_matched``: input messages and how many matched the
-    event of their application; ``actions``: inputs fed to the rig by kind; ``samples`` and
+    event of their application (``inputs_before_first_reset`` of them, in a recording started
+    while the rig ran, only against the event recorded: the state there is not in the file);
+    ``actions``: inputs fed to the rig by kind; ``samples`` and
     ``samples_on_grid``: ticks compared, and how many at their exact tick tau.
     """
 
@@ -85,6 +87,7 @@ class ResimReport:
     phase_mismatches: int = 0
     inputs_recorded: int = 0
     inputs_matched: int = 0
+    inputs_before_first_reset: int = 0
     actions: Dict[str, int] = field(default_factory=dict)
     samples: int = 0
     samples_on_grid: int = 0
@@ -125,7 +128,10 @@ class ResimReport:
         actions = ', '.join(f'{n} {k}' for k, n in self.actions.items()) or 'none'
         lines.append(f'  inputs fed through the rig controller: {actions}')
         lines.append(f'  input messages: {self.inputs_recorded} recorded, '
-                     f'{self.inputs_matched} matched to the event of their application')
+                     f'{self.inputs_matched} matched to the event of their application'
+                     + (f' ({self.inputs_before_first_reset} before the first reset: to the '
+                        'recorded event, not re-simulated)' if self.inputs_before_first_reset
+                        else ''))
         lines.append(f'  ticks: {self.samples} compared, {self.samples_on_grid} at their exact '
                      'tick tau' + (f', {self.samples_skipped} skipped' if self.samples_skipped
                                    else ''))

@@ -25,7 +25,10 @@ topic is compared with them (:mod:`stickslip_ros.sessions.compare`).
 
 Also checked: each recorded input message matches the event of its application (same topic,
 stamp and values), each event of a topic input has its message, the /diagnostics sequence
-numbers have no gap, and every tick is on the grid.  A batch session (``stickslip run``) is
+numbers have no gap, and every tick is on the grid.  A recording started while the rig ran
+has no state to start from before its first reset: its ticks there are skipped, and the inputs
+applied there are checked against the recorded event of their application alone; every run
+from a reset on is re-simulated, however many resets there are.  A batch session (``stickslip run``) is
 re-simulated the same way with its sample grid and disturbances at their exact tau.
 """
 
@@ -200,11 +203,14 @@ class _Resimulation:
         restarts = [isinstance(e, (ResetEvent, ModelEvent)) for e in events]
         activated = False
         if not self.active:
-            if not any(restarts):
+            first = restarts.index(True) if any(restarts) else len(events)
+            # No state to re-simulate from: the inputs are checked against their events.
+            self._recorded_inputs(events[:first])
+            if first == len(events):
                 self.report.samples_skipped += 1
                 return
             self.active = activated = True
-            events = events[restarts.index(True):]
+            events = events[first:]
         stamp_ns = key[1]
         if self.last_stamp is not None and stamp_ns < self.last_stamp and not any(restarts):
             self.report.notes.append(
@@ -278,6 +284,14 @@ class _Resimulation:
         return result, on_grid
 
     # ---------------------------------------------------------------- inputs
+
+    def _recorded_inputs(self, events) -> None:
+        """Expect the input messages of events that are not re-simulated (before a reset)."""
+        for event in events:
+            topic = getattr(event, 'input_topic', None)
+            if topic:
+                self.expected_inputs.append((topic, self.units.stamp_ns(event.tau), event))
+                self.report.inputs_before_first_reset += 1
 
     def _match_inputs(self) -> None:
         """Match each recorded input message to the event of its application."""
