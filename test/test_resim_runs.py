@@ -73,31 +73,47 @@ def late_recording(make_rig, path, resets, lockstep=True):
     rig.destroy()
 
 
-def change_impulse(source, target, which):
-    """Copy a session with the ``which``-th impulse message's d_xi2_dot made 1e-3 larger."""
-    seen = []
+def copy_session(source, target, transform=lambda m: m.message, after=None, **options):
+    """
+    Copy a session, each raw message through ``transform(m)`` (bytes, or None to drop).
+
+    ``after(writer)`` is called after each message written; ``options`` go to SessionWriter.
+    """
     with SessionReader(source) as reader:
         metadata = {k: v for k, v in reader.session.items()
                     if k not in ('format_version', 'package_version', 'start_time')}
         metadata['parameters'] = reader.parameters
-        with SessionWriter(target, metadata) as writer:
+        with SessionWriter(target, metadata, **options) as writer:
             for c in reader.channels:
                 writer.add_channel(c.topic, c.schema_name, c.metadata['offered_qos_profiles'])
             for m in reader.messages(raw=True):
-                data = m.message
-                if m.topic == IMPULSE:
-                    seen.append(m)
-                    if len(seen) == which + 1:
-                        msg = deserialize_message(data, Vector3)
-                        msg.y += 1e-3
-                        data = serialize_message(msg)
-                writer.write_serialized(m.topic, data, m.log_time, m.publish_time)
+                data = transform(m)
+                if data is not None:
+                    writer.write_serialized(m.topic, data, m.log_time, m.publish_time)
+                    if after is not None:
+                        after(writer)
+
+
+def change_impulse(source, target, which):
+    """Copy a session with the ``which``-th impulse message's d_xi2_dot made 1e-3 larger."""
+    seen = []
+
+    def change(m):
+        if m.topic != IMPULSE:
+            return m.message
+        seen.append(m)
+        if len(seen) != which + 1:
+            return m.message
+        msg = deserialize_message(m.message, Vector3)
+        msg.y += 1e-3
+        return serialize_message(msg)
+    copy_session(source, target, change)
     assert len(seen) > which
 
 
 @pytest.mark.parametrize('lockstep', [True, False], ids=['lockstep', 'free-running'])
-def test_a_reset_during_a_recording_resimulates_with_every_input_matched(make_rig, tmp_path,
-                                                                          capsys, lockstep):
+def test_a_reset_during_a_recording_resimulates_with_every_input_matched(
+        make_rig, tmp_path, capsys, lockstep):
     path = tmp_path / 'reset.mcap'
     late_recording(make_rig, path, resets=1, lockstep=lockstep)
     report = resimulate(path)

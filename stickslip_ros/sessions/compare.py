@@ -66,6 +66,27 @@ class EventComparison:
 
 
 @dataclass
+class CutOff:
+    """
+    The end of a file whose writer was stopped before finishing it (read with recover).
+
+    ``ticks``: the last tick, when the file ends inside it (0 or 1), not compared;
+    ``messages``: its messages in the file; ``inputs``: input messages of it or of a later
+    tick, not matched (their events are not in the file).
+    """
+
+    ticks: int = 0
+    messages: int = 0
+    inputs: int = 0
+
+    def __str__(self) -> str:
+        if not (self.ticks or self.inputs):
+            return 'the file ends between two ticks: no tick cut off'
+        return (f'{self.ticks} tick cut off, not compared ({self.messages} of its messages in '
+                f'the file), {self.inputs} input message(s) of the cut-off end not matched')
+
+
+@dataclass
 class ResimReport:
     """
     The result of re-simulating a session; ``str()`` gives the table the CLI prints.
@@ -75,7 +96,8 @@ class ResimReport:
     event of their application (``inputs_before_first_reset`` of them, in a recording started
     while the rig ran, only against the event recorded: the state there is not in the file);
     ``actions``: inputs fed to the rig by kind; ``samples`` and
-    ``samples_on_grid``: ticks compared, and how many at their exact tick tau.
+    ``samples_on_grid``: ticks compared, and how many at their exact tick tau; ``cut_off``: a
+    CutOff for a file that was not finished (its end is not a failure), else None.
     """
 
     path: str
@@ -95,6 +117,7 @@ class ResimReport:
     diagnostics: int = 0
     diagnostics_missing: int = 0
     complete: bool = True
+    cut_off: Optional[CutOff] = None
     notes: List[str] = field(default_factory=list)
 
     @property
@@ -112,7 +135,8 @@ class ResimReport:
                     and all(not c.missing and not c.extra for c in self.topics.values())
                     and ev.ok_kinds and ev.max_dtau <= self.tolerance
                     and ev.max_dstate <= self.tolerance and self.phase_mismatches == 0
-                    and self.inputs_matched == self.inputs_recorded
+                    and self.inputs_matched + (self.cut_off.inputs if self.cut_off else 0)
+                    == self.inputs_recorded
                     and self.samples_on_grid == self.samples
                     and self.diagnostics_missing == 0)
 
@@ -135,6 +159,8 @@ class ResimReport:
         lines.append(f'  ticks: {self.samples} compared, {self.samples_on_grid} at their exact '
                      'tick tau' + (f', {self.samples_skipped} skipped' if self.samples_skipped
                                    else ''))
+        if self.cut_off is not None:
+            lines.append(f'  cut off at the end (the file was not finished): {self.cut_off}')
         lines.append('  messages per topic (compared / only in the file / only re-simulated):')
         for topic, c in self.topics.items():
             lines.append(f'    {topic:<30}{c.compared:>8}{c.missing:>6}{c.extra:>6}')

@@ -50,7 +50,8 @@ class SessionReader:
     when messages() or verify() reach it.  ``recover=True``: the intact chunks are read; then
     ``warning`` (one line; issued as a SessionWarning unless ``warn=False``), ``note`` (the same
     without the per-chunk list) and ``skipped`` (a SkippedChunk per chunk left out) say what
-    was lost; all three are empty for an intact file.
+    was lost; all three are empty for an intact file.  ``skipped_inside``: those of them with
+    an intact chunk after them (lost inside the file, not at the end of an unfinished one).
     """
 
     def __init__(self, path: os.PathLike, recover: bool = False, *, warn: bool = True):
@@ -59,6 +60,7 @@ class SessionReader:
         self.warning: Optional[str] = None
         self.note: Optional[str] = None
         self.skipped: List[SkippedChunk] = []
+        self.skipped_inside: List[SkippedChunk] = []
         self._problems: List[str] = []
         try:
             self._f = open(self.path, 'rb')
@@ -193,7 +195,7 @@ class SessionReader:
         elif not self._data_crc_ok():
             self._problems.append('data section CRC mismatch outside the chunks (a metadata '
                                   'or message index record is damaged)')
-        self.skipped = skipped_chunks(self._spans)
+        self._skip()
         self._compose('file is damaged', 0)
 
     def _read_metadata(self, indexes):
@@ -224,12 +226,17 @@ class SessionReader:
         self._count_intact()
         if self.profile is None and not self.chunk_count:
             self._fail('not an MCAP file (no header record, and no chunk found)')
-        self.skipped = skipped_chunks(self._spans)
+        self._skip()
         if self.finalized:
             lead = f'summary unusable ({summary_problem}); chunks found by scanning the file'
         else:
             lead = NOT_FINALIZED
         self._compose(lead, 0 if found.footer else self.size - found.end, always=True)
+
+    def _skip(self):
+        self.skipped = skipped_chunks(self._spans)
+        intact = [s.offset for s in self._spans if s.problem is None]
+        self.skipped_inside = [s for s in self.skipped if intact and s.offset < intact[-1]]
 
     def _count_intact(self):
         counts, first, last = {}, None, None

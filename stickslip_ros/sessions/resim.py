@@ -28,13 +28,17 @@ stamp and values), each event of a topic input has its message, the /diagnostics
 numbers have no gap, and every tick is on the grid.  A recording started while the rig ran
 has no state to start from before its first reset: its ticks there are skipped, and the inputs
 applied there are checked against the recorded event of their application alone; every run
-from a reset on is re-simulated, however many resets there are.  A batch session (``stickslip run``) is
-re-simulated the same way with its sample grid and disturbances at their exact tau.
+from a reset on is re-simulated, however many resets there are.  A file whose writer was
+stopped before finishing it (read with ``recover``) may end inside a tick: that tick is compared
+only when all its messages are there, else reported as cut off with the input messages of the
+end, which is no failure; a chunk lost before the end is one.  A batch session (``stickslip
+run``) is re-simulated the same way with its sample grid and disturbances at their exact tau.
 """
 
 import json
 import math
 import sys
+from typing import Optional
 
 from stickslip_ros.core import Parameters, Perturbation, Scales
 from stickslip_ros.rig import messages
@@ -47,7 +51,7 @@ from stickslip_ros.rig.inputs import (Disturb, Pause, Reject, Reset, SetParamete
 from stickslip_ros.rig.ticks import tick_dtau
 from stickslip_ros.rig.units import Units
 from stickslip_ros.sessions import SessionError, SessionReader
-from stickslip_ros.sessions.compare import compare_events, ResimReport, TickComparer
+from stickslip_ros.sessions.compare import compare_events, CutOff, ResimReport, TickComparer
 
 TOLERANCE = 1e-12
 INPUTS = {spec.topic.name: spec for spec in messages.INPUT_TOPICS}
@@ -128,6 +132,7 @@ class _Resimulation:
         self.node = session.get('node', messages.NAMESPACE)
         self.comparer = TickComparer(report, self.units, self.node)
         self.names = {t.resolve(self.node): t for t in messages.OUTPUT_TOPICS}
+        self.recorded_topics = {c.topic for c in reader.channels}
         self.events_topic = messages.EVENTS_TOPIC.resolve(self.node)
         self.diagnostics_topic = messages.DIAGNOSTICS_TOPIC.resolve(self.node)
         self.input_names = {spec.topic.resolve(self.node): spec for spec in INPUTS.values()}
@@ -155,7 +160,11 @@ class _Resimulation:
     # ----------------------------------------------------------------- reading
 
     def run(self, reader: SessionReader) -> ResimReport:
+        self._losses(reader)
         batch, key = {}, None
+        # Input messages are recorded before the outputs of the tick that applied them: those
+        # read after a tick's last output message belong to a later tick.
+        batch_inputs = inputs_seen = 0
         for m in reader.messages():
             if self.stopped:
                 break
@@ -170,12 +179,39 @@ class _Resimulation:
             if (m.log_time, m.publish_time) != key:
                 self._tick(batch, key)
                 batch, key = {}, (m.log_time, m.publish_time)
+                batch_inputs = inputs_seen
             batch.setdefault(m.topic, []).append(m.message)
+            inputs_seen = len(self.input_messages)
         if not self.stopped:
-            self._tick(batch, key)
+            if self.report.cut_off is None:
+                self._tick(batch, key)
+            else:
+                self._last_tick(batch, key, batch_inputs, inputs_seen)
         compare_events(self.report.events, self.recorded_events, self.resim_events)
         self._match_inputs()
         return self.report
+
+    def _losses(self, reader: SessionReader) -> None:
+        """Fail on chunks lost inside the session; note where an unfinished file ends."""
+        report = self.report
+        for lost in reader.skipped:
+            if reader.finalized or lost in reader.skipped_inside:
+                report.complete = False
+                report.notes.append(f'{lost.describe()}: the ticks in it are not in the file')
+        if reader.recover and not reader.finalized:
+            # The writer was stopped before the summary: the last tick may be cut off.
+            report.cut_off = CutOff()
+
+    def _last_tick(self, batch: dict, key, first_input: int, after_outputs: int) -> None:
+        """Run the last tick of an unfinished file: compared if whole, else counted cut off."""
+        cut = self.report.cut_off
+        if batch and not self._tick(batch, key, last=first_input < after_outputs):
+            cut.ticks += 1
+            cut.messages += sum(len(v) for v in batch.values())
+            after_outputs = first_input
+        # Inputs recorded after the last whole tick: the rest of their tick is not in the file.
+        cut.inputs = len(self.input_messages) - after_outputs
+        del self.input_messages[after_outputs:]
 
     def _diagnostics(self, array):
         report = self.report
@@ -189,44 +225,56 @@ class _Resimulation:
                 report.diagnostics_missing += sequence - self.diagnostic_sequence - 1
             self.diagnostic_sequence = sequence
 
-    def _tick(self, batch: dict, key) -> None:
-        """Feed one recorded tick's inputs, run the tick, compare its messages."""
+    def _tick(self, batch: dict, key, last: Optional[bool] = None) -> bool:
+        """
+        Feed one recorded tick's inputs, run the tick, compare its messages; return True.
+
+        ``last``: not None for the last tick of an unfinished file, which may be cut off (True:
+        input messages of it were read, so it has an events message).  That tick is compared
+        only when it holds every message the re-simulation makes for it; else nothing of it
+        is taken in and False is returned.
+        """
         if not batch:
-            return
+            return True
+        batch = dict(batch)
+        recorded_events = batch.pop(self.events_topic, [])
         events = []
-        for msg in batch.pop(self.events_topic, []):
+        for msg in recorded_events:
             try:
                 events.extend(event_from_dict(r) for r in event_records(msg.data))
             except ValueError as exc:
                 self.report.notes.append(f'undecodable event at {key[1]} ns: {exc}')
                 self.report.complete = False
         restarts = [isinstance(e, (ResetEvent, ModelEvent)) for e in events]
-        activated = False
+        activated, before_reset = False, []
         if not self.active:
             first = restarts.index(True) if any(restarts) else len(events)
+            if last is not None and first == len(events):
+                return False      # not re-simulated: whether it is whole cannot be told
             # No state to re-simulate from: the inputs are checked against their events.
-            self._recorded_inputs(events[:first])
-            if first == len(events):
+            before_reset, events = events[:first], events[first:]
+            if not events:
+                self._recorded_inputs(before_reset)
                 self.report.samples_skipped += 1
-                return
-            self.active = activated = True
-            events = events[first:]
+                return True
+            activated = True
         stamp_ns = key[1]
         if self.last_stamp is not None and stamp_ns < self.last_stamp and not any(restarts):
+            if last is not None:
+                return False      # the reset event that explains it may be what is cut off
             self.report.notes.append(
                 f'the rig restarted at tau=0 without a reset event at t={self.last_stamp / 1e9:g}'
                 ' s (a model change?): not compared from there on')
             self.report.complete = False
             self.stopped = True
-            return
-        self.last_stamp = stamp_ns
+            return True
         controller = self.controller
-        inputs = []
+        inputs, actions = [], []
         for event in events:
             items = _inputs_of(event)
             if items:
-                name = event.info['type'] if isinstance(event, MotionEvent) else event.kind
-                self.report.actions[name] = self.report.actions.get(name, 0) + 1
+                actions.append(event.info['type'] if isinstance(event, MotionEvent)
+                               else event.kind)
             inputs.extend(items)
         with controller.lock:
             if self.sample_grid is None:
@@ -239,6 +287,14 @@ class _Resimulation:
                            or any(isinstance(e, FaultEvent) for e in events))
             else:
                 result, on_grid = self._batch_tick(stamp_ns, events, inputs, bool(batch))
+        if last is not None and not self._whole(batch, recorded_events, result, last):
+            return False
+        if activated:
+            self.active = True
+        self._recorded_inputs(before_reset)
+        self.last_stamp = stamp_ns
+        for name in actions:
+            self.report.actions[name] = self.report.actions.get(name, 0) + 1
         recorded = [e.as_dict() for e in events]
         simulated = [e.as_dict() for e in result.events]
         if activated and simulated:
@@ -252,15 +308,32 @@ class _Resimulation:
             if topic:
                 self.expected_inputs.append((topic, self.units.stamp_ns(event.tau), event))
         if not batch:            # a batch file's event at its own tau: no sample
-            return
+            return True
         self.report.samples += 1
         self.report.samples_on_grid += bool(on_grid)
         if result.snapshot is None:
             self.report.notes.append(f'no state re-simulated at {stamp_ns} ns (a fault)')
-            return
+            return True
         simulated = self.builder.tick(result.snapshot, controller.params, (),
                                       clock=controller.publish_clock)
         self.comparer.compare(batch, simulated, result.tau)
+        return True
+
+    def _whole(self, batch, recorded_events, result, has_inputs) -> bool:
+        """Return whether a tick's recorded messages are all that the rig published for it."""
+        if has_inputs and not recorded_events:
+            return False          # an applied input is always followed by its event
+        if result.snapshot is None:
+            return True           # a fault: no state, nothing more to expect
+        made = {}
+        for topic, _ in self.builder.tick(result.snapshot, self.controller.params,
+                                          result.events, clock=self.controller.publish_clock):
+            name = topic.resolve(self.node)
+            made[name] = made.get(name, 0) + 1
+        have = {name: len(msgs) for name, msgs in batch.items()}
+        have[self.events_topic] = len(recorded_events)
+        return all(have.get(name, 0) >= n for name, n in made.items()
+                   if name in self.recorded_topics)
 
     def _batch_tick(self, stamp_ns, events, inputs, sample):
         """Run a batch file's tick: inputs at their events' exact tau, samples on t0 + k dt."""
@@ -296,7 +369,8 @@ class _Resimulation:
     def _match_inputs(self) -> None:
         """Match each recorded input message to the event of its application."""
         report = self.report
-        report.inputs_recorded = len(self.input_messages)
+        report.inputs_recorded = len(self.input_messages) + (
+            report.cut_off.inputs if report.cut_off else 0)
         unmatched = list(self.input_messages)
         for topic, stamp_ns, event in self.expected_inputs:
             full = messages.Topic(topic, None, '', '').resolve(self.node)
@@ -337,7 +411,8 @@ def resimulate(path, recover: bool = False, tolerance: float = TOLERANCE) -> Res
 
     Raises SessionError (one line) for a file that cannot be read or holds no rig session.
     """
-    with SessionReader(path, recover=recover) as reader:
+    # What a recovered file lacks is in the report's notes, not in a Python warning.
+    with SessionReader(path, recover=recover, warn=False) as reader:
         resim = _Resimulation(reader, tolerance)
         if reader.warning:
             resim.report.notes.append(reader.warning)
