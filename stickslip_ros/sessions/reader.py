@@ -2,8 +2,9 @@
 Read a session file (any rosbag2-form MCAP): channels, metadata, messages, and recovery.
 
 Reading checks every CRC.  Without ``recover``, a file whose summary is missing (the writer
-was killed, the file was cut) is refused at open, and a damaged chunk raises SessionError
-naming its offset when it is reached.  With ``recover=True`` every chunk is checked at open
+was killed, the file was cut) is refused at open, and so is a damaged one (the data section
+CRC, else each chunk), with a one-line SessionError naming the damaged chunk where it is one:
+no reader sees a message of a damaged file.  With ``recover=True`` every chunk is checked at open
 (found through the summary's chunk index if it survived, else by scanning the file; see
 recovery.py); the intact chunks are read, and ``warning`` (also issued as a SessionWarning),
 ``note`` and ``skipped`` say what was left out and which times it covered.
@@ -46,8 +47,9 @@ class SessionReader:
     """
     Read a session file (any rosbag2-form MCAP): channels, metadata, messages.
 
-    ``recover=False``: a file without a summary raises SessionError; so does a damaged chunk,
-    when messages() or verify() reach it.  ``recover=True``: the intact chunks are read; then
+    ``recover=False``: a file without a summary raises SessionError; so does a damaged one,
+    at open (the data section CRC is checked, or each chunk where the file has none).
+    ``recover=True``: the intact chunks are read; then
     ``warning`` (one line; issued as a SessionWarning unless ``warn=False``), ``note`` (the same
     without the per-chunk list) and ``skipped`` (a SkippedChunk per chunk left out) say what
     was lost; all three are empty for an intact file.  ``skipped_inside``: those of them with
@@ -189,6 +191,7 @@ class SessionReader:
             self._spans = scan(self._f, self.size, self._data_start, self._summary_start,
                                check=False).spans
         if not self.recover:
+            self._check_whole()
             return
         if check_indexed(self._f, [s for s in self._spans if s.is_chunk]):
             self._count_intact()
@@ -422,18 +425,38 @@ class SessionReader:
         except Exception as exc:  # noqa: B902
             raise SessionError(f'{self.path}: corrupt MCAP file: {one_line(exc)}') from None
 
-    def _data_crc_ok(self):
+    def _check_whole(self):
+        """
+        Refuse a damaged finalized file at open, before any of it is read (recover=False).
+
+        The data section CRC covers every byte before the summary; on a mismatch (or in a
+        file written without it) each chunk is checked, so that the one line names the
+        damaged chunk where it is one.
+        """
+        crc_ok = self._data_crc_ok(missing=None)
+        if crc_ok:
+            return
+        for span in self._spans:
+            if span.is_chunk:
+                self._load(span)
+        if crc_ok is not None:
+            self._fail(f'data section CRC mismatch: file is corrupt; {RECOVER_HINT}')
+
+    def _data_crc_ok(self, missing=True):
+        """Return whether the data section CRC holds; ``missing`` for a file without one."""
         f = self._f
         summary_start = self._summary_start
         # DataEnd (opcode, length 4, crc) sits right before the summary.
         f.seek(summary_start - 13)
         opcode, length, stored = struct.unpack('<BQI', f.read(13))
         if opcode != Opcode.DATA_END or length != 4 or stored == 0:
-            return True
+            return missing
         f.seek(0)
         crc, remaining = 0, summary_start - 13
         while remaining:
             block = f.read(min(remaining, 1 << 20))
+            if not block:
+                return False
             crc = zlib.crc32(block, crc)
             remaining -= len(block)
         return crc == stored
