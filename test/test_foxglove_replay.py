@@ -153,9 +153,10 @@ def test_a_corrupt_chunk_ends_the_replay_with_its_reason(tmp_path):
     middle = chunk.chunk_start_offset + chunk.chunk_length - chunk.compressed_size // 2
     for k in range(4):
         data[middle + k] ^= 0x5A
-    path.write_bytes(bytes(data))
     lines = []
     with SessionReader(path) as reader:
+        # Damaged after the open (which refuses a damaged file): found when it is reached.
+        path.write_bytes(bytes(data))
         server = SessionServer(reader, '127.0.0.1', 0, lambda *line: lines.append(line),
                                speed=20.0)
         client = FoxgloveClient(server.port)
