@@ -30,9 +30,10 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'rig = stickslip_ros.ros.rig_main:main',
-            'replay = stickslip_ros.ros.replay:main',
-            'rigctl = stickslip_ros.ros.rigctl:main',
+            # Thin entry functions: a Ctrl-C during the imports is one line, exit code 130.
+            'rig = stickslip_ros.ros.entry_points:rig',
+            'replay = stickslip_ros.ros.entry_points:replay',
+            'rigctl = stickslip_ros.ros.entry_points:rigctl',
             'stickslip = stickslip_ros.studies.cli:main',
         ],
     },

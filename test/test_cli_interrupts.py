@@ -75,8 +75,8 @@ def test_every_console_script_is_covered():
     ('rig', [], 'rclpy'),
     ('rig', [], 'numpy'),
 ])
-def test_a_ctrl_c_inside_a_start_up_import_is_one_line_and_exit_130(tmp_path, script, args,
-                                                                     module):
+def test_a_ctrl_c_inside_a_start_up_import_is_one_line_and_exit_130(
+        tmp_path, script, args, module):
     (tmp_path / 'sitecustomize.py').write_text(SITECUSTOMIZE)
     entry_module, function = console_scripts()[script]
     wrapper = f'import sys; from {entry_module} import {function}; sys.exit({function}())'

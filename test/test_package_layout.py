@@ -161,9 +161,9 @@ def test_venv_route_console_scripts():
     points = {e.name: e.value for e in _distribution_in_interpreter().entry_points
               if e.group == 'console_scripts'}
     assert points == {
-        'rig': 'stickslip_ros.ros.rig_main:main',
-        'replay': 'stickslip_ros.ros.replay:main',
-        'rigctl': 'stickslip_ros.ros.rigctl:main',
+        'rig': 'stickslip_ros.ros.entry_points:rig',
+        'replay': 'stickslip_ros.ros.entry_points:replay',
+        'rigctl': 'stickslip_ros.ros.entry_points:rigctl',
         'stickslip': 'stickslip_ros.studies.cli:main',
     }
     scripts = Path(sysconfig.get_path('scripts'))

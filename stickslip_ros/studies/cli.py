@@ -315,6 +315,14 @@ def _terminate(signum, frame):
 def main(argv=None):
     """Entry point; returns the exit code (0, 2 after a one-line error, 130 on Ctrl-C)."""
     try:
+        return _main(argv)
+    except KeyboardInterrupt:     # also inside the imports a command starts with
+        print('stickslip: interrupted', file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _main(argv):
+    try:
         args = build_parser().parse_args(argv)
     except SystemExit as exc:       # --help (0) or a usage error (2, already printed)
         return exc.code
@@ -335,9 +343,6 @@ def main(argv=None):
         message = f'{exc.filename + ": " if exc.filename else ""}{exc.strerror or exc}'
     except ValueError as exc:
         message = str(exc)
-    except KeyboardInterrupt:
-        print('stickslip: interrupted', file=sys.stderr)
-        return EXIT_INTERRUPTED
     print(f'stickslip: error: {message.splitlines()[0] if message else "failed"}',
           file=sys.stderr)
     return EXIT_ERROR
