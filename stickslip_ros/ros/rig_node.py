@@ -230,8 +230,11 @@ class RigNode(Node):
         out = rp.complete(parameters, self._params)
         self._request = None
         for p in out:
-            reason = rp.descriptor_reason(p)
-            if reason:          # rclpy's descriptor check refuses it before on-set
+            # rclpy refuses these itself before on-set (an undeclared name, a descriptor's
+            # type, read-only or range): counted here, once
+            reason = (rp.descriptor_reason(p) if self.has_parameter(p.name)
+                      else f'{p.name} is not a parameter of the rig')
+            if reason:
                 self._refused(reason)
                 return out
         try:

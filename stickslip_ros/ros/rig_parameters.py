@@ -12,9 +12,10 @@ import math
 from typing import Optional
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from stickslip_ros.core import DIRECTIONS, LAW_NAMES, MODELS, Parameters, Perturbation
+from stickslip_ros.core import DIRECTIONS, LAW_NAMES, MODELS, Parameters, Perturbation, RANGES
 from stickslip_ros.rig.units import SYSTEMS
 
 MODEL_FIELDS = tuple(Parameters().as_dict())
@@ -31,6 +32,11 @@ def _range(lo, hi):
 
 def _irange(lo, hi):
     return {'integer_range': [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]}
+
+
+def _model_range(name):
+    # the bound the model validates with, so that what the descriptor shows is what it takes
+    return _range(RANGES[name].lo, RANGES[name].hi)
 
 
 def _choice(options):
@@ -52,27 +58,27 @@ PARAMETERS = {
     # Model: system, drive, friction (Parameters of stickslip_ros.core).
     'model': (_PAPER['model'], "'two_mass' (Fig. 2) or 'one_mass' (Fig. 12, M -> 0, "
                                'K -> inf); changing it restarts the run', _choice(MODELS)),
-    'mu': (_PAPER['mu'], 'mass ratio mu = M/m [1]', _range(1e-6, 1e6)),
-    'sigma': (_PAPER['sigma'], 'stiffness ratio sigma = K/k [1]', _range(1e-6, 1e6)),
-    'D': (_PAPER['D'], 'internal damping D = d/(2 m omega0) [1]', _range(0.0, 100.0)),
+    'mu': (_PAPER['mu'], 'mass ratio mu = M/m [1]', _model_range('mu')),
+    'sigma': (_PAPER['sigma'], 'stiffness ratio sigma = K/k [1]', _model_range('sigma')),
+    'D': (_PAPER['D'], 'internal damping D = d/(2 m omega0) [1]', _model_range('D')),
     'v': (_PAPER['v'], 'initial drive velocity v = V/(X0 omega0) [1]; used at reset',
-          _range(-1e4, 1e4)),
+          _model_range('v')),
     'a': (_PAPER['a'], 'drive deceleration a = A/(X0 omega0^2) [1]; the drive velocity ramps '
-                       'towards the setpoint at |a|', _range(-1e3, 0.0)),
+                       'towards the setpoint at |a|', _model_range('a')),
     'u': (_PAPER['u'], 'harmonic permanent disturbance amplitude u = U/X0 [1], eq. (7)',
-          _range(0.0, 1e4)),
+          _model_range('u')),
     'alpha': (_PAPER['alpha'], 'harmonic frequency ratio alpha = Omega/omega0 [1], eq. (7)',
-              _range(0.0, 1e3)),
+              _model_range('alpha')),
     'setpoint': (_PAPER['setpoint'], 'target drive velocity [1, dimensionless]; also set by '
                                      'the ~/drive_setpoint topic (in the published units); '
                                      '~/reset puts it back to its start value',
-                 _range(-1e4, 1e4)),
+                 _model_range('setpoint')),
     'law': (_PAPER['law'], "friction law: 'I'..'IV' set rho and D_star (section 2); 'custom' "
                            'takes them as given', _choice(LAW_NAMES)),
     'rho': (_PAPER['rho'], 'rho = R_D/R_S [1], dynamic friction at the origin (<= 1); '
-                           "setting it alone makes the law 'custom'", _range(0.0, 1.0)),
+                           "setting it alone makes the law 'custom'", _model_range('rho')),
     'D_star': (_PAPER['D_star'], 'friction slope D* = C/(2 m omega0) [1]; setting it alone '
-                                 "makes the law 'custom'", _range(-100.0, 100.0)),
+                                 "makes the law 'custom'", _model_range('D_star')),
     'direction': (_PAPER['direction'], "'forward_only' (the paper's restriction, eqs. 8-9) or "
                                        "'bidirectional' (the sgn law of eq. 1)",
                   _choice(DIRECTIONS)),
@@ -124,12 +130,21 @@ def _type_name(value):
     return _TYPE_NAMES.get(type(value), type(value).__name__)
 
 
+def _range_of(extras):
+    for key in ('floating_point_range', 'integer_range'):
+        if key in extras:
+            return extras[key][0]
+    return None
+
+
 def descriptor_reason(parameter: Parameter) -> Optional[str]:
     """
     Return why rclpy's descriptor check will refuse ``parameter``, or None.
 
     The same checks rclpy makes before the node's own validation (type, read-only, range),
-    made here too so that such a refusal is counted and logged like any other.
+    made here too so that such a refusal is counted and logged like any other.  rclpy takes a
+    double within its relative tolerance (``Node.PARAM_REL_TOL``) of a bound: such a value
+    passes here too, and :func:`candidate` refuses it against the exact bound.
     """
     declared = PARAMETERS.get(parameter.name)
     if declared is None:
@@ -141,13 +156,19 @@ def descriptor_reason(parameter: Parameter) -> Optional[str]:
     if type(value) is not type(default):
         return (f'{parameter.name} must be of type {_type_name(default)}, got '
                 f'{_type_name(value)} {value!r}')
-    for key in ('floating_point_range', 'integer_range'):
-        if key in extras:
-            r = extras[key][0]
-            if not (r.from_value <= value <= r.to_value):
-                return (f'{parameter.name} = {value!r} is out of range '
-                        f'[{r.from_value:g}, {r.to_value:g}]')
+    r = _range_of(extras)
+    if r is not None and not (r.from_value <= value <= r.to_value):
+        on_edge = isinstance(value, float) and any(
+            math.isclose(value, bound, rel_tol=Node.PARAM_REL_TOL)
+            for bound in (r.from_value, r.to_value))
+        if not on_edge:
+            return range_reason(parameter.name, value, r)
     return None
+
+
+def range_reason(name: str, value, r) -> str:
+    """Return the refusal of ``value`` outside the range ``r`` of parameter ``name``."""
+    return f'{name} = {value!r} is out of range [{r.from_value:g}, {r.to_value:g}]'
 
 
 def complete(parameters: list, current: Parameters) -> list:
@@ -214,6 +235,9 @@ def candidate(parameters: list, current: Parameters, value_of) -> Candidate:
         value = p.value
         if isinstance(value, float) and not math.isfinite(value):
             raise ValueError(f'{p.name} must be finite, got {value!r}')
+        r = _range_of(PARAMETERS[p.name][2])
+        if r is not None and not (r.from_value <= value <= r.to_value):
+            raise ValueError(range_reason(p.name, value, r))   # the exact bound, no tolerance
         if p.name in MODEL_FIELDS:
             model_changes[p.name] = value
         else:
