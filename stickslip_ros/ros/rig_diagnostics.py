@@ -1,12 +1,19 @@
 """The rig node's /diagnostics status: tick health, counts, recorder state, in one message."""
 
+import math
+
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from stickslip_ros.core import MODE_NAMES
 from stickslip_ros.rig.messages import stamp
 
 
+NOT_MEASURED = 'not yet measured'
+
+
 def _format(value):
+    if isinstance(value, float) and math.isnan(value):
+        return NOT_MEASURED     # a figure of no ticks yet (the first period, a stall)
     if isinstance(value, float):
         return f'{value:.6g}'
     return str(value)
@@ -27,7 +34,7 @@ def diagnostics(name: str, sequence: int, sim_ns: int, window, total, assessment
     values = {
         'sequence': sequence,
         'tick_rate_target': tick_rate,
-        'tick_rate_achieved': window.rate,
+        'tick_rate_achieved': assessment.achieved_tick_rate,
         'ticks_on_time_fraction': window.on_time_fraction,
         'ticks_on_time_fraction_5s': assessment.on_time_fraction,
         'overruns': window.overruns,

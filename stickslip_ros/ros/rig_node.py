@@ -469,7 +469,7 @@ class RigNode(Node):
         window, total = loop.stats.window(), loop.stats.total()
         assessment = self._health.assess(window, time.monotonic_ns(), loop.last_tick_ns,
                                          self.controller.tau_advanced, self._scales.omega0,
-                                         self.controller.paused)
+                                         self.controller.paused, self.controller.tick_rate)
         if assessment.message:
             self._log(*assessment.message)
         self._check_recorder()
