@@ -403,7 +403,12 @@ class RigNode(Node):
         # Through the parameter so that `record` shows the state.
         result = self.set_parameters([Parameter('record', value=bool(request.data))])[0]
         response.success = result.successful and self._recording.active == request.data
-        response.message = self._recording.path if response.success else result.reason
+        if response.success:
+            response.message = self._recording.path
+        elif not result.successful:
+            response.message = result.reason
+        else:       # the recorder could not open its file (the parameter reads false again)
+            response.message = self._recording.last_error or 'the recording did not start'
         return response
 
     # ------------------------------------------------------------------- ticks
