@@ -23,8 +23,10 @@ its nodes and shuts rclpy down itself, in that order.
 """
 
 import contextlib
+import os
 import signal
 import socket
+import sys
 import threading
 from typing import Callable
 
@@ -34,20 +36,38 @@ from rclpy.signals import SignalHandlerOptions
 SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
-def shutdown_handler(stop):
-    """Return a signal handler: the first signal sets ``stop``, a second one insists."""
+def shutdown_handler(stop, insist: bool = True, notice: str = ''):
+    """
+    Return a signal handler: the first signal sets ``stop``; what a second one does.
+
+    ``insist``: a second signal raises KeyboardInterrupt (a program with nothing to lose).
+    Otherwise a second signal never interrupts the shutdown under way (a recording's
+    finalization): ``notice`` is written to stderr, once, and the shutdown goes on.
+    """
+    noticed = []
+
     def handler(number, frame):
-        if stop.is_set():
+        if not stop.is_set():
+            stop.set()
+        elif insist:
             raise KeyboardInterrupt
-        stop.set()
+        elif notice and not noticed:
+            noticed.append(number)
+            # os.write, not print: the main thread may be inside a print of its own
+            os.write(sys.stderr.fileno(), notice.encode() + b'\n')
     return handler
 
 
 @contextlib.contextmanager
-def requested_by_signals():
-    """Yield an Event set by SIGINT, SIGTERM or SIGHUP; the previous handlers come back on exit."""
+def requested_by_signals(insist: bool = True, notice: str = ''):
+    """
+    Yield an Event set by SIGINT, SIGTERM or SIGHUP; the previous handlers come back on exit.
+
+    ``insist`` and ``notice``: what a second signal does (:func:`shutdown_handler`).
+    """
     stop = threading.Event()
-    previous = {number: signal.signal(number, shutdown_handler(stop)) for number in SIGNALS}
+    handler = shutdown_handler(stop, insist, notice)
+    previous = {number: signal.signal(number, handler) for number in SIGNALS}
     try:
         yield stop
     finally:
