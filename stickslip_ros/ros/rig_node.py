@@ -133,6 +133,7 @@ class RigNode(Node):
         self._recording = SessionRecording(self._holding_rig, self._log)
         self._last_snapshot = None
         self._diagnostics_count = 0
+        self._named = 1                         # nodes of this name on the graph, last seen
         self._setpoint_to_mirror = None         # the last setpoint queued, for the parameter
         self._setpoint_guard = self.create_guard_condition(self._mirror_setpoint)
 
@@ -495,14 +496,16 @@ class RigNode(Node):
         self._recording.record_tick((), wire, time.time_ns(), sim_ns, self._name_and_type,
                                     self._units.stamp_ns)
         self._diagnostics_count += 1
-        if self._diagnostics_count == 2:   # discovery has had a second
+        if self._diagnostics_count >= 2:   # discovery has had a second
             self._warn_if_named_twice()
         self._flush_log()
 
     def _warn_if_named_twice(self):
+        """Warn when more nodes share this rig's name than at the last look (a later twin)."""
         me = (self.get_name(), self.get_namespace())
         count = sum(1 for n in self.get_node_names_and_namespaces() if n == me)
-        if count > 1:
+        warned, self._named = self._named, count
+        if count > max(1, warned):
             self.get_logger().warning(
                 f'{count} nodes named {self.get_fully_qualified_name()} on this graph: their '
                 'topics, services and parameters mix; give this rig another name '
