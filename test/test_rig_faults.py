@@ -189,14 +189,20 @@ def test_a_diverging_law_pauses_the_rig_and_it_stays_responsive(make_rig, d_star
     diagnostics = rig.diagnostics_after()
     assert diagnostics['paused'] == 'True' and int(diagnostics['integrator_errors']) == 1
     assert rig.get_parameters('D_star') == {'D_star': d_star}
-    assert rig.pause(False) is not None       # answered
-    # A reset with a stable law runs again.
+    assert rig.pause(False) is not None       # answered (the diverged state faults again)
+    # A reset with a stable law runs again: the law set on the faulted rig is the next run's,
+    # and the reset is applied in its own call however long the inputs before it take.
     assert rig.set_parameters(law='II')[0].successful
-    assert rig.call(rig.srv_reset, Trigger.Request()).success
+    response = rig.call(rig.srv_reset, Trigger.Request())
+    assert response.success, response.message
+    assert rig.rig.controller.params.law == 'II' and not rig.rig.controller.fault
+    faults = len(rig.events_of('fault'))
     rig.pause(False)
     before = len(rig.joints)
+    # 100 Hz at omega0 = 100 rad/s: tau 1 a tick, so 20 ticks pass the tau of the fault (12)
     rig.spin_until(lambda: len(rig.joints) > before + 20, what='ticks after the reset')
     assert all(math.isfinite(x) for j in rig.joints[before:] for part in j[1:] for x in part)
+    assert len(rig.events_of('fault')) == faults
 
 
 def test_parameters_the_rig_cannot_integrate_in_real_time_are_refused(make_rig):

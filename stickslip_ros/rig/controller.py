@@ -206,7 +206,7 @@ class RigController:
     # ------------------------------------------------------------------ ticks
 
     def tick(self, steps: int = 1, while_paused: bool = False, until: Optional[float] = None,
-             to: Optional[float] = None) -> TickResult:
+             to: Optional[float] = None, all_queued: bool = False) -> TickResult:
         """
         Apply the queued inputs at the present tau, then advance ``steps`` ticks of the grid.
 
@@ -214,11 +214,13 @@ class RigController:
         that restarts the run (reset, model change) holds at tau = 0 so that the restart's state
         is published.  Re-simulation replaces ``steps``: ``until`` advances to the tick of the
         grid nearest to that tau (the grid as the inputs left it); ``to`` advances to exactly
-        that tau, off the grid (a batch run's samples).  Call it under :attr:`lock`.
+        that tau, off the grid (a batch run's samples).  ``all_queued``: every input queued is
+        applied, whatever the tick's share for inputs (a service's tick, whose answer reports
+        them).  Call it under :attr:`lock`.
         """
         result = TickResult(index=self._index, tau=self.tau, snapshot=None)
         self._take_pending(result)
-        restarted = self._apply_queued(result)
+        restarted = self._apply_queued(result, all_queued)
         if to is not None:
             if to > self.tau:
                 self._advance(to, result)
@@ -278,11 +280,12 @@ class RigController:
         result.events.append(FaultEvent(tau=self.tau, stick_count=self.stick_count,
                                         reason=self.fault))
 
-    def _apply_queued(self, result: TickResult) -> bool:
+    def _apply_queued(self, result: TickResult, all_queued: bool = False) -> bool:
         """Apply queued inputs in order; return whether the run restarted at tau = 0."""
         restarted = False
         start = time.perf_counter()
-        budget = None if self.input_share is None else self.input_share / self._tick_rate
+        budget = (None if self.input_share is None or all_queued
+                  else self.input_share / self._tick_rate)
         queue = self._queue
         # Only the inputs queued when the tick began: what arrives meanwhile waits for the
         # next tick.  A tick's inputs are then exactly what its events record, and
@@ -399,6 +402,8 @@ class RigController:
             return False
         if isinstance(item, Pause):
             if item.paused != self._paused:
+                if not item.paused and self._unapplied and not self._apply_held(result):
+                    return False    # still faulted, still paused
                 self._paused = item.paused
                 # after a fault the rig may have stopped between two ticks of the grid
                 self._index = max(self._index, math.ceil((tau - self._grid.anchor)
@@ -441,18 +446,37 @@ class RigController:
                 perturbation=self._perturbation_record(), state=self._rig.snapshot().as_dict()))
             self._take_pending(result)
             return True
+        if self.fault:
+            # A faulted state takes no change (it may be beyond any limit): the parameters are
+            # those of the next run, or applied when the rig is resumed.
+            self._unapplied = True
+            return False
+        if not self._apply_to_integrator(params, set(changed) == {'setpoint'}, result,
+                                         str(changed)):
+            self._unapplied = True     # in force from the next run (~/reset)
+        return False
+
+    def _apply_to_integrator(self, params: Parameters, setpoint_only: bool,
+                             result: TickResult, what: str) -> bool:
+        """Put ``params`` in force in the run; on failure fault (paused) and return False."""
         before = self._rig.stick_count
         try:
-            if set(changed) == {'setpoint'}:
+            if setpoint_only:
                 events = self._rig.set_setpoint(params.setpoint)
             else:
                 events = self._rig.set_parameters(params)
         except INTEGRATOR_ERRORS as exc:
-            self._params = old
-            self._fault(f'parameters {changed} could not be applied: {exc}', result)
+            self._fault(f'parameters {what} could not be applied: {exc}', result)
             return False
         self._extend(result, events, before)
-        return False
+        return True
+
+    def _apply_held(self, result: TickResult) -> bool:
+        """Put the parameters set while faulted in force before resuming; False if refused."""
+        if not self._apply_to_integrator(self._params, False, result, 'set while faulted'):
+            return False
+        self._unapplied = False
+        return True
 
     # ------------------------------------------------------------------ runs
 
@@ -465,6 +489,7 @@ class RigController:
         self._grid = TickGrid(0.0, self._grid.dtau)
         self._index = 0
         self.fault = ''
+        self._unapplied = False      # parameters set but not yet in the run's integrator
         self.runs += 1
         # The perturbation's events come with the first tick of the run.
         self._pending = [MotionEvent.from_core(e, 0) for e in self._rig.advance(0.0)]

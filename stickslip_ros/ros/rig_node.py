@@ -371,7 +371,7 @@ class RigNode(Node):
 
         def reset():
             self.controller.submit(Reset())
-            self._on_tick(self.controller.tick(0))
+            self._on_tick(self.controller.tick(0, all_queued=True))
             response.success = self.controller.runs > runs
             response.message = f'reset to tau=0; now tau={self.controller.tau:.12g}'
             return response
@@ -384,7 +384,7 @@ class RigNode(Node):
     def _on_pause(self, request, response):
         def pause():
             self.controller.submit(Pause(bool(request.data)))
-            self._on_tick(self.controller.tick(0))
+            self._on_tick(self.controller.tick(0, all_queued=True))
             return self._answer(response, self.controller.paused == request.data,
                                 self.controller.tau)
         return self._with_rig(response, pause)
@@ -395,7 +395,7 @@ class RigNode(Node):
                 response.success = False
                 response.message = 'not paused: ~/step advances one tick only while paused'
                 return response
-            result = self.controller.tick(1, while_paused=True)
+            result = self.controller.tick(1, while_paused=True, all_queued=True)
             self._on_tick(result)
             return self._answer(response, result.snapshot is not None, result.tau)
         return self._with_rig(response, step)
