@@ -235,7 +235,8 @@ def test_a_reset_recovers_a_faulted_rig_whose_inputs_wait(make_rig):
 # ------------------------------------------------------------------ item 7: two signals
 
 @pytest.mark.parametrize('second, gap_s', [
-    (signal.SIGINT, 0.02), (signal.SIGINT, 0.0), (signal.SIGTERM, 0.02)])
+    (signal.SIGINT, 0.02), (signal.SIGINT, 0.0), (signal.SIGTERM, 0.02),
+    (signal.SIGINT, 0.1)])     # (the second after the file: the interpreter's teardown)
 def test_a_second_signal_still_finalizes_the_recording(tmp_path, monkeypatch, second, gap_s):
     import time
     import signalled_rig

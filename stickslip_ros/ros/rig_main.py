@@ -84,9 +84,11 @@ def main(args=None):
     # The tick thread must get the interpreter promptly when its sleep ends, also while the
     # executor thread runs Python; the default switch interval is 5 ms.
     sys.setswitchinterval(0.0002)
-    # A second signal never cuts the shutdown short: the recording is finalized whatever comes.
+    # A second signal never cuts the shutdown short: the recording is finalized whatever comes,
+    # and the exit code is 0 (the signals are ignored after: the process ends with main).
     with shutdown.requested_by_signals(
-            insist=False, notice='rig: already shutting down (a recording is finalized first)') as stop:
+            insist=False, notice='rig: already shutting down (a recording is finalized first)',
+            restore=False) as stop:
         node = executor = None
         try:
             overrides = parse_arguments(args)

@@ -59,11 +59,15 @@ def shutdown_handler(stop, insist: bool = True, notice: str = ''):
 
 
 @contextlib.contextmanager
-def requested_by_signals(insist: bool = True, notice: str = ''):
+def requested_by_signals(insist: bool = True, notice: str = '', restore: bool = True):
     """
     Yield an Event set by SIGINT, SIGTERM or SIGHUP; the previous handlers come back on exit.
 
     ``insist`` and ``notice``: what a second signal does (:func:`shutdown_handler`).
+    ``restore=False``: the signals are ignored after the block, for a program that ends
+    there.  (The interpreter's finalization puts back the default action of a signal with a
+    Python handler, and DDS's teardown takes a while: a late signal would kill the process
+    between its finalized files and its exit code.)
     """
     stop = threading.Event()
     handler = shutdown_handler(stop, insist, notice)
@@ -72,7 +76,7 @@ def requested_by_signals(insist: bool = True, notice: str = ''):
         yield stop
     finally:
         for number, handler in previous.items():
-            signal.signal(number, handler)
+            signal.signal(number, handler if restore else signal.SIG_IGN)
 
 
 @contextlib.contextmanager
