@@ -32,9 +32,14 @@ talks to it over DDS.  Scenarios (``--only`` picks some):
   time from first to last /diagnostics, ticks on time, the rig's RSS at start and end;
 * signals: SIGINT, SIGTERM and SIGHUP to rigs of their own recording at 1 kHz, running and
   with a tick stuck holding the rig; the seconds from the signal to a finalized file and the
-  end of the process.
+  end of the process;
+* bursts: ``--burst`` asynchronous calls of each kind at once (set_parameters, ~/pause,
+  ~/reset, ~/step, ~/record), from a client that keeps its replies; answers and seconds;
+* double_signal: SIGINT then SIGINT (or SIGTERM) 20 ms later to a recording rig of its own;
+  the seconds from the first signal to a finalized file and the end of the process.
 
-  python bench/bench_faults.py [--only drain stream services kill soak signals] [--soak 600]
+  python bench/bench_faults.py [--only drain stream services kill soak signals bursts
+  double_signal] [--soak 600]
 """
 
 import argparse
@@ -272,6 +277,83 @@ def services(client, args):
     client.spin(1.0)
 
 
+def bursts(client, args):
+    """500 (``--burst``) calls of each kind at once, each kind in turn: answers and seconds."""
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+    node, n = client.node, args.burst
+    params = AsyncParameterClient(node, 'rig', qos_profile=DEEP)
+    record = node.create_client(client.SetBool, '/rig/record', qos_profile=DEEP)
+    params.wait_for_services(timeout_sec=10.0)
+    record.wait_for_service(timeout_sec=10.0)
+    step, pause, reset = client.services
+    kinds = [
+        # model alternating, ending on the one it started with (an even count)
+        ('set_parameters', lambda k: params.set_parameters([Parameter(
+            'model', value='one_mass' if k % 2 == 0 else 'two_mass')]),
+         lambda r: r.results[0].successful),
+        ('pause', lambda k: pause.call_async(client.SetBool.Request(data=True)),
+         lambda r: r.success),
+        ('reset', lambda k: reset.call_async(client.Trigger.Request()), lambda r: r.success),
+        ('step', lambda k: step.call_async(client.Trigger.Request()), lambda r: r.success),
+        ('record', lambda k: record.call_async(client.SetBool.Request(data=False)),
+         lambda r: r.success),
+    ]
+    figures = []
+    for name, call, ok in kinds:
+        t0 = time.monotonic()
+        calls = [call(k) for k in range(n)]
+        deadline = t0 + 120.0
+        while not all(c.done() for c in calls) and time.monotonic() < deadline:
+            client.executor.spin_once(timeout_sec=0.005)
+        took = time.monotonic() - t0
+        answered = [c.result() for c in calls if c.done()]
+        figures.append(f'{name} {len(answered)}/{n} ({sum(map(ok, answered))} successful) '
+                       f'in {took:.2f} s')
+    print(f'  bursts: {n} calls of each kind at once, a client keeping its replies (depth '
+          f'{DEEP.depth}): ' + ', '.join(figures))
+    pause.call_async(client.SetBool.Request(data=False))
+    client.spin(1.0)
+
+
+def double_signal(env):
+    """Two signals 20 ms apart to a recording rig: the seconds from the first to its file."""
+    import tempfile
+    from pathlib import Path
+    import signalled_rig
+    env = {**env, 'ROS_DOMAIN_ID': str((int(env['ROS_DOMAIN_ID']) + 51) % 232)}
+    started, popen = [], signalled_rig.subprocess.Popen
+
+    class Recorded(popen):
+
+        def __init__(self, *a, **kw):
+            super().__init__(*a, **kw)
+            started.append(self)
+    took = []
+    signalled_rig.subprocess.Popen = Recorded
+    try:
+        for second in (signal.SIGINT, signal.SIGTERM):
+            with tempfile.TemporaryDirectory() as tmp:
+                first_sent = []
+
+                def first():
+                    first_sent.append(time.monotonic())
+                    started[-1].send_signal(signal.SIGINT)
+                    time.sleep(0.02)
+                    first_sent.append(time.monotonic())
+
+                out, seconds, _ = signalled_rig.signal_a_recording_rig(
+                    signalled_rig.RIG, Path(tmp) / 'session.mcap', second, first,
+                    tick_rate=1000.0, env=env)
+                total = seconds + first_sent[1] - first_sent[0]
+                took.append(f'SIGINT + {signal.Signals(second).name} {total:.2f} s'
+                            + (' (a traceback!)' if 'Traceback' in out else ''))
+    finally:
+        signalled_rig.subprocess.Popen = popen
+    print('  double signal: a running rig recording at 1 kHz, two signals 20 ms apart: first '
+          'signal -> file finalized and process ended (exit 0): ' + ', '.join(took))
+
+
 def kill(client, args, env):
     victim = subprocess.Popen([sys.executable, '-c', SUBSCRIBER], env=env,
                               stdout=subprocess.PIPE, text=True)
@@ -351,13 +433,15 @@ def soak(client, args, rig_pid):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    scenarios = ['drain', 'stream', 'services', 'kill', 'soak', 'signals']
+    scenarios = ['drain', 'stream', 'services', 'kill', 'soak', 'signals', 'bursts',
+                 'double_signal']
     parser.add_argument('--only', nargs='+', default=scenarios, choices=scenarios)
     parser.add_argument('--inputs', type=int, default=20000)
     parser.add_argument('--rate', type=float, default=5000.0,
                         help='impulses per second of the stream')
     parser.add_argument('--stream', type=float, default=6.0, help='seconds of the stream')
     parser.add_argument('--calls', type=int, default=1000)
+    parser.add_argument('--burst', type=int, default=500, help='calls of each kind of bursts')
     parser.add_argument('--after-kill', type=float, default=5.0)
     parser.add_argument('--soak', type=float, default=600.0)
     parser.add_argument('--tick-rate', type=float, default=1000.0)
@@ -383,6 +467,10 @@ def main():
                 kill(client, args, env)
             elif scenario == 'signals':
                 signals(env)
+            elif scenario == 'bursts':
+                bursts(client, args)
+            elif scenario == 'double_signal':
+                double_signal(env)
             else:
                 soak(client, args, proc.pid)
             print(f'    (load average now {load()})')

@@ -243,6 +243,7 @@ def test_a_second_signal_still_finalizes_the_recording(tmp_path, monkeypatch, se
     started = []
 
     class Recorded(subprocess.Popen):
+
         def __init__(self, *args, **kwargs):
             super().__init__(*args, **kwargs)
             started.append(self)
