@@ -133,6 +133,7 @@ class RigNode(Node):
         self._recording = SessionRecording(self._holding_rig, self._log)
         self._last_snapshot = None
         self._diagnostics_count = 0
+        self._named = 1                         # nodes of this name on the graph, last seen
         self._setpoint_to_mirror = None         # the last setpoint queued, for the parameter
         self._setpoint_guard = self.create_guard_condition(self._mirror_setpoint)
 
@@ -230,8 +231,11 @@ class RigNode(Node):
         out = rp.complete(parameters, self._params)
         self._request = None
         for p in out:
-            reason = rp.descriptor_reason(p)
-            if reason:          # rclpy's descriptor check refuses it before on-set
+            # rclpy refuses these itself before on-set (an undeclared name, a descriptor's
+            # type, read-only or range): counted here, once
+            reason = (rp.descriptor_reason(p) if self.has_parameter(p.name)
+                      else f'{p.name} is not a parameter of the rig')
+            if reason:
                 self._refused(reason)
                 return out
         try:
@@ -367,7 +371,7 @@ class RigNode(Node):
 
         def reset():
             self.controller.submit(Reset())
-            self._on_tick(self.controller.tick(0))
+            self._on_tick(self.controller.tick(0, all_queued=True))
             response.success = self.controller.runs > runs
             response.message = f'reset to tau=0; now tau={self.controller.tau:.12g}'
             return response
@@ -380,7 +384,7 @@ class RigNode(Node):
     def _on_pause(self, request, response):
         def pause():
             self.controller.submit(Pause(bool(request.data)))
-            self._on_tick(self.controller.tick(0))
+            self._on_tick(self.controller.tick(0, all_queued=True))
             return self._answer(response, self.controller.paused == request.data,
                                 self.controller.tau)
         return self._with_rig(response, pause)
@@ -391,7 +395,7 @@ class RigNode(Node):
                 response.success = False
                 response.message = 'not paused: ~/step advances one tick only while paused'
                 return response
-            result = self.controller.tick(1, while_paused=True)
+            result = self.controller.tick(1, while_paused=True, all_queued=True)
             self._on_tick(result)
             return self._answer(response, result.snapshot is not None, result.tau)
         return self._with_rig(response, step)
@@ -400,7 +404,12 @@ class RigNode(Node):
         # Through the parameter so that `record` shows the state.
         result = self.set_parameters([Parameter('record', value=bool(request.data))])[0]
         response.success = result.successful and self._recording.active == request.data
-        response.message = self._recording.path if response.success else result.reason
+        if response.success:
+            response.message = self._recording.path
+        elif not result.successful:
+            response.message = result.reason
+        else:       # the recorder could not open its file (the parameter reads false again)
+            response.message = self._recording.last_error or 'the recording did not start'
         return response
 
     # ------------------------------------------------------------------- ticks
@@ -466,7 +475,7 @@ class RigNode(Node):
         window, total = loop.stats.window(), loop.stats.total()
         assessment = self._health.assess(window, time.monotonic_ns(), loop.last_tick_ns,
                                          self.controller.tau_advanced, self._scales.omega0,
-                                         self.controller.paused)
+                                         self.controller.paused, self.controller.tick_rate)
         if assessment.message:
             self._log(*assessment.message)
         self._check_recorder()
@@ -487,14 +496,16 @@ class RigNode(Node):
         self._recording.record_tick((), wire, time.time_ns(), sim_ns, self._name_and_type,
                                     self._units.stamp_ns)
         self._diagnostics_count += 1
-        if self._diagnostics_count == 2:   # discovery has had a second
+        if self._diagnostics_count >= 2:   # discovery has had a second
             self._warn_if_named_twice()
         self._flush_log()
 
     def _warn_if_named_twice(self):
+        """Warn when more nodes share this rig's name than at the last look (a later twin)."""
         me = (self.get_name(), self.get_namespace())
         count = sum(1 for n in self.get_node_names_and_namespaces() if n == me)
-        if count > 1:
+        warned, self._named = self._named, count
+        if count > max(1, warned):
             self.get_logger().warning(
                 f'{count} nodes named {self.get_fully_qualified_name()} on this graph: their '
                 'topics, services and parameters mix; give this rig another name '
