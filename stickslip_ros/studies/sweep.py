@@ -210,6 +210,11 @@ class SweepTask:
     terminal_fraction: float
     names: Tuple[str, ...]
 
+    def evaluate(self, values: Sequence[float], cache: Optional[RigCache] = None) -> PointStats:
+        """Run and classify the point of these values (one per name); a subclass may wrap it."""
+        return evaluate_point(self.case, self.law, self.terminal_fraction,
+                              dict(zip(self.names, values)), cache)
+
 
 class _Column:
     """A field of PointStats over the grid, as a float array (NaN where no run gave one)."""

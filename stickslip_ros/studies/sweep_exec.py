@@ -22,7 +22,7 @@ import threading
 import time
 from typing import Callable, List, Optional, Sequence
 
-from stickslip_ros.studies.sweep import evaluate_point, RigCache, SweepError, SweepTask
+from stickslip_ros.studies.sweep import RigCache, SweepError, SweepTask
 
 # A chunk should take well under a second, so that nothing waits long on a running one.
 _MAX_CHUNK = 16
@@ -41,8 +41,7 @@ def evaluate_chunk(task: SweepTask, chunk: Sequence[tuple], stop=None,
     for index, values in chunk:
         if stop is not None and stop.is_set():
             break
-        out.append((index, evaluate_point(task.case, task.law, task.terminal_fraction,
-                                          dict(zip(task.names, values)), cache)))
+        out.append((index, task.evaluate(values, cache)))
     return out
 
 
