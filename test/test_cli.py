@@ -10,6 +10,7 @@ import json
 import math
 import os
 import subprocess
+import time
 
 from console_scripts import console_script
 import numpy as np
@@ -148,10 +149,14 @@ def test_run_restricts_laws_and_writes_the_formats_asked_for(tmp_path):
 
 def test_batch_session_matches_the_live_rig_node(tmp_path, fig7):
     # the same topics, types, frame ids and joint names as a recording of the node
-    rig_node = pytest.importorskip('stickslip_ros.ros.rig_node')
     import rclpy
     from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import JointState
+
+    from stickslip_ros.ros import rig_node
 
     live_path = str(tmp_path / 'live.mcap')
     context = Context()
@@ -161,10 +166,24 @@ def test_batch_session_matches_the_live_rig_node(tmp_path, fig7):
             Parameter('start_paused', value=True), Parameter('tick_rate', value=200.0),
             Parameter('units', value='dimensionless'), Parameter('record', value=True),
             Parameter('record_path', value=live_path)])
+        probe = rclpy.create_node('probe', context=context)
+        executor = SingleThreadedExecutor(context=context)
         try:
-            import time
-            time.sleep(0.3)
+            # a tick published is a tick recorded: destroy_node finalizes it into the file (the
+            # node is spun too: it learns of the probe's subscription there)
+            ticks = []
+            probe.create_subscription(JointState, '/rig/joint_states', ticks.append,
+                                      qos_profile_sensor_data)
+            executor.add_node(probe)
+            executor.add_node(node)
+            deadline = time.monotonic() + 60
+            while not ticks:
+                if time.monotonic() > deadline:
+                    pytest.fail('timed out waiting for the rig to publish a tick')
+                executor.spin_once(timeout_sec=0.1)
         finally:
+            executor.shutdown()
+            probe.destroy_node()
             node.destroy_node()
     finally:
         context.try_shutdown()

@@ -70,9 +70,10 @@ def test_scenario_is_a_params_file_rcl_accepts(path):
 
 
 def test_rig_node_starts_from_a_scenario_file():
-    rig_node = pytest.importorskip('stickslip_ros.ros.rig_node')
     import rclpy
     from rclpy.context import Context
+
+    from stickslip_ros.ros import rig_node
 
     path = load_scenario('fig08_law_iv_positive_slope').path
     context = Context()
