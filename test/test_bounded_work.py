@@ -8,7 +8,7 @@ are errors here).  Work is counted (phases, scan steps, splits), never timed.
 
 import math
 
-from hypothesis import given, HealthCheck, settings, strategies as st
+from hypothesis import assume, given, HealthCheck, settings, strategies as st
 import numpy as np
 import pytest
 
@@ -97,8 +97,7 @@ def _integrator(p, **options):
 def test_every_advance_returns_or_stops_within_its_budget(data):
     p = data.draw(any_parameters(), 'parameters')
     rig = _integrator(p, audit_energy=data.draw(st.booleans(), 'audit'))
-    if rig is None:
-        return
+    assume(rig is not None)
     step = data.draw(st.sampled_from([0.01, 0.1, 1.0]), 'step')
     for k in range(1, 5):
         if _advance_within_budget(rig, rig.tau + step) is not None:
@@ -114,8 +113,8 @@ def test_new_parameters_on_a_running_rig_cannot_hang_it(data):
     p = data.draw(any_parameters(), 'before')
     q = data.draw(any_parameters(model=p.model), 'after')
     rig = _integrator(p, audit_energy=False)
-    if rig is None or _advance_within_budget(rig, 0.5) is not None:
-        return
+    assume(rig is not None)
+    assume(_advance_within_budget(rig, 0.5) is None)     # a rig running when q is set
     try:
         rig.set_parameters(q)
     except IntegrationError as exc:     # the new phase's search ran out of its budget
@@ -177,19 +176,28 @@ def test_negative_damping_diverges_with_a_clear_error(D_star):
     assert rig.tau == 0.0 and isinstance(rig.advance(1.0), list) and rig.tau == 1.0
 
 
-@pytest.mark.parametrize('mu, sigma', [(1e-6, 1e6), (1e-5, 1e5)])
-def test_stiff_parameters_exceed_a_real_time_budget_as_predicted(mu, sigma):
+# 0.1 tau of quiet sliding costs 0.1 * 2 sqrt((1 + sigma) / mu) / RESTART_STEPS phases: about
+# 391 for (1e-6, 1e6), over a budget of 100; about 39 for (1e-5, 1e5), within it.
+@pytest.mark.parametrize('mu, sigma, fits', [(1e-6, 1e6, False), (1e-5, 1e5, True)])
+def test_stiff_parameters_exceed_a_real_time_budget_as_predicted(mu, sigma, fits):
     p = Parameters.paper(law='II', mu=mu, sigma=sigma)
     rate = work_per_tau(p)
     assert fastest_frequency(p) == pytest.approx(math.sqrt((1 + sigma) / mu), rel=1e-3)
     assert rate.scan_steps == pytest.approx(2 * fastest_frequency(p), rel=1e-9)
+    assert rate.phases == pytest.approx(2 * math.sqrt((1 + sigma) / mu) / RESTART_STEPS,
+                                        rel=1e-3)
     assert not rate.augmented
     budget = 100
     rig = HybridIntegrator(p, audit_energy=False, max_phases=budget)
-    wanted = 0.1 * rate.phases
-    if wanted <= budget:
+    assert (0.1 * rate.phases <= budget) == fits
+    if fits:
         rig.advance(0.1)
-        return
+        assert rig.tau == 0.1 and rig.work.phases <= budget
+    else:
+        _exceeds_the_budget(rig, rate, budget)
+
+
+def _exceeds_the_budget(rig, rate, budget):
     with pytest.raises(WorkLimitExceeded, match='phases') as err:
         rig.advance(0.1)
     assert rig.work.phases == budget and 0.0 < err.value.tau == rig.tau < 0.1

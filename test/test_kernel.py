@@ -16,7 +16,7 @@ import os
 import subprocess
 import sys
 
-from hypothesis import example, given, HealthCheck, settings, strategies as st
+from hypothesis import assume, example, given, HealthCheck, settings, strategies as st
 import numpy as np
 import pytest
 from scipy.optimize import brentq
@@ -29,14 +29,18 @@ from stickslip_ros.core.kernel import search
 from stickslip_ros.core.phase import ModeSystem, RESTART_STEPS
 from test_properties import parameters, scenarios
 
-needs_numba = pytest.mark.skipif(not jit.AVAILABLE, reason=f'no kernel: {jit.REASON}')
-pytestmark = needs_numba
 EXAMPLES = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 TAU_TOL = 1e-12
 # Both paths locate a switching point to ~1e-15 in the phase's local time; over random
 # scenarios, where xi2' reaches zero at a small slope, the ulp-level differences of the state
 # before it move the root by more (1.2e-12 in the examples below, law I after a stop).
 SCENARIO_TAU_TOL = 1e-11
+
+
+def test_numba_is_there_and_the_kernel_serves():
+    # numba is pinned: without it every comparison below would be the numpy path with itself
+    assert jit.AVAILABLE, f'the compiled kernel is off: {jit.REASON}'
+    assert HybridIntegrator(Parameters()).compiled
 
 
 def _same_info(a: dict, b: dict) -> bool:
@@ -132,15 +136,14 @@ def _phase_functions(p: Parameters, mode: int, seed: int):
        st.floats(0.0, 1.0), st.floats(0.0, 0.9))
 def test_kernel_search_finds_what_the_grid_search_finds(p, mode, seed, reach, start):
     system, phase, functions, F = _phase_functions(p, mode, seed)
-    if not system.modal or not system.n:
-        return
+    assume(system.modal and system.n)
     grid = system.scan_grid(RESTART_STEPS)
     length = system.restart_length * max(reach, 1e-3)
     s_lo = start * length
     if any(f(s_lo) <= 0.0 for f in functions) and s_lo > 0.0:
         s_lo = 0.0      # a continued search starts where its functions are positive
-    if s_lo == 0.0 and not all(f.derivative_at_zero(0) > 1e-9 for f in functions):
-        return          # (a start on the boundary is the switching rules' to decide)
+    # a start on the boundary is the switching rules' to decide
+    assume(s_lo > 0.0 or all(f.derivative_at_zero(0) > 1e-9 for f in functions))
     work = SearchWork()
     hit = first_event_on_grid(functions, grid, length, s_lo, work)
     counters = np.array([0, 0, 10 ** 9], dtype=np.int64)
