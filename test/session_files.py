@@ -4,6 +4,7 @@ import contextlib
 import errno
 import os
 import random
+import resource
 import subprocess
 
 from builtin_interfaces.msg import Time
@@ -102,18 +103,60 @@ def assert_one_line(error, path):
     return text
 
 
+def _mount(*args):
+    """Run mount as root; skip the test where it is not root or mount is refused."""
+    if os.geteuid() != 0:
+        pytest.skip('needs root to mount')
+    done = subprocess.run(['mount', *args], capture_output=True, text=True)
+    if done.returncode != 0:
+        pytest.skip(f'cannot mount here: {done.stderr.strip() or done.returncode}')
+
+
 @contextlib.contextmanager
 def small_tmpfs(directory, size='1m', options=''):
-    """Mount a tmpfs of ``size`` on ``directory`` (skip the test where mount is refused)."""
+    """Mount a tmpfs of ``size`` on ``directory`` (root only: the test skips otherwise)."""
     os.makedirs(directory, exist_ok=True)
-    done = subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size={size}{options}', 'tmpfs',
-                           str(directory)], capture_output=True, text=True)
-    if done.returncode != 0:
-        pytest.skip(f'cannot mount a tmpfs here: {done.stderr.strip() or done.returncode}')
+    _mount('-t', 'tmpfs', '-o', f'size={size}{options}', 'tmpfs', str(directory))
     try:
         yield directory
     finally:
         subprocess.run(['umount', '-l', str(directory)], capture_output=True)
+
+
+@contextlib.contextmanager
+def read_only_directory(directory):
+    """
+    Make ``directory`` one this process cannot write to, without or with root.
+
+    Without root its mode bits say so (0o555); root ignores them, so as root it is bound
+    read-only onto itself instead.
+    """
+    os.makedirs(directory, exist_ok=True)
+    if os.geteuid() != 0:
+        os.chmod(directory, 0o555)
+        try:
+            yield directory
+        finally:
+            os.chmod(directory, 0o755)
+        return
+    _mount('--bind', str(directory), str(directory))
+    try:
+        _mount('-o', 'remount,bind,ro', str(directory))
+        yield directory
+    finally:
+        subprocess.run(['umount', '-l', str(directory)], capture_output=True)
+
+
+def file_size_limit(limit):
+    """
+    Return a preexec_fn that limits the child's files to ``limit`` bytes (RLIMIT_FSIZE).
+
+    Python ignores SIGXFSZ, so a write past the limit fails with EFBIG ('File too large'),
+    as a write to a full disk fails with ENOSPC; no root needed.
+    """
+    def limit_files():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+    return limit_files
 
 
 def fill(path):

@@ -6,7 +6,7 @@ import textwrap
 
 import pytest
 from recorder_child import run_child, T0
-from session_files import small_tmpfs
+from session_files import read_only_directory
 from std_msgs.msg import Float64
 from stickslip_ros.sessions import (check_record_path, load_session, RecordPathError,
                                     SessionReader, SessionWriter)
@@ -42,8 +42,9 @@ def test_the_reasons_a_path_is_refused(tmp_path):
         f'parent directory {tmp_path / "missing"} does not exist'
 
 
-def test_a_read_only_file_system_is_not_writable(tmp_path):
-    with small_tmpfs(tmp_path / 'ro', size='64k', options=',ro') as mount:
+def test_a_read_only_directory_is_not_writable(tmp_path):
+    # mode 0o555 without root, a read-only bind mount as root (root ignores mode bits)
+    with read_only_directory(tmp_path / 'ro') as mount:
         assert check_record_path(mount / 'x.mcap') == f'cannot write to {mount}: not writable'
         assert check_record_path(mount / 'sub' / 'x.mcap') == \
             f'cannot create the parent directory in {mount}: not writable'
@@ -79,10 +80,11 @@ def test_a_recorder_in_another_process_holds_the_path(tmp_path):
         rec = Recorder({str(path)!r})
         out(state=rec.state)
         i = 0
-        while True:
+        end = time.monotonic() + 300                  # a hang guard: killed long before
+        while time.monotonic() < end:                 # holds the lock until killed
             rec.record('/x', Float64(data=float(i)), time.time_ns(), i)
             i += 1
-            time.sleep(0.001)
+            time.sleep(0.001)                         # a 1 kHz-like loop
     """))
     try:
         assert json.loads(child.stdout.readline()) == {'state': 'recording'}

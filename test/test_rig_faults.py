@@ -248,6 +248,7 @@ def test_a_record_path_that_cannot_be_written_is_refused_when_set(make_rig, tmp_
 
 
 def test_a_full_disk_while_recording_turns_record_false_and_says_why(make_rig, tmp_path):
+    # root only (a tmpfs): a real ENOSPC; test_a_file_size_limit_... is the no-root case
     from session_files import small_tmpfs
     with small_tmpfs(tmp_path / 'disk', size='64k') as disk:
         rig = make_rig(start_paused=False, tick_rate=200.0,
@@ -260,9 +261,75 @@ def test_a_full_disk_while_recording_turns_record_false_and_says_why(make_rig, t
         assert diagnostics['recorder_state'] == 'off'
         assert 'No space left on device' in diagnostics['recorder_last_error']
         assert rig.get_parameters('record') == {'record': False}
-        # the rig goes on: ticks, and answers
-        assert float(rig.diagnostics_after()['tick_rate_achieved']) > 100.0
+        # the rig goes on while the disk is full: ticks keep coming, and it answers (its tick
+        # rate meanwhile is bench/bench_faults.py's figure)
+        ticks = len(rig.joints)
+        rig.spin_until(lambda: len(rig.joints) >= ticks + 50, what='ticks on a full disk')
+        assert rig.get_parameters('record') == {'record': False}
         rig.destroy()       # the recorder's file closed before the tmpfs goes
+
+
+def test_a_file_size_limit_while_recording_turns_record_false_and_says_why(rclpy_context,
+                                                                           tmp_path):
+    # no root: the rig in a child process whose files may not pass 64 KiB (RLIMIT_FSIZE)
+    import subprocess
+    import sys
+    import time
+
+    from diagnostic_msgs.msg import DiagnosticArray
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import parameter_value_to_python
+    from rclpy.parameter_client import AsyncParameterClient
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import JointState
+    from session_files import file_size_limit
+
+    path = tmp_path / 'session.mcap'
+    child = subprocess.Popen(
+        [sys.executable, '-m', 'stickslip_ros.ros.rig_main', '--ros-args', '-p',
+         'start_paused:=false', '-p', 'tick_rate:=200.0', '-p', 'units:=dimensionless', '-p',
+         'record:=true', '-p', f'record_path:={path}', '-p', 'foxglove_port:=0'],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        preexec_fn=file_size_limit(64 * 1024))
+    node = rclpy.create_node('rig_faults_probe', context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(node)
+    joints, diagnostics = [], []
+
+    def on_diagnostics(msg):
+        diagnostics.extend({kv.key: kv.value for kv in status.values}
+                           for status in msg.status if status.name.startswith('rig'))
+
+    def spin_until(predicate, what):
+        end = time.monotonic() + 120
+        while not predicate():
+            assert child.poll() is None, f'the rig exited with {child.returncode}'
+            if time.monotonic() > end:
+                raise AssertionError(f'timed out waiting for {what}')
+            executor.spin_once(timeout_sec=0.01)
+    try:
+        node.create_subscription(JointState, '/rig/joint_states', joints.append,
+                                 qos_profile_sensor_data)
+        node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 10)
+        spin_until(lambda: diagnostics and diagnostics[-1].get('recorder_last_error'),
+                   'the file to reach its limit')
+        assert diagnostics[-1]['recorder_state'] == 'off'
+        assert 'File too large' in diagnostics[-1]['recorder_last_error']
+        # the rig goes on: ticks keep coming, and it answers
+        ticks = len(joints)
+        spin_until(lambda: len(joints) >= ticks + 50, 'ticks after the write error')
+        params = AsyncParameterClient(node, 'rig')
+        assert params.wait_for_services(timeout_sec=60)
+        future = params.get_parameters(['record'])
+        spin_until(future.done, 'get_parameters')
+        assert parameter_value_to_python(future.result().values[0]) is False
+        assert path.stat().st_size <= 64 * 1024
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        child.terminate()
+        child.wait(timeout=60)
 
 
 def test_a_service_answers_busy_when_a_tick_holds_the_rig(make_rig):
