@@ -159,12 +159,13 @@ def file_size_limit(limit):
     return limit_files
 
 
-def fill(path):
-    """Write zeros to ``path`` until its file system is full (ENOSPC)."""
+def fill(path, most=64 * 1024 * 1024):
+    """Write zeros to ``path`` until its file system is full (ENOSPC), at most ``most`` bytes."""
     fd = os.open(path, os.O_WRONLY | os.O_CREAT)
     try:
-        while True:
+        for _ in range(most // 4096):
             os.write(fd, bytes(4096))
+        raise AssertionError(f'{path}: {most} bytes written and its file system not full')
     except OSError as exc:
         assert exc.errno == errno.ENOSPC, exc
     finally:

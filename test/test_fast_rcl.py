@@ -27,16 +27,13 @@ def test_bytes_sent_without_the_gil_arrive_whole_and_in_order(rclpy_context):
         assert releases_gil()
         send = serialized_sender(publisher)
         assert send != publisher.publish
-        deadline = time.monotonic() + 10.0
-        while publisher.get_subscription_count() == 0 and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
+        _spin_until(executor, lambda: publisher.get_subscription_count() > 0, 'discovery')
         # CDR holds NUL bytes (lengths, padding): the buffer goes by its length, not to a NUL
         texts = ['x' * n for n in range(0, 2000, 97)]
         assert all(b'\x00' in serialize_message(String(data=t)) for t in texts)
         for text in texts:
             send(serialize_message(String(data=text)))
-        while len(received) < len(texts) and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
+        _spin_until(executor, lambda: len(received) >= len(texts), 'every message')
         assert received == texts
         node.destroy_publisher(publisher)
         # a destroyed publisher refuses the call (its handle), never writes through a
@@ -46,6 +43,14 @@ def test_bytes_sent_without_the_gil_arrive_whole_and_in_order(rclpy_context):
     finally:
         executor.shutdown()
         node.destroy_node()
+
+
+def _spin_until(executor, predicate, what, timeout=60.0):
+    """Spin until ``predicate()``; the timeout is a hang guard."""
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        assert time.monotonic() < deadline, f'timed out waiting for {what}'
+        executor.spin_once(timeout_sec=0.05)
 
 
 def test_a_log_line_reaches_rosout_with_its_severity_and_the_logger_level_holds(rclpy_context):
@@ -60,15 +65,13 @@ def test_a_log_line_reaches_rosout_with_its_severity_and_the_logger_level_holds(
         executor.add_node(node)
         logger = node.get_logger()
         logger.set_level(LoggingSeverity.WARN)
-        deadline = time.monotonic() + 10.0
-        while node.count_publishers('/rosout') == 0 and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
+        _spin_until(executor, lambda: node.count_publishers('/rosout') > 0, 'discovery')
         fast_rcl.log(logger, 'info', 'below the level')
         fast_rcl.log(logger, 'warning', 'a warning')
         fast_rcl.log(logger, 'error', 'an error')
-        while len(lines) < 2 and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
-        executor.spin_once(timeout_sec=0.2)
+        # /rosout is reliable and in order: a line below the level would arrive before the last
+        _spin_until(executor, lambda: any(m.name == 'fast_rcl_logger' and m.msg == 'an error'
+                                          for m in lines), 'the error line')
         ours = [(m.level, m.msg) for m in lines if m.name == 'fast_rcl_logger']
         assert ours == [(int(LoggingSeverity.WARN), 'a warning'),
                         (int(LoggingSeverity.ERROR), 'an error')]
@@ -86,8 +89,9 @@ def test_a_taker_returns_every_message_whole_with_its_reception_time(rclpy_conte
                                                 RELIABLE, raw=True)
         taker = SerializedTaker(subscription)
         assert taker.take() is None
-        deadline = time.monotonic() + 10.0
-        while publisher.get_subscription_count() == 0 and time.monotonic() < deadline:
+        deadline = time.monotonic() + 60.0        # a hang guard for both waits below
+        while publisher.get_subscription_count() == 0:
+            assert time.monotonic() < deadline, 'timed out waiting for discovery'
             time.sleep(0.01)
         # larger than the taker's first buffer too: rmw grows it
         texts = ['y' * n for n in (0, 5, SerializedTaker.CAPACITY * 4, 3)]
@@ -95,10 +99,11 @@ def test_a_taker_returns_every_message_whole_with_its_reception_time(rclpy_conte
         for text in texts:
             publisher.publish(String(data=text))
         taken = []
-        while len(taken) < len(texts) and time.monotonic() < deadline:
+        while len(taken) < len(texts):
             message = taker.take()
             if message is None:
-                time.sleep(0.01)
+                assert time.monotonic() < deadline, f'timed out waiting for message {len(taken)}'
+                time.sleep(0.01)        # polling: the taker does not block
             else:
                 taken.append(message)
         assert [data for data, _ in taken] == [serialize_message(String(data=t)) for t in texts]

@@ -109,13 +109,15 @@ def test_close_from_a_signal_handler_finalizes(tmp_path):
             sys.exit(0)
         signal.signal(signal.SIGTERM, on_term)
         i = 0
-        while True:
+        end = time.monotonic() + 300                  # a hang guard: signalled long before
+        while time.monotonic() < end:                 # a 1 kHz-like loop, signalled from outside
             rec.record('/x', Float64(data=float(i)), time.time_ns(), i)
             i += 1
             if i == 500:
                 out(started=True)
             if i % 10 == 0:
                 time.sleep(0.001)
+        out(error='timed out waiting for SIGTERM')
     """)
     child = run_child(code)
     assert json.loads(child.stdout.readline()) == {'started': True}
