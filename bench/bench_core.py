@@ -8,8 +8,9 @@ every dtau = 0.05 on [0, 2400 pi], computed by
 * the core, ``stickslip_ros.core.simulate`` (best of ``--repeat`` wall times), with
   its energy audit (the ratio reported) and without it (scipy integrates no energy);
 * the independent scipy ``solve_ivp`` + events reference (test/oracles/scipy_reference.py)
-  at rtol 1e-10, atol 1e-12, once per ``--methods`` entry: DOP853 (the fastest scipy method
-  at this tolerance, the stricter baseline) and RK45 (``solve_ivp``'s default);
+  at rtol 1e-10, atol 1e-12, for each ``--methods`` entry the best of as many runs as the
+  core's: DOP853 (the fastest scipy method at this tolerance, the stricter baseline) and RK45
+  (``solve_ivp``'s default);
 
 and prints the wall-time ratio, the stick-phase counts, and the largest switching-time error
 of each against the exact solution recomputed at 40 digits (test/oracles/high_precision.py).
@@ -222,7 +223,7 @@ def bench_disturbances(count=2000):
           f'load {_load()}')
 
 
-def bench_sweep_point(rows=3, columns=8):
+def bench_sweep_point(repeat, rows=3, columns=8):
     """
     Section-8 sweep points: the core (as a sweep runs them) against the scipy reference.
 
@@ -244,15 +245,17 @@ def bench_sweep_point(rows=3, columns=8):
         evaluate_point(case, 'II', 0.05, row[0], cache)       # integrators built
     points = [point for row in grid for point in row]
     core = _best(lambda: [evaluate_point(case, 'II', 0.05, point, cache)
-                          for point in points], 5) / len(points)
-    t0 = time.perf_counter()
-    for point in points[::2]:
-        setup = point_setup(case, 'II', point)
-        ref = [RefDisturbance('stop', d.time(setup.params)) for d in setup.disturbances]
-        simulate_reference(setup.params, setup.params.stop_time, dt=setup.params.stop_time,
-                           disturbances=ref)
-    scipy = (time.perf_counter() - t0) / len(points[::2])
-    print(f'sweep point (Fig. 6 map, law II, {len(points)} random points in {rows} D* rows): '
+                          for point in points], repeat) / len(points)
+
+    def reference():
+        for point in points[::2]:
+            setup = point_setup(case, 'II', point)
+            ref = [RefDisturbance('stop', d.time(setup.params)) for d in setup.disturbances]
+            simulate_reference(setup.params, setup.params.stop_time,
+                               dt=setup.params.stop_time, disturbances=ref)
+    scipy = _best(reference, repeat) / len(points[::2])
+    print(f'sweep point (Fig. 6 map, law II, {len(points)} random points in {rows} D* rows; '
+          f'best of {repeat} passes, the core and scipy alike): '
           f'core {core * 1e3:.3f} ms ({first * 1e3:.2f} ms for the first of a parameter set), '
           f'scipy DOP853 reference {scipy * 1e3:.0f} ms: {scipy / core:.0f}x; 200 x 200 on 2 '
           f'idle cores would take about {core * 40000 / 2:.0f} s; load {_load()}')
@@ -296,14 +299,16 @@ def extras(laws, repeat):
         numpy_path_table(laws, repeat)
     bench_tick()
     bench_disturbances()
-    bench_sweep_point()
+    bench_sweep_point(repeat)
     bench_memory()
+    print(f'load {_load()}')
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--laws', nargs='+', default=['I', 'II', 'III', 'IV'])
-    parser.add_argument('--repeat', type=int, default=3, help='core runs (best time kept)')
+    parser.add_argument('--repeat', type=int, default=3,
+                        help='runs of the core and of scipy each (best time kept)')
     parser.add_argument('--methods', nargs='+', default=['DOP853', 'RK45'],
                         help='solve_ivp methods to compare against (each is a baseline)')
     parser.add_argument('--rtol', type=float, default=1e-10)
@@ -318,7 +323,9 @@ def main(argv=None):
     parser.add_argument('--extras-only', action='store_true', help='only the figures after it')
     args = parser.parse_args(argv)
     if args.work:
+        print(f'load {_load()}')
         work_table(args.repeat)
+        print(f'load {_load()}')
         return
     if warm_up is not None:
         warm_up()
@@ -328,7 +335,8 @@ def main(argv=None):
         return
 
     print(f'section 7: tau in [0, 2400 pi], u = 0.1, alpha = 0.85, output every {DT}; '
-          f'scipy {", ".join(args.methods)} at rtol={args.rtol:g} atol={args.atol:g}')
+          f'scipy {", ".join(args.methods)} at rtol={args.rtol:g} atol={args.atol:g}; '
+          f'wall times: best of {args.repeat} runs, the core and scipy alike')
     rows = []
     for law in args.laws:
         scenario = section7(law)
@@ -353,10 +361,12 @@ def main(argv=None):
               f'{row["energy"]:.1e}', flush=True)
         refs = []
         for method in args.methods:
-            t0 = time.perf_counter()
-            ref = simulate_reference(p, tau_end, dt=DT, rtol=args.rtol, atol=args.atol,
-                                     method=method)
-            t_ref = time.perf_counter() - t0
+            t_ref = math.inf        # best of as many runs as the core's
+            for _ in range(args.repeat):
+                t0 = time.perf_counter()
+                ref = simulate_reference(p, tau_end, dt=DT, rtol=args.rtol, atol=args.atol,
+                                         method=method)
+                t_ref = min(t_ref, time.perf_counter() - t0)
             assert len(run.samples) == len(ref.tau)
             row['methods'][method] = m = {'s': t_ref, 'ratio': t_ref / t_core,
                                           'sticks': ref.stick_count}

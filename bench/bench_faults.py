@@ -96,8 +96,7 @@ def rss_kib(pid):
 
 
 def load():
-    with open('/proc/loadavg') as f:
-        return ' '.join(f.read().split()[:3])
+    return ' '.join(f'{x:.2f}' for x in os.getloadavg())
 
 
 class Client:

@@ -2,8 +2,10 @@
 """
 Benchmark the session layer: write rate, file size, recorder cost in a 1 kHz loop, replay.
 
-The workload is the node's per-tick set: 7 std_msgs/Float64, one sensor_msgs/JointState
-(two joints), one geometry_msgs/WrenchStamped and the phase as std_msgs/String, at 1 kHz.
+The workload is the node's per-tick set, built by the rig's own MessageBuilder
+(``stickslip_ros/rig/messages.py``) over the states of a law II run: the seven
+std_msgs/Float64 state topics, sensor_msgs/JointState, geometry_msgs/WrenchStamped, the phase
+as std_msgs/String and /clock, at 1 kHz.  The load average is printed before and after.
 
     OPENBLAS_NUM_THREADS=1 AMENT_PREFIX_PATH=.venv .venv/bin/python bench/bench_mcap.py
 
@@ -18,7 +20,6 @@ the resident size of a real-time recording.
 """
 
 import argparse
-import math
 import os
 import sys
 import tempfile
@@ -27,36 +28,48 @@ import tracemalloc
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from geometry_msgs.msg import WrenchStamped  # noqa: E402
 import numpy as np  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Float64, String  # noqa: E402
+from stickslip_ros.core import HybridIntegrator, Parameters, Scales  # noqa: E402
+from stickslip_ros.rig.messages import MessageBuilder, NAMESPACE, OUTPUT_TOPICS  # noqa: E402
+from stickslip_ros.rig.units import Units  # noqa: E402
 from stickslip_ros.sessions import (  # noqa: E402
     DEFAULT_CHUNK_SIZE, load_session, serialize, SessionReader, SessionWriter)
 from stickslip_ros.sessions.cdr import _rclpy_serialize  # noqa: E402
 from stickslip_ros.sessions.recorder import Recorder  # noqa: E402
 
-SCALARS = ('/rig/drive_velocity', '/rig/drive_position', '/rig/mass_velocity',
-           '/rig/mass_position', '/rig/contact_force', '/rig/tau', '/rig/energy_residual')
-PER_TICK = len(SCALARS) + 3
 TICK_NS = 1_000_000
 T0 = 1_765_000_000_000_000_000
+# The rig's own tick: its MessageBuilder over the states of a law II run (the node's default
+# scales, SI units), 1000 ticks of tau 0.1 reused cyclically.
+_PARAMS = Parameters.paper(law='II')
+_BUILDER = MessageBuilder(Units(Scales(1.0, 1e4, 10.0), 'si'))
+
+
+def _snapshots(n=1000, dtau=0.1):
+    rig = HybridIntegrator(_PARAMS, audit_energy=False)
+    out = []
+    for i in range(n):
+        rig.advance((i + 1) * dtau)
+        out.append(rig.snapshot())
+    return out
+
+
+SNAPSHOTS = _snapshots()
 
 
 def tick_messages(i):
-    """Return the messages of tick i, made fresh as the node does."""
-    x = i * 1e-3
-    out = [(topic, Float64(data=math.sin(x + k))) for k, topic in enumerate(SCALARS)]
-    js = JointState(name=['drive', 'mass'], position=[x, math.sin(x)],
-                    velocity=[1.0, math.cos(x)], effort=[0.0, math.sin(2 * x)])
-    js.header.stamp.sec, js.header.stamp.nanosec = divmod(i * TICK_NS, 1_000_000_000)
-    out.append(('/rig/joint_states', js))
-    ws = WrenchStamped()
-    ws.header.stamp = js.header.stamp
-    ws.wrench.force.x = math.sin(2 * x)
-    out.append(('/rig/contact_wrench', ws))
-    out.append(('/rig/phase', String(data='stick' if (i // 700) % 2 else 'slip_forward')))
-    return out
+    """Return the (topic, message) pairs of tick i, built fresh as the node builds them."""
+    return [(topic.resolve(NAMESPACE), msg)
+            for topic, msg in _BUILDER.tick(SNAPSHOTS[i % len(SNAPSHOTS)], _PARAMS)]
+
+
+PER_TICK = len(tick_messages(0))
+TICK_TOPICS = [topic for topic, _ in tick_messages(0)]
+assert set(TICK_TOPICS) <= {t.resolve(NAMESPACE) for t in OUTPUT_TOPICS}
+
+
+def _load():
+    return '/'.join(f'{x:.2f}' for x in os.getloadavg())
 
 
 def mbs(n_bytes):
@@ -68,7 +81,10 @@ def bench_serialize(n=20000):
     sample = tick_messages(12345)
     from mcap_ros2._dynamic import serialize_dynamic
     from stickslip_ros.sessions import message_definition, type_name
-    for topic, msg in (sample[0], sample[7], sample[8], sample[9]):
+    kinds = {}
+    for topic, msg in sample:               # one message of each type of the tick
+        kinds.setdefault(type_name(msg), (topic, msg))
+    for topic, msg in kinds.values():
         name = type_name(msg)
         enc = serialize_dynamic(name, message_definition(name))[name]
         row = []
@@ -265,13 +281,14 @@ def main(argv=None):
     parser.add_argument('--memory-only', action='store_true',
                         help='run only the memory section')
     args = parser.parse_args(argv)
+    print(f'python {sys.version.split()[0]}, {os.cpu_count()} CPUs, load {_load()}; per tick '
+          f'{PER_TICK} messages: {", ".join(TICK_TOPICS)}')
     if args.memory_only:
         with tempfile.TemporaryDirectory() as directory:
             bench_memory(args.seconds, directory)
             bench_recording_rss(args.loop_seconds * 4, directory)
+        print(f'\nload {_load()}')
         return
-    print(f'python {sys.version.split()[0]}, {os.cpu_count()} CPUs; per tick: '
-          f'{len(SCALARS)} Float64 + JointState + WrenchStamped + String = {PER_TICK} messages')
     bench_serialize()
     with tempfile.TemporaryDirectory() as directory:
         print(f'\n== SessionWriter alone, {args.seconds:.0f} s of 1 kHz ticks ==')
@@ -292,6 +309,7 @@ def main(argv=None):
         print('\n== Reading (replay speed, fast mode) ==')
         for compression, path in paths.items():
             bench_read(path, compression)
+    print(f'\nload {_load()}')
 
 
 if __name__ == '__main__':

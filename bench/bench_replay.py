@@ -20,8 +20,11 @@ Benchmark replay and re-simulation; prints figures, asserts nothing.
   session: 11 messages per tick), without subscribers: the replay process's own count and
   time, and the player alone in-process (reading + pacing, publishing to nothing).
 * Timing error at rate 1: a subscriber here receives /rig/xi1 (1 kHz) while the replay
-  process publishes every topic; error_i = (arrival_i - arrival_0) - (log_i - log_0), in ms
-  (p50 / p99 / max of |error|), plus the replay's own publish lateness (its log line).
+  process publishes every topic; each arrival is paired with the recorded message it carries
+  (by content, so a lost best-effort message moves no later pair), and
+  error_i = (arrival_i - arrival_0) - (log_i - log_0), in ms (p50 / p99 / max of |error|),
+  plus the replay's own publish lateness (its log line).
+* The load average (``os.getloadavg()``) before and after.
 * Re-simulation: a live 1 kHz session recorded by the rig node (its own process, SIGINT
   after ``--live-seconds``), re-simulated: largest deviation and time taken.
 
@@ -55,6 +58,10 @@ from stickslip_ros.sessions.batch_session import write_session  # noqa: E402
 from stickslip_ros.sessions.resim import resimulate  # noqa: E402
 
 OMEGA0 = 100.0      # the node's default scales: tau 0.1 per 1 ms tick
+
+
+def _load():
+    return '/'.join(f'{x:.2f}' for x in os.getloadavg())
 
 
 def make_session(path, seconds):
@@ -91,34 +98,69 @@ def bench_fast(path):
         print('  replay --rate max: no result line\n' + out)
 
 
+def match_arrivals(recorded, arrivals):
+    """
+    Pair each arrival with the recorded message it carries: [(arrival ns, log ns)].
+
+    By content (the serialized message), searching forward from the last match: a lost
+    best-effort message is skipped, not paired with the next arrival, so it moves no later
+    pair.  Returns the pairs and the arrivals that matched nothing.
+    """
+    pairs, unmatched, k = [], 0, 0
+    for arrival_ns, data in arrivals:
+        j = k
+        while j < len(recorded) and recorded[j][1] != data:
+            j += 1
+        if j == len(recorded):
+            unmatched += 1
+            continue
+        pairs.append((arrival_ns, recorded[j][0]))
+        k = j + 1
+    return pairs, unmatched
+
+
 def bench_timing(path, seconds):
     with SessionReader(path) as reader:
-        logs = np.array([m.log_time for m in reader.messages('/rig/xi1', raw=True)])
+        recorded = [(m.log_time, bytes(m.message))
+                    for m in reader.messages('/rig/xi1', raw=True)]
     context = Context()
     rclpy.init(context=context)
     node = rclpy.create_node('bench_replay_subscriber', context=context)
     arrivals = []
     # best effort: the QoS the session recorded for the state streams, which replay offers
-    node.create_subscription(Float64, '/rig/xi1', lambda d: arrivals.append(time.monotonic_ns()),
+    node.create_subscription(Float64, '/rig/xi1',
+                             lambda d: arrivals.append((time.monotonic_ns(), bytes(d))),
                              QoSProfile(depth=10000, reliability=ReliabilityPolicy.BEST_EFFORT),
                              raw=True)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     proc = subprocess.Popen(replay_command(path, '--wait-for-subscribers', '20'),
                             stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    # until the last recorded message arrived after the replay ended (or, if it was lost,
+    # nothing arrived for a second)
     end = time.monotonic() + seconds + 60
-    while (proc.poll() is None or len(arrivals) < len(logs)) and time.monotonic() < end:
+    last_arrival = time.monotonic()
+    while time.monotonic() < end:
+        count = len(arrivals)
         executor.spin_once(timeout_sec=0.01)
+        if len(arrivals) > count:
+            last_arrival = time.monotonic()
+        if proc.poll() is not None and arrivals and (
+                arrivals[-1][1] == recorded[-1][1] or time.monotonic() > last_arrival + 1.0):
+            break
     out = proc.stderr.read()
     executor.shutdown()
     node.destroy_node()
     context.try_shutdown()
-    n = min(len(arrivals), len(logs))
-    error = (np.array(arrivals[:n]) - arrivals[0]) - (logs[:n] - logs[0])
+    pairs, unmatched = match_arrivals(recorded, arrivals)
+    arrived = np.array([a for a, _ in pairs])
+    logs = np.array([log for _, log in pairs])
+    error = (arrived - arrived[0]) - (logs - logs[0])
     jitter = np.abs(error - np.median(error)) / 1e6
     magnitude = np.abs(error) / 1e6
-    print(f'  received {len(arrivals)} of {len(logs)} /rig/xi1 messages (1 kHz, all 11 topics '
-          'replayed)')
+    print(f'  received {len(arrivals)} of {len(recorded)} /rig/xi1 messages (1 kHz, all 11 '
+          f'topics replayed); each paired with its recorded message by content '
+          f'({len(pairs)} paired, {unmatched} unmatched, {len(recorded) - len(pairs)} lost)')
     print(f'  arrival error relative to the first arrival |e| (ms): p50 '
           f'{np.percentile(magnitude, 50):.3f}, p99 {np.percentile(magnitude, 99):.3f}, max '
           f'{magnitude.max():.3f}')
@@ -183,7 +225,7 @@ def main(argv=None):
                         help='length of the live session re-simulated (default 5)')
     args = parser.parse_args(argv)
     print(f'python {sys.version.split()[0]}, {os.cpu_count()} CPUs, '
-          f'ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}')
+          f'ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, load {_load()}')
     with tempfile.TemporaryDirectory() as directory:
         fast = make_session(os.path.join(directory, 'fast.mcap'), args.seconds)
         print(f'\n== Replay speed, fast mode ({args.seconds:g} s of 1 kHz ticks) ==')
@@ -193,6 +235,7 @@ def main(argv=None):
         bench_timing(timed, args.timing_seconds)
         print(f'\n== Re-simulation of a live session ({args.live_seconds:g} s at 1 kHz) ==')
         bench_resim(directory, args.live_seconds)
+    print(f'\nload {_load()}')
 
 
 if __name__ == '__main__':

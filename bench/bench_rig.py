@@ -174,8 +174,7 @@ def main():
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64, String
 
-    with open('/proc/loadavg') as f:
-        load = ' '.join(f.read().split()[:3])
+    load = _load()
     proc, log = start_rig(args, env)
     serving = [re.search(r'foxglove: serving ws://[^:]+:(\d+)', line) for line in log]
     port = next((int(m.group(1)) for m in serving if m), None)
@@ -355,6 +354,11 @@ def main():
     errors = [line for line in log if 'ERROR' in line or 'Traceback' in line]
     if errors:
         print('  rig log errors:\n    ' + '\n    '.join(errors[:10]))
+    print(f'  machine load average after the run:  {_load()}')
+
+
+def _load():
+    return ' '.join(f'{x:.2f}' for x in os.getloadavg())
 
 
 if __name__ == '__main__':
