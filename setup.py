@@ -2,10 +2,37 @@
 
 from glob import glob
 import os
+import subprocess
+import sys
 
 from setuptools import find_packages, setup
+from setuptools.command.install_lib import install_lib
 
 package_name = 'stickslip_ros'
+
+
+class InstallLibWarmUp(install_lib):
+    """install_lib, then the compiled core's numba cache filled in the installed tree."""
+
+    def run(self):
+        """Install the modules, then compile the kernel once into their ``__pycache__``."""
+        super().run()
+        # A staged install (a wheel, a DESTDIR) is not the tree that runs: its cache would be
+        # machine code for the build machine, in the wrong place.
+        if self.get_finalized_command('install').root or self.dry_run:
+            return
+        self.announce('compiling the core with numba into the installed tree', level=2)
+        env = dict(os.environ)
+        env['PYTHONPATH'] = os.pathsep.join(
+            [self.install_dir] + [p for p in [env.get('PYTHONPATH')] if p])
+        # The installed copy, not this source tree: run from the install directory.
+        result = subprocess.run(
+            [sys.executable, '-c', 'from stickslip_ros.core import warm_up; warm_up()'],
+            cwd=self.install_dir, env=env)
+        if result.returncode != 0:
+            self.warn('the compiled core could not be cached at install: the first start '
+                      'of the rig compiles it')
+
 
 setup(
     name=package_name,
@@ -22,6 +49,8 @@ setup(
     ],
     install_requires=['setuptools'],
     zip_safe=True,
+    # The compiled core cached at install, so that the first `ros2 run` starts at once.
+    cmdclass={'install_lib': InstallLibWarmUp},
     maintainer='stickslip_ros maintainers',
     maintainer_email='maintainer@example.com',
     description='A friction test rig as a virtual ROS 2 device: the exact hybrid '

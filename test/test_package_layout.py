@@ -7,6 +7,7 @@ layout checked here: the executables in lib/stickslip_ros, the ament index marke
 package's share folder.
 """
 
+import ast
 import importlib.metadata
 import os
 from pathlib import Path
@@ -140,6 +141,36 @@ def test_installed_python_package_is_the_one_imported(workspace):
     assert Path(result.stdout.strip()).is_relative_to(workspace.site_packages)
 
 
+def _compiled_functions(directory):
+    """Return (module, name, first line) of every ``@compiled`` function in ``directory``."""
+    found = []
+    for source in sorted(directory.glob('*.py')):
+        for node in ast.walk(ast.parse(source.read_text())):
+            if isinstance(node, ast.FunctionDef) and any(
+                    isinstance(d, ast.Name) and d.id == 'compiled'
+                    for d in node.decorator_list):
+                # numba's line number is the function's first line, its decorators included.
+                found.append((source.stem, node.name, node.decorator_list[0].lineno))
+    return found
+
+
+def test_install_filled_the_compiled_cores_cache(workspace):
+    # The install ran warm_up on the installed tree (setup.py's install_lib), so numba's
+    # cache of every compiled function lies beside its installed source: an index
+    # <module>.<function>-<line>.py<XY>.nbi and at least one data file .nbc.
+    kernel = workspace.site_packages / PACKAGE / 'core' / 'kernel'
+    functions = _compiled_functions(kernel)
+    assert len(functions) >= 30, functions   # phases, search and outputs: dozens of them
+    cache = kernel / '__pycache__'
+    tag = 'py{}{}'.format(*sys.version_info[:2])
+    missing = []
+    for module, name, line in functions:
+        base = '{}.{}-{}.{}'.format(module, name, line, tag)
+        if not (cache / (base + '.nbi')).is_file() or not list(cache.glob(base + '.*.nbc')):
+            missing.append(base)
+    assert not missing, 'not cached at install: {}'.format(missing)
+
+
 def _distribution_in_interpreter():
     """Return the distribution pip installed into this interpreter's prefix, else None."""
     try:
@@ -203,7 +234,8 @@ def test_installed_rig_starts_and_stops_on_sigint(workspace):
             output.append(line)
             running = 'rig running' in line
         assert running, 'rig never logged "rig running":\n' + ''.join(output)
-        assert any('compiling the core with numba' in line for line in output), output
+        # The install filled the compiled core's cache: this first start loads it.
+        assert not any('compiling the core with numba' in line for line in output), output
 
         process.send_signal(signal.SIGINT)
         returncode = process.wait(timeout=10.0)
