@@ -19,18 +19,21 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
-  <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-scipy</exec_depend>
+  <!-- The minimum versions are the oldest the code is tested with: Ubuntu 24.04's numpy and
+       scipy and the oldest numba built for its Python 3.12 (.ci/ros_route runs the ROS-free
+       tests on them, requirements-ros-route.txt), and rich as Ubuntu 24.04 ships it. -->
+  <exec_depend version_gte="1.26.4">python3-numpy</exec_depend>
+  <exec_depend version_gte="1.11.4">python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <exec_depend>python3-rich</exec_depend>
+  <exec_depend version_gte="13.7.1">python3-rich</exec_depend>
   <!-- numba: the core's compiled phase kernel; without it (or with a numba that cannot
        compile, as STICKSLIP_NO_KERNEL=1 simulates) the core runs its numpy path, same events. -->
-  <exec_depend>python3-numba</exec_depend>
+  <exec_depend version_gte="0.59.1">python3-numba</exec_depend>
   <!-- No rosdep key (checked against rosdistro's rosdep/python.yaml): mcap and
-       mcap-ros2-support (run), mpmath (test). On a ROS machine install them with pip at the
-       versions pinned in requirements.txt:
+       mcap-ros2-support (run), mpmath (test). On a ROS machine install them with pip into a venv
+       that sees the system site packages (README.md, the ROS route), at requirements.txt's pins:
        pip install mcap==1.6.0 mcap-ros2-support==0.6.0 mpmath==1.4.1 -->
   <!-- No rosdep key either: foxglove-sdk (run: the Foxglove server of the rig node and of
        the replay's Foxglove option). websockets (test: the tests' Foxglove client) is used

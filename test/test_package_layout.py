@@ -248,3 +248,17 @@ def test_installed_rig_starts_and_stops_on_sigint(workspace):
         if process.poll() is None:
             process.kill()
             process.wait()
+
+
+def test_package_xml_minimums_are_the_ros_route_pins():
+    # package.xml's version_gte are the versions .ci/ros_route tests the code with.
+    pins = {}
+    for line in (REPO_ROOT / 'requirements-ros-route.txt').read_text().splitlines():
+        if '==' in line and not line.startswith('#'):
+            name, version = line.split('==')
+            pins[name.strip().lower()] = version.strip()
+    root = ET.parse(REPO_ROOT / 'package.xml').getroot()
+    minimums = {e.text: e.get('version_gte') for e in root.findall('exec_depend')}
+    assert minimums['python3-numpy'] == pins['numpy'] == '1.26.4'
+    assert minimums['python3-scipy'] == pins['scipy'] == '1.11.4'
+    assert minimums['python3-numba'] == pins['numba'] == '0.59.1'
