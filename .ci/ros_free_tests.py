@@ -1,6 +1,8 @@
 """
 Print the test files that need no ROS: neither rclpy nor a ROS message package.
 
+ROS here is rclpy, the message packages and what goes with the ROS front ends (the ament
+linters, ament_index, foxglove, websockets), none of which the ROS route's venv installs.
 A test file needs ROS when it imports a ROS module anywhere (a test may import rclpy inside
 its body), uses a fixture of ``test/conftest.py`` that does, or imports, at module level and
 transitively, a module of this package or a test helper that does.  Imports inside the
@@ -15,9 +17,9 @@ import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 ROS_MODULES = {
-    'ament_flake8', 'ament_index_python', 'ament_pep257', 'builtin_interfaces', 'diagnostic_msgs', 'foxglove', 'geometry_msgs',
-    'launch', 'launch_ros', 'mcap_ros2', 'rcl_interfaces', 'rclpy', 'rosgraph_msgs',
-    'rosidl_runtime_py', 'sensor_msgs', 'std_msgs', 'std_srvs', 'websockets',
+    'ament_flake8', 'ament_index_python', 'ament_pep257', 'builtin_interfaces', 'diagnostic_msgs',
+    'foxglove', 'geometry_msgs', 'launch', 'launch_ros', 'mcap_ros2', 'rcl_interfaces', 'rclpy',
+    'rosgraph_msgs', 'rosidl_runtime_py', 'sensor_msgs', 'std_msgs', 'std_srvs', 'websockets',
 }
 # Fixtures of test/conftest.py that start rclpy.
 ROS_FIXTURES = {'rclpy_context', 'make_rig'}
