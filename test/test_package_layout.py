@@ -220,8 +220,8 @@ def test_installed_rig_starts_and_stops_on_sigint(workspace):
     reader.start()
     output = []
     try:
-        # A fresh install compiles its numba core at the first start (half a minute or more
-        # on a loaded machine); the log says so meanwhile.
+        # A hang guard: the install filled the compiled core's cache, so the rig loads it; a
+        # start that compiled instead (the assertion below) takes half a minute or more.
         deadline = time.monotonic() + 180.0
         running = False
         while not running and time.monotonic() < deadline:
