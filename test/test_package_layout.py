@@ -7,6 +7,7 @@ layout checked here: the executables in lib/stickslip_ros, the ament index marke
 package's share folder.
 """
 
+import ast
 import importlib.metadata
 import os
 from pathlib import Path
@@ -140,6 +141,36 @@ def test_installed_python_package_is_the_one_imported(workspace):
     assert Path(result.stdout.strip()).is_relative_to(workspace.site_packages)
 
 
+def _compiled_functions(directory):
+    """Return (module, name, first line) of every ``@compiled`` function in ``directory``."""
+    found = []
+    for source in sorted(directory.glob('*.py')):
+        for node in ast.walk(ast.parse(source.read_text())):
+            if isinstance(node, ast.FunctionDef) and any(
+                    isinstance(d, ast.Name) and d.id == 'compiled'
+                    for d in node.decorator_list):
+                # numba's line number is the function's first line, its decorators included.
+                found.append((source.stem, node.name, node.decorator_list[0].lineno))
+    return found
+
+
+def test_install_filled_the_compiled_cores_cache(workspace):
+    # The install ran warm_up on the installed tree (setup.py's install_lib), so numba's
+    # cache of every compiled function lies beside its installed source: an index
+    # <module>.<function>-<line>.py<XY>.nbi and at least one data file .nbc.
+    kernel = workspace.site_packages / PACKAGE / 'core' / 'kernel'
+    functions = _compiled_functions(kernel)
+    assert len(functions) >= 30, functions   # phases, search and outputs: dozens of them
+    cache = kernel / '__pycache__'
+    tag = 'py{}{}'.format(*sys.version_info[:2])
+    missing = []
+    for module, name, line in functions:
+        base = '{}.{}-{}.{}'.format(module, name, line, tag)
+        if not (cache / (base + '.nbi')).is_file() or not list(cache.glob(base + '.*.nbc')):
+            missing.append(base)
+    assert not missing, 'not cached at install: {}'.format(missing)
+
+
 def _distribution_in_interpreter():
     """Return the distribution pip installed into this interpreter's prefix, else None."""
     try:
@@ -189,8 +220,8 @@ def test_installed_rig_starts_and_stops_on_sigint(workspace):
     reader.start()
     output = []
     try:
-        # A fresh install compiles its numba core at the first start (half a minute or more
-        # on a loaded machine); the log says so meanwhile.
+        # A hang guard: the install filled the compiled core's cache, so the rig loads it; a
+        # start that compiled instead (the assertion below) takes half a minute or more.
         deadline = time.monotonic() + 180.0
         running = False
         while not running and time.monotonic() < deadline:
@@ -203,7 +234,8 @@ def test_installed_rig_starts_and_stops_on_sigint(workspace):
             output.append(line)
             running = 'rig running' in line
         assert running, 'rig never logged "rig running":\n' + ''.join(output)
-        assert any('compiling the core with numba' in line for line in output), output
+        # The install filled the compiled core's cache: this first start loads it.
+        assert not any('compiling the core with numba' in line for line in output), output
 
         process.send_signal(signal.SIGINT)
         returncode = process.wait(timeout=10.0)
@@ -216,3 +248,17 @@ def test_installed_rig_starts_and_stops_on_sigint(workspace):
         if process.poll() is None:
             process.kill()
             process.wait()
+
+
+def test_package_xml_minimums_are_the_ros_route_pins():
+    # package.xml's version_gte are the versions .ci/ros_route tests the code with.
+    pins = {}
+    for line in (REPO_ROOT / 'requirements-ros-route.txt').read_text().splitlines():
+        if '==' in line and not line.startswith('#'):
+            name, version = line.split('==')
+            pins[name.strip().lower()] = version.strip()
+    root = ET.parse(REPO_ROOT / 'package.xml').getroot()
+    minimums = {e.text: e.get('version_gte') for e in root.findall('exec_depend')}
+    assert minimums['python3-numpy'] == pins['numpy'] == '1.26.4'
+    assert minimums['python3-scipy'] == pins['scipy'] == '1.11.4'
+    assert minimums['python3-numba'] == pins['numba'] == '0.59.1'
