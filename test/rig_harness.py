@@ -23,6 +23,7 @@ both until a future completes or a condition holds.
 
 import math
 import time
+from unittest import mock
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3, WrenchStamped
@@ -37,6 +38,7 @@ from std_msgs.msg import Empty, Float64, String
 from std_srvs.srv import SetBool, Trigger
 
 from stickslip_ros.rig.events import event_records
+from stickslip_ros.ros import rig_node
 from stickslip_ros.ros.rig_node import RigNode
 
 QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
@@ -46,6 +48,8 @@ SERVICE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 # Events come in bursts (one per applied input): a history deep enough to keep them all.
 EVENTS_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
 TIMEOUT = 15.0
+# A /diagnostics period for tests that read counts there (see Harness).
+QUICK_DIAGNOSTICS_S = 0.1
 FLOATS = ('xi1', 'xi2', 'xi1_dot', 'xi2_dot', 'contact_force', 'drive', 'drive_velocity')
 
 
@@ -57,13 +61,23 @@ def stamp_ns(stamp):
 class Harness:
     """A rig node plus a client node on one context, spun by one executor."""
 
-    def __init__(self, context, **overrides):
+    def __init__(self, context, diagnostics_period=None, **overrides):
+        """
+        Build the rig with these parameter ``overrides`` and discover it.
+
+        ``diagnostics_period``: seconds between the rig's /diagnostics, for a test that reads
+        its counts there and need not wait the node's own period (rig_node's
+        DIAGNOSTICS_PERIOD_S, 1 s) for each; None keeps that.
+        """
         overrides.setdefault('start_paused', True)
         overrides.setdefault('tick_rate', 50.0)
         overrides.setdefault('units', 'dimensionless')
         self.context = context
-        self.rig = RigNode(context=context, parameter_overrides=[
-            Parameter(name, value=value) for name, value in overrides.items()])
+        period = rig_node.DIAGNOSTICS_PERIOD_S if diagnostics_period is None else float(
+            diagnostics_period)
+        with mock.patch.object(rig_node, 'DIAGNOSTICS_PERIOD_S', period):
+            self.rig = RigNode(context=context, parameter_overrides=[
+                Parameter(name, value=value) for name, value in overrides.items()])
         self.client = rclpy.create_node('rig_test_client', context=context)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.rig)
@@ -137,10 +151,21 @@ class Harness:
             self.executor.spin_once(timeout_sec=0.01)
 
     def spin_for(self, seconds):
-        """Spin for a while (used only to let a paused rig keep publishing)."""
+        """Spin for a while (for benches and demos: a test waits on a condition instead)."""
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             self.executor.spin_once(timeout_sec=0.01)
+
+    def wait_samples(self, n, what='joint_states samples'):
+        """
+        Wait for ``n`` more joint_states samples; return them.
+
+        The rig publishes one every tick, paused too (its state again): this waits for ``n``
+        ticks of the rig, however long they take.
+        """
+        count = len(self.joints)
+        self.spin_until(lambda: len(self.joints) >= count + n, what=f'{n} {what}')
+        return self.joints[count:]
 
     def wait(self, future, what='future'):
         """Spin until the future completes and return its result."""
@@ -199,10 +224,18 @@ class Harness:
         return self.events_of(kind, **info)[-1]
 
     def diagnostics_after(self):
-        """Return the first diagnostics published after this call."""
-        count = len(self.diagnostics)
-        self.spin_until(lambda: len(self.diagnostics) > count, what='diagnostics')
-        return self.diagnostics[-1]
+        """
+        Return the first diagnostics the rig builds after this call.
+
+        Its timer runs in this executor, between spins: the next one built has the sequence
+        number the node counts now (one built earlier may still be on its way).
+        """
+        count, sequence = len(self.diagnostics), self.rig._diagnostics_count
+
+        def built_after():
+            return [d for d in self.diagnostics[count:] if int(d['sequence']) >= sequence]
+        self.spin_until(built_after, what='diagnostics')
+        return built_after()[0]
 
     # ----------------------------------------------------------------- parameters
 

@@ -27,6 +27,7 @@ from foxglove_client import FoxgloveClient
 from geometry_msgs.msg import Vector3
 import pytest
 from rclpy.serialization import deserialize_message
+from rig_harness import QUICK_DIAGNOSTICS_S
 from std_srvs.srv import SetBool, Trigger
 
 from stickslip_ros.rig import messages
@@ -44,7 +45,7 @@ INPUTS = tuple(s.topic for s in messages.INPUT_TOPICS)
 @pytest.fixture
 def fox_rig(make_rig):
     """Yield a paused harness rig with Foxglove on a free port, and a connected client."""
-    rig = make_rig(foxglove=True, foxglove_port=0)
+    rig = make_rig(foxglove=True, foxglove_port=0, diagnostics_period=QUICK_DIAGNOSTICS_S)
     client = FoxgloveClient(rig.rig.foxglove.port)
     served = len(messages.OUTPUT_TOPICS) + len(INPUTS) + 1       # and the event log
     rig.spin_until(lambda: client.server_infos and len(client.channels) == served

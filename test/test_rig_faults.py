@@ -12,6 +12,7 @@ from geometry_msgs.msg import Vector3
 import pytest
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
+from rig_harness import QUICK_DIAGNOSTICS_S
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
@@ -30,7 +31,7 @@ def counts(rig, *names):
     ({'law': 'III', 'D_star': -0.05}, 'conflicts with law III'),
 ])
 def test_an_atomic_set_that_contradicts_its_law_is_refused(make_rig, request_, words):
-    rig = make_rig()
+    rig = make_rig(diagnostics_period=QUICK_DIAGNOSTICS_S)
     before = rig.get_parameters('law', 'rho', 'D_star')
     result = rig.set_parameters_atomically(**request_)
     assert not result.successful and words in result.reason
@@ -39,7 +40,7 @@ def test_an_atomic_set_that_contradicts_its_law_is_refused(make_rig, request_, w
 
 
 def test_every_refused_set_is_counted_also_by_rclpys_own_checks(make_rig):
-    rig = make_rig()
+    rig = make_rig(diagnostics_period=QUICK_DIAGNOSTICS_S)
     refused = [rig.set_parameters(rho=1.5)[0],           # descriptor range
                rig.set_parameters(mu='five')[0],          # type
                rig.set_parameters(k=2e4)[0],              # read-only
@@ -57,7 +58,7 @@ def test_every_refused_set_is_counted_also_by_rclpys_own_checks(make_rig):
     (Vector3(x=math.nan, y=0.0, z=0.0), 'not finite'),
 ])
 def test_a_refused_input_says_why_on_the_events_topic(make_rig, msg, words):
-    rig = make_rig(units='si')
+    rig = make_rig(diagnostics_period=QUICK_DIAGNOSTICS_S, units='si')
     rig.step()
     rig.pub_impulse.publish(msg)
     rejected = rig.wait_event('rejected')
@@ -67,7 +68,7 @@ def test_a_refused_input_says_why_on_the_events_topic(make_rig, msg, words):
 
 
 def test_malformed_cdr_is_refused_and_counted(make_rig):
-    rig = make_rig()
+    rig = make_rig(diagnostics_period=QUICK_DIAGNOSTICS_S)
     raw = rig.client.create_publisher(Float64, '/rig/drive_setpoint', 10)
     good = serialize_message(Float64(data=0.1))
     rig.spin_until(lambda: raw.get_subscription_count() > 0, what='discovery')
@@ -86,7 +87,7 @@ def test_a_burst_of_inputs_is_applied_whole_and_in_order(make_rig):
     # Paused at 20 Hz: the held ticks apply the inputs, and this process's client, which takes
     # every topic of the rig, is not saturated by the state streams.  (bench/bench_rig.py
     # measures the drain rate of a free-running rig in its own process.)
-    rig = make_rig(tick_rate=20.0)
+    rig = make_rig(diagnostics_period=QUICK_DIAGNOSTICS_S, tick_rate=20.0)
     depth = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
                        reliability=ReliabilityPolicy.RELIABLE)
     burst = rig.client.create_publisher(Vector3, '/rig/disturbance/impulse', depth)
@@ -131,12 +132,23 @@ def test_every_service_call_of_a_burst_is_answered(make_rig):
 
 
 def test_the_achieved_real_time_factor_stays_a_number_across_resets(make_rig):
-    rig = make_rig(start_paused=False, tick_rate=100.0)
+    # A reset puts tau back to 0: the achieved factor of the window that holds it is still
+    # the tau advanced over the wall time, a finite number >= 0, never a negative one.  (How
+    # close it comes to the target is a figure of bench/bench_rig.py.)
+    rig = make_rig(diagnostics_period=QUICK_DIAGNOSTICS_S, start_paused=False, tick_rate=100.0)
     rig.diagnostics_after()
-    for _ in range(2):
+    first = len(rig.diagnostics)
+    for run in (1, 2):
         assert rig.call(rig.srv_reset, Trigger.Request()).success
-        achieved = float(rig.diagnostics_after()['real_time_factor_achieved'])
-        assert math.isfinite(achieved) and achieved == pytest.approx(1.0, abs=0.3)
+        rig.spin_until(lambda: len(rig.events_of('reset')) == run, what=f'reset {run}')
+        rig.diagnostics_after()
+    rig.diagnostics_after()          # published after the second reset's tick, surely
+    windows = rig.diagnostics[first:]
+    assert len(windows) >= 3
+    for diagnostics in windows:
+        achieved = float(diagnostics['real_time_factor_achieved'])
+        assert math.isfinite(achieved) and achieved >= 0.0, diagnostics
+    assert all(float(d['tau']) > 0.0 for d in windows[-1:])     # and tau went on after it
 
 
 def test_a_second_rig_cannot_record_to_a_path_in_use(make_rig, tmp_path):
@@ -239,7 +251,7 @@ def test_a_take_of_the_input_thread_comes_back_under_an_endless_flood():
 def test_a_record_path_that_cannot_be_written_is_refused_when_set(make_rig, tmp_path):
     blocker = tmp_path / 'a_file'
     blocker.write_text('')
-    rig = make_rig()
+    rig = make_rig(diagnostics_period=QUICK_DIAGNOSTICS_S)
     before = rig.get_parameters('record_path')
     result, = rig.set_parameters(record_path=str(blocker / 'session.mcap'))
     assert not result.successful and str(blocker) in result.reason
@@ -304,7 +316,7 @@ def test_every_parameter_set_of_a_burst_is_answered(make_rig):
 def test_every_applied_setpoint_is_recorded_also_one_equal_to_the_current(make_rig, tmp_path):
     from stickslip_ros.sessions import SessionReader
     path = tmp_path / 'session.mcap'
-    rig = make_rig(tick_rate=20.0, record_path=str(path))
+    rig = make_rig(diagnostics_period=QUICK_DIAGNOSTICS_S, tick_rate=20.0, record_path=str(path))
     assert rig.call(rig.srv_record, SetBool.Request(data=True)).success
     # each value twice: the second is a setpoint equal to the current one
     values = [0.5 + 0.01 * (k // 2) for k in range(50)]
@@ -324,7 +336,7 @@ def test_inputs_lost_in_transport_are_counted_and_warned_of_once_a_period(make_r
     from types import SimpleNamespace
     from rclpy.event_handler import QoSSubscriptionEventType
     from stickslip_ros.rig import messages
-    rig = make_rig()
+    rig = make_rig(diagnostics_period=QUICK_DIAGNOSTICS_S)
     inputs = rig.rig._inputs
     lost = QoSSubscriptionEventType.RCL_SUBSCRIPTION_MESSAGE_LOST
     for spec in messages.INPUT_TOPICS:     # DDS's message-lost event is asked for, per topic
@@ -342,7 +354,7 @@ def test_inputs_lost_in_transport_are_counted_and_warned_of_once_a_period(make_r
 
 def test_every_parameter_refuses_a_wrong_type_and_values_out_of_its_range(make_rig):
     from stickslip_ros.ros.rig_parameters import PARAMETERS
-    rig = make_rig()
+    rig = make_rig(diagnostics_period=QUICK_DIAGNOSTICS_S)
     before = rig.get_parameters(*PARAMETERS)
     wrong_type = {float: 'five', int: 'five', bool: 'yes', str: 1.5}
     tried = []

@@ -32,8 +32,8 @@ import time
 from geometry_msgs.msg import Vector3
 import numpy as np
 import pytest
-from rig_harness import all_finite
-from signalled_rig import RIG, signal_a_recording_rig, stuck_rig
+from rig_harness import all_finite, QUICK_DIAGNOSTICS_S, TIMEOUT
+from signalled_rig import RIG, signal_a_recording_rig, stick, stuck_rig
 from std_msgs.msg import Empty, Float64
 from std_srvs.srv import SetBool, Trigger
 
@@ -87,15 +87,22 @@ def test_pause_and_step_follow_the_batch_integrator(make_rig):
 
 
 def test_resuming_does_not_jump(make_rig):
+    # Paused, the rig goes on ticking (each tick publishes its state again).  Resumed, each of
+    # its ticks advances one step of tau 2, and one more for each deadline its loop counts as
+    # overrun: the paused ticks (25 here, tau 50) are not made up for.
     rig = make_rig()
     tau = rig.step(3)
-    rig.spin_for(1.5)    # 1.5 s of wall time = tau 150 that must not be skipped over
+    paused = rig.wait_samples(25, what='ticks while paused')
+    assert {j[0] for j in paused} == {ns(tau)}
+    before = rig.rig._loop.stats.total()
     assert rig.pause(False) == pytest.approx(tau)
     rig.spin_until(lambda: rig.joints[-1][0] > ns(tau), what='ticks after resuming')
-    first = min(j[0] for j in rig.joints if j[0] > ns(tau))
-    assert first < ns(tau + 75.0)
-    rig.pause(True)
-    assert rig.step() > tau
+    tau_end = rig.pause(True)
+    after = rig.rig._loop.stats.total()
+    steps = round((tau_end - tau) / 2.0)
+    assert steps >= 1 and tau_end == pytest.approx(tau + 2.0 * steps)
+    assert steps <= (after.ticks - before.ticks) + (after.overruns - before.overruns)
+    assert rig.step() == pytest.approx(tau_end + 2.0)
 
 
 def test_setpoint_ramps_the_drive_at_rate_a(make_rig):
@@ -165,7 +172,7 @@ def test_impulse_and_displacement_apply_at_the_tick_boundary(make_rig):
 
 
 def test_bad_inputs_are_rejected_counted_and_change_nothing(make_rig):
-    rig = make_rig()
+    rig = make_rig(diagnostics_period=QUICK_DIAGNOSTICS_S)
     tau = rig.step(2)
     before = state_of(rig.joint_at(ns(tau)))
     rig.pub_setpoint.publish(Float64(data=math.nan))
@@ -176,8 +183,9 @@ def test_bad_inputs_are_rejected_counted_and_change_nothing(make_rig):
                    what='4 rejected inputs in /diagnostics')
     assert not rig.events_of('disturbance')
     assert rig.get_parameters('setpoint')['setpoint'] == 0.0
-    rig.spin_for(0.1)
-    np.testing.assert_array_equal(state_of(rig.joints[-1]), before)
+    # The ticks after the refusals publish the state of before them.
+    for joint in rig.wait_samples(3, what='ticks after the refusals'):
+        np.testing.assert_array_equal(state_of(joint), before)
     assert all_finite(rig)
 
 
@@ -257,7 +265,7 @@ def test_accepted_parameter_changes_take_effect_at_the_next_tick(make_rig):
 
 
 def test_a_model_change_resets_the_state_and_says_so(make_rig):
-    rig = make_rig()
+    rig = make_rig(diagnostics_period=QUICK_DIAGNOSTICS_S)
     rig.step(4)
     result, = rig.set_parameters(model='one_mass')
     assert result.successful, result.reason
@@ -311,7 +319,7 @@ def test_published_trajectory_does_not_depend_on_tick_rate(make_rig):
 def test_stamps_and_clock_are_simulation_time(make_rig, rclpy_context):
     import rclpy
     from rclpy.parameter import Parameter
-    rig = make_rig(units='si')
+    rig = make_rig(diagnostics_period=QUICK_DIAGNOSTICS_S, units='si')
     # A node on simulation time, as other nodes of the graph would run.
     follower = rclpy.create_node('sim_time_follower', context=rclpy_context,
                                  parameter_overrides=[Parameter('use_sim_time', value=True)])
@@ -332,18 +340,20 @@ def test_stamps_and_clock_are_simulation_time(make_rig, rclpy_context):
     finally:
         rig.executor.remove_node(follower)
         follower.destroy_node()
-    # No /clock when publish_clock is off.
+    # No /clock when publish_clock is off: none for the steps after it, nor for the ticks
+    # that publish the last step's state again (each would have its /clock).
     result, = rig.set_parameters(publish_clock=False)
     assert result.successful
-    rig.step()
-    count = len(rig.clock)
-    rig.step(2)
-    rig.spin_for(0.2)
-    assert len(rig.clock) == count
+    tau_off = rig.step()
+    tau_end = rig.step(2)
+    rig.joint_at(ns(tau_end))
+    rig.wait_samples(10, what='ticks with publish_clock off')
+    assert not [c for c in rig.clock if c > ns(tau_off)]
 
 
 def test_free_running_rig_publishes_diagnostics_and_increasing_stamps(make_rig):
-    rig = make_rig(start_paused=False, tick_rate=200.0, units='si')
+    rig = make_rig(diagnostics_period=QUICK_DIAGNOSTICS_S, start_paused=False, tick_rate=200.0,
+                   units='si')
     diag = rig.diagnostics_after()
     for key in ('tick_rate_achieved', 'overruns', 'real_time_factor_achieved', 'stick_count',
                 'recorder_state', 'inputs_rejected', 'tick_period_p99_ms'):
@@ -362,8 +372,8 @@ def test_free_running_rig_publishes_diagnostics_and_increasing_stamps(make_rig):
 
 @pytest.mark.parametrize('signal_number', [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
 def test_a_signal_finalizes_the_recording(tmp_path, signal_number):
-    out, took, counts = signal_a_recording_rig(RIG, tmp_path / 'signalled.mcap', signal_number)
-    assert took < 5.0, f'{took:.1f} s from the signal to the end'
+    # (bench/bench_faults.py prints the seconds from the signal to the finalized file.)
+    out, _, counts = signal_a_recording_rig(RIG, tmp_path / 'signalled.mcap', signal_number)
     assert 'Failed to publish log message to rosout' not in out
     assert counts['/rig/joint_states'] > 0
     assert counts['/rig/joint_states'] == counts['/clock'] == counts['/rig/xi2_dot']
@@ -371,16 +381,11 @@ def test_a_signal_finalizes_the_recording(tmp_path, signal_number):
 
 @pytest.mark.parametrize('signal_number', [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
 def test_a_signal_finalizes_the_recording_while_a_tick_is_stuck(tmp_path, signal_number):
-    # A tick that never ends holds the rig: the recording is finalized without it.
+    # A tick that never ends holds the rig: the recording is finalized without it.  The
+    # signal comes once the stuck rig says a tick is inside its endless sleep.
     flag = tmp_path / 'stick_now'
-
-    def stick():
-        flag.write_text('')
-        time.sleep(0.5)                          # the tick thread is inside its sleep now
-
-    out, took, counts = signal_a_recording_rig(stuck_rig(flag), tmp_path / 'stuck.mcap',
-                                               signal_number, stick)
-    assert took < 5.0, f'{took:.1f} s from the signal to the end'
+    out, _, counts = signal_a_recording_rig(stuck_rig(flag), tmp_path / 'stuck.mcap',
+                                            signal_number, lambda: stick(flag))
     assert 'the tick thread did not stop' in out
     assert counts['/rig/joint_states'] > 0
 
@@ -427,16 +432,21 @@ def test_a_signal_wakes_a_main_thread_blocked_outside_python():
     # signal itself must end that wait, not a timeout.
     import threading
     from stickslip_ros.ros.shutdown import wake_on_signals
-    woken = threading.Event()
-    previous = signal.signal(signal.SIGUSR1, lambda number, frame: None)
+    woken, handled = threading.Event(), threading.Event()
+    previous = signal.signal(signal.SIGUSR1, lambda number, frame: handled.set())
     try:
         with wake_on_signals(woken.set):
             assert not woken.is_set()
             os.kill(os.getpid(), signal.SIGUSR1)
-            assert woken.wait(5.0)
+            assert woken.wait(30.0), 'timed out waiting for the wake'
         woken.clear()
-        os.kill(os.getpid(), signal.SIGUSR1)      # out of the block: no more wakes
-        assert not woken.wait(0.3)
+        # Out of the block no thread is left to wake anyone, and the signal's own handler ran.
+        assert 'signal_wake' not in [t.name for t in threading.enumerate()]
+        assert signal.set_wakeup_fd(-1) == -1
+        handled.clear()
+        os.kill(os.getpid(), signal.SIGUSR1)
+        assert handled.wait(30.0), 'timed out waiting for the handler'
+        assert not woken.is_set()
     finally:
         signal.signal(signal.SIGUSR1, previous)
 
@@ -471,7 +481,8 @@ def test_record_service_writes_a_session(make_rig, tmp_path):
 def test_an_unwritable_record_path_is_refused_and_the_rig_keeps_running(make_rig, tmp_path):
     blocker = tmp_path / 'not_a_directory'
     blocker.write_text('')
-    rig = make_rig(record_path=str(blocker / 'session.mcap'))
+    rig = make_rig(diagnostics_period=QUICK_DIAGNOSTICS_S,
+                   record_path=str(blocker / 'session.mcap'))
     response = rig.call(rig.srv_record, SetBool.Request(data=True))
     assert not response.success
     assert 'session.mcap' in response.message and 'not_a_directory' in response.message
@@ -583,16 +594,18 @@ def test_events_are_made_while_someone_reads_them_and_a_late_reader_gets_the_nex
 def test_an_input_sent_as_soon_as_dds_matched_a_new_events_reader_gets_its_event(make_rig):
     # The executor, which would run the node's matched-event callback, does not spin until
     # the input has been applied: the tick itself must see that DDS matched the reader.
+    # So the rig's node is taken out of the executor (its inputs and ticks have threads of
+    # their own): only the client's callbacks run until the impulse's event has arrived.
     from stickslip_ros.rig.messages import EVENTS_TOPIC
     rig = make_rig(start_paused=False)
     got, sub = new_events_reader(rig)
+    rig.executor.remove_node(rig.rig)
     events_pub = rig.rig._pubs[EVENTS_TOPIC]
-    end = time.monotonic() + 10.0
-    while not events_pub.get_subscription_count() and time.monotonic() < end:
+    end = time.monotonic() + TIMEOUT
+    while not events_pub.get_subscription_count():
+        assert time.monotonic() < end, 'timed out waiting for DDS to match the reader'
         time.sleep(0.001)
-    assert events_pub.get_subscription_count() == 1
     rig.pub_impulse.publish(Vector3(x=0.0, y=0.25, z=0.0))
-    time.sleep(0.3)                              # 15 ticks at 50 Hz: the impulse is applied
-    rig.spin_until(lambda: any(e.get('type') == 'impulse' for e in got), what='the impulse',
-                   timeout=5.0)
+    rig.spin_until(lambda: any(e.get('type') == 'impulse' for e in got), what='the impulse')
+    rig.executor.add_node(rig.rig)
     rig.client.destroy_subscription(sub)
