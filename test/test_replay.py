@@ -51,6 +51,17 @@ T0 = 1_765_000_000_000_000_000      # a wall time (ns) for log_time
 TICK_NS = 20_000_000                # 50 Hz ticks in the test session
 BOGUS_CLOCK_S = 999                 # what the recorded /clock carries, to tell it apart
 TIMEOUT = 30.0
+# The replay waits for its reliable subscribers to acknowledge what it published before it
+# exits; Fast DDS asks them at its writers' heartbeat, every 3 s by default.  The replay
+# processes of these tests get a heartbeat of 50 ms (their own Fast DDS profile): the same
+# exchange, sooner.
+QUICK_HEARTBEAT_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <publisher profile_name="quick_heartbeat" is_default_profile="true">
+    <times><heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod></times>
+  </publisher>
+</profiles>
+"""
 
 
 class Message:
@@ -207,8 +218,9 @@ def decoded(topic, datas):
 class Subscriber:
     """A node on the test's Context that keeps every message it receives (raw), timed."""
 
-    def __init__(self, context, topics):
+    def __init__(self, context, topics, env=None):
         import rclpy
+        self.env = env
         self.node = rclpy.create_node('replay_test_subscriber', context=context)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
@@ -228,18 +240,17 @@ class Subscriber:
         proc = subprocess.Popen(
             [sys.executable, '-m', 'stickslip_ros.ros.replay', *map(str, args),
              '--wait-for-subscribers', '15'],
-            cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+            env=self.env)
         end = time.monotonic() + TIMEOUT
         try:
             while proc.poll() is None or (until is not None and not until()):
-                assert time.monotonic() < end, 'replay did not finish'
+                assert time.monotonic() < end, 'timed out waiting for the replay to finish'
                 self.executor.spin_once(timeout_sec=0.01)
                 for topic in self.topics:
                     if topic not in self.offered:
                         for info in self.node.get_publishers_info_by_topic(topic):
                             self.offered[topic] = info.qos_profile
-            for _ in range(20):        # anything still queued in the executor
-                self.executor.spin_once(timeout_sec=0.005)
         finally:
             if proc.poll() is None:
                 proc.kill()
@@ -252,12 +263,20 @@ class Subscriber:
         self.node.destroy_node()
 
 
+@pytest.fixture(scope='module')
+def replay_env(tmp_path_factory):
+    """Return the environment of the replay processes: this one's, a quick heartbeat."""
+    profile = tmp_path_factory.mktemp('fastdds') / 'quick_heartbeat.xml'
+    profile.write_text(QUICK_HEARTBEAT_PROFILE)
+    return dict(os.environ, FASTRTPS_DEFAULT_PROFILES_FILE=str(profile))
+
+
 @pytest.fixture
-def make_subscriber(rclpy_context):
+def make_subscriber(rclpy_context, replay_env):
     made = []
 
     def make(topics):
-        made.append(Subscriber(rclpy_context, topics))
+        made.append(Subscriber(rclpy_context, topics, replay_env))
         return made[-1]
     yield make
     for subscriber in made:
@@ -270,16 +289,23 @@ TOPICS = {'/rig/xi1': Float64, '/rig/phase': String, '/rig/events': String, '/cl
 # ----------------------------------------------------------------------------- over DDS
 
 def test_replay_republishes_every_message_in_order(session, make_subscriber):
+    # Every message of a reliable topic arrives, in order.  /rig/phase was recorded best
+    # effort and is replayed so: what arrives of it is recorded messages, in their order.
     data, _ = recorded(session)
+    reliable = [t for t in data if t != '/rig/phase']
     subscriber = make_subscriber(TOPICS)
-    total = sum(len(v) for v in data.values())
-    proc = subscriber.run_replay(session, until=lambda: sum(
-        len(v) for v in subscriber.received.values()) >= total)
+    proc = subscriber.run_replay(session, until=lambda: all(
+        len(subscriber.received[t]) >= len(data[t]) for t in reliable)
+        and {'/rig/phase', '/rig/xi1'} <= set(subscriber.offered))
     assert proc.returncode == 0, proc.output
-    for topic, messages in data.items():
+    for topic in reliable:
         # Compared decoded: DDS pads the CDR payload to 4 bytes on the way.
         assert decoded(topic, [d for _, d in subscriber.received[topic]]) == decoded(
-            topic, messages), topic
+            topic, data[topic]), topic
+    phases = decoded('/rig/phase', [d for _, d in subscriber.received['/rig/phase']])
+    recorded_phases = decoded('/rig/phase', data['/rig/phase'])
+    positions = [recorded_phases.index(m) for m in phases]     # each one a recorded one
+    assert positions == sorted(set(positions)), 'phase messages out of order or repeated'
     # Each topic offered with its recorded QoS (/rig/phase was recorded best effort).
     assert subscriber.offered['/rig/phase'].reliability == ReliabilityPolicy.BEST_EFFORT
     assert subscriber.offered['/rig/xi1'].reliability == ReliabilityPolicy.RELIABLE

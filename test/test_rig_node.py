@@ -370,10 +370,16 @@ def test_free_running_rig_publishes_diagnostics_and_increasing_stamps(make_rig):
     assert response.success
 
 
+# Signalled rigs tick at 500 Hz: their recording's first chunk, which the signal waits for,
+# fills five times sooner than at 100 Hz.
+SIGNALLED_TICK_RATE = 500.0
+
+
 @pytest.mark.parametrize('signal_number', [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
 def test_a_signal_finalizes_the_recording(tmp_path, signal_number):
     # (bench/bench_faults.py prints the seconds from the signal to the finalized file.)
-    out, _, counts = signal_a_recording_rig(RIG, tmp_path / 'signalled.mcap', signal_number)
+    out, _, counts = signal_a_recording_rig(RIG, tmp_path / 'signalled.mcap', signal_number,
+                                            tick_rate=SIGNALLED_TICK_RATE)
     assert 'Failed to publish log message to rosout' not in out
     assert counts['/rig/joint_states'] > 0
     assert counts['/rig/joint_states'] == counts['/clock'] == counts['/rig/xi2_dot']
@@ -385,7 +391,8 @@ def test_a_signal_finalizes_the_recording_while_a_tick_is_stuck(tmp_path, signal
     # signal comes once the stuck rig says a tick is inside its endless sleep.
     flag = tmp_path / 'stick_now'
     out, _, counts = signal_a_recording_rig(stuck_rig(flag), tmp_path / 'stuck.mcap',
-                                            signal_number, lambda: stick(flag))
+                                            signal_number, lambda: stick(flag),
+                                            SIGNALLED_TICK_RATE)
     assert 'the tick thread did not stop' in out
     assert counts['/rig/joint_states'] > 0
 
