@@ -102,15 +102,16 @@ def test_a_free_running_session_resimulates_within_1e12(make_rig, tmp_path):
     path = tmp_path / 'free.mcap'
     rig = make_rig(units='si', start_paused=False, tick_rate=200.0, record=True,
                    record_path=str(path))
-    rig.spin_for(0.2)
+    # (Each joint_states sample received is a tick recorded: 70 at least in all.)
+    rig.wait_samples(20)
     rig.pub_impulse.publish(Vector3(x=0.0, y=0.4 * TO_SI_VELOCITY))
     rig.wait_event('disturbance', type='impulse')
-    rig.spin_for(0.2)
+    rig.wait_samples(20)
     rig.pub_setpoint.publish(Float64(data=0.2 * TO_SI_VELOCITY))
     rig.wait_event('disturbance', type='setpoint')
     rig.pub_stop.publish(Empty())
     rig.wait_event('disturbance', type='stop')
-    rig.spin_for(0.3)
+    rig.wait_samples(30)
     rig.pause(True)
     finish(rig)
     report = resimulate(path)
@@ -140,7 +141,7 @@ def test_a_rate_change_is_compared_on_the_new_tick_grid(make_rig, tmp_path):
     rig.pub_impulse.publish(Vector3(x=0.0, y=0.5 * TO_SI_VELOCITY))
     rig.wait_event('disturbance', type='impulse')
     rig.step(3)
-    rig.spin_for(0.2)        # paused: the same stamp again
+    rig.wait_samples(5)      # paused: the same stamp again
     finish(rig)
     report = resimulate(path)
     assert report.ok, str(report)
@@ -164,7 +165,7 @@ def test_a_model_change_is_compared_from_its_event_on(make_rig, tmp_path):
     assert rig.set_parameters(model='one_mass')[0].successful
     model = rig.wait_event('model')
     assert model['tau'] == 0.0 and model['parameters']['model'] == 'one_mass'
-    rig.spin_for(0.2)
+    rig.spin_until(lambda: rig.joints[-1][0] == 0, what='the restart at tau = 0 published')
     rig.step(3)
     rig.pub_impulse.publish(Vector3(x=0.0, y=0.3 * TO_SI_VELOCITY))
     rig.wait_event('disturbance', type='impulse')
@@ -188,13 +189,13 @@ def test_a_free_running_session_with_a_model_and_a_rate_change(make_rig, tmp_pat
     path = tmp_path / 'free_changes.mcap'
     rig = make_rig(units='si', start_paused=False, tick_rate=200.0, record=True,
                    record_path=str(path))
-    rig.spin_for(0.2)
+    rig.wait_samples(20)
     assert rig.set_parameters(model='one_mass')[0].successful
     rig.wait_event('model')
-    rig.spin_for(0.2)
+    rig.wait_samples(20)
     assert rig.set_parameters(tick_rate=150.0, real_time_factor=2.0)[0].successful
     rig.wait_event('timing', tick_rate=150.0)
-    rig.spin_for(0.2)
+    rig.wait_samples(20)
     rig.pause(True)
     finish(rig)
     report = resimulate(path)
@@ -383,21 +384,29 @@ def only_once(predicate):
 
 @pytest.fixture(scope='module')
 def free_session(tmp_path_factory):
-    """Record a free-running SI session with diagnostics, once, for the tampering tests."""
+    """
+    Record a free-running SI session with diagnostics, once, for the tampering tests.
+
+    It holds ticks before and after an impulse, and three /diagnostics at least (every one
+    the rig publishes is recorded; its period is the harness's quick one).
+    """
     import rclpy
     from rclpy.context import Context
-    from rig_harness import Harness
+    from rig_harness import Harness, QUICK_DIAGNOSTICS_S
     path = tmp_path_factory.mktemp('free') / 'free.mcap'
     context = Context()
     rclpy.init(context=context)
     try:
-        rig = Harness(context, units='si', start_paused=False, tick_rate=200.0, record=True,
-                      record_path=str(path))
-        rig.spin_for(0.3)
-        rig.pub_impulse.publish(Vector3(x=0.0, y=0.4 * TO_SI_VELOCITY))
-        rig.wait_event('disturbance', type='impulse')
-        rig.spin_for(3.2)            # three /diagnostics at least
-        rig.destroy()
+        rig = Harness(context, diagnostics_period=QUICK_DIAGNOSTICS_S, units='si',
+                      start_paused=False, tick_rate=200.0, record=True, record_path=str(path))
+        try:
+            rig.wait_samples(20, what='ticks before the impulse')
+            rig.pub_impulse.publish(Vector3(x=0.0, y=0.4 * TO_SI_VELOCITY))
+            rig.wait_event('disturbance', type='impulse')
+            rig.wait_samples(20, what='ticks after the impulse')
+            rig.spin_until(lambda: len(rig.diagnostics) >= 3, what='three /diagnostics')
+        finally:
+            rig.destroy()
     finally:
         context.try_shutdown()
     assert resimulate(path).ok
