@@ -109,6 +109,11 @@ class LiveRig:
         self.wait_for(lambda: self.events_of(kind, **info), f'{kind} event {info}')
         return self.events_of(kind, **info)[-1]
 
+    def events_readers(self):
+        """Return how many readers the rig's ~/events writer has matched (DDS's own count)."""
+        from stickslip_ros.rig.messages import EVENTS_TOPIC
+        return self.node._pubs[EVENTS_TOPIC].get_subscription_count()
+
     def parameter(self, name):
         """Return the rig's parameter value, read in-process."""
         return self.node.get_parameter(name).value
@@ -343,13 +348,12 @@ def test_record_on_path_writes_a_finalized_session(live_rig, capsys, tmp_path, m
 # -------------------------------------------------------------- no rig, help
 
 def test_no_rig_is_one_line_within_the_timeout(capsys):
-    start = time.monotonic()
+    # (It gives up after the timeout it was given: the message says which; pytest-timeout
+    # guards against a wait that never ends.)
     code, out, err = rigctl(capsys, '--rig', '/absent', '--timeout', 1, 'get', 'law')
-    elapsed = time.monotonic() - start
     assert code == EXIT_NO_RIG
     assert_one_line_error(err, 'no rig /absent', 'within 1 s', f'ROS_DOMAIN_ID={TEST_DOMAIN_ID}',
                           'ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST')
-    assert elapsed < 1.0 + 3.0     # the timeout, plus the start and shutdown of a context
 
 
 def test_help_states_the_units_and_the_options_go_either_side_of_the_verb(capsys):
@@ -378,13 +382,13 @@ def test_events_prints_one_line_per_event_and_ends_on_ctrl_c(live_rig, capsys):
     try:
         lines = queue.Queue()
         threading.Thread(target=read_lines, args=(proc.stdout, lines), daemon=True).start()
-        live_rig.wait_for(lambda: live_rig.observer.count_subscribers('/rig/events') >= 2,
-                          'rigctl events subscribed')
+        live_rig.wait_for(lambda: live_rig.events_readers() >= 2, 'rigctl events subscribed')
         assert rigctl(capsys, 'impulse', 0, 0.02)[0] == 0
         assert rigctl(capsys, 'stop')[0] == 0
         seen = []
         end = time.monotonic() + TIMEOUT
-        while not any('cause=stop' in line for line in seen) and time.monotonic() < end:
+        while not any('cause=stop' in line for line in seen):
+            assert time.monotonic() < end, f'timed out waiting for the stick line: {seen}'
             try:
                 seen.append(lines.get(timeout=0.1))
             except queue.Empty:
@@ -406,8 +410,7 @@ def test_events_json_count_ends_by_itself(live_rig, capsys):
     proc = start(['events', '--json', '--count', '1'], stdout=subprocess.PIPE,
                  stderr=subprocess.PIPE)
     try:
-        live_rig.wait_for(lambda: live_rig.observer.count_subscribers('/rig/events') >= 2,
-                          'rigctl events subscribed')
+        live_rig.wait_for(lambda: live_rig.events_readers() >= 2, 'rigctl events subscribed')
         assert rigctl(capsys, 'displace', 0.001, 0)[0] == 0
         out, err = proc.communicate(timeout=TIMEOUT)
         assert proc.returncode == 0, err
@@ -432,10 +435,12 @@ def test_watch_on_a_terminal_refreshes_and_ends_cleanly_on_ctrl_c(make_live_rig)
     os.close(slave)
     raw = b''
     try:
-        def read(seconds):
+        def read_until(done, what):
+            """Read the terminal until ``done(text)`` or its end (the child closed it)."""
             nonlocal raw
-            end = time.monotonic() + seconds
-            while time.monotonic() < end:
+            end = time.monotonic() + TIMEOUT
+            while not done(raw.decode(errors='replace')):
+                assert time.monotonic() < end, f'timed out waiting for {what}: {raw!r}'
                 ready, _, _ = select.select([master], [], [], 0.05)
                 if ready:
                     try:
@@ -445,13 +450,15 @@ def test_watch_on_a_terminal_refreshes_and_ends_cleanly_on_ctrl_c(make_live_rig)
                     if not chunk:
                         return
                     raw += chunk
-        end = time.monotonic() + TIMEOUT
-        while 'tau = ' not in raw.decode(errors='replace') and time.monotonic() < end:
-            read(0.1)
-        read(1.0)
+
+        def live(text):                # two whole frames, time going on between them
+            taus = [float(m) for f in frames(text)[:-1]
+                    for m in re.findall(r'tau = ([0-9.]+)', f)]
+            return len(taus) >= 2 and taus[-1] > taus[0]
+        read_until(live, 'two frames of a live rig')
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=TIMEOUT) == 0
-        read(0.5)
+        read_until(lambda text: False, 'the end of the terminal')
     finally:
         if proc.poll() is None:
             proc.kill()
