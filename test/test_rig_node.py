@@ -27,12 +27,11 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 from geometry_msgs.msg import Vector3
 import numpy as np
 import pytest
-from rig_harness import all_finite, QUICK_DIAGNOSTICS_S, TIMEOUT
+from rig_harness import all_finite, QUICK_DIAGNOSTICS_S
 from signalled_rig import RIG, signal_a_recording_rig, stick, stuck_rig
 from std_msgs.msg import Empty, Float64
 from std_srvs.srv import SetBool, Trigger
@@ -608,10 +607,7 @@ def test_an_input_sent_as_soon_as_dds_matched_a_new_events_reader_gets_its_event
     got, sub = new_events_reader(rig)
     rig.executor.remove_node(rig.rig)
     events_pub = rig.rig._pubs[EVENTS_TOPIC]
-    end = time.monotonic() + TIMEOUT
-    while not events_pub.get_subscription_count():
-        assert time.monotonic() < end, 'timed out waiting for DDS to match the reader'
-        time.sleep(0.001)
+    rig.spin_until(events_pub.get_subscription_count, what='DDS to match the new reader')
     rig.pub_impulse.publish(Vector3(x=0.0, y=0.25, z=0.0))
     rig.spin_until(lambda: any(e.get('type') == 'impulse' for e in got), what='the impulse')
     rig.executor.add_node(rig.rig)
