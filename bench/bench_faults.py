@@ -291,7 +291,7 @@ def signals(env):
     """Signal recording rigs, healthy and with a stuck tick: the seconds to a finalized file."""
     import tempfile
     from pathlib import Path
-    from signalled_rig import RIG, signal_a_recording_rig, stuck_rig
+    from signalled_rig import RIG, signal_a_recording_rig, stick, stuck_rig
     # a domain of their own: the bench's client must not hear these rigs
     env = {**env, 'ROS_DOMAIN_ID': str((int(env['ROS_DOMAIN_ID']) + 50) % 232)}
     for stuck in (False, True):
@@ -299,14 +299,10 @@ def signals(env):
         for number in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
             with tempfile.TemporaryDirectory() as tmp:
                 flag = Path(tmp) / 'stick_now'
-
-                def stick():
-                    flag.write_text('')
-                    time.sleep(0.5)      # the tick thread is inside its sleep now
-
                 _, seconds, _ = signal_a_recording_rig(
                     stuck_rig(flag) if stuck else RIG, Path(tmp) / 'session.mcap', number,
-                    stick if stuck else (lambda: None), tick_rate=1000.0, env=env)
+                    (lambda: stick(flag)) if stuck else (lambda: None), tick_rate=1000.0,
+                    env=env)
                 took.append(f'{signal.Signals(number).name} {seconds:.2f} s')
         print(f'  signals: {"a tick stuck holding the rig" if stuck else "a running rig"}, '
               f'recording at 1 kHz: signal -> file finalized and process ended: '

@@ -25,6 +25,8 @@ on ~/disturbance/impulse.  Figures:
 * tick period p50/p99 and worst lateness: the node's 1 s windows (the worst
   window's p99 bounds the p99 over the window from above) and the node's
   histogram of every period since its start;
+* achieved real-time factor: the node's figure of each 1 s window (simulated over wall
+  seconds);
 * CPU % of the rig process (utime + stime from /proc over the window);
 * disturbance latency: wall time from publishing the impulse here to
   receiving, here, the state of the tick that applied it (the node names that
@@ -278,6 +280,7 @@ def main():
     p99s = [f(d, 'tick_period_p99_ms') for d in windows]
     late = [f(d, 'lateness_max_ms') for d in windows]
     rates = [f(d, 'tick_rate_achieved') for d in windows]
+    factors = [f(d, 'real_time_factor_achieved') for d in windows]
 
     # Disturbance latency. The node reports each impulse on ~/events with the tau it took
     # effect at, the tick boundary where the applying tick starts (reliable, in order: the
@@ -311,6 +314,9 @@ def main():
     print(f'  machine load average before the run: {load}')
     print(f'  achieved tick rate     {ticks / (t_last_diag - t_first_diag):9.1f} Hz '
           f'(1 s windows: min {min(rates):.1f}, max {max(rates):.1f}; {span} windows)')
+    print(f'  real-time factor       {statistics.median(factors):9.3f} x wall time (median '
+          f'of windows; min {min(factors):.3f}, max {max(factors):.3f}; target '
+          f'{f(last_diag, "real_time_factor_target"):g})')
     print(f'  ticks on time          {100 * on_time / ticks:9.2f} %  ({ticks:.0f} ticks, '
           f'{overruns:.0f} overruns caught up)')
     print(f'  tick period p50        {statistics.median(p50s):9.3f} ms (median of windows)')
@@ -355,6 +361,8 @@ def main():
     errors = [line for line in log if 'ERROR' in line or 'Traceback' in line]
     if errors:
         print('  rig log errors:\n    ' + '\n    '.join(errors[:10]))
+    with open('/proc/loadavg') as f:
+        print(f'  machine load average after the run: {" ".join(f.read().split()[:3])}')
 
 
 if __name__ == '__main__':
