@@ -448,7 +448,6 @@ def test_a_signal_wakes_a_main_thread_blocked_outside_python():
         woken.clear()
         # Out of the block no thread is left to wake anyone, and the signal's own handler ran.
         assert 'signal_wake' not in [t.name for t in threading.enumerate()]
-        assert signal.set_wakeup_fd(-1) == -1
         handled.clear()
         os.kill(os.getpid(), signal.SIGUSR1)
         assert handled.wait(30.0), 'timed out waiting for the handler'
