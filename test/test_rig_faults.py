@@ -141,14 +141,15 @@ def test_the_achieved_real_time_factor_stays_a_number_across_resets(make_rig):
     for run in (1, 2):
         assert rig.call(rig.srv_reset, Trigger.Request()).success
         rig.spin_until(lambda: len(rig.events_of('reset')) == run, what=f'reset {run}')
-        rig.diagnostics_after()
-    rig.diagnostics_after()          # published after the second reset's tick, surely
+        # Built after the reset's tick, and the new run has advanced: the windows up to this
+        # one hold the reset and ticks on either side of it.
+        rig.spin_until(lambda: float(rig.diagnostics_after()['tau']) > 0.0,
+                       what=f'tau advancing after reset {run}')
     windows = rig.diagnostics[first:]
-    assert len(windows) >= 3
+    assert len(windows) >= 2
     for diagnostics in windows:
         achieved = float(diagnostics['real_time_factor_achieved'])
         assert math.isfinite(achieved) and achieved >= 0.0, diagnostics
-    assert all(float(d['tau']) > 0.0 for d in windows[-1:])     # and tau went on after it
 
 
 def test_a_second_rig_cannot_record_to_a_path_in_use(make_rig, tmp_path):
