@@ -4,11 +4,12 @@ Print the test files that need no ROS: neither rclpy nor a ROS message package.
 ROS here is rclpy, the message packages and what goes with the ROS front ends (the ament
 linters, ament_index, foxglove, websockets), none of which the ROS route's venv installs.
 A test file needs ROS when it imports a ROS module anywhere (a test may import rclpy inside
-its body), uses a fixture of ``test/conftest.py`` that does, or imports, at module level and
-transitively, a module of this package or a test helper that does.  Imports inside the
-package's own functions are not followed: there they are fallbacks or paths only the ROS
-front ends take.  The files printed are the ones `.ci/ros_route` runs on the ROS route's
-versions (requirements-ros-route.txt), where no ROS is installed.
+its body), uses a fixture of ``test/conftest.py`` that does, imports, at module level and
+transitively, a module of this package or a test helper that does, or is marked
+``pytest.mark.ros`` (it starts ROS in a child process: the ``rig`` or ``replay`` command).
+Imports inside the package's own functions are not followed: there they are fallbacks or
+paths only the ROS front ends take.  The files printed are the ones `.ci/ros_route` runs on
+the ROS route's versions (requirements-ros-route.txt), where no ROS is installed.
 """
 
 import ast
@@ -100,6 +101,12 @@ def uses_ros_fixture(path):
     return False
 
 
+def marked_ros(path):
+    """Whether ``path`` marks its tests ``ros``: they run ROS in a child process."""
+    with open(path, encoding='utf-8') as f:
+        return 'pytest.mark.ros' in f.read()
+
+
 def main():
     """Print the ROS-free test files, one per line, relative to the repository."""
     test_dir = os.path.join(ROOT, 'test')
@@ -107,7 +114,7 @@ def main():
         path = os.path.join(test_dir, name)
         if not (name.startswith('test_') and name.endswith('.py')):
             continue
-        if not needs_ros(path) and not uses_ros_fixture(path):
+        if not needs_ros(path) and not uses_ros_fixture(path) and not marked_ros(path):
             print(os.path.relpath(path, ROOT))
     return 0
 

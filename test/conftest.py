@@ -57,6 +57,8 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 def pytest_configure(config):
     """Register the markers that ament_lint's pytest plugin would register."""
     config.addinivalue_line('markers', 'linter: marks tests running a code linter')
+    config.addinivalue_line('markers', 'ros: runs ROS in a child process (.ci/ros_free_tests.py '
+                            'leaves such a file out of the ROS route run)')
 
 
 def pytest_report_header(config):

@@ -28,6 +28,9 @@ import sys
 
 import pytest
 
+# The rig, replay and rigctl commands start rclpy in their child process.
+pytestmark = pytest.mark.ros
+
 REPO_ROOT = Path(__file__).resolve().parents[1]
 TIMEOUT = 120.0          # hang guard of a child
 SITECUSTOMIZE = '''\
