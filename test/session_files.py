@@ -17,7 +17,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty, Float64, String
 from stickslip_ros.core import Parameters
-from stickslip_ros.sessions import SessionWriter
+from stickslip_ros.sessions import SessionReader, SessionWriter
 
 T0 = 1_765_000_000_000_000_000      # a wall-clock epoch in ns
 PARAMETERS = Parameters.paper(law='IV').replace(u=0.1)
@@ -67,6 +67,29 @@ def write_session(path, n=300, compression='zstd', chunk_size=8 * 1024, paramete
                 writer.write(topic, msg, log_ns, pub_ns)
                 written.append((topic, msg, log_ns, pub_ns))
     return written
+
+
+def rewrite_session(source, target, transform=lambda m: m.message, parameters=None, after=None,
+                    **options):
+    """
+    Copy a session, each raw message through ``transform(m)`` (bytes, or None to drop).
+
+    ``parameters`` override recorded ones; ``after(writer)`` is called after each message
+    written; ``options`` go to SessionWriter.
+    """
+    with SessionReader(source) as reader:
+        metadata = {k: v for k, v in reader.session.items()
+                    if k not in ('format_version', 'package_version', 'start_time')}
+        metadata['parameters'] = {**reader.parameters, **(parameters or {})}
+        with SessionWriter(target, metadata, **options) as writer:
+            for c in reader.channels:
+                writer.add_channel(c.topic, c.schema_name, c.metadata['offered_qos_profiles'])
+            for m in reader.messages(raw=True):
+                data = transform(m)
+                if data is not None:
+                    writer.write_serialized(m.topic, data, m.log_time, m.publish_time)
+                    if after is not None:
+                        after(writer)
 
 
 def written_session(tmp_path_factory):

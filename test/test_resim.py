@@ -29,6 +29,7 @@ from geometry_msgs.msg import Vector3
 import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message
+from session_files import rewrite_session
 from std_msgs.msg import Empty, Float64, String
 from std_srvs.srv import SetBool, Trigger
 
@@ -205,16 +206,7 @@ def test_a_free_running_session_with_a_model_and_a_rate_change(make_rig, tmp_pat
 
 def copy_session(source, target, parameters=None, keep=lambda m: True):
     """Rewrite a session with other parameters, or without the raw messages keep() refuses."""
-    with SessionReader(source) as reader:
-        metadata = {k: v for k, v in reader.session.items()
-                    if k not in ('format_version', 'package_version', 'start_time')}
-        metadata['parameters'] = {**reader.parameters, **(parameters or {})}
-        with SessionWriter(target, metadata) as writer:
-            for c in reader.channels:
-                writer.add_channel(c.topic, c.schema_name, c.metadata['offered_qos_profiles'])
-            for m in reader.messages(raw=True):
-                if keep(m):
-                    writer.write_serialized(m.topic, m.message, m.log_time, m.publish_time)
+    rewrite_session(source, target, lambda m: m.message if keep(m) else None, parameters)
 
 
 def events_of(m):
@@ -357,17 +349,7 @@ def _tamper(m, topic, change):
 
 def rewrite(source, target, transform):
     """Copy a session, each raw message through ``transform(m)`` (bytes, or None to drop)."""
-    with SessionReader(source) as reader:
-        metadata = {k: v for k, v in reader.session.items()
-                    if k not in ('format_version', 'package_version', 'start_time')}
-        metadata['parameters'] = reader.parameters
-        with SessionWriter(target, metadata) as writer:
-            for c in reader.channels:
-                writer.add_channel(c.topic, c.schema_name, c.metadata['offered_qos_profiles'])
-            for m in reader.messages(raw=True):
-                data = transform(m)
-                if data is not None:
-                    writer.write_serialized(m.topic, data, m.log_time, m.publish_time)
+    rewrite_session(source, target, transform)
 
 
 def only_once(predicate):

@@ -33,14 +33,13 @@ import time
 from geometry_msgs.msg import Vector3
 from mcap.reader import make_reader
 import pytest
-from session_files import chunk_indexes
+from session_files import chunk_indexes, rewrite_session
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from stickslip_ros.rig.events import event_records
 from stickslip_ros.sessions import SessionReader
 from stickslip_ros.sessions.resim import resimulate
 from stickslip_ros.studies.cli import main as stickslip
-from test_resim_runs import copy_session
 
 IMPULSE = '/rig/disturbance/impulse'
 NOT_TICKS = (IMPULSE, '/diagnostics')
@@ -119,7 +118,7 @@ def one_message_per_chunk(source, target):
     def flush(writer):
         writer.flush()
         ends.append(writer.bytes_written)
-    copy_session(source, target, after=flush)
+    rewrite_session(source, target, after=flush)
     return ends
 
 
@@ -177,7 +176,7 @@ def test_a_message_missing_before_the_end_fails(recording, tmp_path):
     def flush(writer):
         writer.flush()
         ends.append(writer.bytes_written)
-    copy_session(recording, gone, drop, after=flush)
+    rewrite_session(recording, gone, drop, after=flush)
     cut = tmp_path / 'cut.mcap'
     cut.write_bytes(gone.read_bytes()[:ends[-5]])
     report = resimulate(cut, recover=True)

@@ -25,9 +25,9 @@ in lockstep; the expected counts are the inputs this test sent.
 from geometry_msgs.msg import Vector3
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
+from session_files import rewrite_session
 from std_srvs.srv import SetBool, Trigger
 
-from stickslip_ros.sessions import SessionReader, SessionWriter
 from stickslip_ros.sessions.resim import main as resim_main, resimulate
 
 IMPULSE = '/rig/disturbance/impulse'
@@ -73,27 +73,6 @@ def late_recording(make_rig, path, resets, lockstep=True):
     rig.destroy()
 
 
-def copy_session(source, target, transform=lambda m: m.message, after=None, **options):
-    """
-    Copy a session, each raw message through ``transform(m)`` (bytes, or None to drop).
-
-    ``after(writer)`` is called after each message written; ``options`` go to SessionWriter.
-    """
-    with SessionReader(source) as reader:
-        metadata = {k: v for k, v in reader.session.items()
-                    if k not in ('format_version', 'package_version', 'start_time')}
-        metadata['parameters'] = reader.parameters
-        with SessionWriter(target, metadata, **options) as writer:
-            for c in reader.channels:
-                writer.add_channel(c.topic, c.schema_name, c.metadata['offered_qos_profiles'])
-            for m in reader.messages(raw=True):
-                data = transform(m)
-                if data is not None:
-                    writer.write_serialized(m.topic, data, m.log_time, m.publish_time)
-                    if after is not None:
-                        after(writer)
-
-
 def change_impulse(source, target, which):
     """Copy a session with the ``which``-th impulse message's d_xi2_dot made 1e-3 larger."""
     seen = []
@@ -107,7 +86,7 @@ def change_impulse(source, target, which):
         msg = deserialize_message(m.message, Vector3)
         msg.y += 1e-3
         return serialize_message(msg)
-    copy_session(source, target, change)
+    rewrite_session(source, target, change)
     assert len(seen) > which
 
 

@@ -31,12 +31,11 @@ import sys
 from mcap.records import Message, MessageIndex
 from mcap.stream_reader import StreamReader
 import pytest
-from session_files import chunk_indexes
+from session_files import chunk_indexes, rewrite_session
 from stickslip_ros.core import Impulse, Parameters, simulate, Stop
 from stickslip_ros.sessions.batch_session import write_session
 from stickslip_ros.sessions.resim import resimulate
 from stickslip_ros.studies.cli import main as stickslip
-from test_resim_runs import copy_session
 from test_session_recovery import flip
 
 HINT = 'the intact chunks can be read with recover=True (CLI: --recover)'
@@ -52,7 +51,7 @@ def session(tmp_path_factory):
     write_session(batch, simulate(Parameters.paper(law='II'), 400.0, dt=0.1, disturbances=[
         Stop(tau=150.0), Impulse(tau=260.0, d_xi1_dot=0.0, d_xi2_dot=0.3)]))
     path = folder / 'session.mcap'
-    copy_session(batch, path, chunk_size=16 * 1024)
+    rewrite_session(batch, path, chunk_size=16 * 1024)
     chunks = chunk_indexes(path)
     per_chunk, n = [], 0
     with open(path, 'rb') as f:
