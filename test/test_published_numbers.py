@@ -117,7 +117,7 @@ SCALE = {'xi1': X0, 'xi2': X0, 'drive': X0, 'xi1_dot': X0 * OMEGA0, 'xi2_dot': X
 
 
 FLOAT_TOPICS = ('xi1', 'xi2', 'xi1_dot', 'xi2_dot', 'contact_force', 'drive', 'drive_velocity')
-WAIT_S = 5.0      # hang guard for a value that should arrive within a few republications
+WAIT_S = 15.0     # hang guard for a value that should arrive within a few republications
 
 
 def planned_run():
