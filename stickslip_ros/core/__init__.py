@@ -20,6 +20,7 @@ from stickslip_ros.core.equations import MODE_NAMES, SLIP_BACKWARD, SLIP_FORWARD
 from stickslip_ros.core.errors import IntegrationError, StateDiverged, WorkLimitExceeded
 from stickslip_ros.core.integrator import HybridIntegrator
 from stickslip_ros.core.kernel import warm_up
+from stickslip_ros.core.kernel.features import advance_features, Features, run_features
 from stickslip_ros.core.model import (DIRECTIONS, FrictionLaw, LAW_NAMES, LAWS, MODELS,
                                       ParameterRange, Parameters, PhysicalParameters, RANGES,
                                       Scales)
@@ -29,11 +30,12 @@ from stickslip_ros.core.stability import (critical_damping, fastest_frequency, g
                                           stability_boundary, trivial_solution)
 
 __all__ = [
-    'critical_damping', 'DEFAULT_MAX_PHASES', 'DIRECTIONS', 'Displacement', 'Disturbance',
-    'EnergyAudit', 'Event', 'fastest_frequency', 'FrictionLaw', 'from_info', 'growth_rate',
+    'advance_features', 'critical_damping', 'DEFAULT_MAX_PHASES', 'DIRECTIONS', 'Displacement', 'Disturbance',
+    'EnergyAudit', 'Event', 'fastest_frequency', 'Features', 'FrictionLaw', 'from_info', 'growth_rate',
     'HybridIntegrator', 'Impulse', 'IntegrationError', 'is_stable', 'kinds', 'LAW_NAMES',
     'LAWS', 'MODE_NAMES', 'MODELS', 'natural_frequencies', 'ParameterChange',
     'ParameterRange', 'Parameters', 'Perturbation', 'PhysicalParameters', 'RANGES', 'Run',
+    'run_features',
     'SAMPLE_FIELDS', 'Samples', 'Scales', 'Setpoint', 'simulate', 'SLIP_BACKWARD',
     'SLIP_FORWARD', 'sliding_eigenvalues', 'Snapshot', 'stability_boundary', 'STATE_LIMIT',
     'StateDiverged', 'STICK', 'Stop', 'trivial_solution', 'warm_up', 'Work', 'work_per_tau',

@@ -122,10 +122,22 @@ def classify(events: Iterable, params: Parameters, window_start: float,
                       outcome=OUTCOME_NAMES[n_cycles > 0])
 
 
+def stick_stats(features, params: Parameters, window_start: float,
+                terminal_fraction: float) -> StickStats:
+    """``classify`` of a run's ``core.Features`` (its event rows, counted compiled)."""
+    c = features.counts(window_start, params.stop_time, terminal_fraction, params.v, params.a,
+                        params.setpoint)
+    n_cycles = int(c[2])
+    return StickStats(n_stick=int(c[0]), n_forced=int(c[1]), n_cycles=n_cycles,
+                      n_terminal=int(c[3]), tau_first=float(c[4]), onset_velocity=float(c[5]),
+                      cycle_onset=float(c[6]), n_inadmissible=int(c[7]),
+                      outcome=OUTCOME_NAMES[n_cycles > 0])
+
+
 def plural(n: int, word: str, plural_word: str = None) -> str:
     """Return '1 stick phase', '2 stick phases' (``plural_word`` for irregular plurals)."""
     return f'{n} {word if n == 1 else (plural_word or word + "s")}'
 
 
 __all__ = ['classify', 'mean_drive_velocity', 'OUTCOME_NAMES', 'plural', 'RULES',
-           'StickStats']
+           'stick_stats', 'StickStats']

@@ -27,9 +27,9 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from stickslip_ros.core import HybridIntegrator, Parameters, Stop
+from stickslip_ros.core import HybridIntegrator, Parameters, run_features, Stop
 from stickslip_ros.studies.expressions import evaluate
-from stickslip_ros.studies.outcome import classify
+from stickslip_ros.studies.outcome import classify, stick_stats
 from stickslip_ros.studies.scenarios import Case, Scenario
 
 PARAMETERS = ('D', 'D_star', 'a', 'u', 'alpha', 'eta0')
@@ -182,10 +182,28 @@ class RigCache:
 def evaluate_point(case: Case, law: str, terminal_fraction: float,
                    assignment: Dict[str, float], cache: Optional[RigCache] = None) -> PointStats:
     """
-    Run and classify one grid point.
+    Run and classify one grid point, on the features-only path (``core.run_features``).
 
     The run ends at the drive stop: the counting (outcome rule) ends there too.
     """
+    try:
+        setup = point_setup(case, law, assignment)
+    except InvalidPoint as exc:
+        return PointStats('invalid', reason=str(exc), kind=exc.kind)
+    p = setup.params
+    rig = (cache or RigCache(1)).rig(p, case.perturbation_for(law))
+    last = max((d.time(p) for d in setup.disturbances), default=0.0)
+    features = run_features(p, max(last, p.stop_time), disturbances=setup.disturbances,
+                            rig=rig, reset=False)
+    s = stick_stats(features, p, case.window[0], terminal_fraction)
+    return PointStats(s.outcome, s.n_stick, s.n_cycles, s.n_terminal, s.tau_first,
+                      s.cycle_onset)
+
+
+def evaluate_point_events(case: Case, law: str, terminal_fraction: float,
+                          assignment: Dict[str, float],
+                          cache: Optional[RigCache] = None) -> PointStats:
+    """``evaluate_point`` through ``Event`` objects and ``outcome.classify`` (its reference)."""
     try:
         setup = point_setup(case, law, assignment)
     except InvalidPoint as exc:
@@ -424,7 +442,7 @@ def run_sweep(scenario: Scenario, law: str, names: Sequence[str], values: Sequen
     return result
 
 
-__all__ = ['caveats', 'check_grid', 'evaluate_point', 'grid_points', 'InvalidPoint', 'OUTCOMES',
+__all__ = ['caveats', 'check_grid', 'evaluate_point', 'evaluate_point_events', 'grid_points', 'InvalidPoint', 'OUTCOMES',
            'PARAMETERS', 'parse_values', 'point_setup', 'PointSetup', 'PointStats', 'RigCache',
            'run_sweep', 'select_case', 'stability_line', 'SweepError', 'SweepResult',
            'SweepTask']
