@@ -1,0 +1,342 @@
+"""
+From a measured session to the paper's model: ``stickslip identify``.
+
+A session (an MCAP the rig recorded, or a CSV of time and any of x2, x2', the contact force
+and the drive velocity, in declared units) is made dimensionless with the scales m, k, R_S
+(section 3: X0 = R_S/k, omega0 = sqrt(k/m)) and identified in three steps suited to
+non-smooth dynamics (``identify_fit`` has the estimators):
+
+1. the event features: the stick phases (xi2' = 0), the slip force against xi2' (eq. 10:
+   rho, D*), the drive (eq. 7: v, a, u, alpha), the stick phases' force (eq. 9: first values
+   of mu, sigma, D);
+2. a global search (``scipy.optimize.differential_evolution``) of mu, sigma, D over the first
+   stick-slip cycles, its candidate runs on ``workers`` local processes or a Dask cluster;
+3. a least-squares refinement (``scipy.optimize.least_squares``) over a window that grows
+   cycle by cycle to the whole record, each step from the last.
+
+Every estimate has a 95 % interval: rho and D* by a bootstrap over the slip phases, mu, sigma
+and D from the refinement's Jacobian at its optimum (linearised, Wald), the residual variance
+widened by the residuals' autocorrelation (``identify_fit.correlation_factor``).  The law's class is
+the preset I-IV whose rho and D* lie within the estimates' intervals (at least 1 % of rho and
+0.002 of D*), else custom.  What the signals given cannot determine is reported with the
+reason.  ``IdentifyError`` refuses a session with a one-line reason.
+"""
+
+from dataclasses import dataclass, field
+import math
+from typing import Dict, Optional
+
+import numpy as np
+
+from stickslip_ros.core import LAWS, Parameters
+from stickslip_ros.studies import identify_fit as fit
+
+SIGNALS = ('x2', 'x2_dot', 'contact_force', 'drive_velocity')
+MIN_SAMPLES = 100
+MIN_STICKS = 2
+LEVEL = 0.95
+Z = 1.959963984540054           # the normal quantile of a 95 % interval
+RHO_TOLERANCE = 0.01            # relative: the class test's least width
+D_STAR_TOLERANCE = 0.002
+SEARCH_BOUNDS = {'mu': (0.5, 50.0), 'sigma': (0.5, 50.0), 'D': (0.0, 0.1)}
+
+
+class IdentifyError(ValueError):
+    """A session that cannot be identified: one-line reason."""
+
+
+@dataclass
+class Measurement:
+    """Measured signals, dimensionless (tau, xi2, xi2', F, eta'); None for one not given."""
+
+    tau: np.ndarray
+    signals: Dict[str, Optional[np.ndarray]]
+    scales: Optional[Dict[str, float]] = None     # m, k, R_S [SI] where known
+    source: str = ''
+
+    def has(self, name: str) -> bool:
+        """Whether signal ``name`` was measured."""
+        return self.signals.get(name) is not None
+
+
+@dataclass
+class Estimate:
+    """One identified parameter: value, 95 % interval and how the interval was found."""
+
+    value: float
+    low: float
+    high: float
+    method: str
+
+    def covers(self, truth: float) -> bool:
+        """Whether the interval holds ``truth``."""
+        return self.low <= truth <= self.high
+
+
+@dataclass
+class Identification:
+    """What ``identify`` found."""
+
+    estimates: Dict[str, Estimate]
+    law: str
+    drive: Dict[str, float]
+    undetermined: Dict[str, str]
+    residual_rms: Dict[str, float] = field(default_factory=dict)
+    params: Optional[Parameters] = None
+    fitted: Optional[object] = None        # the fitted run's Samples at the measured taus
+    measurement: Optional[Measurement] = None
+    sticks: int = 0
+    evaluations: int = 0
+
+    def value(self, name: str) -> float:
+        """The estimate of ``name`` (nan if undetermined)."""
+        e = self.estimates.get(name)
+        return e.value if e is not None else math.nan
+
+
+def dimensionless(t, values: Dict[str, Optional[np.ndarray]], scales: Optional[dict],
+                  units: str, source: str = '') -> Measurement:
+    """Return the Measurement of SI (``units='si'``, scales needed) or dimensionless values."""
+    t = np.asarray(t, dtype=float)
+    if units == 'dimensionless':
+        return Measurement(t, {k: None if v is None else np.asarray(v, float)
+                               for k, v in values.items()}, scales, source)
+    if units != 'si':
+        raise IdentifyError(f'units {units!r} not known (si or dimensionless)')
+    if not scales or any(scales.get(k) is None for k in ('m', 'k', 'R_S')):
+        raise IdentifyError('SI values need the scales m, k and R_S (--m, --k, --R-S)')
+    m, k, r_s = scales['m'], scales['k'], scales['R_S']
+    x0, omega0 = r_s / k, math.sqrt(k / m)
+    factor = {'x2': 1 / x0, 'x2_dot': 1 / (x0 * omega0), 'contact_force': 1 / r_s,
+              'drive_velocity': 1 / (x0 * omega0)}
+    out = {name: None if values.get(name) is None else np.asarray(values[name], float) * f
+           for name, f in factor.items()}
+    return Measurement(t * omega0, out, dict(scales), source)
+
+
+def _check(measurement: Measurement) -> None:
+    tau = measurement.tau
+    given = [name for name in SIGNALS if measurement.has(name)]
+    if not given:
+        raise IdentifyError('no signal to identify from (give x2, x2_dot, contact_force or '
+                            'drive_velocity)')
+    if tau.size < MIN_SAMPLES:
+        raise IdentifyError(f'too few samples: {tau.size} (at least {MIN_SAMPLES})')
+    if np.any(np.diff(tau) <= 0) or not np.all(np.isfinite(tau)):
+        raise IdentifyError('the time stamps are not strictly increasing and finite')
+    for name in given:
+        if measurement.signals[name].shape != tau.shape:
+            raise IdentifyError(f'{name} has {measurement.signals[name].size} samples, the '
+                                f'time {tau.size}')
+        if not np.all(np.isfinite(measurement.signals[name])):
+            raise IdentifyError(f'{name} has values that are not finite')
+
+
+def _velocity(measurement: Measurement) -> Optional[np.ndarray]:
+    s = measurement.signals
+    if s.get('x2_dot') is not None:
+        return s['x2_dot']
+    if s.get('x2') is not None:
+        return np.gradient(s['x2'], measurement.tau)
+    return None
+
+
+def law_class(rho: Estimate, d_star: Estimate) -> str:
+    """The preset I-IV whose rho and D* lie in the intervals (module doc), else 'custom'."""
+    for name, law in LAWS.items():
+        r_width = max(rho.high - rho.value, rho.value - rho.low,
+                      RHO_TOLERANCE * law.rho)
+        d_width = max(d_star.high - d_star.value, d_star.value - d_star.low, D_STAR_TOLERANCE)
+        if abs(rho.value - law.rho) <= r_width and abs(d_star.value - law.D_star) <= d_width:
+            return name
+    return 'custom'
+
+
+def identify(measurement: Measurement, seed: int = 0, workers=1, scheduler: Optional[str] = None,
+             search: str = 'always', popsize: int = 8, maxiter: int = 20,
+             window_cycles: int = 3, resamples: int = 400) -> Identification:
+    """
+    Identify the model's parameters from ``measurement`` (module doc); IdentifyError refuses.
+
+    ``search``: 'always' runs the global search; 'auto' only where the refinement from the
+    features' first values leaves a misfit (``identify_fit.is_noise``); 'never' skips it.
+    ``workers``: processes for its candidate runs (or ``scheduler``, a Dask
+    address); ``window_cycles``: the stick-slip cycles of the search's window.
+    """
+    _check(measurement)
+    rng = np.random.default_rng(seed)
+    tau = measurement.tau
+    s = measurement.signals
+    velocity = _velocity(measurement)
+    force, drive_velocity = s.get('contact_force'), s.get('drive_velocity')
+    undetermined = {}
+    estimates = {}
+    if velocity is None:
+        reason = ('no velocity of m (x2 or x2_dot): the stick phases (xi2\' = 0, eq. 5) and '
+                  'the slip force against xi2\' (eq. 10) are not seen')
+        for name in ('rho', 'D_star', 'mu', 'sigma', 'D'):
+            undetermined[name] = reason
+        return Identification(estimates, 'undetermined', {}, undetermined,
+                              measurement=measurement)
+    threshold = fit.velocity_threshold(velocity, drive_velocity)
+    phases = fit.stick_phases(tau, velocity, threshold)
+    if not phases:
+        raise IdentifyError("no stick phase in the data (xi2' never stays at 0)")
+    if len(phases) < MIN_STICKS:
+        raise IdentifyError(f'{len(phases)} stick phase in the data (at least {MIN_STICKS})')
+    slips = fit.slip_samples(velocity, phases, threshold)
+    if force is not None and len(slips) >= 2:
+        law = fit.slip_law(velocity, force, slips, rng, resamples=resamples, level=LEVEL)
+        for name in ('rho', 'D_star'):
+            value, low, high, _ = law[name]
+            estimates[name] = Estimate(value, low, high, 'bootstrap over the slip phases')
+        law_name = law_class(estimates['rho'], estimates['D_star'])
+    else:
+        reason = ('no contact force: eq. (10) needs F while sliding' if force is None else
+                  'fewer than two slip phases clear of the stick phases')
+        undetermined.update(rho=reason, D_star=reason)
+        law_name = 'undetermined'
+    if drive_velocity is None:
+        reason = ("no drive velocity: the run of eqs. (8), (9) the fit compares needs the "
+                  'drive eta (eq. 7)')
+        undetermined.update(mu=reason, sigma=reason, D=reason)
+        return Identification(estimates, law_name, {}, undetermined, measurement=measurement,
+                              sticks=len(phases))
+    drive = fit.drive_fit(tau, drive_velocity)
+    if law_name == 'undetermined':
+        reason = 'rho and D* are undetermined: the run of the fit needs the friction law'
+        undetermined.update(mu=reason, sigma=reason, D=reason)
+        return Identification(estimates, law_name, drive, undetermined,
+                              measurement=measurement, sticks=len(phases))
+    return _dynamics(measurement, estimates, law_name, drive, phases, undetermined, rng,
+                     workers, scheduler, search, popsize, maxiter, window_cycles)
+
+
+def _base(estimates, law_name, drive) -> Parameters:
+    rho, d_star = estimates['rho'].value, estimates['D_star'].value
+    base = Parameters(v=drive['v'], a=min(drive['a'], -1e-12) if drive['a'] < 0 else
+                      drive['a'], u=drive['u'], alpha=drive['alpha'])
+    if law_name != 'custom':
+        return base.replace(law=law_name)
+    return base.replace(law='custom', rho=min(rho, 1.0), D_star=d_star)
+
+
+def _dynamics(measurement, estimates, law_name, drive, phases, undetermined, rng, workers,
+              scheduler, search, popsize, maxiter, window_cycles) -> Identification:
+    from scipy.optimize import differential_evolution, least_squares
+    tau = measurement.tau
+    s = measurement.signals
+    compared = {}
+    scales = {}
+    if s.get('x2_dot') is not None:
+        compared['xi2_dot'] = s['x2_dot']
+    if s.get('x2') is not None:
+        compared['xi2'] = s['x2']
+    if not compared:
+        compared['contact_force'] = s['contact_force']
+    for name, values in compared.items():
+        scales[name] = float(np.std(values)) or 1.0
+    base = _base(estimates, law_name, drive)
+    names = ('mu', 'sigma', 'D')
+    sim = fit.Simulated(base, names, tau, compared, scales)
+    ends = [b for _, b in phases]
+    window = min(len(ends) - 1, window_cycles)
+    sim.upto = ends[window] + 1
+    first = fit.stick_dynamics(tau, s['contact_force'], s.get('x2') if s.get('x2') is not None
+                               else np.zeros_like(tau), phases, drive) \
+        if s.get('contact_force') is not None and s.get('x2') is not None else None
+    starts = [sim.vector({'mu': 5.0, 'sigma': 10.0, 'D': 0.01})]
+    if first is not None and all(SEARCH_BOUNDS[n][0] < first[n] < SEARCH_BOUNDS[n][1]
+                                 for n in names):
+        starts.append(sim.vector(first))
+    evaluations = 0
+    x_scale = np.array([0.1, 0.1, 0.01])
+    if search != 'always':
+        local = []
+        for x in starts:
+            result = least_squares(sim.residual, x, x_scale=x_scale, diff_step=1e-7, xtol=1e-10,
+                                   ftol=1e-10, gtol=1e-10, max_nfev=60)
+            evaluations += result.nfev
+            local.append(result)
+        found = min(local, key=lambda r: r.cost)
+        starts.append(found.x)
+        if search == 'never' or fit.is_noise(found.fun, len(compared)):
+            search = None
+    if search:
+        bounds = [(math.log(SEARCH_BOUNDS[n][0]), math.log(SEARCH_BOUNDS[n][1]))
+                  if n in ('mu', 'sigma') else SEARCH_BOUNDS[n] for n in names]
+        with _mapper(workers, scheduler) as mapper:
+            result = differential_evolution(
+                sim, bounds, popsize=popsize, maxiter=maxiter, tol=1e-8, seed=rng,
+                init='sobol', polish=False, updating='deferred' if mapper != 1 else
+                'immediate', workers=mapper,
+                x0=np.clip(starts[-1], [b[0] for b in bounds], [b[1] for b in bounds]))
+        evaluations += result.nfev
+        starts.append(result.x)
+    best = min(starts, key=sim)
+    result = None
+    stages = []
+    k = window
+    while k < len(ends) - 1:        # the window doubles: cycles window, 2 window, ...
+        stages.append(k)
+        k = 2 * k + 1
+    for k in stages + [None]:
+        sim.upto = ends[k] + 1 if k is not None else tau.size
+        result = least_squares(sim.residual, best, x_scale=x_scale, diff_step=1e-7,
+                               xtol=1e-12, ftol=1e-12, gtol=1e-12)
+        evaluations += result.nfev
+        best = result.x
+    params = sim.params(best)
+    r = result.fun
+    dof = max(r.size - len(names), 1)
+    s2 = float(r @ r) / dof * fit.correlation_factor(r, len(compared))
+    J = result.jac
+    try:
+        cov = s2 * np.linalg.inv(J.T @ J)
+    except np.linalg.LinAlgError:
+        cov = np.full((len(names), len(names)), np.inf)
+    se = np.sqrt(np.clip(np.diag(cov), 0.0, np.inf))
+    for i, name in enumerate(names):
+        lo, hi = best[i] - Z * se[i], best[i] + Z * se[i]
+        if name in ('mu', 'sigma'):
+            estimates[name] = Estimate(math.exp(best[i]), math.exp(lo), math.exp(hi),
+                                       'linearised (Wald), log scale')
+        else:
+            estimates[name] = Estimate(best[i], lo, hi, 'linearised (Wald)')
+    samples = sim.run(best, tau.size)
+    rms = {}
+    if samples is not None:
+        for name, values in (('xi2_dot', s.get('x2_dot')), ('xi2', s.get('x2')),
+                             ('contact_force', s.get('contact_force'))):
+            if values is not None:
+                rms[name] = float(np.sqrt(np.mean((getattr(samples, name) - values) ** 2)))
+    return Identification(estimates, law_name, drive, undetermined, rms, params, samples,
+                          measurement, len(phases), evaluations)
+
+
+class _mapper:
+    """The ``workers`` of differential_evolution: 1, a process count, or a Dask client's map."""
+
+    def __init__(self, workers, scheduler):
+        self.workers, self.scheduler = workers, scheduler
+        self.client = None
+
+    def __enter__(self):
+        if self.scheduler:
+            from stickslip_ros.studies.sweep_exec import _reachable
+            try:
+                from distributed import Client
+            except ImportError:
+                raise IdentifyError('--scheduler needs dask.distributed') from None
+            _reachable(self.scheduler)
+            self.client = Client(self.scheduler, timeout='10s')
+            client = self.client
+
+            def mapper(function, values):
+                return client.gather(client.map(function, list(values), pure=False))
+            return mapper
+        return int(self.workers) if self.workers and int(self.workers) > 1 else 1
+
+    def __exit__(self, *exc):
+        if self.client is not None:
+            self.client.close(timeout=0.5)
