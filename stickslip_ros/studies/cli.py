@@ -228,6 +228,64 @@ def cmd_list(args):
     return 0
 
 
+def cmd_identify(args):
+    """Identify the model's parameters from a measured session (MCAP or CSV)."""
+    from stickslip_ros.studies import identify_io
+    from stickslip_ros.studies.identify import identify, IdentifyError, SIGNALS
+    scales = {'m': args.m, 'k': args.k, 'R_S': args.R_S}
+    use = tuple(s.strip() for s in args.signals.split(',')) if args.signals else SIGNALS
+    unknown = [s for s in use if s not in SIGNALS]
+    if unknown:
+        raise IdentifyError(f'--signals: unknown {", ".join(unknown)} (of {", ".join(SIGNALS)})')
+    if args.session.lower().endswith('.csv'):
+        if not args.units:
+            raise IdentifyError('a CSV needs its units: --units time=s,x2=m,x2_dot=m/s,'
+                                'contact_force=N,drive_velocity=m/s (or tau, X0, X0w0, R_S)')
+        measurement = identify_io.read_csv(args.session, identify_io.parse_units(args.units),
+                                           scales, use)
+    else:
+        measurement = identify_io.read_session(args.session, scales, use)
+    result = identify(measurement, seed=args.seed, workers=args.workers,
+                      scheduler=args.scheduler, search=args.search)
+    out = args.out or os.path.join('out', 'identify')
+    os.makedirs(out, exist_ok=True)
+    text = identify_io.report(result)
+    written = []
+    if result.params is not None:
+        written.append(identify_io.write_yaml(result, os.path.join(out, 'fitted.yaml'),
+                                              measurement.scales))
+        written += identify_io.plot(result, os.path.join(out, 'identify'), args.format,
+                                    args.dpi)
+    path = os.path.join(out, 'identify.md')
+    with open(path, 'w', encoding='utf-8') as f:
+        f.write(text + '\n')
+    print(text)
+    for name in [path] + written:
+        print(f'wrote {name}')
+    return 0
+
+
+def add_identify(sub, plots, workers):
+    """Register ``stickslip identify``."""
+    p = sub.add_parser('identify', parents=[plots, workers],
+                       help="fit the paper's model to a measured session (MCAP or CSV)")
+    p.add_argument('session', help='session MCAP the rig recorded, or a CSV with a header')
+    p.add_argument('--units', help='CSV column units: time=s,x2=mm,x2_dot=mm/s,'
+                   'contact_force=N,drive_velocity=mm/s (tau, X0, X0w0, R_S: dimensionless)')
+    p.add_argument('--m', type=_number(float, 0.0, False, 'm'), help='mass m [kg]')
+    p.add_argument('--k', type=_number(float, 0.0, False, 'k'), help='spring k [N/m]')
+    p.add_argument('--R-S', dest='R_S', type=_number(float, 0.0, False, 'R_S'),
+                   help='static friction threshold R_S [N]')
+    p.add_argument('--signals', help='use only these: x2,x2_dot,contact_force,drive_velocity')
+    p.add_argument('--search', choices=('always', 'auto', 'never'), default='always',
+                   help='global search: always (default), auto (only after a misfit), never')
+    p.add_argument('--scheduler', help='Dask scheduler address for the search, '
+                   'e.g. tcp://host:8786')
+    p.add_argument('--seed', type=int, default=0, help='seed of the search and the bootstrap')
+    p.add_argument('--out', help='output folder (default out/identify)')
+    p.set_defaults(func=cmd_identify, format=('png',))
+
+
 # -------------------------------------------------------------------------------- parser
 
 def build_parser():
@@ -305,6 +363,7 @@ def build_parser():
         p.add_argument('--recover', action='store_true',
                        help='read a file that was not finalized')
         p.set_defaults(func=func)
+    add_identify(sub, plots, workers)
     return parser
 
 

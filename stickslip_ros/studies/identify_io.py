@@ -1,0 +1,204 @@
+"""
+What ``stickslip identify`` reads and writes: sessions and CSVs in, report, YAML, figure out.
+
+* ``read_session``: a session MCAP the rig recorded (``stickslip_ros.sessions``): the
+  topics /rig/xi2, /rig/xi2_dot, /rig/contact_force, /rig/drive_velocity (whichever are
+  there; ``use`` picks fewer) at their publish times, in the units and scales the session's
+  metadata declares (``--m``, ``--k``, ``--R-S`` override the scales);
+* ``read_csv``: a CSV with a header naming its columns (time or t, and any of x2, x2_dot,
+  contact_force, drive_velocity); every column's unit is declared (``parse_units``);
+* ``report``: the estimates with their intervals and methods, the residuals, what is
+  undetermined and why; ``write_yaml``: the fitted parameters as a ``config/rig.yaml``-style
+  file the rig node starts from; ``plot``: measured against fitted.
+"""
+
+import math
+import os
+from typing import Dict, Optional, Sequence
+
+import numpy as np
+
+from stickslip_ros.studies.identify import (dimensionless, Identification, IdentifyError,
+                                            Measurement, SIGNALS)
+
+TOPICS = {'x2': '/rig/xi2', 'x2_dot': '/rig/xi2_dot', 'contact_force': '/rig/contact_force',
+          'drive_velocity': '/rig/drive_velocity'}
+# SI factor of each unit a CSV column may declare, by kind
+UNITS = {
+    'time': {'s': 1.0, 'ms': 1e-3, 'us': 1e-6, 'tau': None},
+    'length': {'m': 1.0, 'mm': 1e-3, 'um': 1e-6, 'X0': None},
+    'velocity': {'m/s': 1.0, 'mm/s': 1e-3, 'um/s': 1e-6, 'X0w0': None},
+    'force': {'N': 1.0, 'mN': 1e-3, 'kN': 1e3, 'R_S': None},
+}
+KINDS = {'time': 'time', 'x2': 'length', 'x2_dot': 'velocity', 'contact_force': 'force',
+         'drive_velocity': 'velocity'}
+ALIASES = {'t': 'time', 'force': 'contact_force', 'xi2': 'x2', 'xi2_dot': 'x2_dot',
+           'eta_dot': 'drive_velocity'}
+YAML_ORDER = ('m', 'k', 'R_S', 'model', 'mu', 'sigma', 'D', 'v', 'a', 'u', 'alpha', 'setpoint',
+              'law', 'rho', 'D_star', 'direction', 'units')
+
+
+def parse_units(text: str) -> Dict[str, str]:
+    """'time=s,x2=mm,...' into {column: unit}; IdentifyError for an unknown unit."""
+    out = {}
+    for item in (text or '').split(','):
+        if not item.strip():
+            continue
+        name, _, unit = item.partition('=')
+        name = ALIASES.get(name.strip(), name.strip())
+        unit = unit.strip()
+        if name not in KINDS:
+            raise IdentifyError(f'--units: unknown column {name!r} (time, {", ".join(SIGNALS)})')
+        if unit not in UNITS[KINDS[name]]:
+            raise IdentifyError(f'--units: {name} in {unit!r}? (one of '
+                                f'{", ".join(UNITS[KINDS[name]])})')
+        out[name] = unit
+    return out
+
+
+def read_csv(path: str, units: Dict[str, str], scales: Optional[dict],
+             use: Sequence[str] = SIGNALS) -> Measurement:
+    """Read a CSV of time and signals; every column present needs its unit in ``units``."""
+    with open(path, encoding='utf-8') as f:
+        header = [ALIASES.get(h.strip(), h.strip()) for h in f.readline().split(',')]
+        data = np.loadtxt(f, delimiter=',', ndmin=2) if header else None
+    if 'time' not in header:
+        raise IdentifyError(f'{path}: no time column (a header with time or t)')
+    columns = {name: data[:, i] for i, name in enumerate(header) if name in KINDS}
+    missing = [name for name in columns if name not in units]
+    if missing:
+        raise IdentifyError(f'units missing for {", ".join(missing)} (--units '
+                            f'{",".join(m + "=..." for m in missing)})')
+    dimensionless_units = {name: UNITS[KINDS[name]][units[name]] is None for name in columns}
+    if len(set(dimensionless_units.values())) > 1:
+        raise IdentifyError('--units: mix of SI and dimensionless columns')
+    is_si = not next(iter(dimensionless_units.values()))
+    values = {}
+    for name in SIGNALS:
+        if name in columns and name in use:
+            factor = UNITS[KINDS[name]][units[name]]
+            values[name] = columns[name] * (factor if is_si else 1.0)
+        else:
+            values[name] = None
+    t = columns['time'] * (UNITS['time'][units['time']] if is_si else 1.0)
+    return dimensionless(t, values, scales, 'si' if is_si else 'dimensionless', source=path)
+
+
+def read_session(path: str, scales: Optional[dict] = None,
+                 use: Sequence[str] = SIGNALS) -> Measurement:
+    """Read a session MCAP's signals (module doc)."""
+    from stickslip_ros.sessions import load_session, SessionReader
+    with SessionReader(path) as reader:
+        meta = reader.session
+        recorded = reader.parameters or {}
+        topics = set(reader.topics)
+    units = meta.get('units', recorded.get('units', 'dimensionless'))
+    given = {k: v for k, v in (scales or {}).items() if v is not None}
+    scales = {k: float(given.get(k, recorded.get(k))) if given.get(k, recorded.get(k))
+              is not None else None for k in ('m', 'k', 'R_S')}
+    wanted = [TOPICS[name] for name in SIGNALS if name in use and TOPICS[name] in topics]
+    if not wanted:
+        raise IdentifyError(f'{path}: none of the topics {", ".join(TOPICS.values())}')
+    session = load_session(path, topics=wanted)
+    t = None
+    values = {}
+    for name in SIGNALS:
+        topic = TOPICS[name]
+        if topic not in wanted:
+            values[name] = None
+            continue
+        data = session[topic]
+        stamps = np.asarray(data.publish_time, dtype=float) * 1e-9
+        if t is None:
+            t = stamps
+        elif stamps.size != t.size or np.any(stamps != t):
+            raise IdentifyError(f'{path}: {topic} is not sampled at the times of the others')
+        values[name] = np.asarray(data['data'], dtype=float)
+    return dimensionless(t, values, scales, units, source=path)
+
+
+def _number(x: float) -> str:
+    return f'{x:.6g}' if math.isfinite(x) else 'nan'
+
+
+def report(result: Identification) -> str:
+    """The identification as text: estimates, intervals and methods, residuals, limits."""
+    lines = [f'identify {result.measurement.source if result.measurement else ""}'.rstrip(),
+             f'stick phases: {result.sticks}; law: {result.law}']
+    if result.drive:
+        lines.append('drive (eq. 7, from the drive velocity): ' + ', '.join(
+            f'{k} {_number(v)}' for k, v in result.drive.items()))
+    lines.append('| parameter | estimate | 95 % interval | interval |')
+    lines.append('|---|---|---|---|')
+    for name in ('rho', 'D_star', 'mu', 'sigma', 'D'):
+        e = result.estimates.get(name)
+        if e is not None:
+            lines.append(f'| {name} | {_number(e.value)} | [{_number(e.low)}, '
+                         f'{_number(e.high)}] | {e.method} |')
+    for name, reason in result.undetermined.items():
+        lines.append(f'| {name} | undetermined | | {reason} |')
+    if result.residual_rms:
+        lines.append('residual rms (measured - fitted, dimensionless): ' + ', '.join(
+            f'{k} {v:.3g}' for k, v in result.residual_rms.items()))
+    if result.evaluations:
+        lines.append(f'model runs: {result.evaluations}')
+    return '\n'.join(lines)
+
+
+def yaml_parameters(result: Identification, scales: Optional[dict]) -> dict:
+    """The rig node's parameters of the fitted model (``config/rig.yaml``'s names)."""
+    p = result.params
+    values = p.as_dict()
+    scales = scales or {}
+    values.update(m=float(scales.get('m') or 1.0), k=float(scales.get('k') or 1e4),
+                  R_S=float(scales.get('R_S') or 10.0),
+                  units='si' if scales.get('m') else 'dimensionless')
+    return {name: values[name] for name in YAML_ORDER}
+
+
+def write_yaml(result: Identification, path: str, scales: Optional[dict] = None) -> str:
+    """Write the fitted parameters as ``rig: ros__parameters:`` YAML; return the path."""
+    if result.params is None:
+        raise IdentifyError('nothing to write: the dynamics are undetermined')
+    values = yaml_parameters(result, scales)
+    lines = [f'# Fitted by stickslip identify from {result.measurement.source}',
+             '#   ros2 run stickslip_ros rig --ros-args --params-file ' + os.path.basename(path),
+             'rig:', '  ros__parameters:']
+    for name, value in values.items():
+        if isinstance(value, str):
+            text = f"'{value}'"
+        elif isinstance(value, bool):
+            text = 'true' if value else 'false'
+        else:
+            text = repr(float(value))
+        lines.append(f'    {name}: {text}')
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    with open(path, 'w', encoding='utf-8') as f:
+        f.write('\n'.join(lines) + '\n')
+    return path
+
+
+def plot(result: Identification, stem: str, formats=('png',), dpi: int = 150) -> list:
+    """Measured against fitted: each compared signal and its residual, over tau."""
+    from stickslip_ros.studies.plot_style import new_figure, save, style, SYMBOLS, UNITS as U
+    m = result.measurement
+    shown = [(name, key) for name, key in (('xi2_dot', 'x2_dot'), ('contact_force',
+                                                                   'contact_force'),
+                                           ('xi2', 'x2')) if m.has(key)]
+    if result.fitted is None or not shown:
+        return []
+    with style():
+        fig = new_figure(6.5, 1.6 * len(shown) + 0.4)
+        axes = fig.subplots(len(shown), 1, sharex=True, squeeze=False)[:, 0]
+        for ax, (name, key) in zip(axes, shown):
+            measured = m.signals[key]
+            fitted = getattr(result.fitted, name)
+            ax.plot(m.tau, measured, color='0.6', lw=1.2, label='measured')
+            ax.plot(m.tau, fitted, color='C3', lw=0.6, label='fitted')
+            ax.plot(m.tau, measured - fitted, color='C0', lw=0.5, label='residual')
+            ax.set_ylabel(f'{SYMBOLS[name]} [{U[name]}]')
+        axes[0].legend(loc='upper right', ncol=3, frameon=False)
+        axes[0].set_title(f'stickslip identify: law {result.law}, ' + ', '.join(
+            f'{n} = {result.value(n):.4g}' for n in ('rho', 'D_star', 'mu', 'sigma', 'D')))
+        axes[-1].set_xlabel('τ')
+        return save(fig, stem, formats, dpi)
