@@ -1,0 +1,154 @@
+"""
+``stickslip identify`` against ground truth: sessions of known parameters (identify_truth).
+
+Forty parameter sets drawn from the paper's ranges (seeded), each a session with at least
+ten stick-slip cycles, measured with white noise and quantization (levels in
+``identify_truth.NOISE``: 1 um of position, 0.5 mm/s of velocity, 50 mN of force at the rig's
+scales): the estimates recover rho within 1 %, D* within 0.002, D within 10 %, mu and sigma
+within 5 % and the law's class in at least 38 of the 40, and each 95 % interval covers the
+truth in about 95 % of them.  Exact signals give the parameters to rounding.  A session MCAP
+of the batch writer and a CSV in declared units go through the command; its YAML has the rig
+node's parameter names.  With fewer signals the report names what cannot be determined;
+what cannot be fitted is refused with exit code 2.
+"""
+
+import ast
+import os
+
+from identify_truth import exact, measured, truth_sets
+import numpy as np
+import pytest
+from stickslip_ros.core import Parameters, simulate
+from stickslip_ros.sessions.batch_session import write_session
+from stickslip_ros.studies.cli import main
+from stickslip_ros.studies.identify import identify, IdentifyError, Measurement
+import yaml
+
+NAMES = ('rho', 'D_star', 'mu', 'sigma', 'D')
+FAST = {'search': 'auto', 'popsize': 6, 'maxiter': 12, 'window_cycles': 2, 'resamples': 200}
+RIG_PARAMETERS = os.path.join(os.path.dirname(__file__), '..', 'stickslip_ros', 'ros',
+                              'rig_parameters.py')
+
+
+def _within(p: Parameters, result) -> bool:
+    e = {name: result.value(name) for name in NAMES}
+    return (abs(e['rho'] - p.rho) <= 0.01 * p.rho and abs(e['D_star'] - p.D_star) <= 0.002
+            and abs(e['D'] - p.D) <= 0.1 * p.D and abs(e['mu'] - p.mu) <= 0.05 * p.mu
+            and abs(e['sigma'] - p.sigma) <= 0.05 * p.sigma and result.law == p.law)
+
+
+@pytest.fixture(scope='module')
+def forty():
+    return truth_sets(seed=7, count=40)
+
+
+def test_forty_measured_sessions_give_the_parameters_and_intervals_that_cover_them(forty):
+    rng = np.random.default_rng(1)
+    hits = 0
+    covered = dict.fromkeys(NAMES, 0)
+    for i, (p, samples) in enumerate(forty):
+        assert np.sum(np.diff((samples.mode == 0).astype(int)) == 1) >= 10   # cycles
+        result = identify(Measurement(samples.tau, measured(samples, rng)), seed=i, **FAST)
+        hits += _within(p, result)
+        for name in NAMES:
+            covered[name] += result.estimates[name].covers(getattr(p, name))
+    assert hits >= 38
+    # 95 % intervals over 40 sets: 38 expected; fewer than 34 would be a 1-in-200 draw
+    assert all(n >= 34 for n in covered.values()), covered
+
+
+def test_exact_signals_give_the_parameters_to_rounding(forty):
+    for i, (p, samples) in enumerate(forty[:4]):
+        result = identify(Measurement(samples.tau, exact(samples)), seed=i, **FAST)
+        assert result.law == p.law
+        for name in ('mu', 'sigma', 'D'):
+            assert abs(result.value(name) / getattr(p, name) - 1.0) < 1e-6, name
+        assert abs(result.value('rho') - p.rho) < 1e-9
+        assert abs(result.value('D_star') - p.D_star) < 1e-9
+
+
+def _rig_parameter_names():
+    tree = ast.parse(open(RIG_PARAMETERS, encoding='utf-8').read())
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and getattr(node.targets[0], 'id', '') == 'PARAMETERS':
+            return {key.value for key in node.value.keys}
+    raise AssertionError('no PARAMETERS table in rig_parameters.py')
+
+
+def test_a_recorded_session_gives_a_yaml_the_rig_starts_from(forty, tmp_path, capsys):
+    p, samples = forty[2]
+    run = simulate(p, float(samples.tau[-1]), dt=0.1, audit_energy=False)
+    session = str(tmp_path / 'rig.mcap')
+    write_session(session, run, units='si')      # the node's default scales: m 1, k 1e4, R_S 10
+    out = tmp_path / 'out'
+    assert main(['identify', session, '--out', str(out), '--search', 'auto',
+                 '--workers', '1']) == 0
+    text = capsys.readouterr().out
+    assert 'bootstrap over the slip phases' in text and 'linearised (Wald)' in text
+    config = yaml.safe_load((out / 'fitted.yaml').read_text())
+    values = config['rig']['ros__parameters']
+    assert set(values) <= _rig_parameter_names()
+    assert (values['m'], values['k'], values['R_S'], values['units']) == (1.0, 1e4, 10.0, 'si')
+    assert values['law'] == p.law
+    for name in ('mu', 'sigma', 'D', 'v', 'u', 'alpha'):
+        assert abs(values[name] / getattr(p, name) - 1.0) < 1e-6, name
+    assert isinstance(values['a'], float) and isinstance(values['setpoint'], float)
+    assert (out / 'identify.png').stat().st_size > 0
+
+
+def test_a_csv_in_declared_units_gives_the_same_parameters(forty, tmp_path, capsys):
+    # SI at m = 2 kg, k = 5e3 N/m, R_S = 4 N: X0 = 0.8 mm, omega0 = 50 rad/s; columns in
+    # ms, mm, mm/s and N
+    p, samples = forty[5]
+    x0, omega0, r_s = 4.0 / 5e3, 50.0, 4.0
+    table = np.column_stack([samples.tau / omega0 * 1e3, samples.xi2 * x0 * 1e3,
+                             samples.xi2_dot * x0 * omega0 * 1e3,
+                             samples.contact_force * r_s, samples.eta_dot * x0 * omega0 * 1e3])
+    path = tmp_path / 'rig.csv'
+    np.savetxt(path, table, delimiter=',', header='t,x2,x2_dot,force,drive_velocity',
+               comments='')
+    args = ['identify', str(path), '--m', '2', '--k', '5e3', '--R-S', '4', '--out',
+            str(tmp_path / 'out'), '--search', 'auto', '--workers', '1']
+    assert main(args + ['--units', 't=ms,x2=mm,x2_dot=mm/s,force=N,drive_velocity=mm/s']) == 0
+    values = yaml.safe_load((tmp_path / 'out' / 'fitted.yaml').read_text())[
+        'rig']['ros__parameters']
+    assert (values['m'], values['k'], values['R_S']) == (2.0, 5e3, 4.0)
+    for name in ('mu', 'sigma', 'D'):
+        assert abs(values[name] / getattr(p, name) - 1.0) < 1e-6, name
+    capsys.readouterr()
+    # one column without its unit: refused
+    assert main(args + ['--units', 't=ms,x2=mm,x2_dot=mm/s,force=N']) == 2
+    assert 'units missing for drive_velocity' in capsys.readouterr().err
+    assert main(args) == 2
+    assert 'a CSV needs its units' in capsys.readouterr().err
+
+
+def test_fewer_signals_say_what_they_cannot_determine(forty):
+    p, samples = forty[0]
+    signals = exact(samples)
+    force_only = {k: (v if k == 'contact_force' else None) for k, v in signals.items()}
+    result = identify(Measurement(samples.tau, force_only))
+    assert set(result.undetermined) == set(NAMES)
+    assert all('no velocity of m' in reason for reason in result.undetermined.values())
+    no_drive = dict(signals, drive_velocity=None)
+    result = identify(Measurement(samples.tau, no_drive), **FAST)
+    assert abs(result.value('rho') - p.rho) < 1e-9 and result.law == p.law
+    assert set(result.undetermined) == {'mu', 'sigma', 'D'}
+    assert all('no drive velocity' in r for r in result.undetermined.values())
+
+
+def test_what_cannot_be_fitted_is_refused(forty, tmp_path, capsys):
+    # permanent sliding (law II, the trivial solution, no disturbance): no stick phase
+    p = Parameters.paper(law='II')
+    sliding = simulate(p, 100.0, dt=0.1, audit_energy=False).samples
+    with pytest.raises(IdentifyError, match='no stick phase in the data'):
+        identify(Measurement(sliding.tau, exact(sliding)))
+    _, samples = forty[0]
+    short = {k: v[:50] for k, v in exact(samples).items()}
+    with pytest.raises(IdentifyError, match='too few samples: 50'):
+        identify(Measurement(samples.tau[:50], short))
+    session = str(tmp_path / 'sliding.mcap')
+    write_session(session, simulate(p, 100.0, dt=0.1, audit_energy=False), units='si')
+    assert main(['identify', session, '--out', str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.strip() == "stickslip: error: no stick phase in the data (xi2' never stays at 0)"
