@@ -39,14 +39,14 @@ def truth_sets(seed: int, count: int, cycles: int = 10, dt: float = 0.1, horizon
 
 
 def exact(samples) -> dict:
-    """The four signals the identification takes, exact (dimensionless)."""
+    """Return the four signals the identification takes, as simulated (dimensionless)."""
     return {'x2': samples.xi2.copy(), 'x2_dot': samples.xi2_dot.copy(),
             'contact_force': samples.contact_force.copy(),
             'drive_velocity': samples.eta_dot.copy()}
 
 
 def measured(samples, rng: np.random.Generator) -> dict:
-    """The four signals with white noise and quantization (``NOISE``)."""
+    """Return the four signals with white noise and quantization (``NOISE``)."""
     out = {}
     for name, values in exact(samples).items():
         level = NOISE[name]

@@ -27,9 +27,9 @@ TAU_TOL = 1e-11     # as test_kernel's SCENARIO_TAU_TOL
 
 
 def _mode_changes(events):
+    kinds = ('stick', 'slip_forward', 'slip_backward')
     return [(e.tau, e.mode_before, e.mode_after) for e in events
-            if e.mode_before != e.mode_after and e.kind in ('stick', 'slip_forward',
-                                                             'slip_backward')]
+            if e.mode_before != e.mode_after and e.kind in kinds]
 
 
 @EXAMPLES

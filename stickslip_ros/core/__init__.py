@@ -30,8 +30,9 @@ from stickslip_ros.core.stability import (critical_damping, fastest_frequency, g
                                           stability_boundary, trivial_solution)
 
 __all__ = [
-    'advance_features', 'critical_damping', 'DEFAULT_MAX_PHASES', 'DIRECTIONS', 'Displacement', 'Disturbance',
-    'EnergyAudit', 'Event', 'fastest_frequency', 'Features', 'FrictionLaw', 'from_info', 'growth_rate',
+    'advance_features', 'critical_damping', 'DEFAULT_MAX_PHASES', 'DIRECTIONS', 'Displacement',
+    'Disturbance', 'EnergyAudit', 'Event', 'fastest_frequency', 'Features', 'FrictionLaw',
+    'from_info', 'growth_rate',
     'HybridIntegrator', 'Impulse', 'IntegrationError', 'is_stable', 'kinds', 'LAW_NAMES',
     'LAWS', 'MODE_NAMES', 'MODELS', 'natural_frequencies', 'ParameterChange',
     'ParameterRange', 'Parameters', 'Perturbation', 'PhysicalParameters', 'RANGES', 'Run',

@@ -16,7 +16,8 @@ non-smooth dynamics (``identify_fit`` has the estimators):
 
 Every estimate has a 95 % interval: rho and D* by a bootstrap over the slip phases, mu, sigma
 and D from the refinement's Jacobian at its optimum (linearised, Wald), the residual variance
-widened by the residuals' autocorrelation (``identify_fit.correlation_factor``).  The law's class is
+widened by the residuals' autocorrelation (``identify_fit.correlation_factor``).  The law's
+class is
 the preset I-IV whose rho and D* lie within the estimates' intervals (at least 1 % of rho and
 0.002 of D*), else custom.  What the signals given cannot determine is reported with the
 reason.  ``IdentifyError`` refuses a session with a one-line reason.
@@ -89,7 +90,7 @@ class Identification:
     evaluations: int = 0
 
     def value(self, name: str) -> float:
-        """The estimate of ``name`` (nan if undetermined)."""
+        """Return the estimate of ``name`` (nan if undetermined)."""
         e = self.estimates.get(name)
         return e.value if e is not None else math.nan
 
@@ -142,7 +143,7 @@ def _velocity(measurement: Measurement) -> Optional[np.ndarray]:
 
 
 def law_class(rho: Estimate, d_star: Estimate) -> str:
-    """The preset I-IV whose rho and D* lie in the intervals (module doc), else 'custom'."""
+    """Return the preset I-IV whose rho and D* lie in the intervals (module doc), or custom."""
     for name, law in LAWS.items():
         r_width = max(rho.high - rho.value, rho.value - rho.low,
                       RHO_TOLERANCE * law.rho)
@@ -172,8 +173,8 @@ def identify(measurement: Measurement, seed: int = 0, workers=1, scheduler: Opti
     undetermined = {}
     estimates = {}
     if velocity is None:
-        reason = ('no velocity of m (x2 or x2_dot): the stick phases (xi2\' = 0, eq. 5) and '
-                  'the slip force against xi2\' (eq. 10) are not seen')
+        reason = ("no velocity of m (x2 or x2_dot): the stick phases (xi2' = 0, eq. 5) and "
+                  "the slip force against xi2' (eq. 10) are not seen")
         for name in ('rho', 'D_star', 'mu', 'sigma', 'D'):
             undetermined[name] = reason
         return Identification(estimates, 'undetermined', {}, undetermined,
@@ -197,7 +198,7 @@ def identify(measurement: Measurement, seed: int = 0, workers=1, scheduler: Opti
         undetermined.update(rho=reason, D_star=reason)
         law_name = 'undetermined'
     if drive_velocity is None:
-        reason = ("no drive velocity: the run of eqs. (8), (9) the fit compares needs the "
+        reason = ('no drive velocity: the run of eqs. (8), (9) the fit compares needs the '
                   'drive eta (eq. 7)')
         undetermined.update(mu=reason, sigma=reason, D=reason)
         return Identification(estimates, law_name, {}, undetermined, measurement=measurement,

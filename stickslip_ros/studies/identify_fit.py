@@ -40,7 +40,7 @@ def stick_phases(tau: np.ndarray, xi2_dot: np.ndarray, threshold: float,
 
 
 def velocity_threshold(xi2_dot: np.ndarray, drive_velocity: Optional[np.ndarray]) -> float:
-    """The |xi2'| below which m sticks: 2 % of the velocity scale, above 5x the noise."""
+    """Return the |xi2'| below which m sticks: 2 % of the velocity scale, 5x the noise."""
     scale = np.median(np.abs(drive_velocity)) if drive_velocity is not None else \
         np.percentile(np.abs(xi2_dot), 90)
     d2 = np.diff(xi2_dot, 2)
@@ -49,7 +49,7 @@ def velocity_threshold(xi2_dot: np.ndarray, drive_velocity: Optional[np.ndarray]
 
 
 def slip_samples(xi2_dot: np.ndarray, phases: list, threshold: float, margin: int = 2):
-    """Indices of the slip samples clear of every stick phase by ``margin``, by slip phase."""
+    """Return the slip samples clear of every stick phase by ``margin``, by slip phase."""
     n = xi2_dot.size
     near = np.zeros(n, dtype=bool)
     for a, b in phases:
@@ -68,7 +68,7 @@ def _line(x, y):
 def slip_law(xi2_dot: np.ndarray, force: np.ndarray, slips: list, rng: np.random.Generator,
              resamples: int = 400, level: float = 0.95) -> Dict[str, tuple]:
     """
-    rho and D* from eq. (10) over the slip samples, each (estimate, low, high, standard error).
+    Estimate rho and D* by eq. (10) over the slip samples: (estimate, low, high, std. error).
 
     The interval is the bootstrap's percentile interval over the slip phases.
     """
@@ -118,7 +118,7 @@ def drive_fit(tau: np.ndarray, drive_velocity: np.ndarray) -> Dict[str, float]:
 
 
 def drive_position(tau, drive):
-    """eta of eq. (7) before the drive stops."""
+    """Return eta of eq. (7) before the drive stops."""
     return drive['v'] * tau + 0.5 * drive['a'] * tau ** 2 + drive['u'] * np.sin(
         drive['alpha'] * tau)
 
@@ -175,7 +175,7 @@ def stick_dynamics(tau, force, xi2, phases, drive) -> Optional[Dict[str, float]]
 
 def correlation_factor(residual: np.ndarray, parts: int, lags: int = 30) -> float:
     """
-    The variance factor of a mean of correlated residuals: 1 + 2 sum (1 - k/L) r_k (Bartlett).
+    Return the variance factor of correlated residuals: 1 + 2 sum (1 - k/L) r_k (Bartlett).
 
     ``residual`` is ``parts`` signals' residuals end to end; the factor is their mean.  White
     residuals give 1; a slowly varying misfit (noise through the fitted drive, quantization)
@@ -232,19 +232,19 @@ class Simulated:
         self.upto = upto or tau.size
 
     def params(self, x) -> Parameters:
-        """The Parameters of vector x."""
+        """Return the Parameters of vector x."""
         changes = {}
         for name, value in zip(self.names, x):
             changes[name] = math.exp(value) if name in ('mu', 'sigma') else float(value)
         return self.base.replace(**changes)
 
     def vector(self, values: Dict[str, float]) -> np.ndarray:
-        """x of a dict of parameter values."""
+        """Return the vector x of a dict of parameter values."""
         return np.array([math.log(values[n]) if n in ('mu', 'sigma') else values[n]
                          for n in self.names])
 
     def run(self, x, upto=None):
-        """The samples of the run of x at the measured taus (None: it cannot run)."""
+        """Return the samples of the run of x at the measured taus (None: it cannot run)."""
         upto = upto or self.upto
         tau = self.tau[:upto]
         try:
@@ -266,6 +266,6 @@ class Simulated:
         return np.concatenate(parts)
 
     def __call__(self, x) -> float:
-        """The sum of squares of the residual (the global search's objective)."""
+        """Return the sum of squares of the residual (the global search's objective)."""
         r = self.residual(x)
         return float(r @ r)

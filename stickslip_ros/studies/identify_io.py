@@ -122,7 +122,7 @@ def _number(x: float) -> str:
 
 
 def report(result: Identification) -> str:
-    """The identification as text: estimates, intervals and methods, residuals, limits."""
+    """Return the identification as text: estimates, intervals, residuals, limits."""
     lines = [f'identify {result.measurement.source if result.measurement else ""}'.rstrip(),
              f'stick phases: {result.sticks}; law: {result.law}']
     if result.drive:
@@ -146,7 +146,7 @@ def report(result: Identification) -> str:
 
 
 def yaml_parameters(result: Identification, scales: Optional[dict]) -> dict:
-    """The rig node's parameters of the fitted model (``config/rig.yaml``'s names)."""
+    """Return the rig node's parameters of the fitted model (``config/rig.yaml``'s names)."""
     p = result.params
     values = p.as_dict()
     scales = scales or {}

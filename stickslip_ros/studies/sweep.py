@@ -442,7 +442,7 @@ def run_sweep(scenario: Scenario, law: str, names: Sequence[str], values: Sequen
     return result
 
 
-__all__ = ['caveats', 'check_grid', 'evaluate_point', 'evaluate_point_events', 'grid_points', 'InvalidPoint', 'OUTCOMES',
-           'PARAMETERS', 'parse_values', 'point_setup', 'PointSetup', 'PointStats', 'RigCache',
-           'run_sweep', 'select_case', 'stability_line', 'SweepError', 'SweepResult',
-           'SweepTask']
+__all__ = ['caveats', 'check_grid', 'evaluate_point', 'evaluate_point_events', 'grid_points',
+           'InvalidPoint', 'OUTCOMES', 'PARAMETERS', 'parse_values', 'point_setup', 'PointSetup',
+           'PointStats', 'RigCache', 'run_sweep', 'select_case', 'stability_line', 'SweepError',
+           'SweepResult', 'SweepTask']

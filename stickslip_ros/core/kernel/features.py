@@ -111,7 +111,7 @@ def advance_features(rig, tau_end: float, sample_at=None) -> 'Features':
 
 
 def _merged(out: Samples, pos: int, more: Samples) -> Samples:
-    """The first ``pos`` samples of ``out`` followed by ``more``."""
+    """Return the first ``pos`` samples of ``out`` followed by ``more``."""
     for name in ('tau', 'xi1', 'xi2', 'xi1_dot', 'xi2_dot', 'eta', 'eta_dot', 'contact_force',
                  'mode'):
         getattr(out, name)[pos:] = getattr(more, name)
@@ -126,7 +126,8 @@ def run_features(params, tau_end: float, disturbances=(), perturbation=None, sam
 
     ``disturbances`` are applied at their times (as ``simulate`` does); ``rig``: an
     integrator of ``params`` to reset and reuse (a sweep keeps them), else a new one without
-    the energy audit; with ``reset`` False the run goes on from the state ``rig`` is in.  ``sample_at``: sorted taus in [0, tau_end] to sample (none if None).
+    the energy audit; with ``reset`` False the run goes on from the state ``rig`` is in.
+    ``sample_at``: sorted taus in [0, tau_end] to sample (none if None).
     """
     from stickslip_ros.core.integrator import HybridIntegrator
     if rig is None:
@@ -225,8 +226,8 @@ class Features:
 
         ``start``, ``end`` (nan: it has not ended), ``natural`` (entered by eq. 5: xi2'
         reached 0 while sliding), ``breakaway_force`` (the threshold crossed at its end,
-        eq. 6: -static forward, +static backward; nan without one) and ``slip_force`` (the contact force at the start
-        of the slip after it, eq. 10 at xi2' = 0; nan without one).
+        eq. 6: -static forward, +static backward; nan without one) and ``slip_force`` (the
+        contact force at the start of the slip after it, eq. 10 at xi2' = 0; nan without one).
         """
         r = self.rows
         change = (r[:, L.EV_KIND] == L.KIND_MODE) & (r[:, L.EV_BEFORE] != r[:, L.EV_AFTER])
