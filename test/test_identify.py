@@ -21,7 +21,9 @@ import pytest
 from stickslip_ros.core import Parameters, simulate
 from stickslip_ros.sessions.batch_session import write_session
 from stickslip_ros.studies.cli import main
+from stickslip_ros.studies import identify_fit
 from stickslip_ros.studies.identify import identify, IdentifyError, Measurement
+from stickslip_ros.studies.identify_io import read_session
 import yaml
 
 NAMES = ('rho', 'D_star', 'mu', 'sigma', 'D')
@@ -152,3 +154,31 @@ def test_what_cannot_be_fitted_is_refused(forty, tmp_path, capsys):
     assert main(['identify', session, '--out', str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.strip() == "stickslip: error: no stick phase in the data (xi2' never stays at 0)"
+
+
+def test_the_drive_is_found_before_and_after_its_stop():
+    # eq. (7) by hand: v = 0.3 pi, a = -0.002 (tau_s = 150 pi = 471), u = 0.2, alpha = 0.85;
+    # eta' = v + a tau + u alpha cos(alpha tau) before tau_s, 0 after; measured with a
+    # tachometer's noise of 1e-3 (identify_truth.NOISE), the samples after the stop too
+    tau = np.arange(0.0, 600.0, 0.1)
+    v, a, u, alpha = 0.3 * np.pi, -0.002, 0.2, 0.85
+    eta_dot = np.where(tau < -v / a, v + a * tau + u * alpha * np.cos(alpha * tau), 0.0)
+    drive = identify_fit.drive_fit(tau, eta_dot)
+    assert drive == pytest.approx({'v': v, 'a': a, 'u': u, 'alpha': alpha}, rel=1e-9)
+    noisy = eta_dot + np.random.default_rng(5).normal(0.0, 1e-3, tau.size)
+    drive = identify_fit.drive_fit(tau, noisy)
+    assert drive == pytest.approx({'v': v, 'a': a, 'u': u, 'alpha': alpha}, rel=2e-3)
+
+
+def test_a_dimensionless_session_is_read_on_the_tau_scale(forty, tmp_path):
+    # the stamps are seconds (t = tau / omega0, omega0 = 100 rad/s at the node's default
+    # scales) in either units: a dimensionless session's times are multiplied by omega0
+    p, samples = forty[1]
+    run = simulate(p, float(samples.tau[-1]), dt=0.1, audit_energy=False)
+    session = str(tmp_path / 'rig.mcap')
+    write_session(session, run, units='dimensionless')
+    measurement = read_session(session)
+    assert np.allclose(measurement.tau, samples.tau, rtol=0.0, atol=1e-9)
+    assert np.allclose(measurement.signals['x2_dot'], samples.xi2_dot, rtol=0.0, atol=1e-12)
+    result = identify(measurement, **FAST)
+    assert _within(p, result)

@@ -89,9 +89,13 @@ def slip_law(xi2_dot: np.ndarray, force: np.ndarray, slips: list, rng: np.random
 def drive_fit(tau: np.ndarray, drive_velocity: np.ndarray) -> Dict[str, float]:
     """v, a, u, alpha of eq. (7) from the drive velocity while the drive runs."""
     from scipy.optimize import least_squares
-    running = np.abs(drive_velocity) > 1e-3 * np.max(np.abs(drive_velocity))
+    running = np.abs(drive_velocity) > 0.05 * np.max(np.abs(drive_velocity))
     t, w = tau[running], drive_velocity[running]
     v0, a0 = _line(t, w)
+    if a0 < 0.0:        # the drive stops at tau_s = -v/a (eq. 7): only the samples before it
+        keep = t < -v0 / a0 - 2.0 * (t[1] - t[0])
+        t, w = t[keep], w[keep]
+        v0, a0 = _line(t, w)
     rest = w - (v0 + a0 * t)
     alpha0, c0 = 0.0, 0.0
     if t.size >= 16 and np.std(rest) > 1e-9 * max(1.0, abs(v0)):

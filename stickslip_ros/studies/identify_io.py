@@ -114,6 +114,12 @@ def read_session(path: str, scales: Optional[dict] = None,
         elif stamps.size != t.size or np.any(stamps != t):
             raise IdentifyError(f'{path}: {topic} is not sampled at the times of the others')
         values[name] = np.asarray(data['data'], dtype=float)
+    if units == 'dimensionless':
+        # the stamps are the simulation time t = tau/omega0 in either units (the node's form)
+        if scales['m'] is None or scales['k'] is None:
+            raise IdentifyError(f'{path}: no scales m, k to convert its time stamps to tau '
+                                '(--m, --k)')
+        t = t * math.sqrt(scales['k'] / scales['m'])
     return dimensionless(t, values, scales, units, source=path)
 
 
