@@ -11,12 +11,13 @@ within 1e-11, the same counts, the same samples; the stick arrays carry the pape
 from dataclasses import astuple
 import math
 
-from hypothesis import given, HealthCheck, settings
+from hypothesis import assume, given, HealthCheck, settings, strategies as st
 import numpy as np
-from stickslip_ros.core import (HybridIntegrator, Parameters, run_features, simulate,
-                                SLIP_FORWARD, STICK, Stop)
+from stickslip_ros.core import (HybridIntegrator, LAWS, Parameters, Perturbation, run_features,
+                                simulate, SLIP_FORWARD, STICK, Stop)
 from stickslip_ros.core.kernel import layout as L
-from stickslip_ros.core.kernel.features import COUNT_FORCED, COUNT_STICK, rows_of_events
+from stickslip_ros.core.kernel.features import (COUNT_FORCED, COUNT_STICK, jump_on_trivial,
+                                                rows_of_events)
 from stickslip_ros.studies.outcome import classify, stick_stats
 from stickslip_ros.studies.scenarios import load_scenario
 from stickslip_ros.studies.sweep import evaluate_point, evaluate_point_events, RigCache
@@ -115,5 +116,40 @@ def test_sweep_points_give_what_the_event_objects_give():
         point = {'eta0': eta0 * math.pi, 'D_star': d_star}
         got, want = (astuple(f(case, 'II', 0.05, point, cache))
                      for f in (evaluate_point, evaluate_point_events))
-        assert [None if x != x else x for x in got] == [None if x != x else x for x in want]
+        # outcome and counts the same; onsets to the switching times' agreement (the
+        # features path starts on the trivial solution at the stop: rounding apart)
+        assert got[:4] == want[:4] and got[6:] == want[6:]
+        for a, b in zip(got[4:6], want[4:6]):
+            assert (math.isnan(a) and math.isnan(b)) or abs(a - b) <= 1e-10
         assert got[0] in ('sliding', 'stick_slip')
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.sampled_from(['I', 'II', 'III', 'IV']), st.floats(0.02, 0.28), st.floats(-0.03, 0.01))
+def test_a_run_started_on_the_trivial_solution_switches_where_the_whole_run_does(law, eta0,
+                                                                               d_star):
+    # Fig. 6's sudden stop at eta0': up to it the run is eq. (11)'s polynomial (u = 0, no
+    # perturbation), so starting there gives the whole run's switching points after it
+    p = Parameters.paper(law=law).replace(D_star=d_star, rho=LAWS[law].rho)
+    stop = Stop(drive_velocity=eta0 * math.pi)
+    assume(0.0 < stop.time(p) < p.stop_time)
+    rig = HybridIntegrator(p, audit_energy=False)
+    assert jump_on_trivial(rig, stop.time(p))
+    assert rig.tau == stop.time(p)
+    skipped = run_features(p, p.stop_time, disturbances=[stop], skip_quiet=True)
+    reference = simulate(p, p.stop_time, dt=0, disturbances=[stop], compiled=False)
+    expected = _mode_changes(reference.events)
+    taus, modes = skipped.switches()
+    assert modes.tolist() == [after for _, _, after in expected]
+    # the polynomial at tau ~ 900 and the phases followed to it differ by rounding of the
+    # positions (~400, eps 1e-13 relative), which the stick-slip after it carries to 2e-11
+    assert np.all(np.abs(taus - np.array([t for t, _, _ in expected])) <= 1e-10)
+
+
+def test_no_jump_where_the_run_is_not_the_trivial_solution():
+    # a harmonic drive (u > 0) or a perturbation put a homogeneous part into the run
+    for p, perturbation in ((Parameters.paper(law='II').replace(u=0.1), None),
+                            (Parameters.paper(law='III'), Perturbation(1e-6, 0))):
+        rig = HybridIntegrator(p, perturbation=perturbation, audit_energy=False)
+        assert not jump_on_trivial(rig, 100.0)
+        assert rig.tau == 0.0

@@ -184,6 +184,9 @@ def evaluate_point(case: Case, law: str, terminal_fraction: float,
     """
     Run and classify one grid point, on the features-only path (``core.run_features``).
 
+    Where the run up to the first disturbance is the trivial solution (no harmonic, no
+    perturbation), it starts there (``skip_quiet``): the same switching points after it.
+
     The run ends at the drive stop: the counting (outcome rule) ends there too.
     """
     try:
@@ -194,7 +197,7 @@ def evaluate_point(case: Case, law: str, terminal_fraction: float,
     rig = (cache or RigCache(1)).rig(p, case.perturbation_for(law))
     last = max((d.time(p) for d in setup.disturbances), default=0.0)
     features = run_features(p, max(last, p.stop_time), disturbances=setup.disturbances,
-                            rig=rig, reset=False)
+                            rig=rig, reset=False, skip_quiet=True)
     s = stick_stats(features, p, case.window[0], terminal_fraction)
     return PointStats(s.outcome, s.n_stick, s.n_cycles, s.n_terminal, s.tau_first,
                       s.cycle_onset)

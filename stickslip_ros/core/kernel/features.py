@@ -118,16 +118,56 @@ def _merged(out: Samples, pos: int, more: Samples) -> Samples:
     return out
 
 
+def jump_on_trivial(rig, tau: float) -> bool:
+    """
+    Put a just-reset ``rig`` at ``tau`` on its trivial solution, if that is its run; say so.
+
+    Without a harmonic (u = 0) and a perturbation the run from tau = 0 is the trivial
+    solution itself, eqs. (11)-(13): the particular solution of eq. (8), a polynomial of tau,
+    with no homogeneous part, sliding forward without a switching point as long as the mean
+    drive ramps and xi2' > 0.  Where that holds on [0, tau] (and no energy audit is kept),
+    the state at tau is the polynomial's: the run starts there instead of following the
+    quiet phases up to it.  Else the rig is left as it is (False).
+    """
+    from stickslip_ros.core.stability import _trivial_coefficients
+    p = rig.params
+    if (tau <= 0.0 or p.u != 0.0 or p.v <= 0.0 or p.model != 'two_mass' or rig.audit_energy
+            or rig.perturbation is not None or rig._pending or rig.tau != 0.0
+            or rig.mode != SLIP_FORWARD):
+        return False
+    ramp_end = rig._ramp_end()
+    if ramp_end is None or not tau < ramp_end[0]:
+        return False
+    rows = _trivial_coefficients(p)
+    xi2_dot = rows[3]
+    if not (xi2_dot[0] > 0.0 and xi2_dot[0] + xi2_dot[1] * tau + xi2_dot[2] * tau * tau > 0.0
+            and xi2_dot[2] == 0.0):
+        return False
+    x = [c[0] + c[1] * tau + c[2] * tau * tau for c in rows]
+    drive = rig._drive
+    rig._drive = drive.with_velocity(drive.w + drive.acceleration * tau)
+    rig._tau0 = (float(tau), 0.0)
+    rig._now = float(tau)
+    rig._s = 0.0
+    rig._offset = (0.0, 0.0)
+    rig._x = np.array(x + [p.v * tau + 0.5 * p.a * tau * tau])
+    rig._end = rig._timed_end = None
+    rig._start()
+    return True
+
+
 def run_features(params, tau_end: float, disturbances=(), perturbation=None, sample_at=None,
-                 rig=None, reset: bool = True, max_phases: Optional[int] = None
-                 ) -> 'Features':
+                 rig=None, reset: bool = True, max_phases: Optional[int] = None,
+                 skip_quiet: bool = False) -> 'Features':
     """
     Run ``params`` from the trivial solution (eqs. 11-13) to ``tau_end``; return its Features.
 
     ``disturbances`` are applied at their times (as ``simulate`` does); ``rig``: an
     integrator of ``params`` to reset and reuse (a sweep keeps them), else a new one without
     the energy audit; with ``reset`` False the run goes on from the state ``rig`` is in.
-    ``sample_at``: sorted taus in [0, tau_end] to sample (none if None).
+    ``sample_at``: sorted taus in [0, tau_end] to sample (none if None).  ``skip_quiet``:
+    without samples, start at the first disturbance where the run up to it is the trivial
+    solution (``jump_on_trivial``).
     """
     from stickslip_ros.core.integrator import HybridIntegrator
     if rig is None:
@@ -136,6 +176,8 @@ def run_features(params, tau_end: float, disturbances=(), perturbation=None, sam
     elif reset:
         rig.reset()
     timed = sorted(((d.time(rig.params), d) for d in disturbances), key=lambda item: item[0])
+    if skip_quiet and timed and sample_at is None:
+        jump_on_trivial(rig, timed[0][0])
     if sample_at is not None:
         sample_at = np.asarray(sample_at, dtype=float)
     parts = []
