@@ -14,8 +14,8 @@ from typing import Callable, Dict
 import numpy as np
 
 from stickslip_ros.core import (critical_damping, growth_rate, natural_frequencies, Parameters,
-                                Perturbation, simulate)
-from stickslip_ros.studies.outcome import classify
+                                Perturbation, run_features, simulate)
+from stickslip_ros.studies.outcome import stick_stats
 from stickslip_ros.studies.scenarios import load_scenario
 from stickslip_ros.studies.stability_study import velocity_amplification
 from stickslip_ros.studies.sweep import run_sweep
@@ -190,8 +190,8 @@ def start_of_motion() -> dict:
     out = {}
     for label, v in (('paper', case.base.v), ('earlier', case.base.v + 0.1 * PI)):
         p = case.parameters(TREND_LAW).replace(v=v)
-        run = simulate(p, p.stop_time, dt=0.0, audit_energy=False)
-        s = classify(run.events, p, p.stop_time - 300 * PI, scenario.terminal_fraction)
+        s = stick_stats(run_features(p, p.stop_time), p, p.stop_time - 300 * PI,
+                        scenario.terminal_fraction)
         out[label] = {'v': v, 'n_stick': s.n_stick, 'n_cycles': s.n_cycles}
     return out
 
@@ -221,8 +221,8 @@ def damping_caveat() -> dict:
 
         def stick_slips(D):
             p = base.replace(D=D)
-            run = simulate(p, p.stop_time, dt=0.0, perturbation=kick, audit_energy=False)
-            return classify(run.events, p, case.window[0], 0.05).outcome == 'stick_slip'
+            features = run_features(p, p.stop_time, perturbation=kick)
+            return stick_stats(features, p, case.window[0], 0.05).outcome == 'stick_slip'
         lo, hi = 0.002, out['critical_damping']
         end = math.nan
         if stick_slips(lo):
