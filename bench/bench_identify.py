@@ -29,7 +29,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
 sys.path.insert(0, os.path.join(os.path.dirname(HERE), 'test'))
 
-from identify_truth import measured, NOISE, truth_sets  # noqa: E402
+from identify_truth import measured, NOISE, truth_sets  # noqa: E402, I100
 from stickslip_ros.core import Parameters, simulate, warm_up  # noqa: E402
 from stickslip_ros.studies.identify import identify, Measurement  # noqa: E402
 

@@ -126,8 +126,7 @@ def test_sweep_points_give_what_the_event_objects_give():
 
 @settings(max_examples=30, deadline=None)
 @given(st.sampled_from(['I', 'II', 'III', 'IV']), st.floats(0.02, 0.28), st.floats(-0.03, 0.01))
-def test_a_run_started_on_the_trivial_solution_switches_where_the_whole_run_does(law, eta0,
-                                                                               d_star):
+def test_a_run_started_on_the_trivial_solution_switches_as_the_whole_run(law, eta0, d_star):
     # Fig. 6's sudden stop at eta0': up to it the run is eq. (11)'s polynomial (u = 0, no
     # perturbation), so starting there gives the whole run's switching points after it
     p = Parameters.paper(law=law).replace(D_star=d_star, rho=LAWS[law].rho)

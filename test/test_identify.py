@@ -15,13 +15,14 @@ what cannot be fitted is refused with exit code 2.
 import ast
 import os
 
+import distributed
 from identify_truth import exact, measured, truth_sets
 import numpy as np
 import pytest
 from stickslip_ros.core import Parameters, simulate
 from stickslip_ros.sessions.batch_session import write_session
-from stickslip_ros.studies.cli import main
 from stickslip_ros.studies import identify_fit
+from stickslip_ros.studies.cli import main
 from stickslip_ros.studies.identify import identify, IdentifyError, Measurement
 from stickslip_ros.studies.identify_io import read_session
 import yaml
@@ -182,3 +183,19 @@ def test_a_dimensionless_session_is_read_on_the_tau_scale(forty, tmp_path):
     assert np.allclose(measurement.signals['x2_dot'], samples.xi2_dot, rtol=0.0, atol=1e-12)
     result = identify(measurement, **FAST)
     assert _within(p, result)
+
+
+def test_the_search_on_a_dask_cluster_gives_what_local_workers_give(forty):
+    # the candidates of a generation go out together either way (deferred updating): the same
+    # seed gives the same candidates, so the same estimates
+    p, samples = forty[3]
+    measurement = Measurement(samples.tau, exact(samples))
+    small = dict(FAST, search='always', popsize=4, maxiter=3)
+    local = identify(measurement, seed=3, workers=2, **small)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None, silence_logs=60) as cluster:
+        remote = identify(measurement, seed=3, scheduler=cluster.scheduler_address, **small)
+    assert remote.evaluations == local.evaluations
+    for name in NAMES:
+        assert remote.value(name) == local.value(name), name
+    assert _within(p, remote)

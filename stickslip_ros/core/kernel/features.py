@@ -218,22 +218,22 @@ class Features:
 
     @property
     def tau(self) -> np.ndarray:
-        """The events' times."""
+        """Return the events' times."""
         return self.rows[:, L.EV_TAU]
 
     @property
     def kind(self) -> np.ndarray:
-        """The events' kinds (``layout.KIND_*``; ``KIND_OTHER`` for a disturbance's record)."""
+        """Return the events' kinds (``layout.KIND_*``; ``KIND_OTHER``: a disturbance's record)."""
         return self.rows[:, L.EV_KIND].astype(np.int64)
 
     @property
     def mode_before(self) -> np.ndarray:
-        """The mode before each event."""
+        """Return the mode before each event."""
         return self.rows[:, L.EV_BEFORE].astype(np.int64)
 
     @property
     def mode_after(self) -> np.ndarray:
-        """The mode after each event."""
+        """Return the mode after each event."""
         return self.rows[:, L.EV_AFTER].astype(np.int64)
 
     @property
@@ -253,7 +253,7 @@ class Features:
 
     @property
     def contact_force(self) -> np.ndarray:
-        """The contact force just after each event (in the mode after it)."""
+        """Return the contact force just after each event (in the mode after it)."""
         return self.rows[:, L.EV_Y + CONTACT_FORCE]
 
     def switches(self):
