@@ -215,8 +215,7 @@ def identify(measurement: Measurement, seed: int = 0, workers=1, scheduler: Opti
 
 def _base(estimates, law_name, drive) -> Parameters:
     rho, d_star = estimates['rho'].value, estimates['D_star'].value
-    base = Parameters(v=drive['v'], a=min(drive['a'], -1e-12) if drive['a'] < 0 else
-                      drive['a'], u=drive['u'], alpha=drive['alpha'])
+    base = Parameters(v=drive['v'], a=drive['a'], u=drive['u'], alpha=drive['alpha'])
     if law_name != 'custom':
         return base.replace(law=law_name)
     return base.replace(law='custom', rho=min(rho, 1.0), D_star=d_star)
@@ -243,9 +242,9 @@ def _dynamics(measurement, estimates, law_name, drive, phases, undetermined, rng
     ends = [b for _, b in phases]
     window = min(len(ends) - 1, window_cycles)
     sim.upto = ends[window] + 1
-    first = fit.stick_dynamics(tau, s['contact_force'], s.get('x2') if s.get('x2') is not None
-                               else np.zeros_like(tau), phases, drive) \
-        if s.get('contact_force') is not None and s.get('x2') is not None else None
+    first = None
+    if s.get('x2') is not None:     # eq. (9)'s constant needs the stuck position xi2*
+        first = fit.stick_dynamics(tau, s['contact_force'], s['x2'], phases, drive)
     starts = [sim.vector({'mu': 5.0, 'sigma': 10.0, 'D': 0.01})]
     if first is not None and all(SEARCH_BOUNDS[n][0] < first[n] < SEARCH_BOUNDS[n][1]
                                  for n in names):

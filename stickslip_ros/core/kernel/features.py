@@ -182,20 +182,22 @@ def run_features(params, tau_end: float, disturbances=(), perturbation=None, sam
         sample_at = np.asarray(sample_at, dtype=float)
     parts = []
     pos = 0
+    static = float(rig.params.friction_law.static)
     for tau_d, d in timed:
         if tau_d < rig.tau or tau_d > tau_end:
             raise ValueError(f'disturbance {d} at tau={tau_d} lies outside [0, {tau_end}]')
         k = pos if sample_at is None else int(np.searchsorted(sample_at, tau_d, side='left'))
-        parts.append(advance_features(rig, tau_d, None if sample_at is None
-                                      else sample_at[pos:k]))
+        if tau_d > rig.tau or rig._pending or k > pos:
+            parts.append(advance_features(rig, tau_d, None if sample_at is None
+                                          else sample_at[pos:k]))
         pos = k
-        parts.append(Features(rows_of_events(d.apply(rig)), None, parts[-1].static))
+        parts.append(Features(rows_of_events(d.apply(rig)), None, static))
     parts.append(advance_features(rig, tau_end, None if sample_at is None else sample_at[pos:]))
     if len(parts) == 1:
         return parts[0]
     samples = [p.samples for p in parts if p.samples is not None]
     return Features(np.concatenate([p.rows for p in parts]),
-                    Samples.concatenate(samples) if samples else None, parts[0].static)
+                    Samples.concatenate(samples) if samples else None, static)
 
 
 class Features:
