@@ -199,3 +199,25 @@ def test_the_search_on_a_dask_cluster_gives_what_local_workers_give(forty):
     for name in NAMES:
         assert remote.value(name) == local.value(name), name
     assert _within(p, remote)
+
+
+def test_without_the_scales_x0_and_omega0_are_estimated(forty, tmp_path, capsys):
+    # SI values of a rig with m = 1 kg, k = 1e4 N/m, R_S = 10 N (X0 = 1 mm, omega0 = 100
+    # rad/s) and no scales given: the fit finds them with mu, sigma, D, rho and D*
+    p, samples = forty[4]
+    x0, omega0, r_s = 1e-3, 100.0, 10.0
+    table = np.column_stack([samples.tau / omega0, samples.xi2 * x0,
+                             samples.xi2_dot * x0 * omega0, samples.contact_force * r_s,
+                             samples.eta_dot * x0 * omega0])
+    path = tmp_path / 'rig.csv'
+    np.savetxt(path, table, delimiter=',', header='t,x2,x2_dot,force,drive_velocity',
+               comments='')
+    out = tmp_path / 'out'
+    assert main(['identify', str(path), '--units', 't=s,x2=m,x2_dot=m/s,force=N,'
+                 'drive_velocity=m/s', '--out', str(out), '--workers', '1']) == 0
+    assert 'scales (estimated)' in capsys.readouterr().out
+    values = yaml.safe_load((out / 'fitted.yaml').read_text())['rig']['ros__parameters']
+    assert values['law'] == p.law
+    for name, truth in (('m', 1.0), ('k', 1e4), ('R_S', r_s), ('mu', p.mu),
+                        ('sigma', p.sigma), ('D', p.D), ('v', p.v), ('alpha', p.alpha)):
+        assert abs(values[name] / truth - 1.0) < 1e-4, name

@@ -253,7 +253,7 @@ def cmd_identify(args):
     written = []
     if result.params is not None:
         written.append(identify_io.write_yaml(result, os.path.join(out, 'fitted.yaml'),
-                                              measurement.scales))
+                                              result.scales or measurement.scales))
         written += identify_io.plot(result, os.path.join(out, 'identify'), args.format,
                                     args.dpi)
     path = os.path.join(out, 'identify.md')

@@ -54,6 +54,7 @@ class Measurement:
     signals: Dict[str, Optional[np.ndarray]]
     scales: Optional[Dict[str, float]] = None     # m, k, R_S [SI] where known
     source: str = ''
+    unscaled: bool = False      # SI values (time in s) whose scales are to be estimated
 
     def has(self, name: str) -> bool:
         """Whether signal ``name`` was measured."""
@@ -88,6 +89,7 @@ class Identification:
     measurement: Optional[Measurement] = None
     sticks: int = 0
     evaluations: int = 0
+    scales: Optional[Dict[str, float]] = None      # m, k, R_S where they were estimated
 
     def value(self, name: str) -> float:
         """Return the estimate of ``name`` (nan if undetermined)."""
@@ -105,7 +107,9 @@ def dimensionless(t, values: Dict[str, Optional[np.ndarray]], scales: Optional[d
     if units != 'si':
         raise IdentifyError(f'units {units!r} not known (si or dimensionless)')
     if not scales or any(scales.get(k) is None for k in ('m', 'k', 'R_S')):
-        raise IdentifyError('SI values need the scales m, k and R_S (--m, --k, --R-S)')
+        # X0 and omega0 are estimated with the model (identify_scales)
+        return Measurement(t, {k: None if v is None else np.asarray(v, float)
+                               for k, v in values.items()}, None, source, unscaled=True)
     m, k, r_s = scales['m'], scales['k'], scales['R_S']
     x0, omega0 = r_s / k, math.sqrt(k / m)
     factor = {'x2': 1 / x0, 'x2_dot': 1 / (x0 * omega0), 'contact_force': 1 / r_s,
@@ -166,6 +170,10 @@ def identify(measurement: Measurement, seed: int = 0, workers=1, scheduler: Opti
     """
     _check(measurement)
     rng = np.random.default_rng(seed)
+    if measurement.unscaled:
+        from stickslip_ros.studies.identify_scales import identify_unscaled
+        return identify_unscaled(measurement, rng, workers, scheduler, search, popsize, maxiter,
+                                 window_cycles, resamples)
     tau = measurement.tau
     s = measurement.signals
     velocity = _velocity(measurement)

@@ -136,7 +136,7 @@ def report(result: Identification) -> str:
             f'{k} {_number(v)}' for k, v in result.drive.items()))
     lines.append('| parameter | estimate | 95 % interval | interval |')
     lines.append('|---|---|---|---|')
-    for name in ('rho', 'D_star', 'mu', 'sigma', 'D'):
+    for name in ('rho', 'D_star', 'mu', 'sigma', 'D', 'omega0', 'X0', 'R_S'):
         e = result.estimates.get(name)
         if e is not None:
             lines.append(f'| {name} | {_number(e.value)} | [{_number(e.low)}, '
@@ -146,6 +146,9 @@ def report(result: Identification) -> str:
     if result.residual_rms:
         lines.append('residual rms (measured - fitted, dimensionless): ' + ', '.join(
             f'{k} {v:.3g}' for k, v in result.residual_rms.items()))
+    if result.scales:
+        lines.append('scales (estimated): ' + ', '.join(
+            f'{k} {_number(v)}' for k, v in result.scales.items()))
     if result.evaluations:
         lines.append(f'model runs: {result.evaluations}')
     return '\n'.join(lines)
