@@ -3,8 +3,9 @@ From a measured session to the paper's model: ``stickslip identify``.
 
 A session (an MCAP the rig recorded, or a CSV of time and any of x2, x2', the contact force
 and the drive velocity, in declared units) is made dimensionless with the scales m, k, R_S
-(section 3: X0 = R_S/k, omega0 = sqrt(k/m)) and identified in three steps suited to
-non-smooth dynamics (``identify_fit`` has the estimators):
+(section 3: X0 = R_S/k, omega0 = sqrt(k/m)); without them ``identify_scales`` estimates
+them with the rest.  It is identified in three steps suited to non-smooth dynamics
+(``identify_fit`` has the estimators):
 
 1. the event features: the stick phases (xi2' = 0), the slip force against xi2' (eq. 10:
    rho, D*), the drive (eq. 7: v, a, u, alpha), the stick phases' force (eq. 9: first values
