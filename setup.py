@@ -17,6 +17,8 @@ setup(
         ('share/' + package_name, ['package.xml']),
         (os.path.join('share', package_name, 'config'),
          sorted(glob('config/*.yaml') + glob('config/*.json'))),
+        # ros2_control: the hardware tag and the robot description (docs/ros2_control.md)
+        (os.path.join('share', package_name, 'config'), sorted(glob('config/*.xacro'))),
         (os.path.join('share', package_name, 'config', 'scenarios'),
          sorted(glob('config/scenarios/*.yaml'))),
     ],

@@ -26,6 +26,7 @@ from std_msgs.msg import Empty, Float64, String
 from stickslip_ros.core import (Displacement, Impulse, MODE_NAMES, Parameters,
                                 PhysicalParameters, Scales, Setpoint, Snapshot, Stop)
 from stickslip_ros.rig.events import events_text, json_safe
+from stickslip_ros.rig.hardware import command_setpoint, drive_force, joint_states, Joints
 from stickslip_ros.rig.units import Units
 
 NAMESPACE = '/rig'
@@ -39,6 +40,7 @@ STATE = 'state'              # every tick: best effort, as sensor drivers publis
 EVENTS = 'events'            # rare and each one matters: reliable, deep history
 DIAGNOSTICS = 'diagnostics'  # 1 Hz: reliable
 INPUT = 'input'              # commands: reliable, sized for bursts
+SENSOR_DATA = 'sensor_data'  # every tick, ros2_control's side: rclcpp::SensorDataQoS()
 
 
 @dataclass(frozen=True)
@@ -58,7 +60,8 @@ class Qos:
 
 
 QOS = {STATE: Qos('best_effort', 10), EVENTS: Qos('reliable', 10000),
-       DIAGNOSTICS: Qos('reliable', 10), INPUT: Qos('reliable', 10000)}
+       DIAGNOSTICS: Qos('reliable', 10), INPUT: Qos('reliable', 10000),
+       SENSOR_DATA: Qos('best_effort', 5)}
 
 
 # eq=False: a topic is one of the constants below, hashed by identity (it keys the tick's
@@ -106,8 +109,13 @@ EVENTS_TOPIC = Topic('~/events', String, EVENTS,
 CLOCK = Topic('/clock', Clock, STATE, 'simulation time (parameter publish_clock)')
 DIAGNOSTICS_TOPIC = Topic('/diagnostics', DiagnosticArray, DIAGNOSTICS,
                           'tick health, counts, recorder state, at 1 Hz')
+HW_STATES = Topic('~/hw/joint_states', JointState, SENSOR_DATA,
+                  "ros2_control's state topic (stickslip_ros.rig.hardware): joint 'drive' "
+                  "(position y, velocity, effort: the drive spring's force) and 'slider' "
+                  '(x2, its velocity, effort: the contact force); measured values once an '
+                  'instrument is on')
 OUTPUT_TOPICS = FLOAT_TOPICS + (JOINT_STATES, CONTACT_WRENCH, PHASE, EVENTS_TOPIC, CLOCK,
-                                DIAGNOSTICS_TOPIC)
+                                DIAGNOSTICS_TOPIC, HW_STATES)
 
 
 class Wire(NamedTuple):
@@ -176,6 +184,18 @@ def _stop(msg, units):
     return Stop()
 
 
+HW_COMMANDS = Topic('~/hw/joint_commands', JointState, INPUT,
+                    "ros2_control's command topic: the velocity of joint 'drive' is the drive "
+                    'setpoint, ramped at |a| (velocity units)')
+
+
+def input_topics(joints: Joints = Joints()) -> tuple:
+    """Return the input topics, the joint commands read with the joint names ``joints``."""
+    return INPUT_TOPICS[:-1] + (
+        InputTopic(HW_COMMANDS, 'joint_commands',
+                   lambda msg, units: command_setpoint(msg, units, joints)),)
+
+
 INPUT_TOPICS = (
     InputTopic(Topic('~/drive_setpoint', Float64, INPUT,
                      'drive velocity setpoint, ramped at |a| (velocity units)'),
@@ -188,6 +208,8 @@ INPUT_TOPICS = (
     InputTopic(Topic('~/disturbance/displacement', Vector3, INPUT,
                      'displacement kick: x on mass M, y on mass m (position units)'),
                'displacement', _displacement),
+    InputTopic(HW_COMMANDS, 'joint_commands',
+               lambda msg, units: command_setpoint(msg, units, Joints())),
 )
 
 
@@ -196,30 +218,26 @@ def stamp(ns: int) -> Time:
     return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
 
 
-def drive_force(snapshot: Snapshot, params: Parameters) -> float:
-    """Return the drive spring's force, dimensionless: K (y - x1) on M, or k (y - x2) one-mass."""
-    if params.model == 'two_mass':
-        return params.sigma * (snapshot.eta - snapshot.xi1)
-    return snapshot.xi1 - snapshot.xi2   # one-mass (Fig. 12): xi1 is the drive
-
-
 class MessageBuilder:
-    """Build the rig's messages in the units ``units``."""
+    """Build the rig's messages in the units ``units``; ``joints``: the ros2_control joints."""
 
-    def __init__(self, units: Units):
+    def __init__(self, units: Units, joints: Joints = Joints()):
         self.units = units
+        self.joints = joints
         self._convert = {'position': units.position, 'velocity': units.velocity,
                          'force': units.force}
         self._seconds_per_tau = units.seconds(1.0)
 
     def tick(self, snapshot: Snapshot, params: Parameters, events=(),
-             clock: bool = True, only=None) -> list:
+             clock: bool = True, only=None, measured=None) -> list:
         """
         Return the (Topic, message) pairs of one tick, in publishing order.
 
         The seven Float64 state topics, joint states, the contact wrench, the phase, one
-        ``~/events`` message with the tick's events (if any), then /clock (if ``clock``).
-        ``only``: a collection of topics; those alone are built (None: all).
+        ``~/events`` message with the tick's events (if any), /clock (if ``clock``), then
+        ros2_control's joint states.
+        ``only``: a collection of topics; those alone are built (None: all).  ``measured``:
+        the instruments' values of the tick by quantity, or None (none on: exact values).
         """
         u = self.units
         wanted = (lambda t: True) if only is None else only.__contains__
@@ -248,6 +266,9 @@ class MessageBuilder:
             out.append((EVENTS_TOPIC, self.events(events)))
         if clock and wanted(CLOCK):
             out.append((CLOCK, Clock(clock=time_stamp)))
+        if wanted(HW_STATES):
+            out.append((HW_STATES, joint_states(snapshot, params, u, self.joints, time_stamp,
+                                                measured)))
         return out
 
     def events(self, events) -> String:

@@ -28,6 +28,7 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 # The wait set rclpy's executors are built on: one over the input subscriptions alone.
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
+from stickslip_ros.core import Setpoint
 from stickslip_ros.rig import messages
 from stickslip_ros.rig.inputs import Disturb, Reject, Source
 from stickslip_ros.rig.realtime import request_fifo
@@ -78,11 +79,13 @@ class InputTopics:
     Subscribe ``node`` to the rig's inputs and hand them to ``controller``.
 
     ``counts`` receives ``inputs_malformed`` and ``inputs_lost``; ``on_setpoint(velocity)`` is
-    told of every setpoint queued (from the thread that queued it); ``qos`` is the profile.
+    told of every setpoint queued (from the thread that queued it); ``qos`` is the profile;
+    ``specs``: the input topics (:func:`stickslip_ros.rig.messages.input_topics`).
     """
 
     def __init__(self, node, controller, units, counts, qos: Callable, options: Callable,
-                 on_setpoint: Callable[[float], None], priority: int = 0):
+                 on_setpoint: Callable[[float], None], priority: int = 0,
+                 specs=messages.INPUT_TOPICS):
         self._node = node
         self._priority = priority
         self._controller = controller
@@ -92,7 +95,7 @@ class InputTopics:
         self._lost_warned = 0.0
         self.subscriptions = {}
         group = TakenByIntake()
-        for spec in messages.INPUT_TOPICS:
+        for spec in specs:
             # (as the publishers: no default handlers, the sender's side reports QoS misfits)
             events = SubscriptionEventCallbacks(
                 message_lost=functools.partial(self._on_lost, spec), use_default_callbacks=False)
@@ -103,10 +106,10 @@ class InputTopics:
         # taken with the interpreter lock released (a take from a backlog is slow)
         self._taking = [(spec, self.subscriptions[spec.kind],
                          SerializedTaker(self.subscriptions[spec.kind]))
-                        for spec in messages.INPUT_TOPICS]
+                        for spec in specs]
         # by the relative name an input's Source carries
         self.by_topic = {spec.topic.name: self.subscriptions[spec.kind]
-                         for spec in messages.INPUT_TOPICS}
+                         for spec in specs}
         self._taking_lock = threading.Lock()
         self._stopping = threading.Event()
         self._thread = threading.Thread(target=self._run, name='rig_inputs', daemon=True)
@@ -222,7 +225,7 @@ class InputTopics:
             self._controller.submit(Reject(spec.kind, disturbance, source))
             return
         self._controller.submit(Disturb(disturbance, source))
-        if spec.kind == 'setpoint':
+        if isinstance(disturbance, Setpoint):
             self._on_setpoint(disturbance.velocity)
 
     def _on_lost(self, spec, info):

@@ -46,6 +46,7 @@ from std_srvs.srv import SetBool, Trigger
 from stickslip_ros.core import Parameters, Scales, warm_up
 from stickslip_ros.rig import messages
 from stickslip_ros.rig.controller import realtime_reason, RigController
+from stickslip_ros.rig.hardware import Joints
 from stickslip_ros.rig.health import Health
 from stickslip_ros.rig.inputs import (Pause, Reset, SetParameters, SetPerturbation,
                                       SetPublishClock, SetTiming)
@@ -101,6 +102,9 @@ class RigNode(Node):
             dtau = tick_dtau(self._scales.omega0, value('real_time_factor'), value('tick_rate'))
         except (TypeError, ValueError) as exc:
             raise StartupError(str(exc)) from None
+        reason = Joints(value('hw_drive_joint'), value('hw_slider_joint')).refusal()
+        if reason:
+            raise StartupError(reason)
         reason = realtime_reason(self._params, dtau * value('tick_rate'))
         if reason:
             raise StartupError(reason)
@@ -122,7 +126,8 @@ class RigNode(Node):
                                             value('perturbation_seed')),
             paused=value('start_paused'), input_limit=value('input_limit'),
             input_share=INPUT_SHARE, publish_clock=value('publish_clock'))
-        self._builder = MessageBuilder(self._units)
+        self._joints = Joints(value('hw_drive_joint'), value('hw_slider_joint'))
+        self._builder = MessageBuilder(self._units, self._joints)
         self._narrator = Narrator(self._units)
         self._health = Health(DIAGNOSTICS_PERIOD_S)
         self._counts = collections.Counter()    # the node's own: parameters, lost, malformed
@@ -177,7 +182,7 @@ class RigNode(Node):
         # A topic no subscription reads is neither built nor handed to DDS: its messages
         # would go nowhere (volatile: a later subscriber gets none of them).  DDS's matched
         # events keep the set; diagnostics (1 Hz) always go out.
-        lazy = (messages.STATE, messages.EVENTS)
+        lazy = (messages.STATE, messages.EVENTS, messages.SENSOR_DATA)
         self._unread = {t for t in messages.OUTPUT_TOPICS if t.qos in lazy}
         self._pubs = {}
         for t in messages.OUTPUT_TOPICS:
@@ -195,7 +200,8 @@ class RigNode(Node):
         self._inputs = InputTopics(self, self.controller, self._units, self._counts,
                                    functools.partial(qos_profile, messages.INPUT), options,
                                    self._setpoint_queued,
-                                   priority=self._value('realtime_priority'))
+                                   priority=self._value('realtime_priority'),
+                                   specs=messages.input_topics(self._joints))
         # Deep request queues: a burst of calls is answered, not dropped by DDS.
         services = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SERVICE_DEPTH,
                               reliability=ReliabilityPolicy.RELIABLE)
@@ -314,6 +320,8 @@ class RigNode(Node):
 
     def _setpoint_queued(self, velocity):
         """Have the executor show the setpoint in the parameter (any thread)."""
+        if self._setpoint_to_mirror is None and velocity == self._params.setpoint:
+            return      # ros2_control sends the same command every cycle: nothing to show
         self._setpoint_to_mirror = velocity
         self._setpoint_guard.trigger()
 

@@ -114,6 +114,11 @@ PARAMETERS = {
                       {'read_only': True}),
     'foxglove_port': (8765, 'port of the Foxglove server; 0 picks a free one',
                       {**_irange(0, 65535), 'read_only': True}),
+    # ros2_control's topic interface (stickslip_ros.rig.hardware): the joint names of its tag.
+    'hw_drive_joint': ('drive', 'joint of the drive on ~/hw/joint_commands (its velocity is the '
+                                'drive setpoint) and ~/hw/joint_states', {'read_only': True}),
+    'hw_slider_joint': ('slider', 'joint of mass m on ~/hw/joint_states (states only)',
+                        {'read_only': True}),
 }
 
 

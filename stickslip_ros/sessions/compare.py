@@ -203,7 +203,10 @@ class TickComparer:
 
     def _dev(self, name, unit, recorded, simulated, tau):
         scale = self.scale[unit]
-        self.report.deviation(name, unit).add(abs(recorded - simulated) / scale, tau)
+        # no measurement (NaN) on both sides: the same
+        same_gap = math.isnan(recorded) and math.isnan(simulated)
+        self.report.deviation(name, unit).add(
+            0.0 if same_gap else abs(recorded - simulated) / scale, tau)
 
     def _stamp(self, name, recorded, simulated, tau):
         self.report.deviation(name, 'time').add(
@@ -231,7 +234,7 @@ class TickComparer:
     def _compare(self, topic, name, r, s, tau):
         if topic.type is messages.Float64:
             self._dev(name, topic.unit, r.data, s.data, tau)
-        elif topic is messages.JOINT_STATES:
+        elif topic is messages.JOINT_STATES or topic is messages.HW_STATES:
             same = (list(r.name) == list(s.name) and r.header.frame_id == s.header.frame_id
                     and len(r.position) == len(r.velocity) == len(r.effort) == 2)
             if not same:

@@ -46,6 +46,7 @@ from stickslip_ros.rig.controller import RigController
 from stickslip_ros.rig.events import (ClockEvent, event_from_dict, event_records, FaultEvent,
                                       ModelEvent, MotionEvent, PauseEvent, RejectedEvent,
                                       ResetEvent, TimingEvent)
+from stickslip_ros.rig.hardware import Joints
 from stickslip_ros.rig.inputs import (Disturb, Pause, Reject, Reset, SetParameters,
                                       SetPerturbation, SetPublishClock, SetTiming, Source)
 from stickslip_ros.rig.ticks import tick_dtau
@@ -54,7 +55,6 @@ from stickslip_ros.sessions import SessionError, SessionReader
 from stickslip_ros.sessions.compare import compare_events, CutOff, ResimReport, TickComparer
 
 TOLERANCE = 1e-12
-INPUTS = {spec.topic.name: spec for spec in messages.INPUT_TOPICS}
 # A batch file's samples lie on t0 + k dt; its metadata says so (sessions.batch_session).
 SAMPLE_GRID = 'sample_grid'
 
@@ -128,14 +128,17 @@ class _Resimulation:
         self.controller = RigController(params, dtau, rate, perturbation=perturbation,
                                         input_limit=math.inf,
                                         publish_clock=bool(recorded.get('publish_clock', True)))
-        self.builder = messages.MessageBuilder(self.units)
+        joints = Joints(recorded.get('hw_drive_joint', 'drive'),
+                        recorded.get('hw_slider_joint', 'slider'))
+        self.builder = messages.MessageBuilder(self.units, joints)
         self.node = session.get('node', messages.NAMESPACE)
         self.comparer = TickComparer(report, self.units, self.node)
         self.names = {t.resolve(self.node): t for t in messages.OUTPUT_TOPICS}
         self.recorded_topics = {c.topic for c in reader.channels}
         self.events_topic = messages.EVENTS_TOPIC.resolve(self.node)
         self.diagnostics_topic = messages.DIAGNOSTICS_TOPIC.resolve(self.node)
-        self.input_names = {spec.topic.resolve(self.node): spec for spec in INPUTS.values()}
+        self.input_names = {spec.topic.resolve(self.node): spec
+                            for spec in messages.input_topics(joints)}
         p, u = params, self.units
         report.description = (
             f'rig rebuilt from the recorded parameters: {p.model}, law {p.law} (rho={p.rho:g}, '
