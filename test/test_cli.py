@@ -176,7 +176,7 @@ def test_batch_session_matches_the_live_rig_node(tmp_path, fig7):
         live_parameters, batch_parameters = live.parameters, batch.parameters
     # every output of the node (its inputs and /diagnostics carry nothing in a batch run)
     outputs = [t for t in live_channels if t.startswith('/rig/') and '/disturbance/' not in t
-               and not t.endswith('_setpoint')] + ['/clock']
+               and not t.endswith(('_setpoint', '/joint_commands'))] + ['/clock']
     assert list(batch_channels) == outputs
     for topic in outputs:
         assert batch_channels[topic].schema_name == live_channels[topic].schema_name

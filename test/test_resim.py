@@ -86,7 +86,10 @@ def test_a_lockstep_session_resimulates_within_1e12(make_rig, tmp_path):
     floats = {f'/rig/{n}' for n in ('xi1', 'xi2', 'xi1_dot', 'xi2_dot', 'contact_force',
                                     'drive', 'drive_velocity')}
     assert floats | {'/rig/joint_states', '/rig/contact_wrench', '/rig/phase',
-                     '/clock', '/rig/hw/joint_states'} == set(report.topics)
+                     '/clock', '/rig/hw/joint_states'} | {
+                         f'/rig/measured/{q}' for q in ('x1', 'x2', 'x1_dot', 'x2_dot',
+                                                        'contact_force', 'drive_force')
+                     } == set(report.topics)
     assert all(c.compared == report.samples and not c.missing and not c.extra
                for c in report.topics.values())
     assert floats | {'/rig/joint_states x2 velocity', '/rig/contact_wrench force.x',

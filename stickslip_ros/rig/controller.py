@@ -23,11 +23,12 @@ from typing import List, Optional
 from stickslip_ros.core import (fastest_frequency, HybridIntegrator, Impulse, ParameterChange,
                                 Parameters, Perturbation, Setpoint, Snapshot, STICK,
                                 work_per_tau)
-from stickslip_ros.rig.events import (ClockEvent, FaultEvent, ModelEvent, MotionEvent,
-                                      PauseEvent, RejectedEvent, ResetEvent, RigEvent,
-                                      TimingEvent)
-from stickslip_ros.rig.inputs import (Disturb, Pause, Reject, Reset, SetParameters,
-                                      SetPerturbation, SetPublishClock, SetTiming, Source)
+from stickslip_ros.rig.events import (ClockEvent, FaultEvent, InstrumentEvent, ModelEvent,
+                                      MotionEvent, PauseEvent, RejectedEvent, ResetEvent,
+                                      RigEvent, TimingEvent)
+from stickslip_ros.rig.inputs import (Disturb, Pause, Reject, Reset, SetInstrument,
+                                      SetParameters, SetPerturbation, SetPublishClock, SetTiming,
+                                      Source)
 from stickslip_ros.rig.ticks import TickGrid
 from stickslip_ros.rig.units import check_value
 
@@ -52,7 +53,9 @@ class TickResult:
 
     ``applied`` lists the inputs applied in this tick with the tau they took effect at (for the
     session); ``timing`` is set when the tick grid changed (the front end retimes its clock);
-    ``snapshot`` is None when the state could not be computed (a fault; see ``events``).
+    ``snapshot`` is None when the state could not be computed (a fault; see ``events``);
+    ``measured`` the instruments' values of the tick by quantity, None while every instrument
+    is off (the measured values are the exact ones).
     """
 
     index: int
@@ -62,6 +65,7 @@ class TickResult:
     applied: list = field(default_factory=list)
     timing: Optional[TimingEvent] = None
     paused: bool = False
+    measured: Optional[dict] = None
 
 
 def _is_impulse(item) -> bool:
@@ -113,13 +117,14 @@ class RigController:
     magnitude of every dimensionless disturbance value; ``input_share`` bounds the wall time a
     tick spends applying inputs, as a fraction of the tick period (the rest wait for the next
     tick, in order; None: no bound, as re-simulation needs); ``publish_clock`` whether a
-    tick's messages include /clock.
+    tick's messages include /clock; ``instruments`` a
+    :class:`stickslip_ros.rig.measurement.Measurement` that measures every tick (None: none).
     """
 
     def __init__(self, params: Parameters, dtau: float, tick_rate: float,
                  perturbation: Optional[Perturbation] = None, paused: bool = False,
                  input_limit: float = 1e4, input_share: Optional[float] = None,
-                 publish_clock: bool = True):
+                 publish_clock: bool = True, instruments=None):
         self.lock = threading.RLock()
         self._queue = collections.deque()
         self._params = params.validate()
@@ -136,6 +141,7 @@ class RigController:
         self._grid = TickGrid(0.0, dtau)
         self._tick_rate = float(tick_rate)
         self._pending = []
+        self.instruments = instruments
         self._new_run(self._params)
 
     # ------------------------------------------------------------------ reading
@@ -233,6 +239,10 @@ class RigController:
                 self._index = index     # (a fault stops between ticks: the index stays)
         result.index, result.tau, result.paused = self._index, self.tau, self._paused
         result.snapshot = self._snapshot(result)
+        if result.snapshot is not None and self.instruments is not None:
+            measured = self.instruments.measure(result.snapshot, self._params)
+            if not self.instruments.exact:
+                result.measured = measured
         return result
 
     def _take_pending(self, result: TickResult) -> None:
@@ -391,6 +401,17 @@ class RigController:
                                         real_time_factor=item.real_time_factor, dtau=item.dtau)
             result.events.append(result.timing)
             return False
+        if isinstance(item, SetInstrument):
+            if self.instruments is not None:
+                try:
+                    spec = self.instruments.configure(item.quantity, tau, item.settings)
+                except ValueError as exc:
+                    self._reject(item, str(exc), result, tau)
+                    return False
+                result.events.append(InstrumentEvent(
+                    tau=tau, stick_count=self.stick_count, quantity=item.quantity,
+                    changed=dict(item.settings), spec=vars(spec).copy()))
+            return False
         if isinstance(item, SetPerturbation):
             self._perturbation = item.perturbation
             return False
@@ -491,6 +512,8 @@ class RigController:
         self.fault = ''
         self._unapplied = False      # parameters set but not yet in the run's integrator
         self.runs += 1
+        if self.instruments is not None:
+            self.instruments.restart()
         # The perturbation's events come with the first tick of the run.
         self._pending = [MotionEvent.from_core(e, 0) for e in self._rig.advance(0.0)]
 

@@ -8,8 +8,8 @@ Two families share the form:
   :class:`stickslip_ros.core.Event` of a switching point or an applied disturbance;
 * node-level events of the rig controller: ``reset`` and ``model`` (the run restarts at
   tau = 0), ``timing`` (the tick grid changes), ``paused``, ``clock`` (/clock switched on or
-  off), ``rejected`` (an input refused, with the reason) and ``fault`` (the integrator failed;
-  the rig paused).
+  off), ``rejected`` (an input refused, with the reason), ``fault`` (the integrator failed;
+  the rig paused) and ``instrument`` (an instrument's settings or sensor fault changed).
 
 Every event is a JSON object with ``kind``, ``tau``, ``t`` (seconds), ``stick_count`` (stick
 phases since the start or last reset) and its own fields; :func:`event_from_dict` reads it back
@@ -200,6 +200,21 @@ class FaultEvent(RigEvent):
 
     kind: ClassVar[str] = 'fault'
     reason: str
+
+
+@dataclass(frozen=True, kw_only=True)
+class InstrumentEvent(RigEvent):
+    """
+    From ``tau`` on, the instrument of ``quantity`` measures with ``spec`` (every setting).
+
+    ``changed``: the settings this change set.  Sensor faults (stuck, dropout, offset, drift)
+    are settings of the instrument too.
+    """
+
+    kind: ClassVar[str] = 'instrument'
+    quantity: str
+    changed: dict
+    spec: dict
 
 
 def event_from_dict(record: dict) -> RigEvent:

@@ -97,3 +97,12 @@ class Pause:
 
     paused: bool
     name: str = 'pause'
+
+
+@dataclass(frozen=True)
+class SetInstrument:
+    """New settings of one instrument (:mod:`stickslip_ros.rig.instruments`), validated."""
+
+    quantity: str
+    settings: dict
+    name: str = 'instrument'

@@ -27,6 +27,7 @@ from stickslip_ros.core import (Displacement, Impulse, MODE_NAMES, Parameters,
                                 PhysicalParameters, Scales, Setpoint, Snapshot, Stop)
 from stickslip_ros.rig.events import events_text, json_safe
 from stickslip_ros.rig.hardware import command_setpoint, drive_force, joint_states, Joints
+from stickslip_ros.rig.measurement import exact_values
 from stickslip_ros.rig.units import Units
 
 NAMESPACE = '/rig'
@@ -109,13 +110,23 @@ EVENTS_TOPIC = Topic('~/events', String, EVENTS,
 CLOCK = Topic('/clock', Clock, STATE, 'simulation time (parameter publish_clock)')
 DIAGNOSTICS_TOPIC = Topic('/diagnostics', DiagnosticArray, DIAGNOSTICS,
                           'tick health, counts, recorder state, at 1 Hz')
+# The instruments' readings (stickslip_ros.rig.instruments), one per measured quantity: the
+# exact values while the instrument is off, no message while it has none (latency, dropout).
+MEASURED_TOPICS = {
+    q: Topic('~/measured/' + q, Float64, STATE, f'{description}, as its instrument measures it',
+             unit=unit)
+    for q, unit, description in (
+        ('x1', 'position', 'position of mass M'), ('x2', 'position', 'position of mass m'),
+        ('x1_dot', 'velocity', 'velocity of mass M'), ('x2_dot', 'velocity', 'velocity of mass m'),
+        ('contact_force', 'force', 'contact force'),
+        ('drive_force', 'force', "the drive spring's force on M"))}
 HW_STATES = Topic('~/hw/joint_states', JointState, SENSOR_DATA,
                   "ros2_control's state topic (stickslip_ros.rig.hardware): joint 'drive' "
                   "(position y, velocity, effort: the drive spring's force) and 'slider' "
                   '(x2, its velocity, effort: the contact force); measured values once an '
                   'instrument is on')
-OUTPUT_TOPICS = FLOAT_TOPICS + (JOINT_STATES, CONTACT_WRENCH, PHASE, EVENTS_TOPIC, CLOCK,
-                                DIAGNOSTICS_TOPIC, HW_STATES)
+OUTPUT_TOPICS = (FLOAT_TOPICS + (JOINT_STATES, CONTACT_WRENCH, PHASE, EVENTS_TOPIC, HW_STATES)
+                 + tuple(MEASURED_TOPICS.values()) + (CLOCK, DIAGNOSTICS_TOPIC))
 
 
 class Wire(NamedTuple):
@@ -234,8 +245,8 @@ class MessageBuilder:
         Return the (Topic, message) pairs of one tick, in publishing order.
 
         The seven Float64 state topics, joint states, the contact wrench, the phase, one
-        ``~/events`` message with the tick's events (if any), /clock (if ``clock``), then
-        ros2_control's joint states.
+        ``~/events`` message with the tick's events (if any), ros2_control's joint states,
+        the ``~/measured/...`` values, then /clock (if ``clock``).
         ``only``: a collection of topics; those alone are built (None: all).  ``measured``:
         the instruments' values of the tick by quantity, or None (none on: exact values).
         """
@@ -264,11 +275,17 @@ class MessageBuilder:
             out.append((PHASE, String(data=MODE_NAMES[snapshot.mode])))
         if events and wanted(EVENTS_TOPIC):
             out.append((EVENTS_TOPIC, self.events(events)))
-        if clock and wanted(CLOCK):
-            out.append((CLOCK, Clock(clock=time_stamp)))
         if wanted(HW_STATES):
             out.append((HW_STATES, joint_states(snapshot, params, u, self.joints, time_stamp,
                                                 measured)))
+        read = [(q, t) for q, t in MEASURED_TOPICS.items() if wanted(t)]
+        if read:
+            if measured is None:
+                measured = exact_values(snapshot, params, u)
+            out.extend((topic, Float64(data=float(measured[q]))) for q, topic in read
+                       if measured[q] is not None)
+        if clock and wanted(CLOCK):
+            out.append((CLOCK, Clock(clock=time_stamp)))
         return out
 
     def events(self, events) -> String:

@@ -10,8 +10,9 @@ summed up in one line.
 import time
 from typing import Callable, List
 
-from stickslip_ros.rig.events import (FaultEvent, ModelEvent, MotionEvent, PauseEvent,
-                                      RejectedEvent, ResetEvent, RigEvent, TimingEvent)
+from stickslip_ros.rig.events import (FaultEvent, InstrumentEvent, ModelEvent, MotionEvent,
+                                      PauseEvent, RejectedEvent, ResetEvent, RigEvent,
+                                      TimingEvent)
 from stickslip_ros.rig.units import Units
 
 
@@ -84,6 +85,9 @@ class Narrator:
             return ('warning', f'{event.input} refused: {event.reason}')
         if isinstance(event, FaultEvent):
             return ('error', event.reason)
+        if isinstance(event, InstrumentEvent):
+            changed = ', '.join(f'{k}={v!r}' for k, v in event.changed.items())
+            return ('info', f'instrument {event.quantity}: {changed} from {self._when(event)}')
         if isinstance(event, MotionEvent):
             return self._motion(event)
         return None

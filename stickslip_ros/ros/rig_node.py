@@ -50,13 +50,14 @@ from stickslip_ros.rig.hardware import Joints
 from stickslip_ros.rig.health import Health
 from stickslip_ros.rig.inputs import (Pause, Reset, SetParameters, SetPerturbation,
                                       SetPublishClock, SetTiming)
+from stickslip_ros.rig.measurement import Measurement
 from stickslip_ros.rig.messages import MessageBuilder, Wire
 from stickslip_ros.rig.narration import Narrator
 from stickslip_ros.rig.outbox import Outbox
 from stickslip_ros.rig.realtime import TickLoop
 from stickslip_ros.rig.ticks import tick_dtau
 from stickslip_ros.rig.units import Units
-from stickslip_ros.ros import fast_rcl, rig_parameters as rp
+from stickslip_ros.ros import fast_rcl, rig_instruments, rig_parameters as rp
 from stickslip_ros.ros.rig_diagnostics import diagnostics
 from stickslip_ros.ros.rig_inputs import InputTopics
 from stickslip_ros.ros.rig_recording import default_record_path, SessionRecording
@@ -100,6 +101,8 @@ class RigNode(Node):
             self._scales = Scales(*(value(n) for n in rp.SCALE_FIELDS))
             self._units = Units(self._scales, value('units'))
             dtau = tick_dtau(self._scales.omega0, value('real_time_factor'), value('tick_rate'))
+            instruments = Measurement(self._units, value(rig_instruments.SEED),
+                                      rig_instruments.specs(value))
         except (TypeError, ValueError) as exc:
             raise StartupError(str(exc)) from None
         reason = Joints(value('hw_drive_joint'), value('hw_slider_joint')).refusal()
@@ -125,7 +128,8 @@ class RigNode(Node):
             perturbation=rp.perturbation_of(value('perturbation_size'),
                                             value('perturbation_seed')),
             paused=value('start_paused'), input_limit=value('input_limit'),
-            input_share=INPUT_SHARE, publish_clock=value('publish_clock'))
+            input_share=INPUT_SHARE, publish_clock=value('publish_clock'),
+            instruments=instruments)
         self._joints = Joints(value('hw_drive_joint'), value('hw_slider_joint'))
         self._builder = MessageBuilder(self._units, self._joints)
         self._narrator = Narrator(self._units)
@@ -255,6 +259,9 @@ class RigNode(Node):
     def _candidate_reason(self, request):
         """Return why the rig cannot take a (valid) candidate now: real time, record path."""
         settings = request.settings
+        reason = rig_instruments.reason(settings, self._value)
+        if reason:
+            return reason
         if request.model_changed or 'real_time_factor' in settings:
             factor = settings.get('real_time_factor', self._value('real_time_factor'))
             reason = realtime_reason(request.params, self._scales.omega0 * factor)
@@ -302,6 +309,8 @@ class RigNode(Node):
             self.controller.submit(SetPublishClock(settings['publish_clock']))
         if 'input_limit' in settings:
             self.controller.input_limit = settings['input_limit']
+        for item in rig_instruments.inputs(settings):
+            self.controller.submit(item)
         if 'record' in settings:
             if settings['record']:
                 self._start_recording()
@@ -437,7 +446,8 @@ class RigNode(Node):
         else:
             self._last_snapshot = result.snapshot
             out = self._builder.tick(result.snapshot, self.controller.params, result.events,
-                                     clock=self.controller.publish_clock, only=self._read())
+                                     clock=self.controller.publish_clock, only=self._read(),
+                                     measured=result.measured)
         # Serialized once: DDS, the recording and Foxglove take the same bytes.
         wire = [Wire(topic, msg, serialize(msg)) for topic, msg in out]
         # DDS publishing on a thread of its own: a dead or slow subscriber costs the tick

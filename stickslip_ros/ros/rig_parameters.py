@@ -17,6 +17,7 @@ from rclpy.parameter import Parameter
 
 from stickslip_ros.core import DIRECTIONS, LAW_NAMES, MODELS, Parameters, Perturbation, RANGES
 from stickslip_ros.rig.units import SYSTEMS
+from stickslip_ros.ros import rig_instruments
 
 MODEL_FIELDS = tuple(Parameters().as_dict())
 SCALE_FIELDS = ('m', 'k', 'R_S')
@@ -119,6 +120,8 @@ PARAMETERS = {
                                 'drive setpoint) and ~/hw/joint_states', {'read_only': True}),
     'hw_slider_joint': ('slider', 'joint of mass m on ~/hw/joint_states (states only)',
                         {'read_only': True}),
+    # The instruments (stickslip_ros.ros.rig_instruments): all off by default.
+    **rig_instruments.PARAMETERS,
 }
 
 

@@ -44,11 +44,14 @@ from stickslip_ros.core import Parameters, Perturbation, Scales
 from stickslip_ros.rig import messages
 from stickslip_ros.rig.controller import RigController
 from stickslip_ros.rig.events import (ClockEvent, event_from_dict, event_records, FaultEvent,
-                                      ModelEvent, MotionEvent, PauseEvent, RejectedEvent,
-                                      ResetEvent, TimingEvent)
+                                      InstrumentEvent, ModelEvent, MotionEvent, PauseEvent,
+                                      RejectedEvent, ResetEvent, TimingEvent)
 from stickslip_ros.rig.hardware import Joints
-from stickslip_ros.rig.inputs import (Disturb, Pause, Reject, Reset, SetParameters,
-                                      SetPerturbation, SetPublishClock, SetTiming, Source)
+from stickslip_ros.rig.inputs import (Disturb, Pause, Reject, Reset, SetInstrument,
+                                      SetParameters, SetPerturbation, SetPublishClock, SetTiming,
+                                      Source)
+from stickslip_ros.rig.instruments import InstrumentSpec, QUANTITIES
+from stickslip_ros.rig.measurement import Measurement
 from stickslip_ros.rig.ticks import tick_dtau
 from stickslip_ros.rig.units import Units
 from stickslip_ros.sessions import SessionError, SessionReader
@@ -79,6 +82,8 @@ def _inputs_of(event):
         return [Pause(event.paused)]
     if isinstance(event, ClockEvent):
         return [SetPublishClock(event.publish_clock)]
+    if isinstance(event, InstrumentEvent):
+        return [SetInstrument(event.quantity, dict(event.changed))]
     if isinstance(event, RejectedEvent):
         source = Source(event.input_topic, None, 0) if event.input_topic else None
         return [Reject(event.input, event.reason, source)]
@@ -90,6 +95,14 @@ def _inputs_of(event):
             source = Source(event.input_topic, None, 0) if event.input_topic else None
             return [Disturb(event.disturbance(), source)]
     return []
+
+
+def _instrument_specs(recorded: dict) -> dict:
+    """Return the instruments' settings of the recorded parameters (off where not recorded)."""
+    default = vars(InstrumentSpec())
+    return {q: InstrumentSpec(**{name: recorded.get(f'instrument.{q}.{name}', value)
+                                 for name, value in default.items()})
+            for q in QUANTITIES}
 
 
 class _Resimulation:
@@ -124,10 +137,16 @@ class _Resimulation:
                                                         'real_time_factor', path), rate)
             except (KeyError, ValueError) as exc:
                 raise SessionError(f'{path}: no tick grid in the file ({exc})') from None
+        try:
+            instruments = Measurement(self.units, int(recorded.get('instruments_seed', 0)),
+                                      _instrument_specs(recorded))
+        except (TypeError, ValueError) as exc:
+            raise SessionError(f'{path}: recorded instruments do not make a rig: {exc}') from None
         # Inputs were judged when they were applied: no limit here.
         self.controller = RigController(params, dtau, rate, perturbation=perturbation,
                                         input_limit=math.inf,
-                                        publish_clock=bool(recorded.get('publish_clock', True)))
+                                        publish_clock=bool(recorded.get('publish_clock', True)),
+                                        instruments=instruments)
         joints = Joints(recorded.get('hw_drive_joint', 'drive'),
                         recorded.get('hw_slider_joint', 'slider'))
         self.builder = messages.MessageBuilder(self.units, joints)
@@ -318,7 +337,7 @@ class _Resimulation:
             self.report.notes.append(f'no state re-simulated at {stamp_ns} ns (a fault)')
             return True
         simulated = self.builder.tick(result.snapshot, controller.params, (),
-                                      clock=controller.publish_clock)
+                                      clock=controller.publish_clock, measured=result.measured)
         self.comparer.compare(batch, simulated, result.tau)
         return True
 
@@ -330,7 +349,8 @@ class _Resimulation:
             return True           # a fault: no state, nothing more to expect
         made = {}
         for topic, _ in self.builder.tick(result.snapshot, self.controller.params,
-                                          result.events, clock=self.controller.publish_clock):
+                                          result.events, clock=self.controller.publish_clock,
+                                          measured=result.measured):
             name = topic.resolve(self.node)
             made[name] = made.get(name, 0) + 1
         have = {name: len(msgs) for name, msgs in batch.items()}
