@@ -14,6 +14,7 @@ stay responsive acquires it with a timeout.
 """
 
 import collections
+import dataclasses
 from dataclasses import dataclass, field
 import math
 import threading
@@ -23,12 +24,13 @@ from typing import List, Optional
 from stickslip_ros.core import (fastest_frequency, HybridIntegrator, Impulse, ParameterChange,
                                 Parameters, Perturbation, Setpoint, Snapshot, STICK,
                                 work_per_tau)
-from stickslip_ros.rig.events import (ClockEvent, FaultEvent, InstrumentEvent, ModelEvent,
-                                      MotionEvent, PauseEvent, RejectedEvent, ResetEvent,
-                                      RigEvent, TimingEvent)
-from stickslip_ros.rig.inputs import (Disturb, Pause, Reject, Reset, SetInstrument,
-                                      SetParameters, SetPerturbation, SetPublishClock, SetTiming,
-                                      Source)
+from stickslip_ros.rig.events import (ClockEvent, DriveLimitsEvent, FaultEvent,
+                                      InstrumentEvent, ModelEvent, MotionEvent, PauseEvent,
+                                      RejectedEvent, ResetEvent, RigEvent, TimingEvent)
+from stickslip_ros.rig.inputs import (Disturb, Pause, Reject, Reset, SetDriveLimits,
+                                      SetInstrument, SetParameters, SetPerturbation,
+                                      SetPublishClock, SetTiming, Source)
+from stickslip_ros.rig.limits import limited
 from stickslip_ros.rig.ticks import TickGrid
 from stickslip_ros.rig.units import check_value
 
@@ -118,13 +120,15 @@ class RigController:
     tick spends applying inputs, as a fraction of the tick period (the rest wait for the next
     tick, in order; None: no bound, as re-simulation needs); ``publish_clock`` whether a
     tick's messages include /clock; ``instruments`` a
-    :class:`stickslip_ros.rig.measurement.Measurement` that measures every tick (None: none).
+    :class:`stickslip_ros.rig.measurement.Measurement` that measures every tick (None: none);
+    ``velocity_limit`` and ``acceleration_limit`` the drive's (:mod:`stickslip_ros.rig.limits`).
     """
 
     def __init__(self, params: Parameters, dtau: float, tick_rate: float,
                  perturbation: Optional[Perturbation] = None, paused: bool = False,
                  input_limit: float = 1e4, input_share: Optional[float] = None,
-                 publish_clock: bool = True, instruments=None):
+                 publish_clock: bool = True, instruments=None, velocity_limit: float = 0.0,
+                 acceleration_limit: float = 0.0):
         self.lock = threading.RLock()
         self._queue = collections.deque()
         self._params = params.validate()
@@ -142,6 +146,8 @@ class RigController:
         self._tick_rate = float(tick_rate)
         self._pending = []
         self.instruments = instruments
+        self.velocity_limit = float(velocity_limit)
+        self.acceleration_limit = float(acceleration_limit)
         self._new_run(self._params)
 
     # ------------------------------------------------------------------ reading
@@ -360,14 +366,23 @@ class RigController:
             reason = self._input_reason(item)
             if reason is None:
                 before = self._rig.stick_count
+                disturbance, requested = item.disturbance, None
+                if isinstance(disturbance, Setpoint):
+                    velocity = limited(disturbance.velocity, self.velocity_limit)
+                    if velocity != disturbance.velocity:
+                        requested = disturbance.velocity
+                        disturbance = Setpoint(velocity=velocity)
                 try:
-                    events = item.disturbance.apply(self._rig)
+                    events = disturbance.apply(self._rig)
                 except ValueError as exc:
                     reason = str(exc)
                 else:
+                    first = len(result.events)
                     self._extend(result, events, before, item.source)
-                    if isinstance(item.disturbance, Setpoint):
-                        self._params = self._params.replace(setpoint=item.disturbance.velocity)
+                    if isinstance(disturbance, Setpoint):
+                        self._params = self._params.replace(setpoint=disturbance.velocity)
+                    if requested is not None:
+                        self._mark_limited(result, first, requested)
                     self.counts['inputs_applied'] += 1
                     self._applied(result, item.source, tau)
                     return False
@@ -412,6 +427,13 @@ class RigController:
                     tau=tau, stick_count=self.stick_count, quantity=item.quantity,
                     changed=dict(item.settings), spec=vars(spec).copy()))
             return False
+        if isinstance(item, SetDriveLimits):
+            self.velocity_limit = item.velocity_limit
+            self.acceleration_limit = item.acceleration_limit
+            result.events.append(DriveLimitsEvent(
+                tau=tau, stick_count=self.stick_count, velocity_limit=item.velocity_limit,
+                acceleration_limit=item.acceleration_limit))
+            return False
         if isinstance(item, SetPerturbation):
             self._perturbation = item.perturbation
             return False
@@ -433,6 +455,16 @@ class RigController:
                                                 paused=item.paused))
             return False
         raise TypeError(f'not a rig input: {item!r}')
+
+    def _mark_limited(self, result: TickResult, first: int, requested: float) -> None:
+        """Say in a limited setpoint's event what was asked for (``requested``)."""
+        for i in range(first, len(result.events)):
+            event = result.events[i]
+            if isinstance(event, MotionEvent) and event.kind == 'disturbance':
+                result.events[i] = dataclasses.replace(
+                    event, info={**event.info, 'requested': requested})
+                self.counts['setpoints_limited'] += 1
+                return
 
     def _input_reason(self, item: Disturb) -> Optional[str]:
         for name, value in item.disturbance.info().items():

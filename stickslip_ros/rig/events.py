@@ -9,7 +9,8 @@ Two families share the form:
 * node-level events of the rig controller: ``reset`` and ``model`` (the run restarts at
   tau = 0), ``timing`` (the tick grid changes), ``paused``, ``clock`` (/clock switched on or
   off), ``rejected`` (an input refused, with the reason), ``fault`` (the integrator failed;
-  the rig paused) and ``instrument`` (an instrument's settings or sensor fault changed).
+  the rig paused), ``instrument`` (an instrument's settings or sensor fault changed) and
+  ``drive_limits`` (the drive's velocity or acceleration limit changed).
 
 Every event is a JSON object with ``kind``, ``tau``, ``t`` (seconds), ``stick_count`` (stick
 phases since the start or last reset) and its own fields; :func:`event_from_dict` reads it back
@@ -215,6 +216,15 @@ class InstrumentEvent(RigEvent):
     quantity: str
     changed: dict
     spec: dict
+
+
+@dataclass(frozen=True, kw_only=True)
+class DriveLimitsEvent(RigEvent):
+    """From ``tau`` on, the drive's limits are these (dimensionless; 0: none)."""
+
+    kind: ClassVar[str] = 'drive_limits'
+    velocity_limit: float
+    acceleration_limit: float
 
 
 def event_from_dict(record: dict) -> RigEvent:

@@ -106,3 +106,12 @@ class SetInstrument:
     quantity: str
     settings: dict
     name: str = 'instrument'
+
+
+@dataclass(frozen=True)
+class SetDriveLimits:
+    """The drive's velocity and acceleration limits, dimensionless (0: none)."""
+
+    velocity_limit: float
+    acceleration_limit: float
+    name: str = 'drive_limits'

@@ -10,9 +10,9 @@ summed up in one line.
 import time
 from typing import Callable, List
 
-from stickslip_ros.rig.events import (FaultEvent, InstrumentEvent, ModelEvent, MotionEvent,
-                                      PauseEvent, RejectedEvent, ResetEvent, RigEvent,
-                                      TimingEvent)
+from stickslip_ros.rig.events import (DriveLimitsEvent, FaultEvent, InstrumentEvent,
+                                      ModelEvent, MotionEvent, PauseEvent, RejectedEvent,
+                                      ResetEvent, RigEvent, TimingEvent)
 from stickslip_ros.rig.units import Units
 
 
@@ -85,6 +85,10 @@ class Narrator:
             return ('warning', f'{event.input} refused: {event.reason}')
         if isinstance(event, FaultEvent):
             return ('error', event.reason)
+        if isinstance(event, DriveLimitsEvent):
+            return ('info', f'drive limits from {self._when(event)}: velocity '
+                            f'{event.velocity_limit:g}, acceleration {event.acceleration_limit:g}'
+                            ' (dimensionless; 0: none)')
         if isinstance(event, InstrumentEvent):
             changed = ', '.join(f'{k}={v!r}' for k, v in event.changed.items())
             return ('info', f'instrument {event.quantity}: {changed} from {self._when(event)}')
@@ -118,8 +122,12 @@ class Narrator:
             changed = ', '.join(f'{k}={v!r}' for k, v in (event.info.get('changed') or {}).items())
             return ('info', f'parameters in force from {self._when(event)}: {changed}')
         if kind == 'setpoint':
+            limited = ''
+            if 'requested' in event.info:
+                limited = (f' (limited: {u.velocity(event.info["requested"]):.6g} asked, beyond '
+                           'drive_velocity_limit)')
             return ('info', f'drive setpoint {u.velocity(event.info["velocity"]):.6g} '
-                            f'{u.label("velocity")} from {self._when(event)}')
+                            f'{u.label("velocity")} from {self._when(event)}{limited}')
         if kind in ('stop', 'impulse', 'displacement'):
             values = ', '.join(f'{k}={v:.6g}' for k, v in event.info.items() if k != 'type')
             return ('info', f'{kind} applied at {self._when(event)}'

@@ -44,12 +44,12 @@ from rclpy.qos_overriding_options import QoSOverridingOptions
 from std_srvs.srv import SetBool, Trigger
 
 from stickslip_ros.core import Parameters, Scales, warm_up
-from stickslip_ros.rig import messages
+from stickslip_ros.rig import limits, messages
 from stickslip_ros.rig.controller import realtime_reason, RigController
 from stickslip_ros.rig.hardware import Joints
 from stickslip_ros.rig.health import Health
-from stickslip_ros.rig.inputs import (Pause, Reset, SetParameters, SetPerturbation,
-                                      SetPublishClock, SetTiming)
+from stickslip_ros.rig.inputs import (Pause, Reset, SetDriveLimits, SetParameters,
+                                      SetPerturbation, SetPublishClock, SetTiming)
 from stickslip_ros.rig.measurement import Measurement
 from stickslip_ros.rig.messages import MessageBuilder, Wire
 from stickslip_ros.rig.narration import Narrator
@@ -105,7 +105,8 @@ class RigNode(Node):
                                       rig_instruments.specs(value))
         except (TypeError, ValueError) as exc:
             raise StartupError(str(exc)) from None
-        reason = Joints(value('hw_drive_joint'), value('hw_slider_joint')).refusal()
+        reason = (Joints(value('hw_drive_joint'), value('hw_slider_joint')).refusal()
+                  or limits.reason({}, self._params, value))
         if reason:
             raise StartupError(reason)
         reason = realtime_reason(self._params, dtau * value('tick_rate'))
@@ -129,7 +130,8 @@ class RigNode(Node):
                                             value('perturbation_seed')),
             paused=value('start_paused'), input_limit=value('input_limit'),
             input_share=INPUT_SHARE, publish_clock=value('publish_clock'),
-            instruments=instruments)
+            instruments=instruments, velocity_limit=value(limits.VELOCITY_LIMIT),
+            acceleration_limit=value(limits.ACCELERATION_LIMIT))
         self._joints = Joints(value('hw_drive_joint'), value('hw_slider_joint'))
         self._builder = MessageBuilder(self._units, self._joints)
         self._narrator = Narrator(self._units)
@@ -259,7 +261,8 @@ class RigNode(Node):
     def _candidate_reason(self, request):
         """Return why the rig cannot take a (valid) candidate now: real time, record path."""
         settings = request.settings
-        reason = rig_instruments.reason(settings, self._value)
+        reason = (rig_instruments.reason(settings, self._value)
+                  or limits.reason(settings, request.params, self._value))
         if reason:
             return reason
         if request.model_changed or 'real_time_factor' in settings:
@@ -311,6 +314,9 @@ class RigNode(Node):
             self.controller.input_limit = settings['input_limit']
         for item in rig_instruments.inputs(settings):
             self.controller.submit(item)
+        if limits.VELOCITY_LIMIT in settings or limits.ACCELERATION_LIMIT in settings:
+            self.controller.submit(SetDriveLimits(self._value(limits.VELOCITY_LIMIT),
+                                                  self._value(limits.ACCELERATION_LIMIT)))
         if 'record' in settings:
             if settings['record']:
                 self._start_recording()
@@ -329,6 +335,7 @@ class RigNode(Node):
 
     def _setpoint_queued(self, velocity):
         """Have the executor show the setpoint in the parameter (any thread)."""
+        velocity = limits.limited(velocity, self.controller.velocity_limit)
         if self._setpoint_to_mirror is None and velocity == self._params.setpoint:
             return      # ros2_control sends the same command every cycle: nothing to show
         self._setpoint_to_mirror = velocity

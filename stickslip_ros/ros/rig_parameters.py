@@ -120,6 +120,13 @@ PARAMETERS = {
                                 'drive setpoint) and ~/hw/joint_states', {'read_only': True}),
     'hw_slider_joint': ('slider', 'joint of mass m on ~/hw/joint_states (states only)',
                         {'read_only': True}),
+    # The drive's actuator limits (stickslip_ros.rig.limits), dimensionless as a and setpoint.
+    'drive_velocity_limit': (0.0, 'largest |drive velocity| [1]; a topic setpoint beyond it is '
+                                  'limited to it (its event says so); 0: none',
+                             _range(0.0, 1e4)),
+    'drive_acceleration_limit': (0.0, 'largest |drive acceleration| [1]; the drive ramps at '
+                                      'exactly |a|, so an a beyond it is refused; 0: none',
+                                 _range(0.0, 1e3)),
     # The instruments (stickslip_ros.ros.rig_instruments): all off by default.
     **rig_instruments.PARAMETERS,
 }

@@ -35,6 +35,7 @@ end, which is no failure; a chunk lost before the end is one.  A batch session (
 run``) is re-simulated the same way with its sample grid and disturbances at their exact tau.
 """
 
+import dataclasses
 import json
 import math
 import sys
@@ -43,13 +44,14 @@ from typing import Optional
 from stickslip_ros.core import Parameters, Perturbation, Scales
 from stickslip_ros.rig import messages
 from stickslip_ros.rig.controller import RigController
-from stickslip_ros.rig.events import (ClockEvent, event_from_dict, event_records, FaultEvent,
-                                      InstrumentEvent, ModelEvent, MotionEvent, PauseEvent,
-                                      RejectedEvent, ResetEvent, TimingEvent)
+from stickslip_ros.rig.events import (ClockEvent, DriveLimitsEvent, event_from_dict,
+                                      event_records, FaultEvent, InstrumentEvent, ModelEvent,
+                                      MotionEvent, PauseEvent, RejectedEvent, ResetEvent,
+                                      TimingEvent)
 from stickslip_ros.rig.hardware import Joints
-from stickslip_ros.rig.inputs import (Disturb, Pause, Reject, Reset, SetInstrument,
-                                      SetParameters, SetPerturbation, SetPublishClock, SetTiming,
-                                      Source)
+from stickslip_ros.rig.inputs import (Disturb, Pause, Reject, Reset, SetDriveLimits,
+                                      SetInstrument, SetParameters, SetPerturbation,
+                                      SetPublishClock, SetTiming, Source)
 from stickslip_ros.rig.instruments import InstrumentSpec, QUANTITIES
 from stickslip_ros.rig.measurement import Measurement
 from stickslip_ros.rig.ticks import tick_dtau
@@ -84,6 +86,8 @@ def _inputs_of(event):
         return [SetPublishClock(event.publish_clock)]
     if isinstance(event, InstrumentEvent):
         return [SetInstrument(event.quantity, dict(event.changed))]
+    if isinstance(event, DriveLimitsEvent):
+        return [SetDriveLimits(event.velocity_limit, event.acceleration_limit)]
     if isinstance(event, RejectedEvent):
         source = Source(event.input_topic, None, 0) if event.input_topic else None
         return [Reject(event.input, event.reason, source)]
@@ -93,8 +97,16 @@ def _inputs_of(event):
             return [SetParameters(changed=event.info.get('changed') or {})]
         if kind != 'perturbation':   # a new run's own kick
             source = Source(event.input_topic, None, 0) if event.input_topic else None
-            return [Disturb(event.disturbance(), source)]
+            return [Disturb(_requested(event), source)]
     return []
+
+
+def _requested(event):
+    """Return the disturbance an event's input asked for (a limited setpoint: as sent)."""
+    disturbance = event.disturbance()
+    if 'requested' in event.info:
+        return dataclasses.replace(disturbance, velocity=float(event.info['requested']))
+    return disturbance
 
 
 def _instrument_specs(recorded: dict) -> dict:
@@ -146,7 +158,13 @@ class _Resimulation:
         self.controller = RigController(params, dtau, rate, perturbation=perturbation,
                                         input_limit=math.inf,
                                         publish_clock=bool(recorded.get('publish_clock', True)),
-                                        instruments=instruments)
+                                        instruments=instruments,
+                                        velocity_limit=_number(
+                                            recorded.get('drive_velocity_limit', 0.0),
+                                            'drive_velocity_limit', path),
+                                        acceleration_limit=_number(
+                                            recorded.get('drive_acceleration_limit', 0.0),
+                                            'drive_acceleration_limit', path))
         joints = Joints(recorded.get('hw_drive_joint', 'drive'),
                         recorded.get('hw_slider_joint', 'slider'))
         self.builder = messages.MessageBuilder(self.units, joints)
@@ -416,7 +434,7 @@ class _Resimulation:
         disturbance = self.input_names[name].convert(msg, self.units)
         if isinstance(disturbance, str):
             return False
-        expected = event.disturbance().info()
+        expected = _requested(event).info()
         return all(math.isclose(value, expected[k], rel_tol=1e-12, abs_tol=1e-15)
                    for k, value in disturbance.info().items())
 
