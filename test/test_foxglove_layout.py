@@ -76,11 +76,24 @@ def test_the_plots_and_the_phase_read_fields_the_rig_publishes(layout):
     series = {p['value'] for key, c in config.items()
               if key.split('!')[0] in ('Plot', 'StateTransitions') for p in c['paths']}
     assert series == {'/rig/xi2_dot.data', '/rig/drive_velocity.data', '/rig/contact_force.data',
-                      '/rig/xi1.data', '/rig/xi2.data', '/rig/phase.data'}
+                      '/rig/xi1.data', '/rig/xi2.data', '/rig/phase.data',
+                      # the instruments' readings, in the plots of the exact values
+                      '/rig/measured/x2_dot.data', '/rig/measured/contact_force.data',
+                      '/rig/measured/x1.data', '/rig/measured/x2.data'}
     for path in series:
         topic, msg_type, field = field_of(path)
         assert field in msg_type.get_fields_and_field_types(), path
     assert config['StateTransitions!phase']['paths'][0]['value'] == '/rig/phase.data'
+
+
+def test_each_measured_value_is_plotted_against_its_exact_value(layout):
+    config = layout['configById']
+    plots = [{p['value'] for p in c['paths']} for key, c in config.items()
+             if key.startswith('Plot!')]
+    for exact, measured in (('xi2_dot', 'x2_dot'), ('contact_force', 'contact_force'),
+                            ('xi1', 'x1'), ('xi2', 'x2')):
+        assert any({f'/rig/{exact}.data', f'/rig/measured/{measured}.data'} <= p
+                   for p in plots), measured
 
 
 def test_the_event_log_and_the_diagnostics_are_the_rigs(layout):

@@ -19,8 +19,9 @@ One verb per run.  Inputs (``stop``, ``impulse``, ``displace``, ``setpoint``) ar
 on the rig's topics and confirmed by the ``disturbance`` event the rig reports when a tick
 applies them (or by its ``rejected`` event, with the reason); parameters go through the standard
 rcl_interfaces services; ``reset``, ``pause``, ``resume``, ``step`` and ``record`` call the
-rig's services; ``events`` and ``watch`` follow the rig until Ctrl-C.  A failure is one line
-on stderr and an exit code (``EXIT_*``).
+rig's services; ``instrument`` and ``fault`` set the instruments' parameters (settings and
+sensor faults of each measured quantity); ``events`` and ``watch`` follow the rig until
+Ctrl-C.  A failure is one line on stderr and an exit code (``EXIT_*``).
 """
 
 import argparse
@@ -41,9 +42,13 @@ from std_srvs.srv import SetBool, Trigger
 from stickslip_ros.ros import shutdown
 from stickslip_ros.ros.rigctl_client import (EXIT_INTERRUPTED, EXIT_USAGE, Interrupted,
                                              RigControl, RigctlError)
-from stickslip_ros.ros.rigctl_view import format_event, render, WatchState
+from stickslip_ros.ros.rigctl_view import (faults_text, format_event, INSTRUMENT_OFF,
+                                           instruments_text, render, WatchState)
 
 FRAME_S = 0.1          # watch: ten frames a second
+QUANTITIES = ('x1', 'x2', 'x1_dot', 'x2_dot', 'contact_force', 'drive_force')
+FAULTS = ('none', 'stuck', 'dropout', 'offset', 'drift')
+LIMITS = ('drive_velocity_limit', 'drive_acceleration_limit')
 
 
 def format_value(value, quote: bool = False) -> str:
@@ -187,12 +192,81 @@ def verb_events(ctl: RigControl, options) -> int:
     return 0
 
 
+def _instrument_names(quantities=QUANTITIES) -> list:
+    return [f'instrument.{q}.{s}' for q in quantities for s in INSTRUMENT_OFF]
+
+
+def _specs(values: dict) -> dict:
+    """Return {quantity: {setting: value}} of instrument parameters' values."""
+    specs = {}
+    for name, value in values.items():
+        _, quantity, setting = name.split('.')
+        specs.setdefault(quantity, {})[setting] = value
+    return specs
+
+
+def _quantity(options) -> str:
+    if options.quantity not in QUANTITIES:
+        raise RigctlError(f'no instrument {options.quantity!r}; the quantities are '
+                          f'{", ".join(QUANTITIES)}', EXIT_USAGE)
+    return options.quantity
+
+
+def verb_instrument(ctl: RigControl, options) -> int:
+    """Show the instruments, or set settings of one (SETTING=VALUE ..., or off)."""
+    if options.quantity is None:
+        specs = _specs(ctl.rig_values(_instrument_names()))
+        for quantity, spec in specs.items():
+            on = instruments_text({quantity: spec})
+            line = on if on != 'all off (exact)' else f'{quantity} off'
+            fault = faults_text({quantity: spec})
+            print(line + (f'; fault {fault.split(" ", 1)[1]}' if fault != 'none' else ''))
+        return 0
+    quantity = _quantity(options)
+    if options.settings == ['off']:
+        settings = [(k, v) for k, v in INSTRUMENT_OFF.items() if k not in ('fault', 'fault_value')]
+    else:
+        settings = []
+        for item in options.settings:
+            name, sep, value = item.partition('=')
+            if not sep or name not in INSTRUMENT_OFF or name in ('fault', 'fault_value'):
+                raise RigctlError(f'instrument {quantity}: {item!r} is not SETTING=VALUE with a '
+                                  f'setting of {", ".join(list(INSTRUMENT_OFF)[:7])} (faults: '
+                                  'rigctl fault)', EXIT_USAGE)
+            settings.append((name, value))
+        if not settings:
+            raise RigctlError(f'instrument {quantity}: give SETTING=VALUE ... or off', EXIT_USAGE)
+    for name, value in settings:
+        ctl.rig_set(f'instrument.{quantity}.{name}', str(value))
+    values = ctl.rig_values([f'instrument.{quantity}.{name}' for name, _ in settings])
+    print(f'instrument {quantity}: ' + ', '.join(
+        f'{n.rsplit(".", 1)[1]} = {format_value(v)}' for n, v in values.items()))
+    return 0
+
+
+def verb_fault(ctl: RigControl, options) -> int:
+    """Switch a sensor fault of a quantity: none, stuck, dropout, offset VALUE, drift VALUE."""
+    quantity = _quantity(options)
+    if options.kind in ('offset', 'drift') and options.value is None:
+        raise RigctlError(f'fault {quantity} {options.kind} needs its VALUE (the offset, or the '
+                          "drift per second, in the rig's units)", EXIT_USAGE)
+    if options.kind not in ('offset', 'drift') and options.value is not None:
+        raise RigctlError(f'fault {quantity} {options.kind} takes no VALUE', EXIT_USAGE)
+    if options.value is not None:
+        ctl.rig_set(f'instrument.{quantity}.fault_value', options.value)
+    ctl.rig_set(f'instrument.{quantity}.fault', options.kind)
+    spec = _specs(ctl.rig_values(_instrument_names([quantity])))
+    print(f'fault {quantity}: {faults_text(spec).split(" ", 1)[-1]}')
+    return 0
+
+
 def verb_watch(ctl: RigControl, options) -> int:
     """Show the rig live, ten frames a second, until Ctrl-C."""
     units = ctl.units()
     labels = units.labels if units.system == 'si' else ('', '', '')
     state = WatchState(ctl.rig, units.system, labels, units.omega0)
     sample = ctl.follow(state)
+    state.on_parameters(ctl.rig_values(_instrument_names() + list(LIMITS)))
     with Live(render(state, time.monotonic()), console=Console(), auto_refresh=False) as live:
         while not ctl.stopping():
             ctl.spin_for(FRAME_S)
@@ -206,6 +280,7 @@ VERBS = {
     'setpoint': verb_setpoint, 'set': verb_set, 'get': verb_get, 'params': verb_params,
     'reset': verb_reset, 'pause': verb_pause, 'resume': verb_resume, 'step': verb_step,
     'record': verb_record, 'events': verb_events, 'watch': verb_watch,
+    'instrument': verb_instrument, 'fault': verb_fault,
 }
 FOLLOWING = ('events', 'watch')   # they run until Ctrl-C, which ends them with exit code 0
 
@@ -266,6 +341,18 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument('--json', action='store_true', help="the rig's JSON, one object a line")
     p.add_argument('--count', type=int, default=0, metavar='N', help='end after N events')
     verb('watch', 'show the rig live (ten frames a second), until Ctrl-C')
+    p = verb('instrument', 'show the instruments, or set settings of one: QUANTITY '
+                           "SETTING=VALUE ... (noise, bias, drift, resolution in the rig's "
+                           'units; sample_rate, bandwidth in Hz; latency in ticks), or '
+                           'QUANTITY off')
+    p.add_argument('quantity', nargs='?', metavar='QUANTITY',
+                   help=', '.join(QUANTITIES))
+    p.add_argument('settings', nargs='*', metavar='SETTING=VALUE')
+    p = verb('fault', 'switch a sensor fault: QUANTITY none|stuck|dropout|offset V|drift V '
+                      "(V in the rig's units; drift per second)")
+    p.add_argument('quantity', metavar='QUANTITY', help=', '.join(QUANTITIES))
+    p.add_argument('kind', choices=FAULTS)
+    p.add_argument('value', nargs='?', metavar='V')
     return top
 
 

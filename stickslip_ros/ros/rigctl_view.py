@@ -37,6 +37,43 @@ EVENT_HIDDEN = ('state', 'parameters')
 EVENTS_SHOWN = 8
 STALE_AFTER_S = 1.0    # no state for this long: the view says so
 PHASE_STYLES = {'stick': 'bold red', 'slip_forward': 'green', 'slip_backward': 'yellow'}
+# An instrument's settings (stickslip_ros.rig.instruments) and their values when off.
+INSTRUMENT_OFF = {'noise': 0.0, 'bias': 0.0, 'drift': 0.0, 'resolution': 0.0,
+                  'sample_rate': 0.0, 'bandwidth': 0.0, 'latency': 0, 'fault': 'none',
+                  'fault_value': 0.0}
+INSTRUMENT_UNITS = {'sample_rate': ' Hz', 'bandwidth': ' Hz', 'latency': ' ticks'}
+
+
+def instruments_text(specs: dict) -> str:
+    """Return the instruments that are on, e.g. 'x1 noise=0.01; contact_force bandwidth=20 Hz'."""
+    parts = []
+    for quantity, spec in specs.items():
+        on = [f'{k}={format_number(v)}{INSTRUMENT_UNITS.get(k, "")}' for k, v in spec.items()
+              if k not in ('fault', 'fault_value') and v != INSTRUMENT_OFF.get(k)]
+        if on:
+            parts.append(f'{quantity} ' + ' '.join(on))
+    return '; '.join(parts) or 'all off (exact)'
+
+
+def faults_text(specs: dict) -> str:
+    """Return the sensor faults that are on, e.g. 'x2 stuck; contact_force offset 0.5'."""
+    parts = []
+    for quantity, spec in specs.items():
+        fault = spec.get('fault', 'none')
+        if fault != 'none':
+            value = spec.get('fault_value', 0.0)
+            parts.append(f'{quantity} {fault}' + (
+                f' {format_number(value)}{"/s" if fault == "drift" else ""}'
+                if fault in ('offset', 'drift') else ''))
+    return '; '.join(parts) or 'none'
+
+
+def limits_text(velocity_limit, acceleration_limit) -> str:
+    """Return the drive's limits (dimensionless; 0: none)."""
+    if velocity_limit is None:
+        return '-'
+    return ', '.join(f'{name} {format_number(v) if v else "none"}' for name, v in (
+        ('velocity', velocity_limit), ('acceleration', acceleration_limit))) + ' (dimensionless)'
 
 
 def format_number(value) -> str:
@@ -97,6 +134,9 @@ class WatchState:
     events: collections.deque = field(
         default_factory=lambda: collections.deque(maxlen=EVENTS_SHOWN))
     received: Optional[float] = None       # monotonic time of the latest state
+    instruments: dict = field(default_factory=dict)   # quantity -> {setting: value}
+    velocity_limit: Optional[float] = None
+    acceleration_limit: Optional[float] = None
 
     def on_state(self, t: float, xi2_dot: float, contact_force: float, now: float):
         """Take a ``~/joint_states`` sample: stamp t [s], mass m's velocity and the force."""
@@ -107,6 +147,21 @@ class WatchState:
         self.events.append(event)
         if 'stick_count' in event:
             self.stick_count = event['stick_count']
+        if event.get('kind') == 'instrument' and isinstance(event.get('spec'), dict):
+            self.instruments[event.get('quantity')] = dict(event['spec'])
+        if event.get('kind') == 'drive_limits':
+            self.velocity_limit = event.get('velocity_limit')
+            self.acceleration_limit = event.get('acceleration_limit')
+
+    def on_parameters(self, values: dict):
+        """Take the rig's instrument and limit parameters (name -> value), as read at start."""
+        for name, value in values.items():
+            parts = name.split('.')
+            if len(parts) == 3 and parts[0] == 'instrument':
+                self.instruments.setdefault(parts[1], dict(INSTRUMENT_OFF))[parts[2]] = value
+        self.velocity_limit = values.get('drive_velocity_limit', self.velocity_limit)
+        self.acceleration_limit = values.get('drive_acceleration_limit',
+                                             self.acceleration_limit)
 
     def on_diagnostics(self, values: dict, status: str):
         """Take the rig's status of a ``/diagnostics`` message (key/values as strings)."""
@@ -173,6 +228,9 @@ def rows(state: WatchState, now: float) -> list:
         ('ticks', _ticks(state.diagnostics)),
         ('real time', state.diagnostics.get('real_time_factor_achieved', '-')
          + (' x wall time' if 'real_time_factor_achieved' in state.diagnostics else '')),
+        ('instruments', instruments_text(state.instruments)),
+        ('faults', faults_text(state.instruments)),
+        ('drive limits', limits_text(state.velocity_limit, state.acceleration_limit)),
         ('rig', _rig_status(state)),
     ]
 
