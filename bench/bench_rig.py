@@ -35,8 +35,12 @@ on ~/disturbance/impulse.  Figures:
 The rig serves Foxglove as config/rig.yaml says, on a free port.  ``--foxglove`` connects a
 Foxglove WebSocket client here that subscribes to every channel and reads everything (what
 the Foxglove app does with every panel open); without it no client connects.
+``--instruments`` turns every instrument of every measured quantity on (noise, bias, drift,
+resolution, its own sample rate, a low-pass, latency; INSTRUMENTS below), so that the tick
+measures and the ~/measured/... and ~/hw/joint_states topics carry measured values.
 
   python bench/bench_rig.py [--tick-rate 1000] [--duration 20] [--subscribe-all] [--foxglove]
+                            [--instruments]
 """
 
 import argparse
@@ -58,6 +62,15 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CLK_TCK = os.sysconf('SC_CLK_TCK')
+# Every instrument on, in config/rig.yaml's SI units: a 1 um encoder, a tachometer, a load cell.
+_POSITION = {'noise': 1e-6, 'bias': 2e-6, 'drift': 1e-7, 'resolution': 1e-6,
+             'sample_rate': 500.0, 'bandwidth': 300.0, 'latency': 1}
+_VELOCITY = {'noise': 1e-4, 'bias': 1e-4, 'drift': 1e-5, 'resolution': 1e-5,
+             'sample_rate': 250.0, 'bandwidth': 100.0, 'latency': 2}
+_FORCE = {'noise': 0.01, 'bias': 0.02, 'drift': 0.001, 'resolution': 0.005,
+          'sample_rate': 1000.0, 'bandwidth': 200.0, 'latency': 3}
+INSTRUMENTS = {'x1': _POSITION, 'x2': _POSITION, 'x1_dot': _VELOCITY, 'x2_dot': _VELOCITY,
+               'contact_force': _FORCE, 'drive_force': _FORCE}
 
 
 def cpu_seconds(pid):
@@ -89,6 +102,11 @@ def start_rig(args, env):
         cmd += ['-p', f'realtime_priority:={args.realtime_priority}']
     if args.record:
         cmd += ['-p', f'record_path:={args.record}']
+    if args.instruments:
+        cmd += ['-p', 'instruments_seed:=1']
+        for quantity, settings in INSTRUMENTS.items():
+            for name, value in settings.items():
+                cmd += ['-p', f'instrument.{quantity}.{name}:={value!r}']
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True, cwd=REPO)
     lines = []
@@ -161,6 +179,8 @@ def main():
                         help='also subscribe here to every topic the rig publishes')
     parser.add_argument('--foxglove', action='store_true',
                         help='connect a Foxglove client that subscribes to every channel')
+    parser.add_argument('--instruments', action='store_true',
+                        help='every instrument of every measured quantity on (INSTRUMENTS)')
     parser.add_argument('--record', default='', help='record the session to this MCAP file')
     parser.add_argument('--realtime-priority', type=int, default=None,
                         help="override the rig's realtime_priority (SCHED_FIFO; 0: off; "
@@ -224,6 +244,9 @@ def main():
         node.create_subscription(WrenchStamped, '/rig/contact_wrench', count, state_qos)
         node.create_subscription(String, '/rig/phase', count, state_qos)
         node.create_subscription(Clock, '/clock', count, state_qos)
+        for name in ('x1', 'x2', 'x1_dot', 'x2_dot', 'contact_force', 'drive_force'):
+            node.create_subscription(Float64, '/rig/measured/' + name, count, state_qos)
+        node.create_subscription(JointState, '/rig/hw/joint_states', count, state_qos)
     kick_pub = node.create_publisher(Vector3, '/rig/disturbance/impulse', qos)
 
     def spin_for(seconds):
@@ -260,6 +283,7 @@ def main():
     t_last_diag, last_diag = diags[-1]
     windows = [d for _, d in diags[n_diag0:]]
 
+    load_after = ' '.join(f'{x:.2f}' for x in os.getloadavg())
     if fox is not None:
         fox.close()
     stop_rig(proc)
@@ -306,9 +330,10 @@ def main():
           + (', all subscribed here' if args.subscribe_all else '')
           + (f', recording to {args.record}' if args.record else '')
           + (', Foxglove client connected' if fox else '')
+          + (', every instrument on' if args.instruments else '')
           + ('' if args.realtime_priority is None
              else f', realtime_priority {args.realtime_priority}'))
-    print(f'  machine load average before the run: {load}')
+    print(f'  machine load average before the run: {load}; at its end: {load_after}')
     print(f'  achieved tick rate     {ticks / (t_last_diag - t_first_diag):9.1f} Hz '
           f'(1 s windows: min {min(rates):.1f}, max {max(rates):.1f}; {span} windows)')
     print(f'  ticks on time          {100 * on_time / ticks:9.2f} %  ({ticks:.0f} ticks, '
