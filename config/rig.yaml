@@ -54,3 +54,16 @@ rig:
     foxglove: true           # false: no server
     foxglove_host: 127.0.0.1 # beyond the loopback interface anyone who reaches it drives the rig
     foxglove_port: 8765      # 0: a free port
+    # --- ros2_control's topic interface (docs/ros2_control.md): the joint names of its tag
+    hw_drive_joint: drive    # ~/hw/joint_commands: its velocity is the drive setpoint
+    hw_slider_joint: slider  # mass m, states only
+    # --- the drive's actuator limits, dimensionless as a and setpoint (0: none)
+    drive_velocity_limit: 0.0      # a topic setpoint beyond it is limited (its event says so)
+    drive_acceleration_limit: 0.0  # the ramp runs at exactly |a|: an a beyond it is refused
+    # --- instruments (~/measured/..., and ~/hw/joint_states once one is on): all off.
+    # Per quantity x1, x2, x1_dot, x2_dot, contact_force, drive_force, in the units above:
+    #   instrument.<quantity>.noise / bias / drift (per sqrt(s)) / resolution,
+    #   .sample_rate [Hz] / .bandwidth [Hz] / .latency [ticks],
+    #   .fault (none | stuck | dropout | offset | drift) with .fault_value
+    # e.g.  instrument: {contact_force: {bandwidth: 200.0, noise: 0.01}}
+    instruments_seed: 0      # seeds every noise and drift (read-only)
