@@ -217,3 +217,29 @@ def test_a_session_with_instruments_and_faults_resimulates_exactly(make_rig, tmp
         x1 = [m.message.data for m in reader.messages() if m.topic == '/rig/xi1']
         measured = [m.message.data for m in reader.messages() if m.topic == '/rig/measured/x1']
     assert len(x1) == len(measured) and x1 != measured
+
+
+def test_a_late_recording_takes_the_changes_made_before_its_first_reset(make_rig, tmp_path):
+    # Recording starts while the rig runs: the file holds no state before its first reset,
+    # but an instrument or limit changed there measures and limits the run from the reset.
+    from std_srvs.srv import SetBool
+    from stickslip_ros.sessions.resim import resimulate
+    path = tmp_path / 'late.mcap'
+    rig = make_rig(record_path=str(path), v=0.4, **{'instrument.x2.noise': 0.01})
+    rig.step(2)
+    assert rig.call(rig.srv_record, SetBool.Request(data=True)).success
+    rig.step(1)
+    assert rig.set_parameters(**{'instrument.x2.bias': 0.5})[0].successful
+    assert rig.set_parameters(drive_velocity_limit=0.45)[0].successful
+    rig.spin_until(lambda: [e for e in rig.events if e['kind'] == 'drive_limits'],
+                   what='the limits applied')
+    rig.step(2)
+    assert rig.call(rig.srv_reset, Trigger.Request()).success
+    rig.pub_setpoint.publish(Float64(data=0.9))
+    rig.wait_event('disturbance', type='setpoint')
+    rig.step(4)
+    assert rig.call(rig.srv_record, SetBool.Request(data=False)).success
+    report = resimulate(path)
+    assert report.ok, str(report)
+    assert report.samples_skipped >= 3 and report.samples >= 5
+    assert report.deviations['/rig/measured/x2'].max_abs == 0.0

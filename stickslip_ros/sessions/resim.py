@@ -400,7 +400,19 @@ class _Resimulation:
     # ---------------------------------------------------------------- inputs
 
     def _recorded_inputs(self, events) -> None:
-        """Expect the input messages of events that are not re-simulated (before a reset)."""
+        """
+        Take in the events before the first reset of a late recording, not re-simulated.
+
+        Their input messages are expected; the instruments' and the drive limits' changes are
+        put in force (the run from the reset measures and limits with them).
+        """
+        controller = self.controller
+        for event in events:
+            if isinstance(event, InstrumentEvent) and controller.instruments is not None:
+                controller.instruments.configure(event.quantity, controller.tau, event.changed)
+            elif isinstance(event, DriveLimitsEvent):
+                controller.velocity_limit = event.velocity_limit
+                controller.acceleration_limit = event.acceleration_limit
         for event in events:
             topic = getattr(event, 'input_topic', None)
             if topic:
