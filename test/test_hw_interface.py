@@ -262,3 +262,26 @@ def test_the_ros2_control_tag_is_what_the_rig_speaks(repo_root):
     assert manager['joint_state_broadcaster']['type'] == (
         'joint_state_broadcaster/JointStateBroadcaster')
     assert controllers['drive_velocity_controller']['ros__parameters']['joints'] == ['drive']
+
+
+def test_the_log_tells_a_setpoint_once_not_each_cycle_it_is_sent_again():
+    from stickslip_ros.core import Scales
+    from stickslip_ros.rig.events import MotionEvent, ResetEvent
+    from stickslip_ros.rig.narration import Narrator
+    from stickslip_ros.rig.units import Units
+
+    def setpoint(velocity, **info):
+        return MotionEvent(tau=1.0, kind='disturbance', mode_before='stick',
+                           mode_after='stick', state={}, input_topic='~/hw/joint_commands',
+                           info={'type': 'setpoint', 'velocity': velocity, **info})
+    narrator = Narrator(Units(Scales(1.0, 1e4, 10.0), 'dimensionless'), burst=5,
+                        clock=lambda: 0.0)
+    told = [narrator.lines([e]) for e in (
+        setpoint(0.5), setpoint(0.5), setpoint(0.5), setpoint(0.6), setpoint(0.6),
+        setpoint(0.6, requested=0.9),
+        ResetEvent(tau=0.0, tau_before=5.0, mode_before='stick', mode_after='slip_forward',
+                   perturbation=None, setpoint=0.0, state={}),
+        setpoint(0.0))]
+    assert [len(lines) for lines in told] == [1, 0, 0, 1, 0, 1, 1, 0]
+    assert 'drive setpoint 0.5 ' in told[0][0][1]
+    assert '(limited: 0.9 asked, beyond drive_velocity_limit)' in told[5][0][1]

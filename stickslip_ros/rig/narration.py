@@ -38,6 +38,7 @@ class Narrator:
         self._inputs_this_second = 0
         self._unlogged = 0
         self._first_stick_told = False
+        self._setpoint = None        # the setpoint last seen in force (None: not yet)
 
     def _when(self, event: RigEvent) -> str:
         return f't={self.units.seconds(event.tau):.6g} s (tau={event.tau:.10g})'
@@ -53,6 +54,8 @@ class Narrator:
                                     'in the last second'))
             self._second, self._inputs_this_second, self._unlogged = second, 0, 0
         for event in events:
+            if self._repeated_setpoint(event):
+                continue
             if _is_input(event):     # throttled, and not even worded beyond the burst
                 self._inputs_this_second += 1
                 if self._inputs_this_second > self.burst:
@@ -62,6 +65,26 @@ class Narrator:
             if line is not None:
                 out.append(line)
         return out
+
+    def _repeated_setpoint(self, event: RigEvent) -> bool:
+        """
+        Return whether ``event`` sets the setpoint already in force (and follow the setpoint).
+
+        ros2_control's hardware interface sends its command every cycle: the same setpoint
+        again changes nothing, and is not logged (``~/events`` still reports each).
+        """
+        if isinstance(event, ResetEvent):
+            self._setpoint = event.setpoint
+        elif isinstance(event, ModelEvent):
+            self._setpoint = event.parameters.get('setpoint')
+        elif isinstance(event, MotionEvent) and event.kind == 'disturbance':
+            kind = event.info.get('type')
+            if kind == 'parameters' and 'setpoint' in (event.info.get('changed') or {}):
+                self._setpoint = event.info['changed']['setpoint']
+            elif kind == 'setpoint':
+                velocity, self._setpoint = self._setpoint, event.info.get('velocity')
+                return velocity == self._setpoint and 'requested' not in event.info
+        return False
 
     def _line(self, event: RigEvent):
         """Return (level, text) or None."""
