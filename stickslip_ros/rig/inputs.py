@@ -97,3 +97,21 @@ class Pause:
 
     paused: bool
     name: str = 'pause'
+
+
+@dataclass(frozen=True)
+class SetInstrument:
+    """New settings of one instrument (:mod:`stickslip_ros.rig.instruments`), validated."""
+
+    quantity: str
+    settings: dict
+    name: str = 'instrument'
+
+
+@dataclass(frozen=True)
+class SetDriveLimits:
+    """The drive's velocity and acceleration limits, dimensionless (0: none)."""
+
+    velocity_limit: float
+    acceleration_limit: float
+    name: str = 'drive_limits'

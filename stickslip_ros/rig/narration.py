@@ -10,8 +10,9 @@ summed up in one line.
 import time
 from typing import Callable, List
 
-from stickslip_ros.rig.events import (FaultEvent, ModelEvent, MotionEvent, PauseEvent,
-                                      RejectedEvent, ResetEvent, RigEvent, TimingEvent)
+from stickslip_ros.rig.events import (DriveLimitsEvent, FaultEvent, InstrumentEvent,
+                                      ModelEvent, MotionEvent, PauseEvent, RejectedEvent,
+                                      ResetEvent, RigEvent, TimingEvent)
 from stickslip_ros.rig.units import Units
 
 
@@ -37,6 +38,7 @@ class Narrator:
         self._inputs_this_second = 0
         self._unlogged = 0
         self._first_stick_told = False
+        self._setpoint = None        # the setpoint last seen in force (None: not yet)
 
     def _when(self, event: RigEvent) -> str:
         return f't={self.units.seconds(event.tau):.6g} s (tau={event.tau:.10g})'
@@ -52,6 +54,8 @@ class Narrator:
                                     'in the last second'))
             self._second, self._inputs_this_second, self._unlogged = second, 0, 0
         for event in events:
+            if self._repeated_setpoint(event):
+                continue
             if _is_input(event):     # throttled, and not even worded beyond the burst
                 self._inputs_this_second += 1
                 if self._inputs_this_second > self.burst:
@@ -61,6 +65,26 @@ class Narrator:
             if line is not None:
                 out.append(line)
         return out
+
+    def _repeated_setpoint(self, event: RigEvent) -> bool:
+        """
+        Return whether ``event`` sets the setpoint already in force (and follow the setpoint).
+
+        ros2_control's hardware interface sends its command every cycle: the same setpoint
+        again changes nothing, and is not logged (``~/events`` still reports each).
+        """
+        if isinstance(event, ResetEvent):
+            self._setpoint = event.setpoint
+        elif isinstance(event, ModelEvent):
+            self._setpoint = event.parameters.get('setpoint')
+        elif isinstance(event, MotionEvent) and event.kind == 'disturbance':
+            kind = event.info.get('type')
+            if kind == 'parameters' and 'setpoint' in (event.info.get('changed') or {}):
+                self._setpoint = event.info['changed']['setpoint']
+            elif kind == 'setpoint':
+                velocity, self._setpoint = self._setpoint, event.info.get('velocity')
+                return velocity == self._setpoint and 'requested' not in event.info
+        return False
 
     def _line(self, event: RigEvent):
         """Return (level, text) or None."""
@@ -84,6 +108,13 @@ class Narrator:
             return ('warning', f'{event.input} refused: {event.reason}')
         if isinstance(event, FaultEvent):
             return ('error', event.reason)
+        if isinstance(event, DriveLimitsEvent):
+            return ('info', f'drive limits from {self._when(event)}: velocity '
+                            f'{event.velocity_limit:g}, acceleration {event.acceleration_limit:g}'
+                            ' (dimensionless; 0: none)')
+        if isinstance(event, InstrumentEvent):
+            changed = ', '.join(f'{k}={v!r}' for k, v in event.changed.items())
+            return ('info', f'instrument {event.quantity}: {changed} from {self._when(event)}')
         if isinstance(event, MotionEvent):
             return self._motion(event)
         return None
@@ -114,8 +145,12 @@ class Narrator:
             changed = ', '.join(f'{k}={v!r}' for k, v in (event.info.get('changed') or {}).items())
             return ('info', f'parameters in force from {self._when(event)}: {changed}')
         if kind == 'setpoint':
+            limited = ''
+            if 'requested' in event.info:
+                limited = (f' (limited: {u.velocity(event.info["requested"]):.6g} asked, beyond '
+                           'drive_velocity_limit)')
             return ('info', f'drive setpoint {u.velocity(event.info["velocity"]):.6g} '
-                            f'{u.label("velocity")} from {self._when(event)}')
+                            f'{u.label("velocity")} from {self._when(event)}{limited}')
         if kind in ('stop', 'impulse', 'displacement'):
             values = ', '.join(f'{k}={v:.6g}' for k, v in event.info.items() if k != 'type')
             return ('info', f'{kind} applied at {self._when(event)}'

@@ -44,18 +44,20 @@ from rclpy.qos_overriding_options import QoSOverridingOptions
 from std_srvs.srv import SetBool, Trigger
 
 from stickslip_ros.core import Parameters, Scales, warm_up
-from stickslip_ros.rig import messages
+from stickslip_ros.rig import limits, messages
 from stickslip_ros.rig.controller import realtime_reason, RigController
+from stickslip_ros.rig.hardware import Joints
 from stickslip_ros.rig.health import Health
-from stickslip_ros.rig.inputs import (Pause, Reset, SetParameters, SetPerturbation,
-                                      SetPublishClock, SetTiming)
+from stickslip_ros.rig.inputs import (Pause, Reset, SetDriveLimits, SetParameters,
+                                      SetPerturbation, SetPublishClock, SetTiming)
+from stickslip_ros.rig.measurement import Measurement
 from stickslip_ros.rig.messages import MessageBuilder, Wire
 from stickslip_ros.rig.narration import Narrator
 from stickslip_ros.rig.outbox import Outbox
 from stickslip_ros.rig.realtime import TickLoop
 from stickslip_ros.rig.ticks import tick_dtau
 from stickslip_ros.rig.units import Units
-from stickslip_ros.ros import fast_rcl, rig_parameters as rp
+from stickslip_ros.ros import fast_rcl, rig_instruments, rig_parameters as rp
 from stickslip_ros.ros.rig_diagnostics import diagnostics
 from stickslip_ros.ros.rig_inputs import InputTopics
 from stickslip_ros.ros.rig_recording import default_record_path, SessionRecording
@@ -99,8 +101,14 @@ class RigNode(Node):
             self._scales = Scales(*(value(n) for n in rp.SCALE_FIELDS))
             self._units = Units(self._scales, value('units'))
             dtau = tick_dtau(self._scales.omega0, value('real_time_factor'), value('tick_rate'))
+            instruments = Measurement(self._units, value(rig_instruments.SEED),
+                                      rig_instruments.specs(value))
         except (TypeError, ValueError) as exc:
             raise StartupError(str(exc)) from None
+        reason = (Joints(value('hw_drive_joint'), value('hw_slider_joint')).refusal()
+                  or limits.reason({}, self._params, value))
+        if reason:
+            raise StartupError(reason)
         reason = realtime_reason(self._params, dtau * value('tick_rate'))
         if reason:
             raise StartupError(reason)
@@ -121,8 +129,11 @@ class RigNode(Node):
             perturbation=rp.perturbation_of(value('perturbation_size'),
                                             value('perturbation_seed')),
             paused=value('start_paused'), input_limit=value('input_limit'),
-            input_share=INPUT_SHARE, publish_clock=value('publish_clock'))
-        self._builder = MessageBuilder(self._units)
+            input_share=INPUT_SHARE, publish_clock=value('publish_clock'),
+            instruments=instruments, velocity_limit=value(limits.VELOCITY_LIMIT),
+            acceleration_limit=value(limits.ACCELERATION_LIMIT))
+        self._joints = Joints(value('hw_drive_joint'), value('hw_slider_joint'))
+        self._builder = MessageBuilder(self._units, self._joints)
         self._narrator = Narrator(self._units)
         self._health = Health(DIAGNOSTICS_PERIOD_S)
         self._counts = collections.Counter()    # the node's own: parameters, lost, malformed
@@ -177,7 +188,7 @@ class RigNode(Node):
         # A topic no subscription reads is neither built nor handed to DDS: its messages
         # would go nowhere (volatile: a later subscriber gets none of them).  DDS's matched
         # events keep the set; diagnostics (1 Hz) always go out.
-        lazy = (messages.STATE, messages.EVENTS)
+        lazy = (messages.STATE, messages.EVENTS, messages.SENSOR_DATA)
         self._unread = {t for t in messages.OUTPUT_TOPICS if t.qos in lazy}
         self._pubs = {}
         for t in messages.OUTPUT_TOPICS:
@@ -195,7 +206,8 @@ class RigNode(Node):
         self._inputs = InputTopics(self, self.controller, self._units, self._counts,
                                    functools.partial(qos_profile, messages.INPUT), options,
                                    self._setpoint_queued,
-                                   priority=self._value('realtime_priority'))
+                                   priority=self._value('realtime_priority'),
+                                   specs=messages.input_topics(self._joints))
         # Deep request queues: a burst of calls is answered, not dropped by DDS.
         services = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SERVICE_DEPTH,
                               reliability=ReliabilityPolicy.RELIABLE)
@@ -249,6 +261,10 @@ class RigNode(Node):
     def _candidate_reason(self, request):
         """Return why the rig cannot take a (valid) candidate now: real time, record path."""
         settings = request.settings
+        reason = (rig_instruments.reason(settings, self._value)
+                  or limits.reason(settings, request.params, self._value))
+        if reason:
+            return reason
         if request.model_changed or 'real_time_factor' in settings:
             factor = settings.get('real_time_factor', self._value('real_time_factor'))
             reason = realtime_reason(request.params, self._scales.omega0 * factor)
@@ -296,6 +312,11 @@ class RigNode(Node):
             self.controller.submit(SetPublishClock(settings['publish_clock']))
         if 'input_limit' in settings:
             self.controller.input_limit = settings['input_limit']
+        for item in rig_instruments.inputs(settings):
+            self.controller.submit(item)
+        if limits.VELOCITY_LIMIT in settings or limits.ACCELERATION_LIMIT in settings:
+            self.controller.submit(SetDriveLimits(self._value(limits.VELOCITY_LIMIT),
+                                                  self._value(limits.ACCELERATION_LIMIT)))
         if 'record' in settings:
             if settings['record']:
                 self._start_recording()
@@ -314,6 +335,9 @@ class RigNode(Node):
 
     def _setpoint_queued(self, velocity):
         """Have the executor show the setpoint in the parameter (any thread)."""
+        velocity = limits.limited(velocity, self.controller.velocity_limit)
+        if self._setpoint_to_mirror is None and velocity == self._params.setpoint:
+            return      # ros2_control sends the same command every cycle: nothing to show
         self._setpoint_to_mirror = velocity
         self._setpoint_guard.trigger()
 
@@ -429,7 +453,8 @@ class RigNode(Node):
         else:
             self._last_snapshot = result.snapshot
             out = self._builder.tick(result.snapshot, self.controller.params, result.events,
-                                     clock=self.controller.publish_clock, only=self._read())
+                                     clock=self.controller.publish_clock, only=self._read(),
+                                     measured=result.measured)
         # Serialized once: DDS, the recording and Foxglove take the same bytes.
         wire = [Wire(topic, msg, serialize(msg)) for topic, msg in out]
         # DDS publishing on a thread of its own: a dead or slow subscriber costs the tick

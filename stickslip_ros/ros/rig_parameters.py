@@ -17,6 +17,7 @@ from rclpy.parameter import Parameter
 
 from stickslip_ros.core import DIRECTIONS, LAW_NAMES, MODELS, Parameters, Perturbation, RANGES
 from stickslip_ros.rig.units import SYSTEMS
+from stickslip_ros.ros import rig_instruments
 
 MODEL_FIELDS = tuple(Parameters().as_dict())
 SCALE_FIELDS = ('m', 'k', 'R_S')
@@ -114,6 +115,20 @@ PARAMETERS = {
                       {'read_only': True}),
     'foxglove_port': (8765, 'port of the Foxglove server; 0 picks a free one',
                       {**_irange(0, 65535), 'read_only': True}),
+    # ros2_control's topic interface (stickslip_ros.rig.hardware): the joint names of its tag.
+    'hw_drive_joint': ('drive', 'joint of the drive on ~/hw/joint_commands (its velocity is the '
+                                'drive setpoint) and ~/hw/joint_states', {'read_only': True}),
+    'hw_slider_joint': ('slider', 'joint of mass m on ~/hw/joint_states (states only)',
+                        {'read_only': True}),
+    # The drive's actuator limits (stickslip_ros.rig.limits), dimensionless as a and setpoint.
+    'drive_velocity_limit': (0.0, 'largest |drive velocity| [1]; a topic setpoint beyond it is '
+                                  'limited to it (its event says so); 0: none',
+                             _range(0.0, 1e4)),
+    'drive_acceleration_limit': (0.0, 'largest |drive acceleration| [1]; the drive ramps at '
+                                      'exactly |a|, so an a beyond it is refused; 0: none',
+                                 _range(0.0, 1e3)),
+    # The instruments (stickslip_ros.ros.rig_instruments): all off by default.
+    **rig_instruments.PARAMETERS,
 }
 
 

@@ -35,6 +35,7 @@ end, which is no failure; a chunk lost before the end is one.  A batch session (
 run``) is re-simulated the same way with its sample grid and disturbances at their exact tau.
 """
 
+import dataclasses
 import json
 import math
 import sys
@@ -43,18 +44,22 @@ from typing import Optional
 from stickslip_ros.core import Parameters, Perturbation, Scales
 from stickslip_ros.rig import messages
 from stickslip_ros.rig.controller import RigController
-from stickslip_ros.rig.events import (ClockEvent, event_from_dict, event_records, FaultEvent,
-                                      ModelEvent, MotionEvent, PauseEvent, RejectedEvent,
-                                      ResetEvent, TimingEvent)
-from stickslip_ros.rig.inputs import (Disturb, Pause, Reject, Reset, SetParameters,
-                                      SetPerturbation, SetPublishClock, SetTiming, Source)
+from stickslip_ros.rig.events import (ClockEvent, DriveLimitsEvent, event_from_dict,
+                                      event_records, FaultEvent, InstrumentEvent, ModelEvent,
+                                      MotionEvent, PauseEvent, RejectedEvent, ResetEvent,
+                                      TimingEvent)
+from stickslip_ros.rig.hardware import Joints
+from stickslip_ros.rig.inputs import (Disturb, Pause, Reject, Reset, SetDriveLimits,
+                                      SetInstrument, SetParameters, SetPerturbation,
+                                      SetPublishClock, SetTiming, Source)
+from stickslip_ros.rig.instruments import InstrumentSpec, QUANTITIES
+from stickslip_ros.rig.measurement import Measurement
 from stickslip_ros.rig.ticks import tick_dtau
 from stickslip_ros.rig.units import Units
 from stickslip_ros.sessions import SessionError, SessionReader
 from stickslip_ros.sessions.compare import compare_events, CutOff, ResimReport, TickComparer
 
 TOLERANCE = 1e-12
-INPUTS = {spec.topic.name: spec for spec in messages.INPUT_TOPICS}
 # A batch file's samples lie on t0 + k dt; its metadata says so (sessions.batch_session).
 SAMPLE_GRID = 'sample_grid'
 
@@ -79,6 +84,10 @@ def _inputs_of(event):
         return [Pause(event.paused)]
     if isinstance(event, ClockEvent):
         return [SetPublishClock(event.publish_clock)]
+    if isinstance(event, InstrumentEvent):
+        return [SetInstrument(event.quantity, dict(event.changed))]
+    if isinstance(event, DriveLimitsEvent):
+        return [SetDriveLimits(event.velocity_limit, event.acceleration_limit)]
     if isinstance(event, RejectedEvent):
         source = Source(event.input_topic, None, 0) if event.input_topic else None
         return [Reject(event.input, event.reason, source)]
@@ -88,8 +97,24 @@ def _inputs_of(event):
             return [SetParameters(changed=event.info.get('changed') or {})]
         if kind != 'perturbation':   # a new run's own kick
             source = Source(event.input_topic, None, 0) if event.input_topic else None
-            return [Disturb(event.disturbance(), source)]
+            return [Disturb(_requested(event), source)]
     return []
+
+
+def _requested(event):
+    """Return the disturbance an event's input asked for (a limited setpoint: as sent)."""
+    disturbance = event.disturbance()
+    if 'requested' in event.info:
+        return dataclasses.replace(disturbance, velocity=float(event.info['requested']))
+    return disturbance
+
+
+def _instrument_specs(recorded: dict) -> dict:
+    """Return the instruments' settings of the recorded parameters (off where not recorded)."""
+    default = vars(InstrumentSpec())
+    return {q: InstrumentSpec(**{name: recorded.get(f'instrument.{q}.{name}', value)
+                                 for name, value in default.items()})
+            for q in QUANTITIES}
 
 
 class _Resimulation:
@@ -124,18 +149,33 @@ class _Resimulation:
                                                         'real_time_factor', path), rate)
             except (KeyError, ValueError) as exc:
                 raise SessionError(f'{path}: no tick grid in the file ({exc})') from None
+        try:
+            instruments = Measurement(self.units, int(recorded.get('instruments_seed', 0)),
+                                      _instrument_specs(recorded))
+        except (TypeError, ValueError) as exc:
+            raise SessionError(f'{path}: recorded instruments do not make a rig: {exc}') from None
         # Inputs were judged when they were applied: no limit here.
         self.controller = RigController(params, dtau, rate, perturbation=perturbation,
                                         input_limit=math.inf,
-                                        publish_clock=bool(recorded.get('publish_clock', True)))
-        self.builder = messages.MessageBuilder(self.units)
+                                        publish_clock=bool(recorded.get('publish_clock', True)),
+                                        instruments=instruments,
+                                        velocity_limit=_number(
+                                            recorded.get('drive_velocity_limit', 0.0),
+                                            'drive_velocity_limit', path),
+                                        acceleration_limit=_number(
+                                            recorded.get('drive_acceleration_limit', 0.0),
+                                            'drive_acceleration_limit', path))
+        joints = Joints(recorded.get('hw_drive_joint', 'drive'),
+                        recorded.get('hw_slider_joint', 'slider'))
+        self.builder = messages.MessageBuilder(self.units, joints)
         self.node = session.get('node', messages.NAMESPACE)
         self.comparer = TickComparer(report, self.units, self.node)
         self.names = {t.resolve(self.node): t for t in messages.OUTPUT_TOPICS}
         self.recorded_topics = {c.topic for c in reader.channels}
         self.events_topic = messages.EVENTS_TOPIC.resolve(self.node)
         self.diagnostics_topic = messages.DIAGNOSTICS_TOPIC.resolve(self.node)
-        self.input_names = {spec.topic.resolve(self.node): spec for spec in INPUTS.values()}
+        self.input_names = {spec.topic.resolve(self.node): spec
+                            for spec in messages.input_topics(joints)}
         p, u = params, self.units
         report.description = (
             f'rig rebuilt from the recorded parameters: {p.model}, law {p.law} (rho={p.rho:g}, '
@@ -315,7 +355,7 @@ class _Resimulation:
             self.report.notes.append(f'no state re-simulated at {stamp_ns} ns (a fault)')
             return True
         simulated = self.builder.tick(result.snapshot, controller.params, (),
-                                      clock=controller.publish_clock)
+                                      clock=controller.publish_clock, measured=result.measured)
         self.comparer.compare(batch, simulated, result.tau)
         return True
 
@@ -327,7 +367,8 @@ class _Resimulation:
             return True           # a fault: no state, nothing more to expect
         made = {}
         for topic, _ in self.builder.tick(result.snapshot, self.controller.params,
-                                          result.events, clock=self.controller.publish_clock):
+                                          result.events, clock=self.controller.publish_clock,
+                                          measured=result.measured):
             name = topic.resolve(self.node)
             made[name] = made.get(name, 0) + 1
         have = {name: len(msgs) for name, msgs in batch.items()}
@@ -359,7 +400,19 @@ class _Resimulation:
     # ---------------------------------------------------------------- inputs
 
     def _recorded_inputs(self, events) -> None:
-        """Expect the input messages of events that are not re-simulated (before a reset)."""
+        """
+        Take in the events before the first reset of a late recording, not re-simulated.
+
+        Their input messages are expected; the instruments' and the drive limits' changes are
+        put in force (the run from the reset measures and limits with them).
+        """
+        controller = self.controller
+        for event in events:
+            if isinstance(event, InstrumentEvent) and controller.instruments is not None:
+                controller.instruments.configure(event.quantity, controller.tau, event.changed)
+            elif isinstance(event, DriveLimitsEvent):
+                controller.velocity_limit = event.velocity_limit
+                controller.acceleration_limit = event.acceleration_limit
         for event in events:
             topic = getattr(event, 'input_topic', None)
             if topic:
@@ -393,7 +446,7 @@ class _Resimulation:
         disturbance = self.input_names[name].convert(msg, self.units)
         if isinstance(disturbance, str):
             return False
-        expected = event.disturbance().info()
+        expected = _requested(event).info()
         return all(math.isclose(value, expected[k], rel_tol=1e-12, abs_tol=1e-15)
                    for k, value in disturbance.info().items())
 
