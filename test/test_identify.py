@@ -74,7 +74,8 @@ def _rig_parameter_names():
     tree = ast.parse(open(RIG_PARAMETERS, encoding='utf-8').read())
     for node in tree.body:
         if isinstance(node, ast.Assign) and getattr(node.targets[0], 'id', '') == 'PARAMETERS':
-            return {key.value for key in node.value.keys}
+            # a None key is a ** of another table (the instruments'): no model parameter
+            return {key.value for key in node.value.keys if key is not None}
     raise AssertionError('no PARAMETERS table in rig_parameters.py')
 
 
