@@ -166,7 +166,8 @@ def cmd_stability(args):
 
 def cmd_sweep(args):
     """Map stick-slip cycles and onset over one or two parameters."""
-    from stickslip_ros.studies.sweep import caveats, parse_values, run_sweep
+    from stickslip_ros.studies.sweep import caveats, parse_values
+    from stickslip_ros.studies.sweep_exec import run_sweep
     scenario = _scenario(args.scenario)
     names, values = [args.param], [parse_values(args.values)]
     if args.param2:
@@ -283,7 +284,9 @@ def add_identify(sub, plots, workers):
                    'e.g. tcp://host:8786')
     p.add_argument('--seed', type=int, default=0, help='seed of the search and the bootstrap')
     p.add_argument('--out', help='output folder (default out/identify)')
-    p.set_defaults(func=cmd_identify, format=('png',))
+    # the figure formats are the shared parent's (its action: a default set here would be
+    # every subcommand's)
+    p.set_defaults(func=cmd_identify)
 
 
 # -------------------------------------------------------------------------------- parser
