@@ -28,7 +28,7 @@ which a real-time limit on ``work_per_tau(params).phases`` follows.
 
 After the study (skip with ``--no-extras``, or run only them with ``--extras-only``):
 
-* the kernel's cold compile time and its warm start (``core.kernel.warm_up`` in a fresh
+* the kernel's cold compile time and its warm start (``core.warm_up`` in a fresh
   interpreter with an empty numba cache, then again with it filled);
 * the core in this process on its numpy path (``simulate(..., compiled=False)``, the
   reference the kernel is tested against) beside the kernel;
@@ -68,7 +68,8 @@ from stickslip_ros.core import (fastest_frequency, HybridIntegrator, Parameters,
                                 simulate, work_per_tau)
 
 try:
-    from stickslip_ros.core.kernel import AVAILABLE as KERNEL, warm_up  # noqa: E402
+    from stickslip_ros.core.kernel import AVAILABLE as KERNEL  # noqa: E402
+    from stickslip_ros.core.warmup import warm_up  # noqa: E402
 except ImportError:     # a core without the kernel (a checkout before it)
     KERNEL, warm_up = False, None
 

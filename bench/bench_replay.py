@@ -52,7 +52,8 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 from stickslip_ros.core import Impulse, Parameters, simulate, Stop  # noqa: E402
-from stickslip_ros.ros.replay import log_time_order, Player  # noqa: E402
+from stickslip_ros.ros.replay import Player  # noqa: E402
+from stickslip_ros.sessions import log_time_order  # noqa: E402
 from stickslip_ros.sessions import SessionReader  # noqa: E402
 from stickslip_ros.sessions.batch_session import write_session  # noqa: E402
 from stickslip_ros.sessions.resim import resimulate  # noqa: E402

@@ -41,8 +41,8 @@ from stickslip_ros.core import simulate, Stop  # noqa: E402
 from stickslip_ros.studies.outcome import classify  # noqa: E402
 from stickslip_ros.studies.runs import run_scenario, simulate_law  # noqa: E402
 from stickslip_ros.studies.scenarios import list_scenarios, load_scenario  # noqa: E402
-from stickslip_ros.studies.sweep import (evaluate_point, point_setup, RigCache,  # noqa: E402
-                                         run_sweep)
+from stickslip_ros.studies.sweep import evaluate_point, point_setup, RigCache  # noqa: E402
+from stickslip_ros.studies.sweep_exec import run_sweep  # noqa: E402
 
 SWEEP = ('eta0', 'D_star')
 

@@ -19,7 +19,6 @@ from stickslip_ros.core.energy import EnergyAudit
 from stickslip_ros.core.equations import MODE_NAMES, SLIP_BACKWARD, SLIP_FORWARD, STICK
 from stickslip_ros.core.errors import IntegrationError, StateDiverged, WorkLimitExceeded
 from stickslip_ros.core.integrator import HybridIntegrator
-from stickslip_ros.core.kernel import warm_up
 from stickslip_ros.core.kernel.features import advance_features, Features, run_features
 from stickslip_ros.core.model import (DIRECTIONS, FrictionLaw, LAW_NAMES, LAWS, MODELS,
                                       ParameterRange, Parameters, PhysicalParameters, RANGES,
@@ -28,6 +27,7 @@ from stickslip_ros.core.results import Event, Run, SAMPLE_FIELDS, Samples, Snaps
 from stickslip_ros.core.stability import (critical_damping, fastest_frequency, growth_rate,
                                           is_stable, natural_frequencies, sliding_eigenvalues,
                                           stability_boundary, trivial_solution)
+from stickslip_ros.core.warmup import warm_up
 
 __all__ = [
     'advance_features', 'critical_damping', 'DEFAULT_MAX_PHASES', 'DIRECTIONS', 'Displacement',

@@ -38,7 +38,7 @@ from std_msgs.msg import String
 from stickslip_ros.rig import messages
 from stickslip_ros.ros.foxglove_stream import (cdr_channel, EventLog, start_server,
                                                TimeBroadcast)
-from stickslip_ros.ros.replay import log_time_order, REORDER_WINDOW_NS
+from stickslip_ros.sessions import log_time_order, REORDER_WINDOW_NS
 from stickslip_ros.sessions import SessionError, SessionReader, type_name
 
 NS = 1_000_000_000

@@ -19,9 +19,9 @@ The ``replay`` executable: republish a recorded session on the ROS graph.
 given with ``--topics``) with its recorded QoS (reliability, durability), as the recorded CDR
 bytes, at the original relative timing: message i goes out at
 t0 + (log_time_i - log_time_first) / rate on the steady clock (absolute deadlines, so
-sleeping late never accumulates).  Messages are played in log_time order (a reorder window
-of ``REORDER_WINDOW_NS`` absorbs the node's inputs, which are recorded at the tick that
-applied them but stamped with their receipt time).
+sleeping late never accumulates).  Messages are played in log_time order
+(``stickslip_ros.sessions.log_time_order``: a reorder window absorbs the node's inputs, which
+are recorded at the tick that applied them but stamped with their receipt time).
 
 ``--clock`` publishes /clock from the recorded simulation time (each message's
 publish_time) instead of the recorded /clock, so that use_sim_time nodes follow the replay;
@@ -31,7 +31,6 @@ A file that cannot be read gives one line on stderr and exit code 2.
 """
 
 import argparse
-import heapq
 import math
 import re
 import sys
@@ -49,30 +48,12 @@ from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
 from stickslip_ros.ros import shutdown
-from stickslip_ros.sessions import message_class, parse_offered_qos, SessionError, SessionReader
+from stickslip_ros.sessions import (log_time_order, message_class, parse_offered_qos,
+                                    SessionError, SessionReader)
 
 NS = 1_000_000_000
-REORDER_WINDOW_NS = NS      # how far out of log_time order a recorded message may come
 SLEEP_SLICE_S = 0.1         # longest single sleep: shutdown is noticed within it
 DEFAULT_DEPTH = 1000        # publisher history: a fast replay must not overwrite samples
-
-
-def log_time_order(messages, window_ns=REORDER_WINDOW_NS):
-    """
-    Yield messages sorted by log_time, file order among equal times, from a nearly sorted file.
-
-    A message is held until a message ``window_ns`` later in log time has been read, so any
-    message at most that far out of order comes out in place; later ones come out at once.
-    """
-    heap = []
-    newest = None
-    for seq, m in enumerate(messages):
-        heapq.heappush(heap, (m.log_time, seq, m))
-        newest = m.log_time if newest is None else max(newest, m.log_time)
-        while heap and heap[0][0] <= newest - window_ns:
-            yield heapq.heappop(heap)[2]
-    while heap:
-        yield heapq.heappop(heap)[2]
 
 
 class PlayStats:

@@ -9,6 +9,7 @@ The file format is exported here, one module per role:
 * ``cdr``: message bytes (serialize, the readers' decoders, strict decoding of input);
 * ``record_path`` and ``writer``: where a session may be written, and SessionWriter;
 * ``chunks``, ``recovery`` and ``reader``: SessionReader, with recovery chunk by chunk;
+* ``order``: a session's messages in log-time order (both players read so);
 * ``arrays``: load_session() into numpy arrays per topic; ``summary``: info().
 
 The recorder, batch sessions and re-simulation are modules of their own.
@@ -18,6 +19,7 @@ from stickslip_ros.sessions.arrays import load_session, Session, TopicData
 from stickslip_ros.sessions.cdr import CdrError, decode_strict, serialize
 from stickslip_ros.sessions.format import (DEFAULT_CHUNK_SIZE, RecordPathError, SessionError,
                                            SessionWarning)
+from stickslip_ros.sessions.order import log_time_order, REORDER_WINDOW_NS
 from stickslip_ros.sessions.qos import offered_qos_yaml, parse_offered_qos
 from stickslip_ros.sessions.reader import ChannelInfo, SessionMessage, SessionReader
 from stickslip_ros.sessions.record_path import check_record_path
@@ -29,8 +31,9 @@ from stickslip_ros.sessions.writer import SessionWriter
 
 __all__ = [
     'CdrError', 'ChannelInfo', 'check_record_path', 'decode_strict', 'DEFAULT_CHUNK_SIZE',
-    'info', 'load_session', 'message_class', 'message_definition', 'offered_qos_yaml',
-    'parse_offered_qos', 'RecordPathError', 'serialize', 'service_definitions', 'Session',
-    'SessionError', 'SessionMessage', 'SessionReader', 'SessionWarning', 'SessionWriter',
-    'SkippedChunk', 'TopicData', 'type_hash', 'type_name',
+    'info', 'load_session', 'log_time_order', 'message_class', 'message_definition',
+    'offered_qos_yaml', 'parse_offered_qos', 'RecordPathError', 'REORDER_WINDOW_NS',
+    'serialize', 'service_definitions', 'Session', 'SessionError', 'SessionMessage',
+    'SessionReader', 'SessionWarning', 'SessionWriter', 'SkippedChunk', 'TopicData',
+    'type_hash', 'type_name',
 ]

@@ -18,7 +18,7 @@ from stickslip_ros.core import (critical_damping, growth_rate, natural_frequenci
 from stickslip_ros.studies.outcome import stick_stats
 from stickslip_ros.studies.scenarios import load_scenario
 from stickslip_ros.studies.stability_study import velocity_amplification
-from stickslip_ros.studies.sweep import run_sweep
+from stickslip_ros.studies.sweep_exec import run_sweep
 
 PI = math.pi
 ETA0_SCAN = tuple(x * PI for x in (0.02, 0.04, 0.06, 0.08, 0.1, 0.15, 0.2, 0.25))

@@ -24,78 +24,18 @@ the preset I-IV whose rho and D* lie within the estimates' intervals (at least 1
 reason.  ``IdentifyError`` refuses a session with a one-line reason.
 """
 
-from dataclasses import dataclass, field
 import math
 from typing import Dict, Optional
 
 import numpy as np
 
-from stickslip_ros.core import LAWS, Parameters
+from stickslip_ros.core import Parameters
 from stickslip_ros.studies import identify_fit as fit
+from stickslip_ros.studies.identify_model import (CandidateMapper, Estimate, Identification,
+                                                  IdentifyError, law_class, LEVEL, Measurement,
+                                                  MIN_SAMPLES, MIN_STICKS, SIGNALS, Z)
 
-SIGNALS = ('x2', 'x2_dot', 'contact_force', 'drive_velocity')
-MIN_SAMPLES = 100
-MIN_STICKS = 2
-LEVEL = 0.95
-Z = 1.959963984540054           # the normal quantile of a 95 % interval
-RHO_TOLERANCE = 0.01            # relative: the class test's least width
-D_STAR_TOLERANCE = 0.002
-SEARCH_BOUNDS = {'mu': (0.5, 50.0), 'sigma': (0.5, 50.0), 'D': (0.0, 0.1)}
-
-
-class IdentifyError(ValueError):
-    """A session that cannot be identified: one-line reason."""
-
-
-@dataclass
-class Measurement:
-    """Measured signals, dimensionless (tau, xi2, xi2', F, eta'); None for one not given."""
-
-    tau: np.ndarray
-    signals: Dict[str, Optional[np.ndarray]]
-    scales: Optional[Dict[str, float]] = None     # m, k, R_S [SI] where known
-    source: str = ''
-    unscaled: bool = False      # SI values (time in s) whose scales are to be estimated
-
-    def has(self, name: str) -> bool:
-        """Whether signal ``name`` was measured."""
-        return self.signals.get(name) is not None
-
-
-@dataclass
-class Estimate:
-    """One identified parameter: value, 95 % interval and how the interval was found."""
-
-    value: float
-    low: float
-    high: float
-    method: str
-
-    def covers(self, truth: float) -> bool:
-        """Whether the interval holds ``truth``."""
-        return self.low <= truth <= self.high
-
-
-@dataclass
-class Identification:
-    """What ``identify`` found."""
-
-    estimates: Dict[str, Estimate]
-    law: str
-    drive: Dict[str, float]
-    undetermined: Dict[str, str]
-    residual_rms: Dict[str, float] = field(default_factory=dict)
-    params: Optional[Parameters] = None
-    fitted: Optional[object] = None        # the fitted run's Samples at the measured taus
-    measurement: Optional[Measurement] = None
-    sticks: int = 0
-    evaluations: int = 0
-    scales: Optional[Dict[str, float]] = None      # m, k, R_S where they were estimated
-
-    def value(self, name: str) -> float:
-        """Return the estimate of ``name`` (nan if undetermined)."""
-        e = self.estimates.get(name)
-        return e.value if e is not None else math.nan
+SEARCH_BOUNDS = fit.SEARCH_BOUNDS
 
 
 def dimensionless(t, values: Dict[str, Optional[np.ndarray]], scales: Optional[dict],
@@ -145,17 +85,6 @@ def _velocity(measurement: Measurement) -> Optional[np.ndarray]:
     if s.get('x2') is not None:
         return np.gradient(s['x2'], measurement.tau)
     return None
-
-
-def law_class(rho: Estimate, d_star: Estimate) -> str:
-    """Return the preset I-IV whose rho and D* lie in the intervals (module doc), or custom."""
-    for name, law in LAWS.items():
-        r_width = max(rho.high - rho.value, rho.value - rho.low,
-                      RHO_TOLERANCE * law.rho)
-        d_width = max(d_star.high - d_star.value, d_star.value - d_star.low, D_STAR_TOLERANCE)
-        if abs(rho.value - law.rho) <= r_width and abs(d_star.value - law.D_star) <= d_width:
-            return name
-    return 'custom'
 
 
 def identify(measurement: Measurement, seed: int = 0, workers=1, scheduler: Optional[str] = None,
@@ -274,7 +203,7 @@ def _dynamics(measurement, estimates, law_name, drive, phases, undetermined, rng
     if search:
         bounds = [(math.log(SEARCH_BOUNDS[n][0]), math.log(SEARCH_BOUNDS[n][1]))
                   if n in ('mu', 'sigma') else SEARCH_BOUNDS[n] for n in names]
-        with _mapper(workers, scheduler) as mapper:
+        with CandidateMapper(workers, scheduler) as mapper:
             result = differential_evolution(
                 sim, bounds, popsize=popsize, maxiter=maxiter, tol=1e-8, seed=rng,
                 init='sobol', polish=False, updating='deferred' if mapper != 1 else
@@ -323,29 +252,5 @@ def _dynamics(measurement, estimates, law_name, drive, phases, undetermined, rng
                           measurement, len(phases), evaluations)
 
 
-class _mapper:
-    """The ``workers`` of differential_evolution: 1, a process count, or a Dask client's map."""
-
-    def __init__(self, workers, scheduler):
-        self.workers, self.scheduler = workers, scheduler
-        self.client = None
-
-    def __enter__(self):
-        if self.scheduler:
-            from stickslip_ros.studies.sweep_exec import _reachable
-            try:
-                from distributed import Client
-            except ImportError:
-                raise IdentifyError('--scheduler needs dask.distributed') from None
-            _reachable(self.scheduler)
-            self.client = Client(self.scheduler, timeout='10s')
-            client = self.client
-
-            def mapper(function, values):
-                return client.gather(client.map(function, list(values), pure=False))
-            return mapper
-        return int(self.workers) if self.workers and int(self.workers) > 1 else 1
-
-    def __exit__(self, *exc):
-        if self.client is not None:
-            self.client.close(timeout=0.5)
+__all__ = ['dimensionless', 'Estimate', 'identify', 'Identification', 'IdentifyError',
+           'law_class', 'Measurement', 'SEARCH_BOUNDS', 'SIGNALS']

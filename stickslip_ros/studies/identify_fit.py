@@ -26,6 +26,10 @@ import numpy as np
 
 from stickslip_ros.core import IntegrationError, Parameters, run_features
 
+# The global search's box for the mechanical group (the paper's mu = 5, sigma = 10, D = 0.01
+# well inside).
+SEARCH_BOUNDS = {'mu': (0.5, 50.0), 'sigma': (0.5, 50.0), 'D': (0.0, 0.1)}
+
 # Which signals a residual compares, and the scale each is divided by.
 SIMULATED_SIGNALS = ('xi2_dot', 'xi2', 'contact_force')
 

@@ -20,6 +20,7 @@ import numpy as np
 
 from stickslip_ros.core import Parameters
 from stickslip_ros.studies import identify_fit as fit
+from stickslip_ros.studies import identify_model as idf
 
 SCALE_NAMES = ('mu', 'sigma', 'D', 'omega0', 'X0', 'R_S')
 LOG = ('mu', 'sigma', 'omega0', 'X0', 'R_S')
@@ -85,10 +86,10 @@ def first_scales(t, velocity, force_si, drive_velocity, phases, slips) -> Dict[s
 
 def bounds(first: Dict[str, float], spread: float = 6.0) -> Sequence[tuple]:
     """Return the search's bounds: mu, sigma, D as with scales, omega0 and X0 around first."""
-    from stickslip_ros.studies.identify import SEARCH_BOUNDS
-    out = [(math.log(SEARCH_BOUNDS['mu'][0]), math.log(SEARCH_BOUNDS['mu'][1])),
-           (math.log(SEARCH_BOUNDS['sigma'][0]), math.log(SEARCH_BOUNDS['sigma'][1])),
-           SEARCH_BOUNDS['D']]
+    bounds = fit.SEARCH_BOUNDS
+    out = [(math.log(bounds['mu'][0]), math.log(bounds['mu'][1])),
+           (math.log(bounds['sigma'][0]), math.log(bounds['sigma'][1])),
+           bounds['D']]
     for name in ('omega0', 'X0'):
         out.append((math.log(first[name] / spread), math.log(first[name] * spread)))
     return out
@@ -98,7 +99,6 @@ def identify_unscaled(measurement, rng, workers, scheduler, search, popsize, max
                       window_cycles, resamples):
     """``identify`` of SI signals without the scales (module doc)."""
     from scipy.optimize import differential_evolution, least_squares
-    from stickslip_ros.studies import identify as idf
     t = measurement.tau
     s = measurement.signals
     velocity = s['x2_dot'] if s.get('x2_dot') is not None else np.gradient(s['x2'], t)
@@ -137,7 +137,7 @@ def identify_unscaled(measurement, rng, workers, scheduler, search, popsize, max
     box = bounds(first)
     evaluations = 0
     if search != 'never':
-        with idf._mapper(workers, scheduler) as mapper:
+        with idf.CandidateMapper(workers, scheduler) as mapper:
             result = differential_evolution(
                 sim, box, popsize=popsize, maxiter=maxiter, tol=1e-8, seed=rng, init='sobol',
                 polish=False, updating='deferred' if mapper != 1 else 'immediate',

@@ -16,8 +16,8 @@ Conventions:
 
 A point that cannot run (eta0' above the initial drive velocity, a disturbance outside the
 run) is ``invalid``, with the reason in the CSV and the summary.  The points run serially, on
-local processes or on a Dask cluster (``stickslip_ros.studies.sweep_exec``); Ctrl-C keeps the
-points that finished and marks the others ``not_run``.
+local processes or on a Dask cluster (``stickslip_ros.studies.sweep_exec.run_sweep``); Ctrl-C keeps
+the points that finished and marks the others ``not_run``.
 """
 
 from collections import Counter
@@ -409,48 +409,7 @@ def grid_points(names: Sequence[str], values: Sequence[np.ndarray]) -> List[tupl
             for index in indices]
 
 
-def run_sweep(scenario: Scenario, law: str, names: Sequence[str], values: Sequence,
-              case=None, workers: int = 1, scheduler: Optional[str] = None,
-              progress: bool = False, chunk_size: Optional[int] = None) -> SweepResult:
-    """
-    Run a sweep; ``names``/``values``: one or two parameter names and their grids.
-
-    ``workers`` local processes, or a Dask ``scheduler`` address.  A KeyboardInterrupt
-    returns the result so far with ``interrupted`` set (the other points are not_run).
-    """
-    from stickslip_ros.studies.sweep_exec import execute
-    names = tuple(names)
-    values = tuple(np.atleast_1d(np.asarray(v, dtype=float)) for v in values)
-    check_grid(names, values)
-    if law not in scenario.laws:
-        raise SweepError(f'{scenario.name} has no law {law} (it has {", ".join(scenario.laws)})')
-    if int(workers) < 1:
-        raise SweepError(f'workers must be >= 1, got {workers}')
-    case = select_case(scenario, case)
-    result = SweepResult(scenario, case, law, names, values)
-    task = SweepTask(case, law, scenario.terminal_fraction, names)
-    points = grid_points(names, values)
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=len(points), desc=f'sweep {" x ".join(names)}', unit='point',
-                   leave=False)
-
-    def finished(chunk_result):
-        for index, stats in chunk_result:
-            result.points[index] = stats
-        if bar is not None:
-            bar.update(len(chunk_result))
-    try:
-        result.interrupted = execute(task, points, finished, workers=int(workers),
-                                     scheduler=scheduler, chunk_size=chunk_size)
-    finally:
-        if bar is not None:
-            bar.close()
-    return result
-
-
 __all__ = ['caveats', 'check_grid', 'evaluate_point', 'evaluate_point_events', 'grid_points',
            'InvalidPoint', 'OUTCOMES', 'PARAMETERS', 'parse_values', 'point_setup', 'PointSetup',
-           'PointStats', 'RigCache', 'run_sweep', 'select_case', 'stability_line', 'SweepError',
+           'PointStats', 'RigCache', 'select_case', 'stability_line', 'SweepError',
            'SweepResult', 'SweepTask']

@@ -12,7 +12,7 @@ second and keeps every point that finished:
   a chunk already running on a worker ends there on its own (it is a fraction of a second of
   work) and its result is dropped.
 
-``execute`` returns whether it was interrupted.
+``execute`` returns whether it was interrupted; ``run_sweep`` runs a whole grid through it.
 """
 
 import math
@@ -22,7 +22,11 @@ import threading
 import time
 from typing import Callable, List, Optional, Sequence
 
-from stickslip_ros.studies.sweep import RigCache, SweepError, SweepTask
+import numpy as np
+
+from stickslip_ros.studies.scenarios import Scenario
+from stickslip_ros.studies.sweep import (check_grid, grid_points, RigCache, select_case,
+                                         SweepError, SweepResult, SweepTask)
 
 # A chunk should take well under a second, so that nothing waits long on a running one.
 _MAX_CHUNK = 16
@@ -125,7 +129,7 @@ def _on_processes(task, chunks, finished, workers):
         pool.shutdown(wait=not interrupted, cancel_futures=True)
 
 
-def _reachable(scheduler):
+def check_reachable(scheduler: str) -> None:
     """Raise SweepError at once when nothing listens at a tcp:// scheduler address."""
     import socket
     from urllib.parse import urlsplit
@@ -150,7 +154,7 @@ def _on_dask(task, chunks, finished, scheduler):
     except ImportError:
         raise SweepError('--scheduler needs dask.distributed (pip install '
                          "'dask[distributed]'; pinned in requirements.txt)") from None
-    _reachable(scheduler)
+    check_reachable(scheduler)
     try:
         client = Client(scheduler, timeout='10s')
     except (OSError, TimeoutError, ValueError) as exc:
@@ -175,4 +179,44 @@ def _on_dask(task, chunks, finished, scheduler):
         client.close(timeout=0.5)
 
 
-__all__ = ['chunk_points', 'evaluate_chunk', 'execute']
+def run_sweep(scenario: Scenario, law: str, names: Sequence[str], values: Sequence,
+              case=None, workers: int = 1, scheduler: Optional[str] = None,
+              progress: bool = False, chunk_size: Optional[int] = None) -> SweepResult:
+    """
+    Run a sweep; ``names``/``values``: one or two parameter names and their grids.
+
+    ``workers`` local processes, or a Dask ``scheduler`` address.  A KeyboardInterrupt
+    returns the result so far with ``interrupted`` set (the other points are not_run).
+    """
+    names = tuple(names)
+    values = tuple(np.atleast_1d(np.asarray(v, dtype=float)) for v in values)
+    check_grid(names, values)
+    if law not in scenario.laws:
+        raise SweepError(f'{scenario.name} has no law {law} (it has {", ".join(scenario.laws)})')
+    if int(workers) < 1:
+        raise SweepError(f'workers must be >= 1, got {workers}')
+    case = select_case(scenario, case)
+    result = SweepResult(scenario, case, law, names, values)
+    task = SweepTask(case, law, scenario.terminal_fraction, names)
+    points = grid_points(names, values)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=len(points), desc=f'sweep {" x ".join(names)}', unit='point',
+                   leave=False)
+
+    def finished(chunk_result):
+        for index, stats in chunk_result:
+            result.points[index] = stats
+        if bar is not None:
+            bar.update(len(chunk_result))
+    try:
+        result.interrupted = execute(task, points, finished, workers=int(workers),
+                                     scheduler=scheduler, chunk_size=chunk_size)
+    finally:
+        if bar is not None:
+            bar.close()
+    return result
+
+
+__all__ = ['check_reachable', 'chunk_points', 'evaluate_chunk', 'execute', 'run_sweep']

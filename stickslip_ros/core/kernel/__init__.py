@@ -10,12 +10,11 @@ at the same times), and what runs where the kernel cannot: without numba (``AVAI
 False: not installed, or ``STICKSLIP_NO_KERNEL=1``), and for a parameter set whose modes
 need the augmented fallback.
 
-``warm_up()`` compiles (or loads from the disk cache) every compiled function before a live
-caller's first tick.
+``stickslip_ros.core.warmup.warm_up()`` compiles (or loads from the disk cache) every
+compiled function before a live caller's first tick.
 """
 
-import time
-from typing import List, Optional
+from typing import List
 
 import numpy as np
 
@@ -25,7 +24,7 @@ from stickslip_ros.core.kernel import layout as L
 from stickslip_ros.core.phase import RESTART_STEPS
 from stickslip_ros.core.results import Event, event_of, snapshot_of
 
-__all__ = ['AVAILABLE', 'cache_location', 'KernelState', 'REASON', 'SystemPack', 'warm_up']
+__all__ = ['AVAILABLE', 'cache_location', 'KernelState', 'REASON', 'SystemPack']
 
 if AVAILABLE:
     from stickslip_ros.core.kernel.outputs import point, samples
@@ -128,27 +127,3 @@ class KernelState:
             out.append(event_of(tau, MODE_NAMES[after] if kind == L.KIND_MODE else 'touch',
                                 before, after, snap, info))
         return out
-
-
-def warm_up() -> Optional[float]:
-    """
-    Compile every function of the kernel, or load it from the disk cache; return the seconds.
-
-    A live caller calls it before its first tick, so that no tick pays for compilation.  Runs
-    a short exact run through each kernel entry point (phases, samples, the energy audit, a
-    disturbance).  None without numba: the integrator runs its numpy path, which needs none.
-    """
-    if not AVAILABLE:
-        return None
-    from stickslip_ros.core.integrator import HybridIntegrator
-    from stickslip_ros.core.model import Parameters
-    start = time.perf_counter()
-    for law in ('II', 'III'):
-        rig = HybridIntegrator(Parameters(law=law, v=0.05 * np.pi, a=-0.01))
-        rig.advance(3.0, sample_at=np.linspace(0.0, 3.0, 40))
-        rig.kick(0.0, 0.1)
-        rig.stop_mass()
-        rig.advance(rig.tau + 30.0, sample_at=np.array([rig.tau + 1.0, rig.tau + 2.5]))
-        rig.snapshot()
-        _ = rig.energy
-    return time.perf_counter() - start
