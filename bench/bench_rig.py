@@ -104,7 +104,7 @@ def start_rig(args, env):
         cmd += ['-p', f'realtime_priority:={args.realtime_priority}']
     if args.record:
         cmd += ['-p', f'record_path:={args.record}']
-    if args.instruments:
+    if getattr(args, 'instruments', False):      # bench_faults' options have none
         cmd += ['-p', 'instruments_seed:=1']
         for quantity, settings in INSTRUMENTS.items():
             for name, value in settings.items():

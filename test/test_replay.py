@@ -42,9 +42,9 @@ from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, String
 
-from stickslip_ros.ros.replay import (log_time_order, main, make_parser, Player, qos_from_offer,
-                                      REORDER_WINDOW_NS)
-from stickslip_ros.sessions import SessionReader, SessionWriter
+from stickslip_ros.ros.replay import main, make_parser, Player, qos_from_offer
+from stickslip_ros.sessions import (log_time_order, REORDER_WINDOW_NS, SessionReader,
+                                    SessionWriter)
 
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 T0 = 1_765_000_000_000_000_000      # a wall time (ns) for log_time
