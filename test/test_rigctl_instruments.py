@@ -5,61 +5,12 @@ The verbs run in-process against a rig node spun by an executor thread; the watc
 pure function of its state, tested without a terminal.
 """
 
-import threading
-import time
-
 import pytest
-import rclpy
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from std_msgs.msg import String
 
-from stickslip_ros.rig.events import event_records
-from stickslip_ros.ros.rig_node import RigNode
 from stickslip_ros.ros.rigctl import main
 from stickslip_ros.ros.rigctl_client import EXIT_REFUSED, EXIT_USAGE
 from stickslip_ros.ros.rigctl_view import rows, WatchState
-
-TIMEOUT = 15.0
-EVENTS_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-
-
-class LiveRig:
-    """A paused rig node at 50 Hz and an events observer, spun by an executor thread."""
-
-    def __init__(self):
-        self.context = Context()
-        rclpy.init(context=self.context)
-        self.node = RigNode(context=self.context, parameter_overrides=[
-            Parameter('tick_rate', value=50.0), Parameter('start_paused', value=True)])
-        self.observer = rclpy.create_node('rigctl_instruments_observer', context=self.context)
-        self.events = []
-        self.observer.create_subscription(
-            String, '/rig/events', lambda m: self.events.extend(event_records(m.data)),
-            EVENTS_QOS)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.executor.add_node(self.observer)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self.thread.start()
-
-    def wait_for(self, predicate, what):
-        end = time.monotonic() + TIMEOUT
-        while not predicate():
-            assert time.monotonic() < end, f'timed out waiting for {what}'
-            time.sleep(0.01)
-
-    def parameter(self, name):
-        return self.node.get_parameter(name).value
-
-    def close(self):
-        self.executor.shutdown()
-        self.thread.join(timeout=10.0)
-        self.observer.destroy_node()
-        self.node.destroy_node()
-        self.context.try_shutdown()
+from test_rigctl import LiveRig     # a paused rig at 50 Hz, an events observer, spun
 
 
 @pytest.fixture
