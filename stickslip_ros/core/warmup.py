@@ -22,7 +22,8 @@ def warm_up() -> Optional[float]:
 
     A live caller calls it before its first tick, so that no tick pays for compilation.  Runs
     a short exact run through each kernel entry point (phases, samples, the energy audit, a
-    disturbance, the features-only path and its counts).  None without numba: the integrator runs its numpy path, which needs none.
+    disturbance, the features-only path and its counts).  None without numba: the integrator
+    runs its numpy path, which needs none.
     """
     if not AVAILABLE:
         return None
