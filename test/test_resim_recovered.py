@@ -37,7 +37,7 @@ from session_files import chunk_indexes, rewrite_session
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from stickslip_ros.rig.events import event_records
-from stickslip_ros.sessions import SessionReader
+from stickslip_ros.sessions import SessionError, SessionReader
 from stickslip_ros.sessions.resim import resimulate
 from stickslip_ros.studies.cli import main as stickslip
 
@@ -215,10 +215,11 @@ def test_a_killed_rig_recording_resimulates(tmp_path, rclpy_context, capsys):
             executor.spin_once(timeout_sec=0.05)
 
     def chunks():
-        if not path.exists():
+        try:
+            with SessionReader(path, recover=True, warn=False) as reader:
+                return reader.chunk_count
+        except (FileNotFoundError, SessionError):   # not there yet, or only its first bytes
             return 0
-        with SessionReader(path, recover=True, warn=False) as reader:
-            return reader.chunk_count
     try:
         spin_until(lambda: publisher.get_subscription_count() > 0, 'the rig subscribing')
         spin_until(lambda: chunks() >= 1, 'a first chunk in the file')
