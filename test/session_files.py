@@ -59,7 +59,9 @@ def write_session(path, n=300, compression='zstd', chunk_size=8 * 1024, paramete
     rng = random.Random(7)
     written = []
     params = parameters if parameters is not None else PARAMETERS.as_dict()
-    with SessionWriter(path, {'parameters': params, 'source': 'test'},
+    # a fixed start time: the same bytes every run, so that properties over them repeat
+    with SessionWriter(path, {'parameters': params, 'source': 'test',
+                              'start_time': '2026-01-01T00:00:00+00:00'},
                        compression=compression, chunk_size=chunk_size) as writer:
         for i in range(n):
             for topic, msg in sample_messages(i, rng):
