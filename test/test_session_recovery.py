@@ -227,6 +227,31 @@ def test_any_flipped_byte_costs_at_most_one_chunk(tmp_path, damaged_source, posi
     assert len(reader.skipped) <= 1
 
 
+@pytest.mark.parametrize('byte, mask', [(1, 0x5A), (1, 0x80), (2, 0x01), (5, 0x5A)])
+def test_a_damaged_message_index_length_costs_no_chunk_in_a_scan(tmp_path, damaged_source,
+                                                                 byte, mask):
+    """
+    A message index between chunks whose length byte is damaged, no summary to guide.
+
+    The damaged lengths land inside a later chunk (+0x5A00, +0x0100 bytes), in the summary
+    (+0x8000), or past the end of the file; a scan that trusted them lost every chunk up to
+    there, without a word when it landed in the summary.
+    """
+    data, written, chunks, per_chunk = damaged_source
+    index_offset = min(chunks[3].message_index_offsets.values())
+    assert index_offset >= chunks[3].chunk_start_offset + chunks[3].chunk_length
+    assert data[index_offset] == 0x07                       # MessageIndex opcode
+    damaged = flip(data, index_offset + byte, mask)
+    path = tmp_path / 'index.mcap'
+    path.write_bytes(damaged[:-40] + bytes(40))
+    reader, got = recovered(path)
+    assert rows(got) == expected_rows(written, per_chunk, set())
+    assert reader.chunk_count == len(chunks)
+    (region,) = reader.skipped                 # the rest of that chunk's indexes, read past
+    assert not region.is_chunk and region.offset == index_offset
+    assert 'damaged message_index record' in region.problem
+
+
 def test_foreign_and_non_mcap_files_give_their_one_line_errors_with_recover(tmp_path):
     noise = tmp_path / 'noise.mcap'
     noise.write_bytes(random.Random(1).randbytes(5000))

@@ -16,7 +16,9 @@ import zlib
 import lz4.frame
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
-from mcap.records import Channel, Metadata, Schema
+from mcap.records import (Attachment, AttachmentIndex, Channel, ChunkIndex, DataEnd, Footer,
+                          Header, MessageIndex, Metadata, MetadataIndex, Schema, Statistics,
+                          SummaryOffset)
 from stickslip_ros.sessions.format import MESSAGE_BODY, one_line, RECORD_HEAD
 import zstandard
 
@@ -24,6 +26,13 @@ _CHUNK_FIXED = struct.Struct('<QQQII')    # start, end, uncompressed size, crc, 
 _U64 = struct.Struct('<Q')
 _COMPRESSIONS = (b'', b'zstd', b'lz4')
 _RECORD_CLASSES = {Opcode.SCHEMA: Schema, Opcode.CHANNEL: Channel, Opcode.METADATA: Metadata}
+# Every record but Message and Chunk, whose fields alone say how long its body is.
+_SELF_SIZED = {Opcode.HEADER: Header, Opcode.FOOTER: Footer, Opcode.SCHEMA: Schema,
+               Opcode.CHANNEL: Channel, Opcode.METADATA: Metadata, Opcode.ATTACHMENT: Attachment,
+               Opcode.MESSAGE_INDEX: MessageIndex, Opcode.CHUNK_INDEX: ChunkIndex,
+               Opcode.ATTACHMENT_INDEX: AttachmentIndex, Opcode.METADATA_INDEX: MetadataIndex,
+               Opcode.STATISTICS: Statistics, Opcode.SUMMARY_OFFSET: SummaryOffset,
+               Opcode.DATA_END: DataEnd}
 
 
 class ChunkError(ValueError):
@@ -126,6 +135,25 @@ def read_record(data: Any, opcode: int, body: int, end: int) -> Any:
                          f'{one_line(exc)}') from None
 
 
+def body_agrees(body: bytes, opcode: int) -> bool:
+    """
+    Return whether a record body is exactly as long as its own fields say (True for Message).
+
+    A damaged length in a record head would make a scan jump into the middle of later
+    records; the fields of the body (string, array and map lengths) tell such a head apart.
+    The fields of MCAP version 0 are fixed, so bytes left over are damage here.
+    """
+    cls = _SELF_SIZED.get(opcode)
+    if cls is None:
+        return True
+    stream = ReadDataStream(io.BytesIO(body))
+    try:
+        cls.read(stream)
+    except Exception:  # noqa: B902 - struct.error, UnicodeDecodeError, EndOfFile, ValueError
+        return False
+    return stream.count == len(body)
+
+
 class Contents(NamedTuple):
     """What a run of records holds: messages per channel, time bounds, schemas, channels."""
 
@@ -166,5 +194,5 @@ def contents(data: bytes) -> Contents:
                     None if pub_min is None else (pub_min, pub_max), schemas, channels)
 
 
-__all__ = ['ChunkError', 'ChunkHead', 'chunk_records', 'Contents', 'contents',
+__all__ = ['body_agrees', 'ChunkError', 'ChunkHead', 'chunk_records', 'Contents', 'contents',
            'parse_chunk_head', 'read_chunk', 'read_record']

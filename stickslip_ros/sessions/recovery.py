@@ -15,8 +15,9 @@ import mmap
 from typing import Any, Dict, List, NamedTuple, Optional, Tuple
 
 from mcap.opcode import Opcode
-from stickslip_ros.sessions.chunks import (chunk_records, ChunkError, Contents, contents,
-                                           parse_chunk_head, read_chunk, read_record)
+from stickslip_ros.sessions.chunks import (body_agrees, chunk_records, ChunkError, Contents,
+                                           contents, parse_chunk_head, read_chunk,
+                                           read_record)
 from stickslip_ros.sessions.format import NS, RECORD_HEAD
 
 _HEAD_BYTES = 64                  # enough for any chunk head (53 bytes with 'zstd')
@@ -156,6 +157,15 @@ class _Scanner:
                 found = self.result.schemas if opcode == Opcode.SCHEMA else self.result.channels
                 found.setdefault(record.id, record)
 
+    def _whole_record(self, position, opcode, length):
+        """Whether a record head found by the scan has a body its own fields agree with."""
+        if opcode not in _KNOWN or opcode == Opcode.CHUNK or position + 9 + length > self.stop:
+            return False
+        if opcode == Opcode.MESSAGE:
+            return True
+        self.f.seek(position + 9)
+        return body_agrees(self.f.read(length), opcode)
+
     def run_scan(self, mm):
         result, position, stop = self.result, self.result.end, self.stop
         while position + 9 <= stop:
@@ -171,7 +181,7 @@ class _Scanner:
                 position += head.length
                 result.end = position
                 continue
-            if opcode in _KNOWN and opcode != Opcode.CHUNK and position + 9 + length <= stop:
+            if self._whole_record(position, opcode, length):
                 self._record(position, opcode, length)
                 position += 9 + length
                 result.end = position
@@ -179,7 +189,8 @@ class _Scanner:
                     result.footer = True
                     break
                 continue
-            # Not a record: zeros, a damaged head, or a record cut off by the end of the file.
+            # Not a record: zeros, a damaged head (its length would jump into later records),
+            # or a record cut off by the end of the file.
             self._end_run()
             if opcode == Opcode.CHUNK and len(head_bytes) >= 25:
                 start, end = (int.from_bytes(head_bytes[k:k + 8], 'little') for k in (9, 17))
@@ -190,10 +201,12 @@ class _Scanner:
                 break
             if opcode != Opcode.CHUNK:
                 what = ('zero-filled' if _zero_filled(mm, position, resume)
-                        else 'partly zero-filled' if opcode == 0 else 'no record')
+                        else 'partly zero-filled' if opcode == 0
+                        else f'a damaged {Opcode(opcode).name.lower()} record'
+                        if opcode in _KNOWN else 'no record')
                 result.spans.append(Span(position, resume - position, is_chunk=False,
                                          problem=f'{resume - position} bytes unreadable '
-                                                 f'({what}), the chunks there lost'))
+                                                 f'({what}; no intact chunk head in them)'))
             position = resume
         self._end_run()
         return result
