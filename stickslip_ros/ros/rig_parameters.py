@@ -1,6 +1,10 @@
 """
 The rig node's ROS parameters: their table, descriptors, and how a set request is checked.
 
+Every numeric parameter's range is its entry in the one table of
+:data:`stickslip_ros.rig.ranges.RANGES` (the model's from :data:`stickslip_ros.core.RANGES`),
+which the descriptor declares and :func:`candidate` enforces.
+
 The parameter callbacks of :class:`stickslip_ros.ros.rig_node.RigNode` each do one job: the
 pre-set callback completes a request (integers for floating-point parameters, the rho and D*
 a named law implies) and builds its one :class:`Candidate`; the on-set callback accepts or
@@ -15,7 +19,8 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from stickslip_ros.core import DIRECTIONS, LAW_NAMES, MODELS, Parameters, Perturbation, RANGES
+from stickslip_ros.core import DIRECTIONS, LAW_NAMES, MODELS, Parameters, Perturbation
+from stickslip_ros.rig.ranges import RANGES
 from stickslip_ros.rig.units import SYSTEMS
 from stickslip_ros.ros import rig_instruments
 
@@ -26,18 +31,17 @@ TIMING_FIELDS = ('tick_rate', 'real_time_factor')
 PERTURBATION_FIELDS = ('perturbation_size', 'perturbation_seed')
 
 
-def _range(lo, hi):
-    return {'floating_point_range': [FloatingPointRange(from_value=float(lo),
-                                                        to_value=float(hi), step=0.0)]}
+def _range(name):
+    # the bound the rig's one table gives (the model's: what it validates with), so that what
+    # the descriptor shows is what the rig takes
+    r = RANGES[name]
+    return {'floating_point_range': [FloatingPointRange(from_value=float(r.lo),
+                                                        to_value=float(r.hi), step=0.0)]}
 
 
-def _irange(lo, hi):
-    return {'integer_range': [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]}
-
-
-def _model_range(name):
-    # the bound the model validates with, so that what the descriptor shows is what it takes
-    return _range(RANGES[name].lo, RANGES[name].hi)
+def _irange(name):
+    r = RANGES[name]
+    return {'integer_range': [IntegerRange(from_value=int(r.lo), to_value=int(r.hi), step=1)]}
 
 
 def _choice(options):
@@ -51,62 +55,63 @@ PARAMETERS = {
     # Scales of the dimensionless groups (section 3).  Read-only: they fix the meaning of
     # every published number and of the stamps, which must not change under a subscriber.
     'm': (1.0, 'mass m of the frictional device [kg]; omega0 = sqrt(k/m)',
-          {**_range(1e-9, 1e9), 'read_only': True}),
+          {**_range('m'), 'read_only': True}),
     'k': (1e4, 'coupling spring stiffness k [N/m]; omega0 = sqrt(k/m), X0 = R_S/k',
-          {**_range(1e-9, 1e12), 'read_only': True}),
+          {**_range('k'), 'read_only': True}),
     'R_S': (10.0, 'static friction threshold R_S [N]; forces are published in units of it '
-                  'when units=dimensionless', {**_range(1e-12, 1e9), 'read_only': True}),
+                  'when units=dimensionless', {**_range('R_S'), 'read_only': True}),
     # Model: system, drive, friction (Parameters of stickslip_ros.core).
     'model': (_PAPER['model'], "'two_mass' (Fig. 2) or 'one_mass' (Fig. 12, M -> 0, "
                                'K -> inf); changing it restarts the run', _choice(MODELS)),
-    'mu': (_PAPER['mu'], 'mass ratio mu = M/m [1]', _model_range('mu')),
-    'sigma': (_PAPER['sigma'], 'stiffness ratio sigma = K/k [1]', _model_range('sigma')),
-    'D': (_PAPER['D'], 'internal damping D = d/(2 m omega0) [1]', _model_range('D')),
+    'mu': (_PAPER['mu'], 'mass ratio mu = M/m [1]', _range('mu')),
+    'sigma': (_PAPER['sigma'], 'stiffness ratio sigma = K/k [1]', _range('sigma')),
+    'D': (_PAPER['D'], 'internal damping D = d/(2 m omega0) [1]', _range('D')),
     'v': (_PAPER['v'], 'initial drive velocity v = V/(X0 omega0) [1]; used at reset',
-          _model_range('v')),
+          _range('v')),
     'a': (_PAPER['a'], 'drive deceleration a = A/(X0 omega0^2) [1]; the drive velocity ramps '
-                       'towards the setpoint at |a|', _model_range('a')),
+                       'towards the setpoint at |a|', _range('a')),
     'u': (_PAPER['u'], 'harmonic permanent disturbance amplitude u = U/X0 [1], eq. (7)',
-          _model_range('u')),
+          _range('u')),
     'alpha': (_PAPER['alpha'], 'harmonic frequency ratio alpha = Omega/omega0 [1], eq. (7)',
-              _model_range('alpha')),
+              _range('alpha')),
     'setpoint': (_PAPER['setpoint'], 'target drive velocity [1, dimensionless]; also set by '
                                      'the ~/drive_setpoint topic (in the published units); '
                                      '~/reset puts it back to its start value',
-                 _model_range('setpoint')),
+                 _range('setpoint')),
     'law': (_PAPER['law'], "friction law: 'I'..'IV' set rho and D_star (section 2); 'custom' "
                            'takes them as given', _choice(LAW_NAMES)),
     'rho': (_PAPER['rho'], 'rho = R_D/R_S [1], dynamic friction at the origin (<= 1); '
-                           "setting it alone makes the law 'custom'", _model_range('rho')),
+                           "setting it alone makes the law 'custom'", _range('rho')),
     'D_star': (_PAPER['D_star'], 'friction slope D* = C/(2 m omega0) [1]; setting it alone '
-                                 "makes the law 'custom'", _model_range('D_star')),
+                                 "makes the law 'custom'", _range('D_star')),
     'direction': (_PAPER['direction'], "'forward_only' (the paper's restriction, eqs. 8-9) or "
                                        "'bidirectional' (the sgn law of eq. 1)",
                   _choice(DIRECTIONS)),
     'perturbation_size': (0.0, 'size of the seeded tiny kick of all four state components '
                                'at reset (law III, Fig. 4); 0 for none; takes effect at reset',
-                          _range(0.0, 1.0)),
-    'perturbation_seed': (0, 'seed of that kick; takes effect at reset', _irange(0, 2**31 - 1)),
+                          _range('perturbation_size')),
+    'perturbation_seed': (0, 'seed of that kick; takes effect at reset',
+                          _irange('perturbation_seed')),
     # Real time and interfaces.
     'units': ('si', "units of the published values and of the inputs: 'si' (m, m/s, N) or "
                     "'dimensionless' (the paper's xi, xi', F); stamps are seconds either way",
               {**_choice(SYSTEMS), 'read_only': True}),
-    'tick_rate': (1000.0, 'integration and publishing tick [Hz]', _range(1.0, 5000.0)),
-    'real_time_factor': (1.0, 'simulated seconds per wall second', _range(1e-3, 1e3)),
+    'tick_rate': (1000.0, 'integration and publishing tick [Hz]', _range('tick_rate')),
+    'real_time_factor': (1.0, 'simulated seconds per wall second', _range('real_time_factor')),
     'publish_clock': (True, 'publish the simulation time on /clock (for use_sim_time nodes)',
                       {}),
     'start_paused': (False, 'start paused (lockstep use through ~/step)', {'read_only': True}),
     'realtime_priority': (0, 'SCHED_FIFO priority of the tick thread (1-99, needs the '
                              'privilege); 0 keeps normal scheduling',
-                          {**_irange(0, 99), 'read_only': True}),
+                          {**_irange('realtime_priority'), 'read_only': True}),
     'input_limit': (1e4, 'largest accepted magnitude of a topic input, dimensionless; larger '
-                         'ones are rejected as absurd', _range(1e-6, 1e12)),
+                         'ones are rejected as absurd', _range('input_limit')),
     'record': (False, 'record the session to MCAP (also the ~/record service); reads false '
                       'whenever the recorder is not recording', {}),
     'record_path': ('', "MCAP file of the next recording; '' for sessions/<UTC timestamp>.mcap",
                     {}),
     'record_queue_size': (100000, 'messages the recorder may hold before it drops',
-                          {**_irange(16, 10_000_000), 'read_only': True}),
+                          {**_irange('record_queue_size'), 'read_only': True}),
     # Foxglove WebSocket server (stickslip_ros.ros.foxglove_bridge); config/rig.yaml turns it on.
     'foxglove': (False, 'serve the topics, inputs, parameters and services to Foxglove over a '
                         'WebSocket (no authentication)', {'read_only': True}),
@@ -114,7 +119,7 @@ PARAMETERS = {
                                    'interface anyone who reaches it can drive the rig',
                       {'read_only': True}),
     'foxglove_port': (8765, 'port of the Foxglove server; 0 picks a free one',
-                      {**_irange(0, 65535), 'read_only': True}),
+                      {**_irange('foxglove_port'), 'read_only': True}),
     # ros2_control's topic interface (stickslip_ros.rig.hardware): the joint names of its tag.
     'hw_drive_joint': ('drive', 'joint of the drive on ~/hw/joint_commands (its velocity is the '
                                 'drive setpoint) and ~/hw/joint_states', {'read_only': True}),
@@ -123,10 +128,10 @@ PARAMETERS = {
     # The drive's actuator limits (stickslip_ros.rig.limits), dimensionless as a and setpoint.
     'drive_velocity_limit': (0.0, 'largest |drive velocity| [1]; a topic setpoint beyond it is '
                                   'limited to it (its event says so); 0: none',
-                             _range(0.0, 1e4)),
+                             _range('drive_velocity_limit')),
     'drive_acceleration_limit': (0.0, 'largest |drive acceleration| [1]; the drive ramps at '
                                       'exactly |a|, so an a beyond it is refused; 0: none',
-                                 _range(0.0, 1e3)),
+                                 _range('drive_acceleration_limit')),
     # The instruments (stickslip_ros.ros.rig_instruments): all off by default.
     **rig_instruments.PARAMETERS,
 }

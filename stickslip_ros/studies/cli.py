@@ -21,7 +21,6 @@ import sys
 
 EXIT_ERROR = 2
 EXIT_INTERRUPTED = 130
-PARAMETERS = ('D', 'D_star', 'a', 'u', 'alpha', 'eta0')
 
 
 class CliError(Exception):
@@ -293,6 +292,7 @@ def add_identify(sub, plots, workers):
 
 def build_parser():
     """Return the argparse parser of ``stickslip``."""
+    from stickslip_ros.studies.sweep import PARAMETERS     # the sweep's axes: the one table's
     parser = _Parser(
         prog='stickslip', description='The studies of "Stick-slip instability of decelerative '
         'sliding" on the exact hybrid integrator: scenarios, figures, report, sweeps.')

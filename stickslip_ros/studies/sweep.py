@@ -14,7 +14,9 @@ Conventions:
 * ``D_star``: the law becomes custom with the law's rho;
 * ``eta0``: replaces the case's disturbance by a stop of m at that mean drive velocity.
 
-A point that cannot run (eta0' above the initial drive velocity, a disturbance outside the
+The values a sweep takes lie in the parameter's range of the one table (``AXES``, from
+``stickslip_ros.core.RANGES``); a grid outside it is refused before any point runs.  A point
+that cannot run (eta0' above the initial drive velocity, a disturbance outside the
 run) is ``invalid``, with the reason in the CSV and the summary.  The points run serially, on
 local processes or on a Dask cluster (``stickslip_ros.studies.sweep_exec.run_sweep``); Ctrl-C keeps
 the points that finished and marks the others ``not_run``.
@@ -27,20 +29,25 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from stickslip_ros.core import HybridIntegrator, Parameters, run_features, Stop
+from stickslip_ros.core import (HybridIntegrator, ParameterRange, Parameters, RANGES,
+                                run_features, Stop)
 from stickslip_ros.studies.expressions import evaluate
 from stickslip_ros.studies.outcome import classify, stick_stats
 from stickslip_ros.studies.scenarios import Case, Scenario
 
-PARAMETERS = ('D', 'D_star', 'a', 'u', 'alpha', 'eta0')
+# The range of each parameter a sweep may vary: a model parameter's is the model's own (the
+# one table, core RANGES, which the rig node declares too); eta0' is a mean drive velocity,
+# within the range of the initial drive velocity v.
+AXES = {name: RANGES[name] for name in ('D', 'D_star', 'a', 'u', 'alpha')}
+AXES['eta0'] = ParameterRange(0.0, RANGES['v'].hi, "mean drive velocity eta0' of the stop")
+PARAMETERS = tuple(AXES)
 OUTCOMES = ('sliding', 'stick_slip', 'invalid', 'not_run')
 NOT_RUN = 'interrupted before it ran'
 
-_RANGES = {
+# What a grid point's run needs beyond the range: a drive that decelerates (v = -a tau_s), a
+# stop before the drive's own.
+_STRICT = {
     'a': (lambda x: x < 0.0, '< 0 (a decelerating drive, eq. 7)'),
-    'D': (lambda x: x >= 0.0, '>= 0'),
-    'u': (lambda x: x >= 0.0, '>= 0'),
-    'alpha': (lambda x: x >= 0.0, '>= 0'),
     'eta0': (lambda x: x > 0.0, "> 0 (the mean drive velocity eta0' of the stop)"),
 }
 
@@ -376,9 +383,14 @@ def check_grid(names: Sequence[str], values: Sequence[np.ndarray]) -> None:
             raise SweepError(f'cannot sweep {name!r} (choose from {", ".join(PARAMETERS)})')
         if not np.all(np.isfinite(grid)):
             raise SweepError(f'{name}: every value must be finite')
-        check, need = _RANGES.get(name, (None, None))
+        check, need = _STRICT.get(name, (None, None))
         if check is not None and not np.all(check(grid)):
             raise SweepError(f'{name} must be {need}, got {grid[~check(grid)][0]:g}')
+        r = AXES[name]
+        outside = grid[(grid < r.lo) | (grid > r.hi)]
+        if outside.size:
+            raise SweepError(f'{name} ({r.meaning}) must lie in [{r.lo:g}, {r.hi:g}], got '
+                             f'{outside[0]:g}')
 
 
 def select_case(scenario: Scenario, case=None) -> Case:
@@ -409,7 +421,7 @@ def grid_points(names: Sequence[str], values: Sequence[np.ndarray]) -> List[tupl
             for index in indices]
 
 
-__all__ = ['caveats', 'check_grid', 'evaluate_point', 'evaluate_point_events', 'grid_points',
-           'InvalidPoint', 'OUTCOMES', 'PARAMETERS', 'parse_values', 'point_setup', 'PointSetup',
-           'PointStats', 'RigCache', 'select_case', 'stability_line', 'SweepError',
+__all__ = ['AXES', 'caveats', 'check_grid', 'evaluate_point', 'evaluate_point_events',
+           'grid_points', 'InvalidPoint', 'OUTCOMES', 'PARAMETERS', 'parse_values', 'point_setup',
+           'PointSetup', 'PointStats', 'RigCache', 'select_case', 'stability_line', 'SweepError',
            'SweepResult', 'SweepTask']
