@@ -47,6 +47,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
+from stickslip_ros.cli_parser import OneLineParser
 from stickslip_ros.ros import shutdown
 from stickslip_ros.sessions import (log_time_order, message_class, parse_offered_qos,
                                     SessionError, SessionReader)
@@ -216,17 +217,9 @@ def _port(text):
     return value
 
 
-class _Parser(argparse.ArgumentParser):
-    """An argument parser whose errors are one line (no usage block), exit code 2."""
-
-    def error(self, message):
-        print(f'{self.prog}: error: {message}', file=sys.stderr)
-        sys.exit(2)
-
-
 def make_parser():
     """Return the argument parser of ``replay`` (the non-ROS arguments)."""
-    parser = _Parser(
+    parser = OneLineParser(
         prog='replay', description='Republish a recorded stickslip_ros session (MCAP) with its '
                                    'original timing, or re-simulate it (--resim).')
     parser.add_argument('path', help='session file (.mcap)')

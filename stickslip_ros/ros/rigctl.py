@@ -39,6 +39,7 @@ from rich.live import Live
 from std_msgs.msg import Empty, Float64
 from std_srvs.srv import SetBool, Trigger
 
+from stickslip_ros.cli_parser import OneLineParser
 from stickslip_ros.ros import shutdown
 from stickslip_ros.ros.rigctl_client import (EXIT_INTERRUPTED, EXIT_USAGE, Interrupted,
                                              RigControl, RigctlError)
@@ -296,9 +297,9 @@ printed); 2 a bad command line; 3 no rig found; 4 the rig did not answer or conf
 
 
 def make_parser() -> argparse.ArgumentParser:
-    """Return the command line: global options, then one verb."""
+    """Return the command line: global options, then one verb (a usage error is one line)."""
     common = argparse.ArgumentParser(add_help=False)
-    top = argparse.ArgumentParser(
+    top = OneLineParser(
         prog='rigctl', description='Drive and watch the stickslip_ros rig without the ros2 '
         'command line.', epilog=UNITS_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     # The options are accepted before and after the verb.

@@ -19,20 +19,14 @@ import math
 import os
 import sys
 
-EXIT_ERROR = 2
+from stickslip_ros.cli_parser import EXIT_USAGE, OneLineParser
+
+EXIT_ERROR = EXIT_USAGE      # every error's code, a usage error's too
 EXIT_INTERRUPTED = 130
 
 
 class CliError(Exception):
     """An error to report in one line."""
-
-
-class _Parser(argparse.ArgumentParser):
-    """An argument parser whose errors are one line (no usage block) and exit code 2."""
-
-    def error(self, message):
-        print(f'{self.prog.split()[0]}: error: {message}', file=sys.stderr)
-        sys.exit(EXIT_ERROR)
 
 
 # ------------------------------------------------------------------------ argument types
@@ -293,19 +287,19 @@ def add_identify(sub, plots, workers):
 def build_parser():
     """Return the argparse parser of ``stickslip``."""
     from stickslip_ros.studies.sweep import PARAMETERS     # the sweep's axes: the one table's
-    parser = _Parser(
+    parser = OneLineParser(
         prog='stickslip', description='The studies of "Stick-slip instability of decelerative '
         'sliding" on the exact hybrid integrator: scenarios, figures, report, sweeps.')
     sub = parser.add_subparsers(dest='command', metavar='COMMAND')
     sub.required = True
-    plots = _Parser(add_help=False)
+    plots = OneLineParser(add_help=False)
     plots.add_argument('--dpi', type=_number(int, 1, True, 'PNG resolution'), default=200,
                        help='PNG resolution in dots per inch (default 200)')
     plots.add_argument('--format', type=_formats, default=('png', 'pdf'),
                        help='figure formats, comma-separated: png, pdf, svg (default png,pdf)')
-    progress = _Parser(add_help=False)
+    progress = OneLineParser(add_help=False)
     progress.add_argument('--no-progress', action='store_true', help='no progress bar')
-    workers = _Parser(add_help=False)
+    workers = OneLineParser(add_help=False)
     workers.add_argument('--workers', type=_number(int, 1, True, 'worker processes'),
                          default=2, help='worker processes (default 2)')
 
