@@ -16,7 +16,7 @@ from stickslip_ros.core import (Displacement, Impulse, Parameters, Perturbation,
                                 simulate, Stop, work_per_tau)
 from stickslip_ros.rig.controller import (KICK_GROUP, MAX_PHASES_PER_SECOND, realtime_reason,
                                           RigController)
-from stickslip_ros.rig.events import (event_from_dict, event_from_json, event_records, FaultEvent,
+from stickslip_ros.rig.events import (event_from_dict, event_records, events_text, FaultEvent,
                                       ModelEvent, MotionEvent, PauseEvent, RejectedEvent,
                                       ResetEvent, TimingEvent)
 from stickslip_ros.rig.inputs import (Disturb, Pause, Reject, Reset, SetParameters,
@@ -273,8 +273,11 @@ def test_every_event_reads_back_from_its_json():
     kinds_seen = {e.kind for e in events}
     assert {'disturbance', 'stick', 'rejected', 'timing', 'paused', 'reset', 'model'} <= \
         kinds_seen
-    for event in events:
-        back = event_from_json(event.to_json(0.01))
+    # the ~/events text of the ticks, read back as re-simulation reads it
+    records = event_records(events_text(events, 0.01))
+    assert len(records) == len(events)
+    for event, record in zip(events, records):
+        back = event_from_dict(record)
         assert back == event, event.kind
         assert type(back) is type(event)
 
@@ -297,10 +300,11 @@ def test_too_stiff_parameters_are_refused_for_real_time():
     work = work_per_tau(stiff)
     assert work.phases * 100.0 > MAX_PHASES_PER_SECOND
     assert realtime_reason(stiff, 0.5 * MAX_PHASES_PER_SECOND / work.phases) is None
-    assert make().check_parameters(stiff) == reason
     # A fast harmonic costs search steps, like a stiff system.
     assert realtime_reason(PAPER.replace(u=0.1, alpha=1e3), 1e4) is not None
-    assert 'rho' in make().check_parameters(PAPER.replace(rho=1.5))
+    # parameters outside the model's ranges are refused before any tick
+    with pytest.raises(ValueError, match='rho'):
+        make(PAPER.replace(rho=1.5))
 
 
 def test_a_ticks_events_go_out_as_one_message_one_event_a_line():

@@ -19,7 +19,7 @@ import math
 import pytest
 
 from stickslip_ros.core import Scales
-from stickslip_ros.rig.units import check_value, check_values, Units
+from stickslip_ros.rig.units import check_value, Units
 
 # The default rig: m = 1 kg, k = 1e4 N/m, R_S = 10 N: omega0 = 100 rad/s, X0 = 1 mm.
 RIG = Scales(m=1.0, k=1e4, R_S=10.0)
@@ -62,5 +62,7 @@ def test_bad_input_values_are_named(value):
 
 def test_good_input_values_pass():
     assert check_value('setpoint', -2.5, limit=1e6) is None
-    assert check_values(10.0, x=1.0, y=-10.0) is None
-    assert 'y' in check_values(10.0, x=1.0, y=math.nan)
+    # the limit itself is taken, the next float beyond it refused with the name and the limit
+    assert check_value('y', -10.0, limit=10.0) is None
+    reason = check_value('y', math.nextafter(-10.0, -math.inf), limit=10.0)
+    assert reason is not None and reason.startswith('y = ') and 'limit 10.0' in reason

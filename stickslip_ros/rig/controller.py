@@ -197,18 +197,6 @@ class RigController:
         """Return the number of inputs waiting for a tick."""
         return len(self._queue)
 
-    def check_parameters(self, params: Parameters) -> Optional[str]:
-        """Return why ``params`` cannot be put in force now, or None."""
-        try:
-            params.validate()
-        except (TypeError, ValueError) as exc:
-            return str(exc)
-        return realtime_reason(params, self._grid.dtau * self._tick_rate)
-
-    def check_timing(self, dtau: float, tick_rate: float) -> Optional[str]:
-        """Return why the rig cannot tick at ``dtau`` and ``tick_rate`` [Hz], or None."""
-        return realtime_reason(self._params, dtau * tick_rate)
-
     # ---------------------------------------------------------------- inputs
 
     def submit(self, item) -> None:

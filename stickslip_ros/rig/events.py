@@ -265,11 +265,6 @@ def _record(text: str) -> dict:
     return record
 
 
-def event_from_json(text: str) -> RigEvent:
-    """Read an event's JSON text back; ValueError if it is not one."""
-    return event_from_dict(_record(text))
-
-
 def events_text(events, seconds_per_tau: float) -> str:
     """Return the ``~/events`` text of a tick's events: one JSON object per line."""
     states = {}

@@ -46,7 +46,7 @@ class Reject:
 @dataclass(frozen=True)
 class SetParameters:
     """
-    New parameters (validated by the front end through ``check_parameters``).
+    New parameters (validated by the front end: ``Parameters.validate`` and ``realtime_reason``).
 
     Either the whole ``params``, or ``changed``: names and values to change in the parameters
     in force when the input is applied (re-simulation, from a recorded event).

@@ -104,12 +104,3 @@ def check_value(name, value, limit):
     if abs(value) > limit:
         return f'{name} = {value!r} exceeds the input limit {limit!r} (dimensionless)'
     return None
-
-
-def check_values(limit, **values):
-    """Return the first reason any of the named values is unacceptable, or None."""
-    for name, value in values.items():
-        reason = check_value(name, value, limit)
-        if reason is not None:
-            return reason
-    return None

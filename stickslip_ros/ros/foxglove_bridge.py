@@ -17,7 +17,7 @@ The rig node on Foxglove: its topics, inputs, parameters and services over a Web
 
 :class:`FoxgloveBridge` serves what the node serves on DDS, through the node's own code:
 
-* every topic, from each tick's messages (:class:`stickslip_ros.rig.foxglove.TickStream`);
+* every topic, from each tick's messages (:class:`stickslip_ros.ros.foxglove_stream.TickStream`);
 * the input topics, advertised for client publishing: a client's CDR bytes go to the node's
   subscription callback, the path a DDS message takes (the same decoding, validation, queue,
   counts and ``~/events``);

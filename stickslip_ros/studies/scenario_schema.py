@@ -84,7 +84,7 @@ class Case:
         return None
 
     def disturbances(self):
-        """List of disturbance objects for stickslip_ros.core.integrator.simulate."""
+        """List of disturbance objects for stickslip_ros.core.simulate."""
         return [] if self.disturbance is None else [self.disturbance]
 
 
