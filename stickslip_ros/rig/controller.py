@@ -1,12 +1,14 @@
 """
 The rig controller: what an input means, in one place, without ROS.
 
-:class:`RigController` owns the exact integrator, a queue of typed inputs
-(:mod:`stickslip_ros.rig.inputs`) applied at tick boundaries in arrival order, the node-level
-events (:mod:`stickslip_ros.rig.events`), the seeded perturbation a reset starts with, and the
-tick grid (:mod:`stickslip_ros.rig.ticks`).  The live node, ``~/step`` and re-simulation all
-drive the rig through :meth:`RigController.tick`, so a session re-simulates through exactly the
-code that produced it.
+:class:`RigController` owns the exact integrator, the queue of typed inputs
+(:mod:`stickslip_ros.rig.inputs`, queued by :mod:`stickslip_ros.rig.input_queue`) applied at
+tick boundaries in arrival order, the node-level events (:mod:`stickslip_ros.rig.events`), the
+seeded perturbation a reset starts with, and the tick grid (:mod:`stickslip_ros.rig.ticks`).
+The live node, ``~/step`` and re-simulation all drive the rig through :meth:`RigController.tick`
+(its :class:`stickslip_ros.rig.tick_result.TickResult`), so a session re-simulates through
+exactly the code that produced it.  What a real-time rig can integrate is
+:mod:`stickslip_ros.rig.workload`'s.
 
 Threads: :meth:`submit` may be called from any thread (a deque append).  :meth:`tick` and
 everything that reads or changes the integrator run under :attr:`lock`; a front end that must
@@ -14,100 +16,31 @@ stay responsive acquires it with a timeout.
 """
 
 import collections
-import dataclasses
-from dataclasses import dataclass, field
 import math
 import threading
-import time
-from typing import List, Optional
+from typing import Optional
 
-from stickslip_ros.core import (fastest_frequency, HybridIntegrator, Impulse, ParameterChange,
-                                Parameters, Perturbation, Setpoint, Snapshot, STICK,
-                                work_per_tau)
+from stickslip_ros.core import (HybridIntegrator, ParameterChange, Parameters, Perturbation,
+                                Setpoint, Snapshot)
 from stickslip_ros.rig.events import (ClockEvent, DriveLimitsEvent, FaultEvent,
                                       InstrumentEvent, ModelEvent, MotionEvent, PauseEvent,
-                                      RejectedEvent, ResetEvent, RigEvent, TimingEvent)
+                                      RejectedEvent, ResetEvent, TimingEvent)
+from stickslip_ros.rig.input_queue import InputQueue, KICK_GROUP
 from stickslip_ros.rig.inputs import (Disturb, Pause, Reject, Reset, SetDriveLimits,
                                       SetInstrument, SetParameters, SetPerturbation,
                                       SetPublishClock, SetTiming, Source)
 from stickslip_ros.rig.limits import limited
+from stickslip_ros.rig.tick_result import stick_counts, TickResult
 from stickslip_ros.rig.ticks import TickGrid
 from stickslip_ros.rig.units import check_value
+from stickslip_ros.rig.workload import MAX_PHASES_PER_SECOND, realtime_reason
 
 # Errors of the integrator that pause the rig instead of ending it.
 INTEGRATOR_ERRORS = (RuntimeError, ValueError, ArithmeticError)
-# What the real-time rig integrates per wall second at most, in the integrator's own measure
-# of work (stickslip_ros.core.work_per_tau): phases (each costs a build and a search) and the
-# scan steps of the switching-point search (an augmented mode's cost a matrix exponential).
-MAX_PHASES_PER_SECOND = 3000.0
-MAX_SCAN_STEPS_PER_SECOND = 2.0e6
-AUGMENTED_STEP_COST = 100.0
-# Impulses queued one after another are applied together, at most this many at once: the
-# work of one tick stays bounded, and a group is a constant of the code, which re-simulation
-# repeats.
-KICK_GROUP = 32
-
-
-@dataclass
-class TickResult:
-    """
-    What one tick did: the state at its end and the events on the way there.
-
-    ``applied`` lists the inputs applied in this tick with the tau they took effect at (for the
-    session); ``timing`` is set when the tick grid changed (the front end retimes its clock);
-    ``snapshot`` is None when the state could not be computed (a fault; see ``events``);
-    ``measured`` the instruments' values of the tick by quantity, None while every instrument
-    is off (the measured values are the exact ones).
-    """
-
-    index: int
-    tau: float
-    snapshot: Optional[Snapshot]
-    events: List[RigEvent] = field(default_factory=list)
-    applied: list = field(default_factory=list)
-    timing: Optional[TimingEvent] = None
-    paused: bool = False
-    measured: Optional[dict] = None
-
-
-def _is_impulse(item) -> bool:
-    return isinstance(item, Disturb) and isinstance(item.disturbance, Impulse)
 
 
 def _topic(source: Optional[Source]) -> Optional[str]:
     return source.topic if source is not None else None
-
-
-def stick_counts(events, count: int) -> list:
-    """Return the stick count after each integrator event, starting from ``count``."""
-    out = []
-    for event in events:
-        if event.mode_after == STICK and event.mode_before != STICK:
-            count += 1
-        out.append(count)
-    return out
-
-
-def realtime_reason(params: Parameters, tau_rate: float) -> Optional[str]:
-    """
-    Return why a real-time rig cannot integrate ``params`` at ``tau_rate`` tau/s, or None.
-
-    Quiet motion of ``params`` costs ``work_per_tau`` phases and scan steps per tau (both grow
-    with the fastest mode and the harmonic's frequency); at ``tau_rate`` tau per wall second
-    the rig keeps up only below MAX_PHASES_PER_SECOND and MAX_SCAN_STEPS_PER_SECOND.
-    """
-    work = work_per_tau(params)
-    step_cost = AUGMENTED_STEP_COST if work.augmented else 1.0
-    load = max(work.phases * tau_rate / MAX_PHASES_PER_SECOND,
-               work.scan_steps * step_cost * tau_rate / MAX_SCAN_STEPS_PER_SECOND)
-    if not load <= 1.0:
-        return (f'too stiff for real time: the fastest rate (|lambda| = '
-                f'{fastest_frequency(params):.3g} per tau with mu = {params.mu:g}, sigma = '
-                f'{params.sigma:g}, alpha = {params.alpha:g}) needs {work.phases * tau_rate:.3g}'
-                f' phases and {work.scan_steps * tau_rate:.3g} search steps per second at '
-                f'{tau_rate:g} tau/s, {load:.3g} times what the rig integrates in real time; '
-                f'lower real_time_factor to {1.0 / load:.2g} of its value or less')
-    return None
 
 
 class RigController:
@@ -130,7 +63,7 @@ class RigController:
                  publish_clock: bool = True, instruments=None, velocity_limit: float = 0.0,
                  acceleration_limit: float = 0.0):
         self.lock = threading.RLock()
-        self._queue = collections.deque()
+        self._queue = InputQueue()
         self._params = params.validate()
         self.start_setpoint = params.setpoint
         self._perturbation = perturbation
@@ -201,7 +134,7 @@ class RigController:
 
     def submit(self, item) -> None:
         """Queue an input for the next tick (any thread)."""
-        self._queue.append(item)
+        self._queue.submit(item)
 
     # ------------------------------------------------------------------ ticks
 
@@ -267,15 +200,8 @@ class RigController:
             return False
         finally:
             self.tau_advanced += self.tau - tau
-        self._extend(result, events, before)
+        result.add_motion(events, before)
         return True
-
-    def _extend(self, result: TickResult, events, count_before: int,
-                source: Optional[Source] = None) -> None:
-        """Report integrator events; the disturbance event of a topic input names its topic."""
-        for event, count in zip(events, stick_counts(events, count_before)):
-            topic = source.topic if source is not None and event.kind == 'disturbance' else None
-            result.events.append(MotionEvent.from_core(event, count, input_topic=topic))
 
     def _fault(self, reason: str, result: TickResult) -> None:
         self._paused = True
@@ -287,27 +213,11 @@ class RigController:
     def _apply_queued(self, result: TickResult, all_queued: bool = False) -> bool:
         """Apply queued inputs in order; return whether the run restarted at tau = 0."""
         restarted = False
-        start = time.perf_counter()
         budget = (None if self.input_share is None or all_queued
                   else self.input_share / self._tick_rate)
-        queue = self._queue
-        # Only the inputs queued when the tick began: what arrives meanwhile waits for the
-        # next tick.  A tick's inputs are then exactly what its events record, and
-        # re-simulation, given them, groups the impulses among them as this tick did.
-        waiting = len(queue)
-        first = True
-        while waiting:
-            if budget is not None and not first and time.perf_counter() - start > budget:
-                break     # the rest at the next tick, in the same order
-            first = False
-            item = queue.popleft()
-            waiting -= 1
-            if _is_impulse(item):
-                group = [item]
-                while waiting and len(group) < KICK_GROUP and _is_impulse(queue[0]):
-                    group.append(queue.popleft())
-                    waiting -= 1
-                self._apply_kicks(group, result)
+        for item in self._queue.take(budget):
+            if isinstance(item, list):
+                self._apply_kicks(item, result)
             else:
                 restarted |= self._apply(item, result)
         return restarted
@@ -343,7 +253,7 @@ class RigController:
             result.events.append(MotionEvent.from_core(
                 event, count, input_topic=_topic(item.source), state=state))
             self.counts['inputs_applied'] += 1
-            self._applied(result, item.source, tau)
+            result.add_applied(item.source, tau)
         # the settle's events, after the kicks'
         result.events.extend(MotionEvent.from_core(event, count) for event, count in applied)
 
@@ -366,13 +276,13 @@ class RigController:
                     reason = str(exc)
                 else:
                     first = len(result.events)
-                    self._extend(result, events, before, item.source)
+                    result.add_motion(events, before, item.source)
                     if isinstance(disturbance, Setpoint):
                         self._params = self._params.replace(setpoint=disturbance.velocity)
-                    if requested is not None:
-                        self._mark_limited(result, first, requested)
+                    if requested is not None and result.mark_limited(first, requested):
+                        self.counts['setpoints_limited'] += 1
                     self.counts['inputs_applied'] += 1
-                    self._applied(result, item.source, tau)
+                    result.add_applied(item.source, tau)
                     return False
             item = Reject(item.name, reason, item.source)
         if isinstance(item, Reject):
@@ -444,16 +354,6 @@ class RigController:
             return False
         raise TypeError(f'not a rig input: {item!r}')
 
-    def _mark_limited(self, result: TickResult, first: int, requested: float) -> None:
-        """Say in a limited setpoint's event what was asked for (``requested``)."""
-        for i in range(first, len(result.events)):
-            event = result.events[i]
-            if isinstance(event, MotionEvent) and event.kind == 'disturbance':
-                result.events[i] = dataclasses.replace(
-                    event, info={**event.info, 'requested': requested})
-                self.counts['setpoints_limited'] += 1
-                return
-
     def _input_reason(self, item: Disturb) -> Optional[str]:
         for name, value in item.disturbance.info().items():
             reason = check_value(f'{item.name} {name}', value, self.input_limit)
@@ -466,11 +366,7 @@ class RigController:
         result.events.append(RejectedEvent(tau=tau, stick_count=self.stick_count,
                                            input=item.name, reason=reason,
                                            input_topic=_topic(item.source)))
-        self._applied(result, item.source, tau)
-
-    def _applied(self, result: TickResult, source: Optional[Source], tau: float) -> None:
-        if source is not None:
-            result.applied.append((source, tau))
+        result.add_applied(item.source, tau)
 
     def _set_parameters(self, params: Parameters, result: TickResult) -> bool:
         old = self._params
@@ -509,7 +405,7 @@ class RigController:
         except INTEGRATOR_ERRORS as exc:
             self._fault(f'parameters {what} could not be applied: {exc}', result)
             return False
-        self._extend(result, events, before)
+        result.add_motion(events, before)
         return True
 
     def _apply_held(self, result: TickResult) -> bool:
@@ -540,3 +436,9 @@ class RigController:
     def _perturbation_record(self) -> Optional[dict]:
         p = self._perturbation
         return None if p is None else p.as_dict()
+
+
+# What the front ends import from here: the real-time check and the impulse group are the
+# controller's rules, kept in modules of their own.
+__all__ = ['INTEGRATOR_ERRORS', 'KICK_GROUP', 'MAX_PHASES_PER_SECOND', 'realtime_reason',
+           'RigController', 'stick_counts', 'TickResult']
