@@ -129,8 +129,12 @@ OUTPUT_TOPICS = (FLOAT_TOPICS + (JOINT_STATES, CONTACT_WRENCH, PHASE, EVENTS_TOP
                  + tuple(MEASURED_TOPICS.values()) + (CLOCK, DIAGNOSTICS_TOPIC))
 
 
-class Wire(NamedTuple):
-    """A message on its way out: its topic, the message and its CDR bytes (made once)."""
+class OutgoingMessage(NamedTuple):
+    """
+    A message on its way out: its topic, the message and its CDR bytes.
+
+    The bytes are serialized once, for DDS, the recording and Foxglove alike.
+    """
 
     topic: Topic
     message: object

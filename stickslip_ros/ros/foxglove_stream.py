@@ -20,8 +20,9 @@ Shared by the rig node (:mod:`stickslip_ros.ros.foxglove_bridge`) and ``replay -
 ros2msg + CDR, the schema text and the bytes a session recording holds
 (:func:`stickslip_ros.sessions.message_definition`, :func:`stickslip_ros.sessions.serialize`),
 and ``~/events`` once more as a Foxglove Log channel (``<events>_log``) for the Log panel.
-:class:`TickStream` hands a tick's messages (:class:`stickslip_ros.rig.messages.Wire`: the
-bytes the node serialized once for DDS, the recording and Foxglove) to a thread of its own
+:class:`TickStream` hands a tick's messages
+(:class:`stickslip_ros.rig.messages.OutgoingMessage`: the bytes the node serialized once for
+DDS, the recording and Foxglove) to a thread of its own
 (:class:`stickslip_ros.rig.outbox.Outbox`, woken once a period), which logs only what a
 client subscribes to: the tick thread pays one O(1) put.  Messages are stamped in
 simulation time; the Time capability moves Foxglove's clock with them, and a run that restarts
@@ -164,7 +165,7 @@ class TickStream:
                               priority=priority, period_s=SEND_PERIOD_S)
 
     def tick(self, result, out: list) -> None:
-        """Queue one tick: its ``out`` (Wire), the inputs it applied, a restart of the run."""
+        """Queue one tick: its ``out`` (OutgoingMessage), what it applied, a restart of the run."""
         self._outbox.put((result.tau, out, result.applied, result.events),
                          keep=bool(result.events))
 
@@ -174,7 +175,7 @@ class TickStream:
             {messages.EVENTS_TOPIC} if self._events.channel.has_sinks() else set())
 
     def publish(self, out: list, tau: float) -> None:
-        """Queue messages made between ticks (diagnostics; Wire), stamped at ``tau``."""
+        """Queue messages made between ticks (diagnostics; OutgoingMessage), stamped at ``tau``."""
         self._outbox.put((tau, out, (), ()), keep=True)
 
     def flush(self, timeout: float) -> bool:

@@ -51,7 +51,7 @@ from stickslip_ros.rig.health import Health
 from stickslip_ros.rig.inputs import (Pause, Reset, SetDriveLimits, SetParameters,
                                       SetPerturbation, SetPublishClock, SetTiming)
 from stickslip_ros.rig.measurement import Measurement
-from stickslip_ros.rig.messages import MessageBuilder, Wire
+from stickslip_ros.rig.messages import MessageBuilder, OutgoingMessage
 from stickslip_ros.rig.narration import Narrator
 from stickslip_ros.rig.outbox import Outbox
 from stickslip_ros.rig.realtime import TickLoop
@@ -456,7 +456,7 @@ class RigNode(Node):
                                      clock=self.controller.publish_clock, only=self._read(),
                                      measured=result.measured)
         # Serialized once: DDS, the recording and Foxglove take the same bytes.
-        wire = [Wire(topic, msg, serialize(msg)) for topic, msg in out]
+        wire = [OutgoingMessage(topic, msg, serialize(msg)) for topic, msg in out]
         # DDS publishing on a thread of its own: a dead or slow subscriber costs the tick
         # nothing (a tick's state may be dropped there when far behind; events never are).
         # A tick with nothing anyone reads on DDS does not wake that thread.
@@ -514,7 +514,7 @@ class RigNode(Node):
                             assessment, self.controller, self._last_snapshot, counts,
                             self._recording.diagnostics(), self._value('tick_rate'),
                             self._value('real_time_factor'))
-        wire = [Wire(messages.DIAGNOSTICS_TOPIC, array, serialize(array))]
+        wire = [OutgoingMessage(messages.DIAGNOSTICS_TOPIC, array, serialize(array))]
         self._publish(wire)
         if self.foxglove is not None:
             self.foxglove.publish(wire, self.controller.tau)

@@ -88,8 +88,9 @@ class SessionRecording:
         """
         Record a tick: its applied inputs at the tau they took effect at, then its messages.
 
-        ``applied``: (Source, tau) pairs; ``wire``: the tick's Wire items; ``names(topic)``
-        gives a Topic's or an input topic's full name and type; ``stamp_ns(tau)`` a stamp.
+        ``applied``: (Source, tau) pairs; ``wire``: the tick's OutgoingMessage items;
+        ``names(topic)`` gives a Topic's or an input topic's full name and type;
+        ``stamp_ns(tau)`` a stamp.
         """
         recorder = self.recorder
         if recorder is None:
