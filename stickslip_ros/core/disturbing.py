@@ -1,11 +1,12 @@
 """
 Disturbances of a running integrator: what can be done to the rig at its present tau.
 
-``Disturbing`` is a part of ``HybridIntegrator``: the sudden disturbance of section 6
-(``stop_mass``), velocity and displacement kicks, a new drive setpoint, new parameters.  Each
-changes the state, the drive or the parameters at the present tau, reports a ``disturbance``
-event with the state before, and settles the mode there (eqs. 5, 6, 9) as a switching point
-does.
+``Disturbing`` is the disturbance half of ``HybridIntegrator``'s API (its base class): the
+sudden disturbance of section 6 (``stop_mass``), velocity and displacement kicks, a new drive
+setpoint, new parameters.  Each changes the run's state (``run_state.RunState``), the drive or
+the parameters at the present tau, reports a ``disturbance`` event with the state before, and
+settles the mode there (eqs. 5, 6, 9) as a switching point does, through the integrator's
+engine.
 """
 
 import math
@@ -22,7 +23,7 @@ from stickslip_ros.core.results import Event
 
 
 class Disturbing:
-    """The disturbances of ``HybridIntegrator`` (a mixin: it reads and sets its attributes)."""
+    """The disturbances of ``HybridIntegrator``: on its ``_state``, settled by its ``_settle``."""
 
     def stop_mass(self) -> List[Event]:
         """Sudden disturbance of section 6: xi2' := 0 now."""
@@ -52,9 +53,9 @@ class Disturbing:
     def set_parameters(self, params: Parameters) -> List[Event]:
         """Adopt new parameters now; the state is kept (a model change needs ``reset``)."""
         params = params.validate()
-        if params.model != self._params.model:
+        old = self._state.params
+        if params.model != old.model:
             raise ValueError('changing the model needs a reset')
-        old = self._params
 
         def drive(d):
             d = d.with_parameters(params)
@@ -81,7 +82,7 @@ class Disturbing:
         changed = x.copy()
         infos, refused = [], {}
         positions_fine = all(abs(changed[i]) <= STATE_LIMIT for i in (XI1, XI2, X_ETA))
-        one_mass = self._params.model == 'one_mass'
+        one_mass = self._state.params.model == 'one_mass'
         for i, (d_xi1_dot, d_xi2_dot) in enumerate(kicks):
             info = {'d_xi1_dot': d_xi1_dot, 'd_xi2_dot': d_xi2_dot}
             if one_mass and d_xi1_dot:
@@ -100,13 +101,14 @@ class Disturbing:
 
     def _instant_state(self):
         """Return the outputs and the state at the present tau."""
-        s = self._s
-        y, x = self._state_at(s)
-        if s <= math.ulp(self._now):
+        st = self._state
+        s = st.s
+        y, x = st.state_at(s)
+        if s <= math.ulp(st.now):
             # No time tau can show has passed since the phase began: its start state itself,
             # not its evaluation (whose roundoff would give a sliding mass at rest a velocity
             # of 1e-16, and a sign that chooses the next mode).
-            x = self._x
+            x = st.x
         return y, x
 
     def _disturb(self, kind, dx=None, set_xi2_dot=None, drive=None, params=None, info=None):
@@ -115,7 +117,7 @@ class Disturbing:
         changed = x.copy()
         if dx is not None:
             # (kicks, xi1' among them, go through kick_all)
-            if self._params.model == 'one_mass' and dx[0]:
+            if self._state.params.model == 'one_mass' and dx[0]:
                 raise ValueError(NO_XI1)
             changed[[XI1, XI2, XI1_DOT, XI2_DOT]] += dx
         if set_xi2_dot is not None:
@@ -126,29 +128,29 @@ class Disturbing:
 
     def _restart(self, kind, y, x, changed, infos, drive=None, params=None):
         """Restart the phase at the current tau from ``changed``; one event per ``infos``."""
-        s = self._s
-        self._tau0 = add(self._tau0, s)
-        self._s = 0.0
-        self._drive = self._drive.advanced(s)
-        self._drive = self._ramp.synced(self._drive, self._tau0)
+        st = self._state
+        s = st.s
+        st.tau0 = add(st.tau0, s)
+        st.s = 0.0
+        st.drive = st.drive.advanced(s)
+        st.drive = st.ramp.synced(st.drive, st.tau0)
         # (the energy balance exists only where the integrator audits it)
-        energy_before = stored_energy(self._params, x) if self.audit_energy else 0.0
+        energy_before = stored_energy(st.params, x) if st.audit_energy else 0.0
         x = changed
-        self._x = x
+        st.x = x
         if params is not None:
-            self._params = params
-            self._choose_path()
+            st.params = params
+            self._engine.adopt()
         if drive is not None:
-            self._drive = drive(self._drive)
-            self._restart_ramp()
-        if self._params.model == 'one_mass':
-            x[XI1_DOT] = self._drive.velocity(self._tau0[0])
-        if self.audit_energy:
-            self._account.audit.disturbance_work += (stored_energy(self._params, x)
-                                                     - energy_before)
-        tau = self._now
-        before = self._mode
-        snap_before = self._snapshot_from(y, tau, before)
+            st.drive = drive(st.drive)
+            st.restart_ramp()
+        if st.params.model == 'one_mass':
+            x[XI1_DOT] = st.drive.velocity(st.tau0[0])
+        if st.audit_energy:
+            st.account.audit.disturbance_work += stored_energy(st.params, x) - energy_before
+        tau = st.now
+        before = st.mode
+        snap_before = st.snapshot_from(y, tau, before)
         events = [Event(tau, 'disturbance', before, before, snap_before, {'type': kind, **info})
                   for info in infos]
         events.extend(self._settle(cause=kind, prior=events))

@@ -156,7 +156,7 @@ def search(st, s_from, R, work, sysf, modes, ext, prm):
     """
     Find the end of the current phase from ``s_from``: first event, restart or setpoint.
 
-    ``integrator._search`` with ``switching.find_end``; SPLIT_LIMIT leaves the end unknown.
+    ``NumpyEngine.search`` with ``switching.find_end``; SPLIT_LIMIT leaves the end unknown.
     """
     mi = int(st[L.ST_MODE]) + 1
     st[L.ST_END_REASON] = L.END_UNKNOWN
@@ -222,7 +222,7 @@ def settle(st, cause, touch, leaving, R, work, sysf, sysi, rmap, modes, ext, prm
     """
     Choose the mode at the present state (eqs. 5, 6, 9), start it, search its end.
 
-    ``integrator._settle`` with ``switching.choose_mode``; ``leaving``: the stick's end code
+    ``NumpyEngine.settle`` with ``switching.choose_mode``; ``leaving``: the stick's end code
     already known to be violated here (-1: none).
     """
     shift_offset(st)
