@@ -20,9 +20,9 @@ from stickslip_ros.core.equations import (CONTACT_FORCE, ETA, SLIP_BACKWARD, SLI
 from stickslip_ros.core.events import MAX_SPLITS, ZERO_TOL
 from stickslip_ros.core.jit import compiled
 from stickslip_ros.core.kernel import layout as L
+from stickslip_ros.core.kernel.event_rows import starts_admissible, value_and_derivative
 from stickslip_ros.core.kernel.outputs import audit_stretch, point, samples
-from stickslip_ros.core.kernel.search import (FOUND, grid_search, SPLIT_BUDGET, SPLIT_LIMIT,
-                                              SPLITS, starts_admissible, value_and_derivative)
+from stickslip_ros.core.kernel.search import FOUND, grid_search, SPLIT_BUDGET, SPLIT_LIMIT, SPLITS
 from stickslip_ros.core.phase import RESTART_STEPS
 from stickslip_ros.core.switching import SETPOINT_TIE
 

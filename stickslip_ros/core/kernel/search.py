@@ -4,230 +4,28 @@ The switching-point search of ``events``, compiled: one modal phase's event func
 The same method and the same decisions as ``events.first_event_on_grid`` (the numpy path, the
 reference it is tested against): the chord bound min g >= min(g(a), g(b)) - M2 (b - a)**2 / 8 on
 every grid interval, refinement of the intervals it cannot clear, a local minimum located from
-g', roots by Brent's method (scipy's brentq, step for step).  The grid is scanned in order and
-the search stops at the first interval that holds a zero; g' is evaluated only where needed.
-
-An event function is a row c of a phase's real form R (``phase.Phase``), signed and shifted:
-g(s) = c0 + c1 s + c2 s**2 + c3 sin(theta0 + alpha s) + c4 cos(theta0 + alpha s)
-+ Re sum_j gamma_j exp(lambda_j s), gamma_j = c[5 + 2j] - i c[6 + 2j].
+g', roots by Brent's method (``brent``).  The grid is scanned in order and the search stops at
+the first interval that holds a zero; g' is evaluated only where needed.  An event function is
+a row of a phase's real form (``event_rows``).
 
 Status codes: FOUND (res = [s, touch]), NONE, SPLIT_LIMIT (res[2:4] = the interval [a, b]).
 """
 
-import cmath
 import math
 
 import numpy as np
 
-from stickslip_ros.core.events import GRID_PREFIX, MIN_WIDTH, TAYLOR_ORDER, TOUCH_TOL, ZERO_TOL
+from stickslip_ros.core.events import GRID_PREFIX, MIN_WIDTH, TOUCH_TOL, ZERO_TOL
 from stickslip_ros.core.jit import compiled
+# (brent and derivative_at_zero: the parts of the search, reachable from it too)
+from stickslip_ros.core.kernel.brent import brent, crossing, minimum, root  # noqa: F401
+from stickslip_ros.core.kernel.event_rows import (derivative_at_zero,  # noqa: F401
+                                                  derivative_bound, start_exclusion,
+                                                  value_and_derivative)
 
 FOUND, NONE, SPLIT_LIMIT = 1, 0, -1
-_RTOL = 4 * np.finfo(float).eps
-_XTOL = 1e-15
-_MAXITER = 200
 # work counters: grid intervals scanned, intervals split, the split budget of this phase
 SCAN_STEPS, SPLITS, SPLIT_BUDGET = 0, 1, 2
-
-
-@compiled
-def value(c, k, modes, theta0, alpha, s):
-    """Return g(s) (``ScalarFunction.__call__``)."""
-    theta = theta0 + alpha * s
-    g = c[0] + s * (c[1] + s * c[2]) + c[3] * math.sin(theta) + c[4] * math.cos(theta)
-    for j in range(k):
-        gamma = complex(c[5 + 2 * j], -c[6 + 2 * j])
-        if gamma != 0:
-            g += (gamma * cmath.exp(modes[j] * s)).real
-    return g
-
-
-@compiled
-def value_and_derivative(c, k, modes, theta0, alpha, s):
-    """Return g(s), g'(s) (``ScalarFunction.value_and_derivative``)."""
-    theta = theta0 + alpha * s
-    sn, cs = math.sin(theta), math.cos(theta)
-    g = c[0] + s * (c[1] + s * c[2]) + c[3] * sn + c[4] * cs
-    dg = c[1] + 2.0 * c[2] * s + alpha * (c[3] * cs - c[4] * sn)
-    for j in range(k):
-        gamma = complex(c[5 + 2 * j], -c[6 + 2 * j])
-        if gamma != 0:
-            e = gamma * cmath.exp(modes[j] * s)
-            g += e.real
-            dg += (e * modes[j]).real
-    return g, dg
-
-
-@compiled
-def _power(x, n):
-    """Return x**n for a complex x as CPython computes it for a small integer n (c_powu)."""
-    r = complex(1.0, 0.0)
-    p = x
-    mask = 1
-    while mask > 0 and n >= mask:
-        if n & mask:
-            r = r * p
-        mask <<= 1
-        p = p * p
-    return r
-
-
-@compiled
-def derivative_at_zero(c, k, modes, theta0, alpha, j):
-    """Return g^(j)(0) (``ScalarFunction.derivative_at_zero``)."""
-    angle = theta0 + 0.5 * math.pi * j
-    if j == 0:
-        poly = c[0]
-    elif j == 1:
-        poly = c[1]
-    elif j == 2:
-        poly = 2.0 * c[2]
-    else:
-        poly = 0.0
-    out = poly + math.pow(alpha, j) * (c[3] * math.sin(angle) + c[4] * math.cos(angle))
-    for i in range(k):
-        gamma = complex(c[5 + 2 * i], -c[6 + 2 * i])
-        if gamma != 0:
-            out += (gamma * _power(modes[i], j)).real
-    return out
-
-
-@compiled
-def derivative_bound(c, k, modes, alpha, j, a, b):
-    """Return an upper bound of |g^(j)| on [a, b] (``ScalarFunction.derivative_bound``)."""
-    m = max(abs(a), abs(b))
-    if j == 0:
-        poly = abs(c[0]) + m * (abs(c[1]) + abs(c[2]) * m)
-    elif j == 1:
-        poly = abs(c[1]) + 2.0 * abs(c[2]) * m
-    elif j == 2:
-        poly = 2.0 * abs(c[2])
-    else:
-        poly = 0.0
-    bound = poly + math.hypot(c[3], c[4]) * math.pow(alpha, j)
-    for i in range(k):
-        gamma = complex(c[5 + 2 * i], -c[6 + 2 * i])
-        re = modes[i].real
-        bound += abs(gamma) * math.pow(abs(modes[i]), j) * math.exp(max(re * a, re * b))
-    return bound
-
-
-@compiled
-def first_significant(c, k, modes, theta0, alpha):
-    """Return (j, g^(j)(0)) of the first derivative beyond ZERO_TOL; (-1, 0.0) if none."""
-    for j in range(TAYLOR_ORDER + 1):
-        v = derivative_at_zero(c, k, modes, theta0, alpha, j)
-        if abs(v) > ZERO_TOL:
-            return j, v
-    return -1, 0.0
-
-
-@compiled
-def starts_admissible(c, k, modes, theta0, alpha):
-    """Whether g >= 0 just after s = 0 (``events.starts_admissible``)."""
-    j, v = first_significant(c, k, modes, theta0, alpha)
-    return j < 0 or v > 0.0
-
-
-@compiled
-def start_exclusion(c, k, modes, theta0, alpha, h):
-    """Length of [0, delta] on which a g starting on zero is provably positive."""
-    j, v = first_significant(c, k, modes, theta0, alpha)
-    if j <= 0 or v < 0.0:
-        return 0.0
-    bound = derivative_bound(c, k, modes, alpha, j + 1, 0.0, h)
-    if bound <= 0.0:
-        return h
-    return min(h, 0.5 * (j + 1) * v / bound)
-
-
-@compiled
-def _g(c, k, modes, theta0, alpha, s, slope):
-    if slope:
-        return value_and_derivative(c, k, modes, theta0, alpha, s)[1]
-    return value(c, k, modes, theta0, alpha, s)
-
-
-@compiled
-def brent(c, k, modes, theta0, alpha, xa, xb, slope):
-    """
-    Zero of g (or of g' with ``slope``) in [xa, xb] by scipy's brentq (xtol 1e-15, rtol 4 eps).
-
-    Returns (ok, x); ok False where the values at the ends have one sign (brentq's ValueError).
-    """
-    xpre, xcur = xa, xb
-    xblk, fblk, spre, scur = 0.0, 0.0, 0.0, 0.0
-    fpre = _g(c, k, modes, theta0, alpha, xpre, slope)
-    fcur = _g(c, k, modes, theta0, alpha, xcur, slope)
-    if fpre == 0:
-        return True, xpre
-    if fcur == 0:
-        return True, xcur
-    if np.signbit(fpre) == np.signbit(fcur):
-        return False, 0.0
-    for _ in range(_MAXITER):
-        if fpre != 0 and fcur != 0 and np.signbit(fpre) != np.signbit(fcur):
-            xblk = xpre
-            fblk = fpre
-            spre = scur = xcur - xpre
-        if abs(fblk) < abs(fcur):
-            xpre, xcur, xblk = xcur, xblk, xcur
-            fpre, fcur, fblk = fcur, fblk, fcur
-        delta = (_XTOL + _RTOL * abs(xcur)) / 2
-        sbis = (xblk - xcur) / 2
-        if fcur == 0 or abs(sbis) < delta:
-            return True, xcur
-        if abs(spre) > delta and abs(fcur) < abs(fpre):
-            if xpre == xblk:
-                stry = -fcur * (xcur - xpre) / (fcur - fpre)       # interpolate
-            else:
-                dpre = (fpre - fcur) / (xpre - xcur)                 # extrapolate
-                dblk = (fblk - fcur) / (xblk - xcur)
-                stry = -fcur * (fblk * dblk - fpre * dpre) / (dblk * dpre * (fblk - fpre))
-            if 2 * abs(stry) < min(abs(spre), 3 * abs(sbis) - delta):
-                spre = scur
-                scur = stry
-            else:
-                spre = sbis
-                scur = sbis
-        else:
-            spre = sbis
-            scur = sbis
-        xpre = xcur
-        fpre = fcur
-        if abs(scur) > delta:
-            xcur += scur
-        else:
-            xcur += delta if sbis > 0 else -delta
-        fcur = _g(c, k, modes, theta0, alpha, xcur, slope)
-    return True, xcur
-
-
-@compiled
-def _root(c, k, modes, theta0, alpha, a, b):
-    """``events._root``: (ok, s); not ok where g's own values at a and b have one sign."""
-    ok, s = brent(c, k, modes, theta0, alpha, a, b, False)
-    if ok:
-        return True, s
-    if value_and_derivative(c, k, modes, theta0, alpha, a)[0] <= 0.0:
-        return True, a
-    return False, 0.0
-
-
-@compiled
-def _crossing(c, k, modes, theta0, alpha, a, b):
-    ok, s = _root(c, k, modes, theta0, alpha, a, b)
-    return s if ok else b
-
-
-@compiled
-def _minimum(c, k, modes, theta0, alpha, a, b):
-    ok, s = brent(c, k, modes, theta0, alpha, a, b, True)
-    if ok:
-        return s
-    ga = value_and_derivative(c, k, modes, theta0, alpha, a)[0]
-    gb = value_and_derivative(c, k, modes, theta0, alpha, b)[0]
-    return a if ga <= gb else b
 
 
 @compiled
@@ -248,7 +46,7 @@ def first_zero(c, k, modes, theta0, alpha, a, b, ga, gb, da, db, work, res):
     while len(stack):
         a, b, ga, gb, da, db = stack.pop()
         if gb <= 0.0:
-            ok, s = _root(c, k, modes, theta0, alpha, a, b)
+            ok, s = root(c, k, modes, theta0, alpha, a, b)
             if ok:
                 res[0], res[1] = s, 0.0
                 return FOUND
@@ -258,10 +56,10 @@ def first_zero(c, k, modes, theta0, alpha, a, b, ga, gb, da, db, work, res):
         if min(ga, gb) > m2 * width * width / 8.0:
             continue
         if da < 0.0 < db:
-            s_min = _minimum(c, k, modes, theta0, alpha, a, b)
+            s_min = minimum(c, k, modes, theta0, alpha, a, b)
             g_min = value_and_derivative(c, k, modes, theta0, alpha, s_min)[0]
             if g_min <= 0.0:
-                res[0], res[1] = _crossing(c, k, modes, theta0, alpha, a, s_min), 0.0
+                res[0], res[1] = crossing(c, k, modes, theta0, alpha, a, s_min), 0.0
                 return FOUND
             if g_min <= TOUCH_TOL:
                 res[0], res[1] = s_min, 1.0
@@ -278,7 +76,7 @@ def first_zero(c, k, modes, theta0, alpha, a, b, ga, gb, da, db, work, res):
         mid = 0.5 * (a + b)
         gm, dm = value_and_derivative(c, k, modes, theta0, alpha, mid)
         if gm <= 0.0:
-            res[0], res[1] = _crossing(c, k, modes, theta0, alpha, a, mid), 0.0
+            res[0], res[1] = crossing(c, k, modes, theta0, alpha, a, mid), 0.0
             return FOUND
         stack.append((mid, b, gm, gb, dm, db))
         stack.append((a, mid, ga, gm, da, dm))

@@ -1,0 +1,105 @@
+"""
+Roots and minima of an event function by Brent's method, compiled: scipy's brentq step for step.
+
+The event function is a row of a phase's real form (``event_rows``).  ``root`` and
+``minimum`` are ``events._root`` and ``events._minimum`` of the numpy path, the same decisions
+where the values at the ends of an interval have one sign.
+"""
+
+import numpy as np
+
+from stickslip_ros.core.jit import compiled
+from stickslip_ros.core.kernel.event_rows import value, value_and_derivative
+
+_RTOL = 4 * np.finfo(float).eps
+_XTOL = 1e-15
+_MAXITER = 200
+
+
+@compiled
+def _g(c, k, modes, theta0, alpha, s, slope):
+    if slope:
+        return value_and_derivative(c, k, modes, theta0, alpha, s)[1]
+    return value(c, k, modes, theta0, alpha, s)
+
+
+@compiled
+def brent(c, k, modes, theta0, alpha, xa, xb, slope):
+    """
+    Zero of g (or of g' with ``slope``) in [xa, xb] by scipy's brentq (xtol 1e-15, rtol 4 eps).
+
+    Returns (ok, x); ok False where the values at the ends have one sign (brentq's ValueError).
+    """
+    xpre, xcur = xa, xb
+    xblk, fblk, spre, scur = 0.0, 0.0, 0.0, 0.0
+    fpre = _g(c, k, modes, theta0, alpha, xpre, slope)
+    fcur = _g(c, k, modes, theta0, alpha, xcur, slope)
+    if fpre == 0:
+        return True, xpre
+    if fcur == 0:
+        return True, xcur
+    if np.signbit(fpre) == np.signbit(fcur):
+        return False, 0.0
+    for _ in range(_MAXITER):
+        if fpre != 0 and fcur != 0 and np.signbit(fpre) != np.signbit(fcur):
+            xblk = xpre
+            fblk = fpre
+            spre = scur = xcur - xpre
+        if abs(fblk) < abs(fcur):
+            xpre, xcur, xblk = xcur, xblk, xcur
+            fpre, fcur, fblk = fcur, fblk, fcur
+        delta = (_XTOL + _RTOL * abs(xcur)) / 2
+        sbis = (xblk - xcur) / 2
+        if fcur == 0 or abs(sbis) < delta:
+            return True, xcur
+        if abs(spre) > delta and abs(fcur) < abs(fpre):
+            if xpre == xblk:
+                stry = -fcur * (xcur - xpre) / (fcur - fpre)       # interpolate
+            else:
+                dpre = (fpre - fcur) / (xpre - xcur)                 # extrapolate
+                dblk = (fblk - fcur) / (xblk - xcur)
+                stry = -fcur * (fblk * dblk - fpre * dpre) / (dblk * dpre * (fblk - fpre))
+            if 2 * abs(stry) < min(abs(spre), 3 * abs(sbis) - delta):
+                spre = scur
+                scur = stry
+            else:
+                spre = sbis
+                scur = sbis
+        else:
+            spre = sbis
+            scur = sbis
+        xpre = xcur
+        fpre = fcur
+        if abs(scur) > delta:
+            xcur += scur
+        else:
+            xcur += delta if sbis > 0 else -delta
+        fcur = _g(c, k, modes, theta0, alpha, xcur, slope)
+    return True, xcur
+
+
+@compiled
+def root(c, k, modes, theta0, alpha, a, b):
+    """``events._root``: (ok, s); not ok where g's own values at a and b have one sign."""
+    ok, s = brent(c, k, modes, theta0, alpha, a, b, False)
+    if ok:
+        return True, s
+    if value_and_derivative(c, k, modes, theta0, alpha, a)[0] <= 0.0:
+        return True, a
+    return False, 0.0
+
+
+@compiled
+def crossing(c, k, modes, theta0, alpha, a, b):
+    ok, s = root(c, k, modes, theta0, alpha, a, b)
+    return s if ok else b
+
+
+@compiled
+def minimum(c, k, modes, theta0, alpha, a, b):
+    ok, s = brent(c, k, modes, theta0, alpha, a, b, True)
+    if ok:
+        return s
+    ga = value_and_derivative(c, k, modes, theta0, alpha, a)[0]
+    gb = value_and_derivative(c, k, modes, theta0, alpha, b)[0]
+    return a if ga <= gb else b
