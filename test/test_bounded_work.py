@@ -16,8 +16,8 @@ from stickslip_ros.core import (fastest_frequency, growth_rate, HybridIntegrator
                                 IntegrationError, LAW_NAMES, Parameters, RANGES, simulate,
                                 STATE_LIMIT, StateDiverged, Stop, work_per_tau,
                                 WorkLimitExceeded)
-from stickslip_ros.core.events import MAX_SPLITS
-from stickslip_ros.core.phase import GROWTH_PER_PHASE, RESTART_STEPS
+from stickslip_ros.core.modal_phase import GROWTH_PER_PHASE, RESTART_STEPS
+from stickslip_ros.core.root_search import MAX_SPLITS
 
 pytestmark = pytest.mark.filterwarnings('error')     # an overflow warning fails the test
 

@@ -10,8 +10,8 @@ from stickslip_ros.core.augmented import AugmentedFunction
 from stickslip_ros.core.double_double import phase_angle
 from stickslip_ros.core.equations import X_ETA, XI2
 from stickslip_ros.core.event_functions import EventFunction, GridEventFunction, ScalarFunction
-from stickslip_ros.core.events import first_event, MAX_SPLITS, MIN_WIDTH, SearchWork
-from stickslip_ros.core.phase import ModeSystem
+from stickslip_ros.core.modal_phase import ModeSystem
+from stickslip_ros.core.root_search import first_event, MAX_SPLITS, MIN_WIDTH, SearchWork
 from stickslip_ros.core.switching import event_specs
 
 CASES = [

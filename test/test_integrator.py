@@ -396,7 +396,7 @@ def test_harmonic_phase_angle_is_reduced_exactly():
 def test_piecewise_outputs_equal_each_phase_evaluated_alone():
     # Sampling and the energy audit evaluate many phases in one vectorised pass; it must give
     # what each phase gives alone, for stick and slip systems and augmented phases mixed.
-    from stickslip_ros.core.phase import piecewise_outputs
+    from stickslip_ros.core.modal_phase import piecewise_outputs
     p = Parameters.paper(law='III', D=0.03, u=0.1, v=0.06 * PI)
     phases = []
     for method in ('auto', 'augmented'):
@@ -426,8 +426,8 @@ def test_piecewise_outputs_equal_each_phase_evaluated_alone():
 
 def test_grid_search_finds_the_same_switches_as_the_block_scan():
     # The modal fast path (tabulated basis, whole phase at once) against the generic scan.
-    from stickslip_ros.core.events import first_event, first_event_on_grid
-    from stickslip_ros.core.phase import RESTART_STEPS
+    from stickslip_ros.core.root_search import first_event, first_event_on_grid
+    from stickslip_ros.core.modal_phase import RESTART_STEPS
     p = Parameters.paper(law='III', D=0.03, u=0.1, v=0.06 * PI)
     rig = HybridIntegrator(p)
     found = 0

@@ -1,13 +1,13 @@
 """
 The compiled kernel against the numpy path it runs in place of: the same events, the same times.
 
-The numpy path (``compiled=False``: ``phase``, ``events``, ``switching`` in numpy and Python)
-is the reference.  Over random parameters and disturbances both give the same event sequence,
-with the same kinds, modes and information, at times within 1e-12, the same samples to
+The numpy path (``compiled=False``: ``modal_phase``, ``root_search``, ``switching`` in numpy and
+Python) is the reference.  Over random parameters and disturbances both give the same event
+sequence, with the same kinds, modes and information, at times within 1e-12, the same samples to
 rounding, the same stick counts and work.  The kernel's search alone finds what
-``events.first_event_on_grid`` finds, its Brent iteration what scipy's brentq finds; warm_up
-leaves nothing to compile; without numba the numpy path serves; the kernel's disk cache has a
-place wherever the package is installed.
+``root_search.first_event_on_grid`` finds, its Brent iteration what scipy's brentq finds; warm_up
+leaves nothing to compile; without numba the numpy path serves; the kernel's disk cache has a place
+wherever the package is installed.
 """
 
 import json
@@ -24,9 +24,9 @@ from stickslip_ros.core import (Displacement, HybridIntegrator, Impulse, Paramet
                                 Stop, warm_up)
 from stickslip_ros.core import jit
 from stickslip_ros.core.equations import CONTACT_FORCE, MODES, XI2_DOT
-from stickslip_ros.core.events import first_event_on_grid, SearchWork
 from stickslip_ros.core.kernel import search
-from stickslip_ros.core.phase import ModeSystem, RESTART_STEPS
+from stickslip_ros.core.modal_phase import ModeSystem, RESTART_STEPS
+from stickslip_ros.core.root_search import first_event_on_grid, SearchWork
 from test_properties import parameters, scenarios
 
 EXAMPLES = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -1,10 +1,10 @@
 """
 The fallback phase solution: the augmented matrix exponential.
 
-Where the modal form of ``phase`` is ill-conditioned (a nearly defective matrix, near critical
-damping, or a harmonic forcing in resonance with an undamped eigenvalue) the phase is solved as
-z' = M z with z = [x; phi] and M = [[A, B], [0, G]] (phi' = G phi for the forcing basis), so
-z(s) = expm(s M) z(0).  Exact too, but each evaluation costs a matrix exponential.
+Where the modal form of ``modal_phase`` is ill-conditioned (a nearly defective matrix, near
+critical damping, or a harmonic forcing in resonance with an undamped eigenvalue) the phase is
+solved as z' = M z with z = [x; phi] and M = [[A, B], [0, G]] (phi' = G phi for the forcing basis),
+so z(s) = expm(s M) z(0).  Exact too, but each evaluation costs a matrix exponential.
 """
 
 import math

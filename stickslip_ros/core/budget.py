@@ -14,8 +14,8 @@ import numpy as np
 
 from stickslip_ros.core.equations import MODES, OUTPUTS
 from stickslip_ros.core.errors import StateDiverged
+from stickslip_ros.core.modal_phase import mode_system
 from stickslip_ros.core.model import Parameters
-from stickslip_ros.core.phase import mode_system
 
 # Phases one advance may finish unless the caller says otherwise (None: no limit).
 DEFAULT_MAX_PHASES = 1_000_000

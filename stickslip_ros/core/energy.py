@@ -14,8 +14,8 @@ import numpy as np
 
 from stickslip_ros.core.equations import (CONTACT_FORCE, ETA, ETA_DOT, X_ETA, XI1, XI1_DOT, XI2,
                                           XI2_DOT)
+from stickslip_ros.core.modal_phase import piecewise_outputs
 from stickslip_ros.core.model import Parameters
-from stickslip_ros.core.phase import piecewise_outputs
 
 # Stretches integrated together (vectorised); bounds what a long-running rig holds.
 AUDIT_BATCH = 1024

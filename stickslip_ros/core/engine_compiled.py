@@ -19,12 +19,12 @@ from stickslip_ros.core.engine import Ran, Sampler
 from stickslip_ros.core.engine_numpy import NumpyEngine
 from stickslip_ros.core.equations import MODE_NAMES, MODES
 from stickslip_ros.core.errors import WorkLimitExceeded
-from stickslip_ros.core.events import split_limit_message
 from stickslip_ros.core.kernel import AVAILABLE, KernelState, layout as L, SystemPack
 from stickslip_ros.core.kernel.outputs import (audit_stretch, point_tuple, samples,
                                                uniform_step)
-from stickslip_ros.core.phase import Phase
+from stickslip_ros.core.modal_phase import Phase
 from stickslip_ros.core.results import Event, Samples
+from stickslip_ros.core.root_search import split_limit_message
 from stickslip_ros.core.run_state import RunState
 from stickslip_ros.core.switching import PhaseEnd
 
@@ -37,7 +37,7 @@ _INTEGRATOR_STEPS = (L.STOP_BUDGET, L.STOP_DIVERGED)
 
 
 def system_pack(systems, params) -> SystemPack:
-    """Return the SystemPack of ``params`` from a ``phase.SystemCache``."""
+    """Return the SystemPack of ``params`` from a ``modal_phase.SystemCache``."""
     key = (params, systems.method)
     pack = _PACKS.get(key)
     if pack is None:

@@ -2,8 +2,8 @@
 The numpy phase engine: phases in modal form or by the augmented exponential, searched in Python.
 
 The reference engine (``HybridIntegrator(compiled=False)``), which the compiled one is tested
-against: phases from ``phase``, their event functions and the switching rules from
-``switching``, the search of ``events``, samples evaluated together at the end of a call
+against: phases from ``modal_phase``, their event functions and the switching rules from
+``switching``, the search of ``root_search``, samples evaluated together at the end of a call
 (``sampling``), the energy audit in batches (``energy``).  It runs every parameter set.
 """
 
@@ -16,8 +16,8 @@ from stickslip_ros.core.energy import panel_length, Stretch
 from stickslip_ros.core.engine import Ran, Sampler
 from stickslip_ros.core.equations import CONTACT_FORCE, MODE_NAMES, STICK, X_ETA, XI2, XI2_DOT
 from stickslip_ros.core.errors import WorkLimitExceeded
-from stickslip_ros.core.events import ZERO_TOL
 from stickslip_ros.core.results import Event, Samples
+from stickslip_ros.core.root_search import ZERO_TOL
 from stickslip_ros.core.run_state import RunState
 from stickslip_ros.core.sampling import Piece, sample
 from stickslip_ros.core.switching import (choose_mode, event_specs, find_end, PhaseEnd,

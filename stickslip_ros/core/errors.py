@@ -25,7 +25,7 @@ class WorkLimitExceeded(IntegrationError):
     Raised when one call would finish more than ``max_phases`` phases (the parameters ask for
     more phases per tau than the budget, see ``work_per_tau``), when the phase switches chatter
     (many zero-length phases at one tau), or when the switching-point search of one phase
-    splits its intervals more than ``events.MAX_SPLITS`` times.
+    splits its intervals more than ``root_search.MAX_SPLITS`` times.
     """
 
 

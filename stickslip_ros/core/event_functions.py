@@ -1,5 +1,5 @@
 """
-Event functions: what the switching-point search (``events``) asks of a function g(s).
+Event functions: what the switching-point search (``root_search``) asks of a function g(s).
 
 An event function is one output of a phase, shifted and signed so that it is positive while
 the phase is admissible (the sliding velocity, or the passive force's distance to the static
@@ -34,7 +34,7 @@ class EventFunction(Protocol):
         """Return g and g' at many s (the block scan)."""
 
     def derivative_at_zero(self, j: int) -> float:
-        """Return g^(j)(0), j = 0 .. ``events.TAYLOR_ORDER`` (a phase starting on its boundary)."""
+        """Return g^(j)(0), j = 0 .. ``root_search.TAYLOR_ORDER`` (a phase starting on zero)."""
 
     def derivative_bound(self, j: int, a: float, b: float) -> float:
         """Return an upper bound of |g^(j)| on one interval [a, b]."""

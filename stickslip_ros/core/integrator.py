@@ -2,7 +2,8 @@
 Exact hybrid (stick/slip) integrator of the decelerated friction system.
 
 The motion is a sequence of smooth phases, sliding (eq. 8) and sticking (eq. 9), each solved
-exactly (``phase``), joined at switching points located on the exact solutions (``events``):
+exactly (``modal_phase``), joined at switching points located on the exact solutions
+(``root_search``):
 
 * slide -> stick when xi2' reaches 0 (eq. 5) and the passive force (eq. 10) is inside the
   static threshold;
@@ -12,7 +13,7 @@ exactly (``phase``), joined at switching points located on the exact solutions (
 force reaches +1 is kept and reported as ``inadmissible_stick``, as section 3 says the result
 must be checked.  ``bidirectional`` is the physical sgn law of eq. (1).
 
-Precision: a phase is restarted at fixed points of its own local clock (``phase``: every
+Precision: a phase is restarted at fixed points of its own local clock (``modal_phase``: every
 RESTART_STEPS scan steps), and at each phase start the position offset is shifted to xi2, so
 that positions near 3e4 never meet the order-one physics; absolute time and the offset are
 double-double pairs (``double_double``).  The restart points depend only on the motion, never
@@ -36,7 +37,6 @@ import numpy as np
 from stickslip_ros.core.budget import (CHATTER_LIMIT, check_outputs, DEFAULT_MAX_PHASES, Work,
                                        work_per_tau)
 from stickslip_ros.core.disturbances import Perturbation
-from stickslip_ros.core.disturbing import Disturbing
 from stickslip_ros.core.double_double import add
 from stickslip_ros.core.drive import DriveState
 from stickslip_ros.core.energy import EnergyAccount, EnergyAudit, stored_energy
@@ -45,9 +45,10 @@ from stickslip_ros.core.engine_compiled import CompiledEngine, RowSampler
 from stickslip_ros.core.engine_numpy import event_functions, NumpyEngine
 from stickslip_ros.core.equations import CONTACT_FORCE, MODE_NAMES, STICK, XI1_DOT, XI2_DOT
 from stickslip_ros.core.errors import IntegrationError, WorkLimitExceeded
-from stickslip_ros.core.events import ZERO_TOL
+from stickslip_ros.core.integrator_disturbances import IntegratorDisturbances
 from stickslip_ros.core.model import Parameters
 from stickslip_ros.core.results import Event, Samples, Snapshot
+from stickslip_ros.core.root_search import ZERO_TOL
 from stickslip_ros.core.run_state import RunState, STATE_ROWS
 from stickslip_ros.core.stability import initial_state
 from stickslip_ros.core.switching import SETPOINT_TIE
@@ -60,7 +61,7 @@ def _state_field(name: str) -> property:
                     lambda self, value: setattr(self._state, name, value))
 
 
-class HybridIntegrator(Disturbing):
+class HybridIntegrator(IntegratorDisturbances):
     """
     Stateful exact integrator: advance to any tau, apply disturbances between calls.
 

@@ -15,10 +15,10 @@ from stickslip_ros.core.double_double import add, Pair
 from stickslip_ros.core.drive import DriveState, Ramp
 from stickslip_ros.core.energy import EnergyAccount
 from stickslip_ros.core.equations import STATE_OUTPUTS, X_ETA, XI1, XI2
-from stickslip_ros.core.events import SearchWork
+from stickslip_ros.core.modal_phase import SystemCache
 from stickslip_ros.core.model import Parameters
-from stickslip_ros.core.phase import SystemCache
 from stickslip_ros.core.results import Snapshot, snapshot_of
+from stickslip_ros.core.root_search import SearchWork
 from stickslip_ros.core.switching import PhaseEnd
 
 STATE_ROWS = np.array(STATE_OUTPUTS)
@@ -33,7 +33,7 @@ class RunState:
         self.systems = SystemCache(phase_method)
         self.search_work = SearchWork()
         self.phases = 0           # phases finished since construction
-        self.phase = None         # the present phase (``phase.Phase`` or augmented)
+        self.phase = None         # the present phase (``modal_phase.Phase`` or augmented)
         self.phase_system = None  # its ModeSystem
         self.functions = None     # its event functions, (function, name), where built
         self.end: Optional[PhaseEnd] = None     # None: not searched (or its search raised)

@@ -3,7 +3,7 @@ Exact states at requested times: the samples of an ``advance``, evaluated phase 
 
 While advancing, the integrator assigns each requested tau to the phase that contains it (a
 ``Piece``: the phase, how many samples, its start time and position offset, its mode); at the
-end of the call all pieces are evaluated together (``phase.piecewise_outputs``).
+end of the call all pieces are evaluated together (``modal_phase.piecewise_outputs``).
 """
 
 from typing import NamedTuple, Optional, Sequence
@@ -12,7 +12,7 @@ import numpy as np
 
 from stickslip_ros.core.double_double import Pair
 from stickslip_ros.core.equations import ETA, XI1, XI2
-from stickslip_ros.core.phase import piecewise_outputs
+from stickslip_ros.core.modal_phase import piecewise_outputs
 from stickslip_ros.core.results import Samples
 
 SAMPLE_CHUNK = 32768   # samples evaluated together

@@ -15,8 +15,8 @@ from scipy.optimize import brentq, minimize_scalar
 from stickslip_ros.core.drive import DriveState
 from stickslip_ros.core.equations import (equations, MODES, SLIP_BACKWARD, SLIP_FORWARD, STICK,
                                           XI1, XI1_DOT, XI2, XI2_DOT)
+from stickslip_ros.core.modal_phase import mode_system
 from stickslip_ros.core.model import Parameters
-from stickslip_ros.core.phase import mode_system
 
 
 def trivial_solution(params: Parameters) -> np.ndarray:

@@ -13,10 +13,10 @@ from typing import Callable, List, NamedTuple, Optional, Sequence, Tuple
 from stickslip_ros.core.equations import (CONTACT_FORCE, SLIP_BACKWARD, SLIP_FORWARD, STICK,
                                           XI2_DOT)
 from stickslip_ros.core.event_functions import EventFunction
-from stickslip_ros.core.events import (first_event, first_event_on_grid, SearchWork,
-                                       starts_admissible)
+from stickslip_ros.core.modal_phase import ModeSystem, RESTART_STEPS
 from stickslip_ros.core.model import Parameters
-from stickslip_ros.core.phase import ModeSystem, RESTART_STEPS
+from stickslip_ros.core.root_search import (first_event, first_event_on_grid, SearchWork,
+                                            starts_admissible)
 
 FIRST_BLOCK = 8        # first block of the block scan (augmented phases), in scan steps
 # An event this close before the ramp's end is left to the next phase; a slide this slow at

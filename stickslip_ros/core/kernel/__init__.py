@@ -4,8 +4,8 @@ The compiled phase kernel: the per-phase work of the integrator over plain array
 ``HybridIntegrator`` hands its state to the kernel (``KernelState``), which builds phases from
 the mode systems' maps (``SystemPack``), searches their ends with the rigorous bound, refines
 the roots, switches and samples, all compiled; the Python layer keeps the orchestration, the
-disturbances, the drive ramp's end, the errors and the API.  The numpy path of ``phase``,
-``events`` and ``switching`` is the reference the kernel is tested against (the same events
+disturbances, the drive ramp's end, the errors and the API.  The numpy path of ``modal_phase``,
+``root_search`` and ``switching`` is the reference the kernel is tested against (the same events
 at the same times), and what runs where the kernel cannot: without numba (``AVAILABLE``
 False: not installed, or ``STICKSLIP_NO_KERNEL=1``), and for a parameter set whose modes
 need the augmented fallback.
@@ -21,7 +21,7 @@ import numpy as np
 from stickslip_ros.core.equations import MODE_NAMES
 from stickslip_ros.core.jit import AVAILABLE, cache_location, REASON
 from stickslip_ros.core.kernel import layout as L
-from stickslip_ros.core.phase import RESTART_STEPS
+from stickslip_ros.core.modal_phase import RESTART_STEPS
 from stickslip_ros.core.results import Event, event_of, snapshot_of
 
 __all__ = ['AVAILABLE', 'cache_location', 'KernelState', 'REASON', 'SystemPack']

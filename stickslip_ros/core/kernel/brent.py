@@ -2,8 +2,8 @@
 Roots and minima of an event function by Brent's method, compiled: scipy's brentq step for step.
 
 The event function is a row of a phase's real form (``event_rows``).  ``root`` and
-``minimum`` are ``events._root`` and ``events._minimum`` of the numpy path, the same decisions
-where the values at the ends of an interval have one sign.
+``minimum`` are ``root_search._root`` and ``root_search._minimum`` of the numpy path, the same
+decisions where the values at the ends of an interval have one sign.
 """
 
 import numpy as np
@@ -80,7 +80,7 @@ def brent(c, k, modes, theta0, alpha, xa, xb, slope):
 
 @compiled
 def root(c, k, modes, theta0, alpha, a, b):
-    """``events._root``: (ok, s); not ok where g's own values at a and b have one sign."""
+    """``root_search._root``: (ok, s); not ok where g's own values at a and b have one sign."""
     ok, s = brent(c, k, modes, theta0, alpha, a, b, False)
     if ok:
         return True, s

@@ -1,18 +1,18 @@
 """
 An event function as a row of a phase's real form, compiled: its values, derivatives, bounds.
 
-An event function is a row c of a phase's real form R (``phase.Phase``), signed and shifted:
+An event function is a row c of a phase's real form R (``modal_phase.Phase``), signed and shifted:
 g(s) = c0 + c1 s + c2 s**2 + c3 sin(theta0 + alpha s) + c4 cos(theta0 + alpha s)
 + Re sum_j gamma_j exp(lambda_j s), gamma_j = c[5 + 2j] - i c[6 + 2j].
 Each function here is the compiled form of a method of ``event_functions.ScalarFunction`` (the
-numpy path), or of the start rules of ``events``.
+numpy path), or of the start rules of ``root_search``.
 """
 
 import cmath
 import math
 
-from stickslip_ros.core.events import TAYLOR_ORDER, ZERO_TOL
 from stickslip_ros.core.jit import compiled
+from stickslip_ros.core.root_search import TAYLOR_ORDER, ZERO_TOL
 
 
 @compiled
@@ -109,7 +109,7 @@ def first_significant(c, k, modes, theta0, alpha):
 
 @compiled
 def starts_admissible(c, k, modes, theta0, alpha):
-    """Whether g >= 0 just after s = 0 (``events.starts_admissible``)."""
+    """Whether g >= 0 just after s = 0 (``root_search.starts_admissible``)."""
     j, v = first_significant(c, k, modes, theta0, alpha)
     return j < 0 or v > 0.0
 

@@ -2,7 +2,7 @@
 A phase's outputs, compiled: at one local time, at the samples of an advance, Gauss nodes.
 
 A phase's outputs are y(s) = R b(s) with b(s) = [1, s, s**2, sin(theta0 + alpha s),
-cos(theta0 + alpha s), Re e^(lambda_0 s), Im e^(lambda_0 s), ...] (``phase.Phase``).  On a
+cos(theta0 + alpha s), Re e^(lambda_0 s), Im e^(lambda_0 s), ...] (``modal_phase.Phase``).  On a
 uniform sample grid the exponentials advance by one complex product per sample, taken afresh
 from exp every ``ANCHOR`` samples, so that rounding cannot accumulate; at the Gauss nodes of
 the energy audit they are the panel centre's times the nodes' fixed offsets.

@@ -17,13 +17,13 @@ from stickslip_ros.core.budget import CHATTER_LIMIT, STATE_LIMIT
 from stickslip_ros.core.double_double import add, difference, phase_angle
 from stickslip_ros.core.equations import (CONTACT_FORCE, ETA, SLIP_BACKWARD, SLIP_FORWARD,
                                           STICK, X_ETA, XI1, XI1_DOT, XI2, XI2_DOT)
-from stickslip_ros.core.events import MAX_SPLITS, ZERO_TOL
 from stickslip_ros.core.jit import compiled
 from stickslip_ros.core.kernel import layout as L
 from stickslip_ros.core.kernel.event_rows import starts_admissible, value_and_derivative
 from stickslip_ros.core.kernel.outputs import audit_stretch, point, samples
 from stickslip_ros.core.kernel.search import FOUND, grid_search, SPLIT_BUDGET, SPLIT_LIMIT, SPLITS
-from stickslip_ros.core.phase import RESTART_STEPS
+from stickslip_ros.core.modal_phase import RESTART_STEPS
+from stickslip_ros.core.root_search import MAX_SPLITS, ZERO_TOL
 from stickslip_ros.core.switching import SETPOINT_TIE
 
 _LIMIT_SQUARED = STATE_LIMIT ** 2

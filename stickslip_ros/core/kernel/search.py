@@ -1,7 +1,7 @@
 """
-The switching-point search of ``events``, compiled: one modal phase's event functions on its grid.
+The switching-point search of ``root_search``, compiled: a modal phase's event functions, its grid.
 
-The same method and the same decisions as ``events.first_event_on_grid`` (the numpy path, the
+The same method and the same decisions as ``root_search.first_event_on_grid`` (the numpy path, the
 reference it is tested against): the chord bound min g >= min(g(a), g(b)) - M2 (b - a)**2 / 8 on
 every grid interval, refinement of the intervals it cannot clear, a local minimum located from
 g', roots by Brent's method (``brent``).  The grid is scanned in order and the search stops at
@@ -15,13 +15,13 @@ import math
 
 import numpy as np
 
-from stickslip_ros.core.events import GRID_PREFIX, MIN_WIDTH, TOUCH_TOL, ZERO_TOL
 from stickslip_ros.core.jit import compiled
 # (brent and derivative_at_zero: the parts of the search, reachable from it too)
 from stickslip_ros.core.kernel.brent import brent, crossing, minimum, root  # noqa: F401
 from stickslip_ros.core.kernel.event_rows import (derivative_at_zero,  # noqa: F401
                                                   derivative_bound, start_exclusion,
                                                   value_and_derivative)
+from stickslip_ros.core.root_search import GRID_PREFIX, MIN_WIDTH, TOUCH_TOL, ZERO_TOL
 
 FOUND, NONE, SPLIT_LIMIT = 1, 0, -1
 # work counters: grid intervals scanned, intervals split, the split budget of this phase
@@ -41,7 +41,7 @@ def _split(work, a, b, res):
 
 @compiled
 def first_zero(c, k, modes, theta0, alpha, a, b, ga, gb, da, db, work, res):
-    """``events._first_zero`` depth first on a stack: first zero in (a, b] given g(a) > 0."""
+    """``root_search._first_zero`` depth first on a stack: first zero in (a, b] given g(a) > 0."""
     stack = [(a, b, ga, gb, da, db)]
     while len(stack):
         a, b, ga, gb, da, db = stack.pop()
@@ -126,7 +126,7 @@ def grid_search(F, nf, k, modes, theta0, alpha, ext, h, steps, length, s_lo, wor
     """
     Earliest zero in (s_lo, length] of the event functions F[:nf] on the tabulated grid.
 
-    ``events.first_event_on_grid``: res = [s, touch, a, b, index].  ``ext`` is the system's
+    ``root_search.first_event_on_grid``: res = [s, touch, a, b, index].  ``ext`` is the system's
     ``ScanGrid.extended`` (steps + 1 points of spacing h).
     """
     if length <= s_lo or nf == 0:

@@ -51,7 +51,7 @@ def grid_step(fastest: float) -> float:
     """
     Step of the event scan for a system whose fastest rate is ``fastest`` (1/tau).
 
-    A fraction of the shortest period, so that the chord bound of ``events`` is tight: the
+    A fraction of the shortest period, so that the chord bound of ``root_search`` is tight: the
     scan costs 1 / grid_step steps per unit tau.
     """
     return min(1.0, 0.5 / max(fastest, 1e-3))
@@ -66,7 +66,7 @@ class ScanGrid:
     computed once; an event function and its derivative on the whole grid are then one small
     matrix product (``ScalarFunction.scan_coefficients``).  Below the basis, ``extended`` holds
     growth[k, j], the largest exp(sigma_k s) on [s_j, s_(j+1)], for the chord bound of
-    ``events``, and a row of ones.
+    ``root_search``, and a row of ones.
     """
 
     def __init__(self, lam: np.ndarray, alpha: float, h: float, steps: int):

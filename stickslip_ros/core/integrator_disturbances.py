@@ -1,12 +1,11 @@
 """
 Disturbances of a running integrator: what can be done to the rig at its present tau.
 
-``Disturbing`` is the disturbance half of ``HybridIntegrator``'s API (its base class): the
-sudden disturbance of section 6 (``stop_mass``), velocity and displacement kicks, a new drive
-setpoint, new parameters.  Each changes the run's state (``run_state.RunState``), the drive or
-the parameters at the present tau, reports a ``disturbance`` event with the state before, and
-settles the mode there (eqs. 5, 6, 9) as a switching point does, through the integrator's
-engine.
+``IntegratorDisturbances`` is the disturbance half of ``HybridIntegrator``'s API (its base class):
+the sudden disturbance of section 6 (``stop_mass``), velocity and displacement kicks, a new drive
+setpoint, new parameters.  Each changes the run's state (``run_state.RunState``), the drive or the
+parameters at the present tau, reports a ``disturbance`` event with the state before, and settles
+the mode there (eqs. 5, 6, 9) as a switching point does, through the integrator's engine.
 """
 
 import math
@@ -22,7 +21,7 @@ from stickslip_ros.core.model import Parameters, RANGES
 from stickslip_ros.core.results import Event
 
 
-class Disturbing:
+class IntegratorDisturbances:
     """The disturbances of ``HybridIntegrator``: on its ``_state``, settled by its ``_settle``."""
 
     def stop_mass(self) -> List[Event]:
