@@ -67,9 +67,10 @@ class HybridIntegrator(IntegratorDisturbances):
 
     ``max_phases`` bounds the work of one ``advance`` (None: unbounded); past it the call
     raises ``WorkLimitExceeded``.  Every ``IntegrationError`` leaves the integrator consistent
-    at the tau it reached.  ``compiled``: None runs the phases in the compiled kernel where it
-    can (``kernel``), False on the numpy path, True insists on the kernel (ValueError where it
-    cannot run the parameters); both give the same events.
+    at the tau it reached.  ``compiled`` chooses the engine: False the numpy engine (the
+    reference), None the compiled one, which runs a parameter set the kernel cannot run
+    (``kernel``) on the numpy engine, True the compiled one insisting on the kernel
+    (ValueError where it cannot run the parameters); they give the same events.
     """
 
     def __init__(self, params: Optional[Parameters] = None,
