@@ -156,8 +156,9 @@ def _compiled_functions(directory):
 
 def test_install_filled_the_compiled_cores_cache(workspace):
     # The install ran warm_up on the installed tree (setup.py's install_lib), so numba's
-    # cache of every compiled function lies beside its installed source: an index
-    # <module>.<function>-<line>.py<XY>.nbi and at least one data file .nbc.
+    # cache of every compiled function lies beside its installed source, in the directory of
+    # the core's source stamp (core.jit): an index <module>.<function>-<line>.py<XY>.nbi and
+    # at least one data file .nbc.
     kernel = workspace.site_packages / PACKAGE / 'core' / 'kernel'
     functions = _compiled_functions(kernel)
     assert len(functions) >= 30, functions   # phases, search and outputs: dozens of them
@@ -166,7 +167,7 @@ def test_install_filled_the_compiled_cores_cache(workspace):
     missing = []
     for module, name, line in functions:
         base = '{}.{}-{}.{}'.format(module, name, line, tag)
-        if not (cache / (base + '.nbi')).is_file() or not list(cache.glob(base + '.*.nbc')):
+        if not list(cache.rglob(base + '.nbi')) or not list(cache.rglob(base + '.*.nbc')):
             missing.append(base)
     assert not missing, 'not cached at install: {}'.format(missing)
 

@@ -2,25 +2,28 @@
 The one place numba is imported: the ``compiled`` decorator, where its cache lives, and stamps.
 
 Every compiled function of the kernel is decorated with ``compiled``: numba's ``njit`` with
-``cache=True``, so that the machine code is compiled once and then loaded from disk.  numba
-caches next to the source (``__pycache__``) where that is writable (a colcon or pip install
-owned by the user), else in the user's cache directory (``~/.cache/numba``); where neither is
-writable (a read-only install run by a user without a home) ``CACHE_DIR`` here, a directory
-of the system's temporary folder, is used.  ``NUMBA_CACHE_DIR`` set by the user wins.
+``cache=True``, so that the machine code is compiled once and then loaded from disk.
 
-numba stamps a cached function with its own source file only; the kernel's functions call
-each other across files and compile in constants of the core's modules, so each is stamped
-with the hash of all the core's sources (``SOURCE_STAMP``): any change to any of them
-recompiles the whole kernel.  ``jitable`` marks a plain function of the core that compiled
-code calls too (one source for both paths).
+numba keeps a cached function as long as its own source file is unchanged; the kernel's
+functions call each other across files and compile in constants of the core's modules, so the
+cache must go whenever any of the core's sources changes.  It lies in a directory named after
+the hash of all of them (``CACHE_DIR``, ``stickslip_ros-core-<stamp>``), given to numba through its
+documented cache directory (``numba.config.CACHE_DIR``, the ``NUMBA_CACHE_DIR`` setting) while
+the kernel's functions are decorated: a changed source names a new, empty directory, and the
+whole kernel is compiled afresh.  That directory is made in the package's ``__pycache__`` where
+it is writable (a colcon or pip install owned by the user, a source tree; stale stamps there
+are removed), else in the user's cache directory (``~/.cache/numba``), else in a directory of
+the system's temporary folder; ``NUMBA_CACHE_DIR`` set by the user wins.  ``jitable`` marks a
+plain function of the core that compiled code calls too (one source for both paths).
 
 Without numba (not installed, or ``STICKSLIP_NO_KERNEL=1``) ``AVAILABLE`` is False and
-``compiled`` returns the plain Python function: the integrator then runs its numpy path.
+``compiled`` returns the plain Python function: the integrator then runs its numpy engine.
 """
 
 import glob
 import hashlib
 import os
+import shutil
 import tempfile
 
 _HERE = os.path.dirname(os.path.abspath(__file__))
@@ -30,7 +33,6 @@ try:
     if os.environ.get('STICKSLIP_NO_KERNEL', '') not in ('', '0'):
         raise ImportError('STICKSLIP_NO_KERNEL is set')
     import numba
-    from numba.core import config as _config
     AVAILABLE = True
 except ImportError as exc:      # the numpy path serves
     numba = None
@@ -86,24 +88,60 @@ def cache_dir_fallback(package_dir: str = _KERNEL, user_dir: str = None,
     return os.path.join(tempfile.gettempdir(), f'stickslip_ros-numba-{uid}')
 
 
+STAMP_PREFIX = 'stickslip_ros-core-'
+
+
+def cache_root(package_dir: str = _KERNEL, user_dir: str = None, environ=os.environ) -> str:
+    """
+    Return the directory the stamped cache directory is made in.
+
+    ``NUMBA_CACHE_DIR`` where set, else the package's ``__pycache__`` where it is writable,
+    else the user's cache directory, else ``cache_dir_fallback``'s folder.
+    """
+    fallback = cache_dir_fallback(package_dir, user_dir, environ)
+    if fallback:
+        return fallback
+    if environ.get('NUMBA_CACHE_DIR'):
+        return environ['NUMBA_CACHE_DIR']
+    in_tree = os.path.join(package_dir, '__pycache__')
+    return in_tree if _writable(in_tree) else (user_dir or _user_cache_dir())
+
+
+def stamped_cache_dir(root: str, stamp: str = SOURCE_STAMP) -> str:
+    """Return the cache directory of the sources whose hash is ``stamp``, under ``root``."""
+    return os.path.join(root, STAMP_PREFIX + stamp[:16])
+
+
+def remove_stale(root: str, keep: str) -> None:
+    """Remove the stamped cache directories in ``root`` other than ``keep`` (old sources)."""
+    for path in glob.glob(os.path.join(root, STAMP_PREFIX + '*')):
+        if path != keep:
+            shutil.rmtree(path, ignore_errors=True)
+
+
 CACHE_DIR = ''
 if AVAILABLE:
-    CACHE_DIR = cache_dir_fallback()
-    if CACHE_DIR:
-        _config.CACHE_DIR = CACHE_DIR
+    _ROOT = cache_root()
+    CACHE_DIR = stamped_cache_dir(_ROOT)
+    if _ROOT == os.path.join(_KERNEL, '__pycache__'):
+        # this source tree's own cache: another stamp there is of sources it no longer has
+        remove_stale(_ROOT, CACHE_DIR)
 
 DISPATCHERS = []
 
 
 def compiled(function):
-    """Compile ``function`` with numba (cached on disk, stamped with the kernel's sources)."""
+    """Compile ``function`` with numba (cached on disk in ``CACHE_DIR``, the sources' stamp)."""
     if not AVAILABLE:
         return function
-    dispatcher = numba.njit(cache=True, error_model='numpy', nogil=False)(function)
-    cache = getattr(dispatcher, '_cache', None)
-    cache_file = getattr(cache, '_cache_file', None)
-    if hasattr(cache_file, '_source_stamp'):
-        cache_file._source_stamp = SOURCE_STAMP
+    # numba picks a function's cache directory when it is decorated: the stamped one for the
+    # kernel's functions only, numba's own choice for any other code in the process
+    chosen = numba.config.CACHE_DIR
+    numba.config.CACHE_DIR = CACHE_DIR
+    try:
+        dispatcher = numba.njit(cache=True, error_model='numpy', nogil=False)(function)
+    finally:
+        numba.config.CACHE_DIR = chosen
     DISPATCHERS.append(dispatcher)
     return dispatcher
 
@@ -118,7 +156,4 @@ def jitable(function):
 
 def cache_location() -> str:
     """Return where the kernel's compiled code is cached ('' without numba)."""
-    if not DISPATCHERS:
-        return ''
-    cache = getattr(DISPATCHERS[0], '_cache', None)
-    return getattr(cache, '_cache_path', '') or ''
+    return CACHE_DIR
