@@ -1,11 +1,9 @@
-"""SessionWriter: the records it writes, channels, metadata, and the packed chunk builder."""
+"""SessionWriter: the records it writes, channels, metadata, its chunks."""
 
 import json
 import os
-import random
 
 from mcap.reader import make_reader
-from mcap.writer import Writer as PlainMcapWriter
 import pytest
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -13,7 +11,6 @@ from session_files import PARAMETERS, T0, written_session
 from std_msgs.msg import Float64
 from stickslip_ros.core import Parameters
 from stickslip_ros.sessions import load_session, serialize, SessionReader, SessionWriter
-from stickslip_ros.sessions import writer as writer_module
 from stickslip_ros.sessions.writer import package_version
 import yaml
 
@@ -79,25 +76,17 @@ def test_write_serialized_needs_a_channel(tmp_path):
     assert load_session(tmp_path / 'w.mcap')['/x']['data'].tolist() == [3.0]
 
 
-def test_packed_chunk_builder_writes_the_bytes_of_mcaps_own():
-    import io
-    rng = random.Random(3)
-    outputs = []
-    for packed in (False, True):
-        rng.seed(3)
-        buffer = io.BytesIO()
-        writer = PlainMcapWriter(buffer, chunk_size=2000)
-        if packed:
-            writer_module._pack_chunks(writer)
-            assert type(writer._Writer__chunk_builder) is writer_module._PackedChunkBuilder
-            assert type(writer._Writer__chunk_indices) is writer_module._PackedChunkIndexes
-        writer.start('ros2', 'test')
-        schema = writer.register_schema('std_msgs/msg/Float64', 'ros2msg', b'float64 data\n')
-        channels = [writer.register_channel(f'/c{k}', 'cdr', schema) for k in range(3)]
-        for i in range(500):
-            # log times out of order now and then, sequence numbers, varying payload sizes
-            writer.add_message(rng.choice(channels), T0 + i * 1000 - rng.randrange(3000),
-                               rng.randbytes(rng.randrange(1, 40)), i, sequence=i % 7)
-        writer.finish()
-        outputs.append(buffer.getvalue())
-    assert outputs[0] == outputs[1]
+def test_chunk_count_is_the_chunks_in_the_file(tmp_path):
+    path = str(tmp_path / 'chunks.mcap')
+    with SessionWriter(path, chunk_size=4096) as writer:
+        for i in range(10):             # 10 records of 43 bytes: the first chunk is not full
+            writer.write('/x', Float64(data=float(i)), T0 + i, i)
+        assert writer.chunk_count == 0
+        writer.flush()
+        assert writer.chunk_count == 1
+        for i in range(10, 2000):
+            writer.write('/x', Float64(data=float(i)), T0 + i, i)
+    with open(path, 'rb') as f:
+        summary = make_reader(f).get_summary()
+    assert writer.chunk_count == summary.statistics.chunk_count == len(summary.chunk_indexes)
+    assert writer.chunk_count > 10

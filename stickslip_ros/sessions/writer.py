@@ -1,30 +1,25 @@
 """
 Write a session file in rosbag2's MCAP form (see stickslip_ros.sessions.format).
 
-SessionWriter drives mcap's Writer (chunked, zstd or lz4, chunk and data CRCs) through a sink
-without a user-space buffer, so that each completed chunk is in the OS when the next message
-is written, and tells how many messages are in completed chunks (``flushed``): those survive
-a SIGKILL or a write error; the file holds an exclusive lock while it is written (see
-record_path).
+SessionWriter drives mcap's Writer as it is, through its public API (chunked, zstd or lz4,
+chunk and data CRCs), into a sink without a user-space buffer, so that each completed chunk
+is in the OS when the next message is written, and tells how many messages are in completed
+chunks (``flushed``): those survive a SIGKILL or a write error; the file holds an exclusive
+lock while it is written (see record_path).
 """
 
 import datetime
-from itertools import chain
 import json
 import os
 import re
-import struct
 from typing import Any, Dict, Optional
 
-from mcap._chunk_builder import ChunkBuilder
-from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
-from mcap.records import MessageIndex
 from mcap.writer import CompressionType, LIBRARY_IDENTIFIER, Writer
 from stickslip_ros.sessions.cdr import serialize
 from stickslip_ros.sessions.format import (DEFAULT_CHUNK_SIZE, FORMAT_VERSION, MESSAGE_ENCODING,
-                                           MESSAGE_HEAD, PARAMETERS_RECORD, PROFILE,
-                                           ROSBAG2_RECORD, SCHEMA_ENCODING, SESSION_RECORD)
+                                           PARAMETERS_RECORD, PROFILE, ROSBAG2_RECORD,
+                                           SCHEMA_ENCODING, SESSION_RECORD)
 from stickslip_ros.sessions.qos import offered_qos_yaml
 from stickslip_ros.sessions.record_path import open_locked
 from stickslip_ros.sessions.ros_types import message_definition, type_hash, type_name
@@ -97,85 +92,6 @@ class _WriteThrough:
         self._file.close()       # releases the lock
 
 
-class _PackedMessageIndex(MessageIndex):
-    """A MessageIndex written with one struct.pack: the bytes of mcap's, 10x less Python."""
-
-    def write(self, stream):
-        n = len(self.records)
-        stream.write(struct.pack(f'<BQHI{2 * n}Q', Opcode.MESSAGE_INDEX, 6 + 16 * n,
-                                 self.channel_id, 16 * n, *chain.from_iterable(self.records)))
-
-
-class _PackedChunkBuilder(ChunkBuilder):
-    """
-    mcap's ChunkBuilder, writing each Message record with one struct.pack.
-
-    Why: the stock builder spends ~5 us of Python per message (a Message object written
-    field by field) and ~10 ms per 256 KiB chunk on its message index, all of it holding the
-    GIL that the node's 1 kHz tick needs.  The bytes are the stock builder's
-    (test_session_writer checks it).
-
-    The patch reaches into mcap's private parts as mcap 1.6.0 (the pin in requirements.txt)
-    has them: the Writer's name-mangled ``_Writer__chunk_builder`` and
-    ``_Writer__chunk_indices``, the builder's ``record_writer._buffer`` (a BytesIO),
-    ``message_indices``, ``num_messages`` and the message time bounds.  _pack_chunks()
-    installs it only where that layout is found; with another mcap version the stock parts
-    stay (slower, more memory, the same file).
-    """
-
-    def add_message(self, message):
-        log_time = message.log_time
-        if self.num_messages == 0 or log_time < self.message_start_time:
-            self.message_start_time = log_time
-        if log_time > self.message_end_time:
-            self.message_end_time = log_time
-        index = self.message_indices.get(message.channel_id)
-        if index is None:
-            index = self.message_indices[message.channel_id] = _PackedMessageIndex(
-                channel_id=message.channel_id, records=[])
-        buffer = self.record_writer._buffer
-        index.records.append((log_time, buffer.tell()))
-        self.num_messages += 1
-        data = message.data
-        buffer.write(MESSAGE_HEAD.pack(Opcode.MESSAGE, 22 + len(data), message.channel_id,
-                                       message.sequence, log_time, message.publish_time))
-        buffer.write(data)
-
-
-class _PackedRecord(bytes):
-    """A summary record kept as its bytes; finish() writes it as it would the record object."""
-
-    def write(self, stream):
-        stream.write(self)
-
-
-class _PackedChunkIndexes(list):
-    """
-    mcap's list of the file's ChunkIndex records, each kept as its bytes.
-
-    The writer keeps one ChunkIndex per chunk until finish() writes the summary: the only
-    state that grows with the length of a recording.  As bytes (~200 per chunk for the
-    node's ten topics) it takes a fraction of the dataclass with its dict of offsets
-    (bench/bench_mcap.py prints both).
-    """
-
-    def append(self, index):
-        builder = RecordBuilder()
-        index.write(builder)
-        super().append(_PackedRecord(builder.end()))
-
-
-def _pack_chunks(writer: Writer) -> Writer:
-    """Give an mcap Writer the packed chunk builder and chunk index list (see above)."""
-    current = getattr(writer, '_Writer__chunk_builder', None)
-    if type(current) is ChunkBuilder and hasattr(current.record_writer, '_buffer'):
-        writer._Writer__chunk_builder = _PackedChunkBuilder()
-    indexes = getattr(writer, '_Writer__chunk_indices', None)
-    if type(indexes) is list:
-        writer._Writer__chunk_indices = _PackedChunkIndexes(indexes)
-    return writer
-
-
 class SessionWriter:
     """
     Write one session file in rosbag2's MCAP form.
@@ -208,7 +124,6 @@ class SessionWriter:
             self._writer = Writer(self._stream, chunk_size=chunk_size,
                                   compression=_COMPRESSION[compression],
                                   enable_crcs=True, enable_data_crcs=True)
-            _pack_chunks(self._writer)
             self._writer.start(PROFILE, f'stickslip_ros/{package_version()}; '
                                         f'{LIBRARY_IDENTIFIER}')
             session, parameters = self._session_records(metadata or {})
@@ -242,6 +157,11 @@ class SessionWriter:
     def bytes_written(self) -> int:
         """Bytes handed to the OS so far (completed chunks and records)."""
         return self._stream.tell()
+
+    @property
+    def chunk_count(self) -> int:
+        """Chunk records handed to the OS so far."""
+        return self._stream.chunks
 
     @property
     def topics(self) -> list:
