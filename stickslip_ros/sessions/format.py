@@ -17,8 +17,6 @@ time, friction law, free-form text), ``stickslip_ros/parameters`` (every paramet
 JSON) and ``rosbag2`` (ROS_DISTRO, as rosbag2 writes it).
 """
 
-import struct
-
 PROFILE = 'ros2'
 SCHEMA_ENCODING = 'ros2msg'
 MESSAGE_ENCODING = 'cdr'
@@ -31,9 +29,6 @@ NS = 1_000_000_000
 
 MAGIC = b'\x89MCAP0\r\n'
 FOOTER_SIZE = 1 + 8 + 8 + 8 + 4     # opcode, length, summary start, summary offsets, crc
-RECORD_HEAD = struct.Struct('<BQ')                  # opcode, length of the body
-MESSAGE_HEAD = struct.Struct('<BQHIQQ')     # opcode, length, channel, sequence, log, publish
-MESSAGE_BODY = struct.Struct('<HIQQ')               # channel, sequence, log, publish
 RECOVER_HINT = 'the intact chunks can be read with recover=True (CLI: --recover)'
 
 

@@ -11,26 +11,23 @@ recovery.py); the intact chunks are read, and ``warning`` (also issued as a Sess
 """
 
 from collections import namedtuple
-import io
 import json
 import os
-import struct
 from typing import Any, Dict, Iterable, Iterator, List, Optional, Union
 import warnings
-import zlib
 
-from mcap.data_stream import ReadDataStream
-from mcap.opcode import Opcode
-from mcap.reader import SeekingReader
-from mcap.records import Header
+from mcap.records import Message
 from stickslip_ros.sessions.cdr import decoder_for
-from stickslip_ros.sessions.chunks import ChunkError, read_chunk, read_record
-from stickslip_ros.sessions.format import (FOOTER_SIZE, MAGIC, MESSAGE_BODY, MESSAGE_ENCODING,
-                                           one_line, PARAMETERS_RECORD, PROFILE, RECORD_HEAD,
-                                           RECOVER_HINT, SCHEMA_ENCODING, SESSION_RECORD,
-                                           SessionError, SessionWarning)
+from stickslip_ros.sessions.chunks import ChunkError, read_chunk, records
+from stickslip_ros.sessions.format import (FOOTER_SIZE, MAGIC, MESSAGE_ENCODING, one_line,
+                                           PARAMETERS_RECORD, PROFILE, RECOVER_HINT,
+                                           SCHEMA_ENCODING, SESSION_RECORD, SessionError,
+                                           SessionWarning)
 from stickslip_ros.sessions.recovery import (check_indexed, scan, skipped_chunks, SkippedChunk,
                                              Span)
+from stickslip_ros.sessions.sections import (data_crc_ok, read_footer, read_header,
+                                             read_metadata_record, read_summary, SectionError,
+                                             summary_crc_ok)
 
 SessionMessage = namedtuple('SessionMessage',
                             'topic schema_name message log_time publish_time')
@@ -90,17 +87,17 @@ class SessionReader:
             self._fail('empty file, not an MCAP session')
         if f.read(8) != MAGIC:
             self._fail('not an MCAP file (bad magic bytes)')
-        header, length = self._read_header()
+        header, self._data_start = self._read_header()
         if header is None:          # recover: damaged; its chunks may still be there
-            self._data_start, self.profile, self.library = 8, None, None
+            self.profile, self.library = None, None
             self._problems.append('header record damaged (profile not known)')
         else:
-            self._data_start = 17 + length
             self.profile, self.library = header.profile, header.library
             if header.profile != PROFILE:
                 self._fail(f'MCAP profile is {header.profile!r}, not {PROFILE!r}: '
                            'not a ROS 2 session (foreign MCAP file)')
-        self.finalized = self._has_footer()
+        self._footer = read_footer(f, self.size)
+        self.finalized = self._footer is not None
         summary = summary_problem = None
         if self.finalized:
             try:
@@ -127,46 +124,28 @@ class SessionReader:
                            f'{schema.encoding if schema else None!r}): foreign MCAP file')
 
     def _read_header(self):
-        opcode, length = RECORD_HEAD.unpack(self._f.read(9).ljust(9, b'\xff'))
-        if opcode == Opcode.HEADER and 17 + length <= self.size:
-            try:
-                return Header.read(ReadDataStream(io.BytesIO(self._f.read(length)))), length
-            except Exception as exc:  # noqa: B902 - EndOfFile, UnicodeDecodeError
-                if not self.recover:
-                    self._fail(f'header record damaged: {one_line(exc)}; {RECOVER_HINT}')
-                return None, 0
-        if not self.recover or self.size < 8 + 9 + 64:
+        try:
+            header, data_start = read_header(self._f, self.size)
+        except SectionError as exc:
+            if not self.recover:
+                self._fail(f'{exc}; {RECOVER_HINT}')
+            return None, 8
+        if header is None and (not self.recover or self.size < 8 + 9 + 64):
             self._fail('not an MCAP file (no header record)')
-        return None, 0
-
-    def _has_footer(self):
-        if self.size < 8 + 9 + FOOTER_SIZE + 8:
-            return False
-        self._f.seek(self.size - 8)
-        if self._f.read(8) != MAGIC:
-            return False
-        self._f.seek(self.size - 8 - FOOTER_SIZE)
-        return self._f.read(1)[0] == Opcode.FOOTER
+        return header, data_start or 8
 
     def _read_summary(self):
-        f = self._f
-        f.seek(self.size - 8 - FOOTER_SIZE)
-        raw_footer = f.read(FOOTER_SIZE)
-        summary_start, _, summary_crc = struct.unpack_from('<QQI', raw_footer, 9)
+        footer = self._footer
+        summary_start = footer.summary_start
         if summary_start == 0:
             self._fail('MCAP file has no summary section (written without one); '
                        'cannot verify it')
         if not self._data_start <= summary_start <= self.size - 8 - FOOTER_SIZE:
             self._fail(f'footer damaged (summary start {summary_start} is outside the file); '
                        f'{RECOVER_HINT}')
-        if summary_crc:
-            f.seek(summary_start)
-            crc = zlib.crc32(f.read(self.size - 8 - FOOTER_SIZE - summary_start))
-            crc = zlib.crc32(raw_footer[:-4], crc)
-            if crc != summary_crc:
-                self._fail(f'summary CRC mismatch: file is corrupt; {RECOVER_HINT}')
-        f.seek(0)
-        summary = SeekingReader(f, validate_crcs=True).get_summary()
+        if not summary_crc_ok(self._f, self.size, footer):
+            self._fail(f'summary CRC mismatch: file is corrupt; {RECOVER_HINT}')
+        summary = read_summary(self._f)
         if summary is None or summary.statistics is None:
             self._fail('MCAP summary has no statistics record')
         self._summary_start = summary_start
@@ -204,14 +183,9 @@ class SessionReader:
     def _read_metadata(self, indexes):
         metadata = {}
         for index in indexes:
-            self._f.seek(index.offset)
-            raw = self._f.read(index.length)
             try:
-                opcode, length = RECORD_HEAD.unpack_from(raw)
-                if opcode != Opcode.METADATA or 9 + length != len(raw):
-                    raise ChunkError('not a metadata record')
-                record = read_record(raw, opcode, 9, len(raw))
-            except (ChunkError, struct.error):
+                record = read_metadata_record(self._f, index.offset, index.length)
+            except ChunkError:
                 problem = f'metadata record {index.name!r} at offset {index.offset} is damaged'
                 if not self.recover:
                     self._fail(f'{problem}; {RECOVER_HINT}')
@@ -372,12 +346,7 @@ class SessionReader:
         return self._f.read(span.length)
 
     def _iter_raw(self, wanted, start_time=None):
-        """
-        Yield (schema, channel, data, log_time, publish_time) in file order.
-
-        The checks of mcap's SeekingReader(validate_crcs=True), with the records of a chunk
-        unpacked by struct instead of a Python object each (5x faster replay).
-        """
+        """Yield (schema, channel, data, log_time, publish_time) in file order, read by mcap."""
         channels, schemas = self._channels, self._schemas
         keep = {cid for cid, c in channels.items() if wanted is None or c.topic in wanted}
         for span in self._spans:
@@ -388,24 +357,21 @@ class SessionReader:
             if (start_time is not None and span.log_time is not None
                     and span.log_time[1] < start_time):
                 continue
-            data = self._load(span)
-            position, end = 0, len(data)
-            while position < end:
-                opcode, length = RECORD_HEAD.unpack_from(data, position)
-                body = position + 9
-                position = body + length
-                if position > end:
-                    self._fail(f'corrupt chunk at offset {span.offset}: record overruns it')
-                if opcode == Opcode.MESSAGE:
-                    channel_id, _, log_time, publish_time = MESSAGE_BODY.unpack_from(data, body)
+            try:
+                for record in records(self._load(span)):
+                    # Schema and Channel records in chunks are repeated in the summary.
+                    if type(record) is not Message:
+                        continue
+                    channel_id = record.channel_id
                     if channel_id in keep:
                         channel = channels[channel_id]
-                        yield (schemas[channel.schema_id], channel, data[body + 22:position],
-                               log_time, publish_time)
+                        yield (schemas[channel.schema_id], channel, record.data,
+                               record.log_time, record.publish_time)
                     elif channel_id not in channels and not self.recover:
                         self._fail(f'chunk at offset {span.offset} holds a message on channel '
                                    f'id {channel_id}, which no Channel record defines')
-                # Schema and Channel records in chunks are repeated in the summary.
+            except ChunkError as exc:
+                self._fail(f'chunk at offset {span.offset} is corrupt: {exc}; {RECOVER_HINT}')
 
     def verify(self) -> int:
         """Check every chunk's CRC (and the data section CRC); return the intact chunks."""
@@ -444,22 +410,7 @@ class SessionReader:
 
     def _data_crc_ok(self, missing=True):
         """Return whether the data section CRC holds; ``missing`` for a file without one."""
-        f = self._f
-        summary_start = self._summary_start
-        # DataEnd (opcode, length 4, crc) sits right before the summary.
-        f.seek(summary_start - 13)
-        opcode, length, stored = struct.unpack('<BQI', f.read(13))
-        if opcode != Opcode.DATA_END or length != 4 or stored == 0:
-            return missing
-        f.seek(0)
-        crc, remaining = 0, summary_start - 13
-        while remaining:
-            block = f.read(min(remaining, 1 << 20))
-            if not block:
-                return False
-            crc = zlib.crc32(block, crc)
-            remaining -= len(block)
-        return crc == stored
+        return data_crc_ok(self._f, self._summary_start, missing)
 
     def close(self) -> None:
         """Close the file."""

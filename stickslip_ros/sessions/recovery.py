@@ -3,10 +3,12 @@ Find what a damaged or unfinished session file still holds, chunk by chunk.
 
 The chunks are found in one of two ways, whichever survived: the summary's chunk index (a
 finalized file whose summary CRC holds), else a scan of the file record by record from the
-header.  Each chunk is checked (decompressed, CRC); the intact ones are read, the others
-reported as SkippedChunk with the time range they covered.  A scan that meets bytes that are
-no record (zeros, a damaged record head) searches forward for the next chunk head whose
-fields agree, so one damaged chunk costs that chunk, not the rest of the file.
+header.  Each chunk is checked (read by mcap, decompressed, CRC); the intact ones are read,
+the others reported as SkippedChunk with the time range they covered.  A scan that meets
+bytes that are no record (zeros, a damaged record head) searches forward for the next chunk
+head whose fields agree, so one damaged chunk costs that chunk, not the rest of the file.
+The scan judges record heads by hand before it trusts them (heads.py says why); the records
+it trusts are read by mcap.
 """
 
 import dataclasses
@@ -15,13 +17,14 @@ import mmap
 from typing import Any, Dict, List, NamedTuple, Optional, Tuple
 
 from mcap.opcode import Opcode
-from stickslip_ros.sessions.chunks import (body_agrees, chunk_records, ChunkError, Contents,
-                                           contents, parse_chunk_head, read_chunk,
-                                           read_record)
-from stickslip_ros.sessions.format import NS, RECORD_HEAD
+from mcap.records import Channel, Metadata, Schema
+from stickslip_ros.sessions.chunks import (body_agrees, chunk_data, ChunkError, Contents,
+                                           contents, parse_chunk, read_body, read_chunk)
+from stickslip_ros.sessions.format import NS
+from stickslip_ros.sessions.heads import chunk_times, HEAD_BYTES, parse_chunk_head, record_head
 
-_HEAD_BYTES = 64                  # enough for any chunk head (53 bytes with 'zstd')
 _KNOWN = frozenset(int(op) for op in Opcode)
+_TOP_LEVEL = {Opcode.SCHEMA: Schema, Opcode.CHANNEL: Channel, Opcode.METADATA: Metadata}
 
 
 @dataclasses.dataclass
@@ -94,7 +97,7 @@ def _next_chunk(f, mm, start, stop):
         if position < 0:
             return None
         f.seek(position)
-        head = parse_chunk_head(f.read(_HEAD_BYTES), available=stop - position)
+        head = parse_chunk_head(f.read(HEAD_BYTES), available=stop - position)
         if head is not None and head.complete and head.log_start <= head.log_end:
             return position
         position += 1
@@ -124,7 +127,7 @@ class _Scanner:
             self.f.seek(position)
             raw = self.f.read(head.length)
             try:
-                span.contents = contents(chunk_records(raw, parse_chunk_head(raw)))
+                span.contents = contents(chunk_data(parse_chunk(raw)))
             except ChunkError as exc:
                 span.problem = str(exc)
             else:
@@ -142,11 +145,11 @@ class _Scanner:
             self.run.length = position + 9 + length - self.run.offset
             return
         self._end_run()
-        if opcode in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.METADATA):
-            self.f.seek(position)
-            body = self.f.read(9 + length)
+        cls = _TOP_LEVEL.get(opcode)
+        if cls is not None:
+            self.f.seek(position + 9)
             try:
-                record = read_record(body, opcode, 9, len(body))
+                record = read_body(self.f.read(length), cls)
             except ChunkError:
                 self.result.problems.append(f'{Opcode(opcode).name.lower()} record at offset '
                                             f'{position} is damaged; left out')
@@ -170,8 +173,8 @@ class _Scanner:
         result, position, stop = self.result, self.result.end, self.stop
         while position + 9 <= stop:
             self.f.seek(position)
-            head_bytes = self.f.read(_HEAD_BYTES)
-            opcode, length = RECORD_HEAD.unpack_from(head_bytes)
+            head_bytes = self.f.read(HEAD_BYTES)
+            opcode, length = record_head(head_bytes)
             head = parse_chunk_head(head_bytes, available=stop - position, any_opcode=True)
             if head is not None:
                 self._end_run()
@@ -193,9 +196,8 @@ class _Scanner:
             # or a record cut off by the end of the file.
             self._end_run()
             if opcode == Opcode.CHUNK and len(head_bytes) >= 25:
-                start, end = (int.from_bytes(head_bytes[k:k + 8], 'little') for k in (9, 17))
-                result.spans.append(Span(position, 0, log_time=(start, end) if start <= end
-                                         else None, problem='chunk record head is damaged'))
+                result.spans.append(Span(position, 0, log_time=chunk_times(head_bytes),
+                                         problem='chunk record head is damaged'))
             resume = _next_chunk(self.f, mm, position + 1, stop)
             if resume is None:
                 break
