@@ -35,7 +35,6 @@ end, which is no failure; a chunk lost before the end is one.  A batch session (
 run``) is re-simulated the same way with its sample grid and disturbances at their exact tau.
 """
 
-import dataclasses
 import json
 import math
 import sys
@@ -44,77 +43,21 @@ from typing import Optional
 from stickslip_ros.core import Parameters, Perturbation, Scales
 from stickslip_ros.rig import messages
 from stickslip_ros.rig.controller import RigController
-from stickslip_ros.rig.events import (ClockEvent, DriveLimitsEvent, event_from_dict,
-                                      event_records, FaultEvent, InstrumentEvent, ModelEvent,
-                                      MotionEvent, PauseEvent, RejectedEvent, ResetEvent,
-                                      TimingEvent)
+from stickslip_ros.rig.events import (DriveLimitsEvent, event_from_dict, event_records,
+                                      FaultEvent, InstrumentEvent, ModelEvent, MotionEvent,
+                                      RejectedEvent, ResetEvent)
 from stickslip_ros.rig.hardware import Joints
-from stickslip_ros.rig.inputs import (Disturb, Pause, Reject, Reset, SetDriveLimits,
-                                      SetInstrument, SetParameters, SetPerturbation,
-                                      SetPublishClock, SetTiming, Source)
-from stickslip_ros.rig.instruments import InstrumentSpec, QUANTITIES
 from stickslip_ros.rig.measurement import Measurement
 from stickslip_ros.rig.ticks import tick_dtau
 from stickslip_ros.rig.units import Units
 from stickslip_ros.sessions import SessionError, SessionReader
 from stickslip_ros.sessions.compare import compare_events, CutOff, ResimReport, TickComparer
+from stickslip_ros.sessions.resim_inputs import (describe_event, inputs_of, instrument_specs,
+                                                 recorded_number, requested_disturbance)
 
 TOLERANCE = 1e-12
 # A batch file's samples lie on t0 + k dt; its metadata says so (sessions.batch_session).
 SAMPLE_GRID = 'sample_grid'
-
-
-def _number(value, name, path):
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise SessionError(f'{path}: recorded parameter {name} is not a number: {value!r}')
-    return float(value)
-
-
-def _inputs_of(event):
-    """Return the controller inputs a recorded event says were applied, in order."""
-    if isinstance(event, ResetEvent):
-        return [SetPerturbation(Perturbation.from_dict(event.perturbation)),
-                Reset(setpoint=event.setpoint)]
-    if isinstance(event, ModelEvent):
-        return [SetPerturbation(Perturbation.from_dict(event.perturbation)),
-                SetParameters(Parameters.from_dict(event.parameters).validate())]
-    if isinstance(event, TimingEvent):
-        return [SetTiming(event.dtau, event.tick_rate, event.real_time_factor)]
-    if isinstance(event, PauseEvent):
-        return [Pause(event.paused)]
-    if isinstance(event, ClockEvent):
-        return [SetPublishClock(event.publish_clock)]
-    if isinstance(event, InstrumentEvent):
-        return [SetInstrument(event.quantity, dict(event.changed))]
-    if isinstance(event, DriveLimitsEvent):
-        return [SetDriveLimits(event.velocity_limit, event.acceleration_limit)]
-    if isinstance(event, RejectedEvent):
-        source = Source(event.input_topic, None, 0) if event.input_topic else None
-        return [Reject(event.input, event.reason, source)]
-    if isinstance(event, MotionEvent) and event.kind == 'disturbance':
-        kind = event.info.get('type')
-        if kind == 'parameters':
-            return [SetParameters(changed=event.info.get('changed') or {})]
-        if kind != 'perturbation':   # a new run's own kick
-            source = Source(event.input_topic, None, 0) if event.input_topic else None
-            return [Disturb(_requested(event), source)]
-    return []
-
-
-def _requested(event):
-    """Return the disturbance an event's input asked for (a limited setpoint: as sent)."""
-    disturbance = event.disturbance()
-    if 'requested' in event.info:
-        return dataclasses.replace(disturbance, velocity=float(event.info['requested']))
-    return disturbance
-
-
-def _instrument_specs(recorded: dict) -> dict:
-    """Return the instruments' settings of the recorded parameters (off where not recorded)."""
-    default = vars(InstrumentSpec())
-    return {q: InstrumentSpec(**{name: recorded.get(f'instrument.{q}.{name}', value)
-                                 for name, value in default.items()})
-            for q in QUANTITIES}
 
 
 class _Resimulation:
@@ -130,7 +73,7 @@ class _Resimulation:
         self.report = report = ResimReport(str(path), tolerance)
         try:
             params = Parameters.from_dict(recorded).validate()
-            scales = Scales(*(_number(recorded[n], n, path) for n in ('m', 'k', 'R_S')))
+            scales = Scales(*(recorded_number(recorded[n], n, path) for n in ('m', 'k', 'R_S')))
             self.units = Units(scales, recorded.get('units', 'dimensionless'))
             perturbation = Perturbation.from_dict(
                 {'size': recorded.get('perturbation_size', 0.0),
@@ -144,14 +87,14 @@ class _Resimulation:
             dtau, rate = self.sample_grid[1], 1.0
         else:
             try:
-                rate = _number(recorded['tick_rate'], 'tick_rate', path)
-                dtau = tick_dtau(scales.omega0, _number(recorded['real_time_factor'],
-                                                        'real_time_factor', path), rate)
+                rate = recorded_number(recorded['tick_rate'], 'tick_rate', path)
+                factor = recorded_number(recorded['real_time_factor'], 'real_time_factor', path)
+                dtau = tick_dtau(scales.omega0, factor, rate)
             except (KeyError, ValueError) as exc:
                 raise SessionError(f'{path}: no tick grid in the file ({exc})') from None
         try:
             instruments = Measurement(self.units, int(recorded.get('instruments_seed', 0)),
-                                      _instrument_specs(recorded))
+                                      instrument_specs(recorded))
         except (TypeError, ValueError) as exc:
             raise SessionError(f'{path}: recorded instruments do not make a rig: {exc}') from None
         # Inputs were judged when they were applied: no limit here.
@@ -159,10 +102,10 @@ class _Resimulation:
                                         input_limit=math.inf,
                                         publish_clock=bool(recorded.get('publish_clock', True)),
                                         instruments=instruments,
-                                        velocity_limit=_number(
+                                        velocity_limit=recorded_number(
                                             recorded.get('drive_velocity_limit', 0.0),
                                             'drive_velocity_limit', path),
-                                        acceleration_limit=_number(
+                                        acceleration_limit=recorded_number(
                                             recorded.get('drive_acceleration_limit', 0.0),
                                             'drive_acceleration_limit', path))
         joints = Joints(recorded.get('hw_drive_joint', 'drive'),
@@ -311,7 +254,7 @@ class _Resimulation:
         controller = self.controller
         inputs, actions = [], []
         for event in events:
-            items = _inputs_of(event)
+            items = inputs_of(event)
             if items:
                 actions.append(event.info['type'] if isinstance(event, MotionEvent)
                                else event.kind)
@@ -433,7 +376,7 @@ class _Resimulation:
                     report.inputs_matched += 1
                     break
             else:
-                report.notes.append(f'{_describe(event)} from {topic}: its input message is '
+                report.notes.append(f'{describe_event(event)} from {topic}: its input message is '
                                     'not in the file')
                 report.complete = False
         for name, ns, msg in unmatched:
@@ -446,16 +389,9 @@ class _Resimulation:
         disturbance = self.input_names[name].convert(msg, self.units)
         if isinstance(disturbance, str):
             return False
-        expected = _requested(event).info()
+        expected = requested_disturbance(event).info()
         return all(math.isclose(value, expected[k], rel_tol=1e-12, abs_tol=1e-15)
                    for k, value in disturbance.info().items())
-
-
-def _describe(event) -> str:
-    kind = event.kind
-    if isinstance(event, MotionEvent) and event.info.get('type'):
-        kind = f'{kind}/{event.info["type"]}'
-    return f'{kind} at tau={event.tau!r}'
 
 
 def resimulate(path, recover: bool = False, tolerance: float = TOLERANCE) -> ResimReport:
