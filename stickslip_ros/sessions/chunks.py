@@ -87,8 +87,11 @@ def parse_chunk(raw: bytes) -> Chunk:
                          'bytes of its index)') from None
     except Exception as exc:  # noqa: B902 - struct.error, UnicodeDecodeError, EndOfFile
         raise ChunkError(f'chunk record head is damaged: {one_line(exc)}') from None
-    if stream.tell() != len(raw) or chunk.compression not in COMPRESSIONS:
+    if stream.tell() != len(raw):
         raise ChunkError('chunk record head is damaged (its lengths disagree)')
+    if chunk.compression not in COMPRESSIONS:
+        raise ChunkError(f'chunk record head is damaged (compression {chunk.compression!r} '
+                         'is none MCAP names)')
     return chunk
 
 
