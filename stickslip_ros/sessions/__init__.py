@@ -8,7 +8,9 @@ The file format is exported here, one module per role:
   message definitions, RIHS01 type hashes; offered QoS profiles as YAML);
 * ``cdr``: message bytes (serialize, the readers' decoders, strict decoding of input);
 * ``record_path`` and ``writer``: where a session may be written, and SessionWriter;
-* ``chunks``, ``recovery`` and ``reader``: SessionReader, with recovery chunk by chunk;
+* ``chunks``, ``sections``, ``heads``, ``recovery`` and ``reader``: SessionReader, with
+  recovery chunk by chunk (records read by mcap; ``heads`` reads record heads by hand for the
+  scan of damaged bytes alone);
 * ``order``: a session's messages in log-time order (both players read so);
 * ``arrays``: load_session() into numpy arrays per topic; ``summary``: info().
 
