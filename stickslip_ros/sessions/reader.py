@@ -7,7 +7,9 @@ CRC, else each chunk), with a one-line SessionError naming the damaged chunk whe
 no reader sees a message of a damaged file.  With ``recover=True`` every chunk is checked at open
 (found through the summary's chunk index if it survived, else by scanning the file; see
 recovery.py); the intact chunks are read, and ``warning`` (also issued as a SessionWarning),
-``note`` and ``skipped`` say what was left out and which times it covered.
+``note`` and ``skipped`` say what was left out and which times it covered.  The records are
+read by the mcap library (chunks.py, sections.py); a scan of damaged bytes judges their heads
+first (heads.py).
 """
 
 from collections import namedtuple
