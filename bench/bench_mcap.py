@@ -161,6 +161,28 @@ def bench_writer(side, seconds, compression, directory):
     return path, elapsed / ticks
 
 
+def bench_chunk_end(side, chunks, directory):
+    """Time the write() calls that end a chunk (compression, message indexes): one thread."""
+    batches = [tick_messages(i) for i in range(1000)]
+    path = os.path.join(directory, 'chunk_end.mcap')
+    ends, tick = [], 0
+    with side.SessionWriter(path, {'parameters': {'law': 'II'}}) as w:
+        while len(ends) < chunks:
+            for topic, msg in batches[tick % 1000]:
+                before = w.bytes_written
+                t = time.perf_counter()
+                w.write(topic, msg, T0 + tick * TICK_NS, tick * TICK_NS)
+                elapsed = time.perf_counter() - t
+                if w.bytes_written != before:
+                    ends.append(elapsed)
+            tick += 1
+    os.unlink(path)
+    ends_ms = np.array(ends) * 1e3
+    print(f'  {side.label:<11} zstd  the write() that ends a chunk: p50 '
+          f'{np.percentile(ends_ms, 50):5.2f} ms, max {ends_ms.max():5.2f} ms '
+          f'({chunks} chunks of {DEFAULT_CHUNK_SIZE // 1024} KiB)')
+
+
 def bench_recorder_throughput(side, seconds, compression, directory, serialize_in):
     """Time the Recorder end to end, caller as fast as it can: msg/s, cost per record()."""
     path = os.path.join(directory, f'rec_{compression}_{serialize_in}.mcap')
@@ -358,6 +380,8 @@ def main(argv=None):
                 old, new = (per_tick[side.label, compression] for side in sides)
                 print(f'  {compression}: new / old {new / old:4.2f} '
                       f'({(new - old) * 1e6:+5.1f} us per tick of {PER_TICK} messages)')
+        for side in sides:
+            bench_chunk_end(side, 40, directory)
         print('\n== Recorder end to end (queue unbounded for the measurement) ==')
         for where in ('caller', 'writer'):
             for side in sides:
