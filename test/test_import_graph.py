@@ -70,8 +70,8 @@ def test_the_graph_is_read_whole(graph):
     # A graph read wrong (no edges, or the layers missing) would pass the checks below.
     assert {layer(m) for m in graph} >= set(RANK)
     assert 'stickslip_ros.core.integrator' in graph['stickslip_ros.core.batch']
-    assert 'stickslip_ros.core.warmup' in graph['stickslip_ros.ros.rig_node'] or \
-        'stickslip_ros.core' in graph['stickslip_ros.ros.rig_node']
+    assert 'stickslip_ros.core.warmup' in graph['stickslip_ros.ros.rig_startup'] or \
+        'stickslip_ros.core' in graph['stickslip_ros.ros.rig_startup']
 
 
 def test_each_layer_imports_only_the_layers_before_it(graph):

@@ -1,10 +1,22 @@
-"""The rig node's /diagnostics status: tick health, counts, recorder state, in one message."""
+"""
+The rig node's /diagnostics: tick health, counts, recorder state, in one status a period.
+
+Built by diagnostic_updater's conventions (ros/diagnostics): one status per task, named
+``<node>: <task>`` (``rig: real-time loop``), with the device's ``hardware_id``, the worst
+level of its checks as its level and message, and every figure a key-value.  Not through
+its ``Updater``: the package is not among the rig's dependencies (nor in the pinned
+environment), and the rig's array must be stamped in simulation time and go to the
+recording and to Foxglove as the same bytes as to DDS, where an Updater publishes on a
+timer and a publisher of its own.  :class:`RigDiagnostics` is the node's periodic task.
+"""
 
 import math
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from stickslip_ros.core import MODE_NAMES
+from stickslip_ros.rig import messages
 from stickslip_ros.rig.messages import stamp
 
 
@@ -91,3 +103,71 @@ def diagnostics(name: str, sequence: int, sim_ns: int, window, total, assessment
     array = DiagnosticArray(status=[status])
     array.header.stamp = stamp(sim_ns)
     return array
+
+
+class RigDiagnostics:
+    """
+    The node's diagnostics task, run by its timer once a period.
+
+    ``setup``: the node's RigSetup; ``loop``: its TickLoop; ``counts``: the node's own counts;
+    ``fanout``: its TickFanout (the array goes to every sink); ``dds``, ``foxglove``: the
+    sinks whose backlog and drops are reported (``foxglove`` None when off); ``recording``:
+    the RecordingSink; ``log(level, text)`` and ``flush()``: the node's log writer.
+    """
+
+    def __init__(self, node, setup, health, loop, counts, fanout, dds, foxglove, recording,
+                 log, flush):
+        self._node = node
+        self._controller, self._units = setup.controller, setup.units
+        self._omega0 = setup.scales.omega0
+        self._health, self._loop, self._counts = health, loop, counts
+        self._fanout, self._dds, self._foxglove = fanout, dds, foxglove
+        self._recording = recording
+        self._log, self._flush = log, flush
+        self.sequence = 0       # arrays built so far: the next one's number
+        self._named = 1         # nodes of this name on the graph, last seen
+
+    def update(self) -> None:
+        """Assess the period, publish its array to every sink, stop a failed recorder."""
+        loop, controller = self._loop, self._controller
+        window, total = loop.stats.window(), loop.stats.total()
+        assessment = self._health.assess(window, time.monotonic_ns(), loop.last_tick_ns,
+                                         controller.tau_advanced, self._omega0,
+                                         controller.paused, controller.tick_rate)
+        if assessment.message:
+            self._log(*assessment.message)
+        self._recording.check()
+        value = self._value
+        array = diagnostics(self._node.get_name(), self.sequence,
+                            self._units.stamp_ns(controller.tau), window, total, assessment,
+                            controller, self._fanout.last_snapshot, self.counts(),
+                            self._recording.diagnostics(), value('tick_rate'),
+                            value('real_time_factor'))
+        self._fanout.publish(messages.DIAGNOSTICS_TOPIC, array, controller.tau)
+        self.sequence += 1
+        if self.sequence >= 2:   # discovery has had a second
+            self._warn_if_named_twice()
+        self._flush()
+
+    def _value(self, name):
+        return self._node.get_parameter(name).value
+
+    def counts(self) -> dict:
+        """Return the controller's counts, the node's and the sinks'."""
+        foxglove = self._foxglove
+        return {**self._controller.counts, **self._counts,
+                'ticks_unpublished': self._dds.outbox.dropped,
+                'foxglove_ticks_unpublished': foxglove.bridge.dropped if foxglove else 0,
+                'publish_backlog': self._dds.outbox.backlog}
+
+    def _warn_if_named_twice(self) -> None:
+        """Warn when more nodes share this rig's name than at the last look (a later twin)."""
+        node = self._node
+        me = (node.get_name(), node.get_namespace())
+        count = sum(1 for n in node.get_node_names_and_namespaces() if n == me)
+        warned, self._named = self._named, count
+        if count > max(1, warned):
+            node.get_logger().warning(
+                f'{count} nodes named {node.get_fully_qualified_name()} on this graph: their '
+                'topics, services and parameters mix; give this rig another name '
+                '(--ros-args -r __node:=NAME) or namespace')

@@ -5,12 +5,14 @@ The rig node's session recording: one recorder at a time, each tick recorded who
 with the node's channels (the QoS each endpoint offers, as rosbag2 keeps it), records a tick's
 applied inputs and messages (the bytes DDS publishes), and reports its state for
 /diagnostics.  Recording starts and stops between two ticks (``hold``), so that a tick is in
-the file whole or not at all.
+the file whole or not at all.  :class:`RecordingSink` is that recording as one of the node's
+tick sinks (:mod:`stickslip_ros.ros.rig_sinks`), switched by the ``record`` parameter.
 """
 
 import contextlib
 import datetime
-from typing import Callable, ContextManager, Optional
+import time
+from typing import AbstractSet, Callable, ContextManager, Optional
 
 
 def default_record_path(now: Optional[datetime.datetime] = None) -> str:
@@ -115,3 +117,60 @@ class SessionRecording:
         stats = recorder.stats()
         state = stats.pop('state')
         return state, {f'recorder_{k}': ('' if v is None else v) for k, v in stats.items()}
+
+
+class RecordingSink(SessionRecording):
+    """
+    The node's recording as a tick sink: what each tick hands it, started and stopped.
+
+    ``value(name)`` reads a parameter; ``channels()`` lists (topic name, type, QoS) of every
+    endpoint; ``metadata()`` the session's metadata; ``names(topic)`` a topic's full name and
+    type; ``stamp_ns(tau)`` a stamp; ``unset()`` turns the ``record`` parameter false;
+    ``flush()`` writes the queued log lines (what the recording said, before the caller
+    goes on).
+    """
+
+    def __init__(self, hold, log, value: Callable, channels: Callable[[], list],
+                 metadata: Callable[[], dict], names: Callable, stamp_ns: Callable,
+                 unset: Callable[[], None], flush: Callable[[], None]):
+        super().__init__(hold, log)
+        self._value, self._channels, self._metadata = value, channels, metadata
+        self._names, self._stamp_ns = names, stamp_ns
+        self._unset, self._flush = unset, flush
+
+    def read(self, result) -> Optional[AbstractSet]:
+        """Return None (every topic) while recording, else none."""
+        return None if self.active else frozenset()
+
+    def tick(self, result, wire: list) -> None:
+        """Record the tick's applied inputs and messages."""
+        self.record_tick(result.applied, wire, time.time_ns(), self._stamp_ns(result.tau),
+                         self._names, self._stamp_ns)
+
+    def publish(self, wire: list, tau: float) -> None:
+        """Record messages made between ticks."""
+        self.record_tick((), wire, time.time_ns(), self._stamp_ns(tau), self._names,
+                         self._stamp_ns)
+
+    def close(self, between_ticks: bool = True) -> None:
+        """Finalize the file (``between_ticks=False``: without waiting for a stuck tick)."""
+        self.switch_off(between_ticks)
+
+    def switch_on(self) -> None:
+        """Start recording to ``record_path`` (or the default); ``record`` false if it fails."""
+        path = self._value('record_path') or default_record_path()
+        if not self.start(path, self._metadata(), self._channels(),
+                          self._value('record_queue_size')):
+            self._unset()
+        self._flush()
+
+    def switch_off(self, between_ticks: bool = True) -> None:
+        """Stop recording and finalize the file; ``record`` reads false."""
+        self.stop(between_ticks)
+        self._flush()
+        self._unset()
+
+    def check(self) -> None:
+        """Stop a recorder that failed while recording (disk full); ``record`` reads false."""
+        if self.failed:
+            self.switch_off()
