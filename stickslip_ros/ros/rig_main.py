@@ -24,7 +24,6 @@ import re
 import sys
 
 import rclpy
-from rclpy._rclpy_pybind11 import RCLError, RCLInvalidROSArgsError
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.parameter import Parameter
@@ -90,6 +89,7 @@ def main(args=None):
             insist=False, notice='rig: already shutting down (a recording is finalized first)',
             restore=False) as stop:
         node = executor = None
+        spinning = False
         try:
             overrides = parse_arguments(args)
             shutdown.init(args)
@@ -105,12 +105,17 @@ def main(args=None):
                 # Python over every entity of the node: no polling); SIGNAL_POLL_S is the
                 # fallback.
                 woken = node.create_guard_condition(lambda: None)
+                spinning = True
                 with shutdown.wake_on_signals(woken.trigger):
                     while not stop.is_set() and rclpy.ok():
                         executor.spin_once(timeout_sec=SIGNAL_POLL_S)
         except ExternalShutdownException:
             pass
-        except (StartupError, ParameterException, RCLError, RCLInvalidROSArgsError) as exc:
+        except (StartupError, ParameterException, RuntimeError) as exc:
+            # rcl's errors (ROS arguments, a params file) are RuntimeErrors; once the rig
+            # spins, one is no startup error
+            if spinning:
+                raise
             print(f'rig: {startup_error(exc)}', file=sys.stderr)
             return 2
         finally:
