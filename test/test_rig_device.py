@@ -11,6 +11,7 @@ import subprocess
 import sys
 import textwrap
 import threading
+import time
 
 import pytest
 
@@ -159,7 +160,12 @@ def test_the_device_ends_when_its_driver_is_killed(tmp_path):
             proc.kill()
             proc.communicate()
     assert out == ''
-    assert gone(pid)
+    # Its files closed, the device is in its exit; wait for the kernel to finish it.
+    deadline = time.monotonic() + TIMEOUT
+    while not gone(pid):
+        if time.monotonic() > deadline:
+            raise AssertionError(f'timed out waiting for the device (pid {pid}) to end')
+        time.sleep(0.01)
 
 
 def gone(pid):
