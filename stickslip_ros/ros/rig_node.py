@@ -43,11 +43,12 @@ from stickslip_ros.rig.messages import MessageBuilder
 from stickslip_ros.rig.realtime import TickLoop
 from stickslip_ros.ros import fast_rcl, rig_parameters as rp
 from stickslip_ros.ros.rig_diagnostics import RigDiagnostics
+from stickslip_ros.ros.rig_fanout import LogSink, TickFanout
 from stickslip_ros.ros.rig_inputs import InputTopics
 from stickslip_ros.ros.rig_parameter_handler import ParameterHandler
 from stickslip_ros.ros.rig_recording import RecordingSink
 from stickslip_ros.ros.rig_services import holding, RigServices, SERVICE_WAIT_S
-from stickslip_ros.ros.rig_sinks import DdsSink, FoxgloveSink, LogSink, TickFanout
+from stickslip_ros.ros.rig_sinks import DdsSink, FoxgloveSink
 from stickslip_ros.ros.rig_startup import configure, qos_profile, running_line, \
     StartupError
 

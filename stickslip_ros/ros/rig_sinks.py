@@ -13,106 +13,28 @@
 # limitations under the License.
 
 """
-Where each tick of the rig goes: DDS, Foxglove, the recording, the log; behind one interface.
+The node's tick sinks: DDS and Foxglove (the recording's is in :mod:`.rig_recording`).
 
-:class:`TickFanout` builds a tick's messages once (only the topics some sink reads),
-serializes them once (:class:`stickslip_ros.rig.messages.Wire`: DDS, the recording and
-Foxglove take the same bytes) and hands them to every :class:`TickSink`.  A sink's ``tick``
-is called on the tick thread under the controller's lock: it never blocks (DDS and Foxglove
-queue to a thread of their own, :class:`stickslip_ros.rig.outbox.Outbox`; the recorder to its
-bounded queue; the log to its writer).  ``publish`` hands on what is made between ticks
-(/diagnostics, on the executor thread).
+Each is a :class:`stickslip_ros.ros.rig_fanout.TickSink`, handed every tick's bytes by the
+:class:`stickslip_ros.ros.rig_fanout.TickFanout`; their ``tick`` never blocks (DDS and
+Foxglove queue to a thread of their own, :class:`stickslip_ros.rig.outbox.Outbox`).
 """
 
 import functools
-from typing import AbstractSet, Callable, Optional, Protocol
+from typing import AbstractSet, Callable
 
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.qos_overriding_options import QoSOverridingOptions
 
 from stickslip_ros.rig import messages
-from stickslip_ros.rig.messages import Wire
-from stickslip_ros.rig.narration import Narrator
 from stickslip_ros.rig.outbox import Outbox
 from stickslip_ros.ros import fast_rcl
+from stickslip_ros.ros.rig_fanout import OUTPUTS
 from stickslip_ros.ros.rig_startup import qos_profile
-from stickslip_ros.sessions import serialize
 
-OUTPUTS = frozenset(messages.OUTPUT_TOPICS)
 # Built and handed to DDS only while a subscription reads them (volatile: a later subscriber
 # gets none of the earlier messages); diagnostics (1 Hz) always go out.
 LAZY = (messages.STATE, messages.EVENTS, messages.SENSOR_DATA)
-
-
-class TickSink(Protocol):
-    """One destination of the rig's messages."""
-
-    def read(self, result) -> Optional[AbstractSet]:
-        """Return the output topics this sink reads of the tick ``result`` (None: all)."""
-
-    def tick(self, result, wire: list) -> None:
-        """Take one tick: its result and its messages (Wire), never blocking."""
-
-    def publish(self, wire: list, tau: float) -> None:
-        """Take messages made between ticks (Wire), stamped at ``tau``."""
-
-    def close(self) -> None:
-        """Hand on what is queued and stop."""
-
-
-class TickFanout:
-    """
-    Build, serialize and hand on each tick (``on_tick``, under the controller's lock).
-
-    ``retime(rate)`` is called when a tick changes the tick rate.
-    """
-
-    def __init__(self, controller, builder, sinks: list, retime: Callable[[float], None]):
-        self._controller = controller
-        self._builder = builder
-        self.sinks = list(sinks)
-        self._retime = retime
-        self.last_snapshot = None
-
-    def on_tick(self, result) -> None:
-        """Build the tick's messages for the sinks that read them and hand them on."""
-        if result.timing is not None:
-            self._retime(result.timing.tick_rate)
-        read = self._read(result)
-        if result.snapshot is None:
-            out = ([(messages.EVENTS_TOPIC, self._builder.events(result.events))]
-                   if result.events else [])
-        else:
-            self.last_snapshot = result.snapshot
-            controller = self._controller
-            out = self._builder.tick(result.snapshot, controller.params, result.events,
-                                     clock=controller.publish_clock, only=read,
-                                     measured=result.measured)
-        if not (out or result.applied or result.events):
-            return
-        wire = [Wire(topic, msg, serialize(msg)) for topic, msg in out]
-        for sink in self.sinks:
-            sink.tick(result, wire)
-
-    def publish(self, topic, msg, tau: float) -> None:
-        """Serialize one message made between ticks and hand it to every sink."""
-        wire = [Wire(topic, msg, serialize(msg))]
-        for sink in self.sinks:
-            sink.publish(wire, tau)
-
-    def close(self) -> None:
-        """Close every sink, in order."""
-        for sink in self.sinks:
-            sink.close()
-
-    def _read(self, result) -> Optional[AbstractSet]:
-        read = set()
-        for sink in self.sinks:
-            topics = sink.read(result)
-            if topics is None:
-                return None
-            read |= topics
-        return read
 
 
 class DdsSink:
@@ -203,27 +125,3 @@ class FoxgloveSink:
     def close(self) -> None:
         """Stop the server."""
         self.bridge.close()
-
-
-class LogSink:
-    """A tick's events as the lines a person reads (a Narrator's)."""
-
-    def __init__(self, units, put: Callable[[list], None]):
-        self._narrator = Narrator(units)
-        self._put = put
-
-    def read(self, result) -> AbstractSet:
-        """Return no topic: the lines come from the events themselves."""
-        return frozenset()
-
-    def tick(self, result, wire: list) -> None:
-        """Queue the tick's lines for the log writer."""
-        lines = self._narrator.lines(result.events)
-        if lines:
-            self._put(lines)
-
-    def publish(self, wire: list, tau: float) -> None:
-        """Nothing: diagnostics are not narrated."""
-
-    def close(self) -> None:
-        """Nothing: the node closes its log writer last."""

@@ -35,6 +35,7 @@ from stickslip_ros.rig.measurement import Measurement
 from stickslip_ros.rig.ticks import tick_dtau
 from stickslip_ros.rig.units import Units
 from stickslip_ros.ros import rig_instruments, rig_parameters as rp
+from stickslip_ros.ros.rig_firmware import RigConfig
 
 COMPILE_NOTICE_S = 2.0     # a core not ready by then is compiling: say so
 INPUT_SHARE = 0.3          # share of a tick's period for applying inputs
@@ -66,6 +67,7 @@ class RigSetup:
     joints: Joints
     controller: RigController
     ready: Optional[float]
+    config: RigConfig       # what the controller was built from (a device builds its own)
 
 
 def configure(value: Callable[[str], object], info: Callable[[str], None]) -> RigSetup:
@@ -88,15 +90,18 @@ def configure(value: Callable[[str], object], info: Callable[[str], None]) -> Ri
               or realtime_reason(params, dtau * value('tick_rate')))
     if reason:
         raise StartupError(reason)
+    options = {
+        'perturbation': rp.perturbation_of(value('perturbation_size'),
+                                           value('perturbation_seed')),
+        'paused': value('start_paused'), 'input_limit': value('input_limit'),
+        'input_share': INPUT_SHARE, 'publish_clock': value('publish_clock'),
+        'instruments': instruments, 'velocity_limit': value(limits.VELOCITY_LIMIT),
+        'acceleration_limit': value(limits.ACCELERATION_LIMIT)}
+    config = RigConfig(params, dtau, value('tick_rate'), units, joints, options,
+                       priority=value('realtime_priority'))
     ready = warm_up_saying_so(info)
-    controller = RigController(
-        params, dtau, value('tick_rate'),
-        perturbation=rp.perturbation_of(value('perturbation_size'), value('perturbation_seed')),
-        paused=value('start_paused'), input_limit=value('input_limit'),
-        input_share=INPUT_SHARE, publish_clock=value('publish_clock'),
-        instruments=instruments, velocity_limit=value(limits.VELOCITY_LIMIT),
-        acceleration_limit=value(limits.ACCELERATION_LIMIT))
-    return RigSetup(params, scales, units, joints, controller, ready)
+    controller = config.controller()
+    return RigSetup(params, scales, units, joints, controller, ready, config)
 
 
 def warm_up_saying_so(info: Callable[[str], None]) -> Optional[float]:

@@ -1,0 +1,156 @@
+# Copyright 2025 stickslip_ros contributors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The rig's firmware: what the device process (:mod:`stickslip_ros.rig.device`) runs.
+
+No rclpy in here: the device's interpreter ticks the controller, builds and serializes each
+tick's messages (:class:`stickslip_ros.ros.rig_fanout.TickFanout`) and hands the bytes to its
+driver over the link, while the driver alone talks to DDS.  :class:`RigConfig` is what the
+driver hands the device: the controller's arguments, the units and the joints, picklable.
+
+The device's items to the driver: ``tick`` ``(index, tau, [(topic name, CDR bytes), ...])``
+for the topics the driver reads (``read``), and ``log`` lines, the narration of each tick's
+events among them.  Calls: ``read(names)`` (None: every topic), ``step()``, ``pause(bool)``,
+``reset()``, each answered after its tick's items, and ``status()``.
+"""
+
+from dataclasses import dataclass, field
+import sys
+from typing import Optional
+
+from stickslip_ros.core import Parameters, warm_up
+from stickslip_ros.rig import link as wire
+from stickslip_ros.rig.controller import RigController
+from stickslip_ros.rig.hardware import Joints
+from stickslip_ros.rig.inputs import Pause, Reset
+from stickslip_ros.rig.messages import MessageBuilder
+from stickslip_ros.rig.units import Units
+from stickslip_ros.ros.rig_fanout import LogSink, OUTPUTS, TickFanout
+
+NAMES = {t.name: t for t in OUTPUTS}
+
+
+@dataclass
+class RigConfig:
+    """The controller's arguments (``options``: its keywords), the units and the joints."""
+
+    params: Parameters
+    dtau: float
+    tick_rate: float
+    units: Units
+    joints: Joints
+    options: dict = field(default_factory=dict)
+    priority: int = 0
+
+    def controller(self) -> RigController:
+        """Return a new RigController of this configuration."""
+        return RigController(self.params, self.dtau, self.tick_rate, **self.options)
+
+
+class LinkSink:
+    """The tick sink of the device: a tick's bytes to the driver (the topics it reads)."""
+
+    def __init__(self, device):
+        self._out = device.out
+        self.topics: Optional[frozenset] = frozenset()
+
+    def read(self, result):
+        """Return the topics the driver reads (None: all)."""
+        return self.topics
+
+    def tick(self, result, wire_items: list) -> None:
+        """Queue the tick's bytes for the driver (a tick's state may be dropped, events not)."""
+        self._out.put(wire.TICK, (result.index, result.tau,
+                                  [(w.topic.name, w.data) for w in wire_items]),
+                      keep=bool(result.events))
+
+    def publish(self, wire_items: list, tau: float) -> None:
+        """Nothing: what is made between ticks is the driver's."""
+
+    def close(self) -> None:
+        """Nothing to close."""
+
+
+class RigFirmware:
+    """The rig's controller and its tick's messages, in the device."""
+
+    def __init__(self, config: RigConfig, device):
+        ready = warm_up()
+        self._device = device
+        self.controller = config.controller()
+        self.priority = config.priority
+        self._link = LinkSink(device)
+        self._fanout = TickFanout(
+            self.controller, MessageBuilder(config.units, config.joints),
+            [self._link, LogSink(config.units, self._log_lines)], retime=lambda rate: None)
+        self.ready = {'core_ready_s': ready, 'rclpy_imported': 'rclpy' in sys.modules}
+
+    def _log_lines(self, lines) -> None:
+        for level, text in lines:
+            self._device.log(level, text)
+
+    def on_tick(self, result) -> None:
+        """Build the tick's messages and queue them (the LinkSink); nothing else to return."""
+        self._fanout.on_tick(result)
+
+    def submit(self, items: list) -> None:
+        """Queue the driver's inputs for the next tick, in order."""
+        for item in items:
+            self.controller.submit(item)
+
+    def call(self, name: str, args: tuple):
+        """Carry out one of the calls of the module docstring."""
+        return getattr(self, '_call_' + name)(*args)
+
+    def _tick_now(self, steps: int = 0, while_paused: bool = False):
+        with self.controller.lock:
+            result = self.controller.tick(steps, while_paused=while_paused, all_queued=True)
+            self._device.emit(result)
+        return result
+
+    def _call_read(self, names) -> None:
+        self._link.topics = None if names is None else frozenset(NAMES[n] for n in names)
+
+    def _call_step(self):
+        if not self.controller.paused:
+            return False, 'not paused: ~/step advances one tick only while paused'
+        result = self._tick_now(1, while_paused=True)
+        return result.snapshot is not None, result.tau
+
+    def _call_pause(self, paused: bool):
+        self.controller.submit(Pause(bool(paused)))
+        result = self._tick_now()
+        return self.controller.paused == paused, result.tau
+
+    def _call_reset(self):
+        runs = self.controller.runs
+        self.controller.submit(Reset())
+        result = self._tick_now()
+        return self.controller.runs > runs, result.tau
+
+    def _call_status(self) -> dict:
+        controller, loop = self.controller, self._device.loop
+        return {'tau': controller.tau, 'paused': controller.paused,
+                'counts': dict(controller.counts), 'fault': controller.fault,
+                'ticks': loop.stats.total().ticks if loop is not None else 0}
+
+    def close(self) -> dict:
+        """Return the controller's counts."""
+        return dict(self.controller.counts)
+
+
+def firmware(config: RigConfig, device) -> RigFirmware:
+    """Return a RigFirmware of ``config`` for ``device`` (the name the driver hands on)."""
+    return RigFirmware(config, device)
