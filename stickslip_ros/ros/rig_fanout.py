@@ -45,8 +45,13 @@ class TickSink(Protocol):
     def publish(self, wire: list, tau: float) -> None:
         """Take messages made between ticks (Wire), stamped at ``tau``."""
 
-    def close(self) -> None:
-        """Hand on what is queued and stop."""
+    def close(self, between_ticks: bool = True) -> None:
+        """
+        Hand on what is queued and stop.
+
+        ``between_ticks=False``: the tick thread did not stop (a sink that would wait for the
+        end of a tick does not).
+        """
 
 
 class TickFanout:
@@ -89,10 +94,10 @@ class TickFanout:
         for sink in self.sinks:
             sink.publish(wire, tau)
 
-    def close(self) -> None:
-        """Close every sink, in order."""
+    def close(self, between_ticks: bool = True) -> None:
+        """Close every sink, in order (``between_ticks``: as TickSink.close)."""
         for sink in self.sinks:
-            sink.close()
+            sink.close(between_ticks)
 
     def _read(self, result) -> Optional[AbstractSet]:
         read = set()
@@ -124,5 +129,5 @@ class LogSink:
     def publish(self, wire: list, tau: float) -> None:
         """Nothing: diagnostics are not narrated."""
 
-    def close(self) -> None:
+    def close(self, between_ticks: bool = True) -> None:
         """Nothing: the node closes its log writer last."""

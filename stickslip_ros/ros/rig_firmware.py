@@ -23,7 +23,8 @@ driver hands the device: the controller's arguments, the units and the joints, p
 The device's items to the driver: ``tick`` ``(index, tau, [(topic name, CDR bytes), ...])``
 for the topics the driver reads (``read``), and ``log`` lines, the narration of each tick's
 events among them.  Calls: ``read(names)`` (None: every topic), ``step()``, ``pause(bool)``,
-``reset()``, each answered after its tick's items, and ``status()``.
+``reset()``, each answered after its tick's items, ``status()`` and ``stats()`` (the tick
+loop's TickSummary since its start).
 """
 
 from dataclasses import dataclass, field
@@ -79,7 +80,7 @@ class LinkSink:
     def publish(self, wire_items: list, tau: float) -> None:
         """Nothing: what is made between ticks is the driver's."""
 
-    def close(self) -> None:
+    def close(self, between_ticks: bool = True) -> None:
         """Nothing to close."""
 
 
@@ -139,6 +140,10 @@ class RigFirmware:
         self.controller.submit(Reset())
         result = self._tick_now()
         return self.controller.runs > runs, result.tau
+
+    def _call_stats(self):
+        loop = self._device.loop
+        return loop.stats.total() if loop is not None else None
 
     def _call_status(self) -> dict:
         controller, loop = self.controller, self._device.loop

@@ -192,10 +192,6 @@ class RigNode(Node):
         ticks_stopped = self._loop.stop(timeout=SERVICE_WAIT_S)
         if not ticks_stopped:
             self.get_logger().error(f'the tick thread did not stop within {SERVICE_WAIT_S} s')
-        for sink in self._fanout.sinks:
-            if sink is self._recording:
-                sink.close(between_ticks=ticks_stopped)
-            else:
-                sink.close()
+        self._fanout.close(between_ticks=ticks_stopped)
         self._log_writer.close()
         return super().destroy_node()

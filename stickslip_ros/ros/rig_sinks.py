@@ -88,7 +88,7 @@ class DdsSink:
         """Wait until what was queued is written; False on timeout."""
         return self.outbox.flush(timeout)
 
-    def close(self) -> None:
+    def close(self, between_ticks: bool = True) -> None:
         """Write what is queued (within 1 s) and stop the writer."""
         self.outbox.close(timeout=1.0)
 
@@ -122,6 +122,6 @@ class FoxgloveSink:
         """Queue messages made between ticks."""
         self.bridge.publish(wire, tau)
 
-    def close(self) -> None:
+    def close(self, between_ticks: bool = True) -> None:
         """Stop the server."""
         self.bridge.close()
