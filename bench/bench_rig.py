@@ -34,6 +34,12 @@ on ~/disturbance/impulse.  Figures:
   the deadline of that tick, from the stamps (sim time = wall time - C on the
   node's schedule; C is bounded by the fastest delivery seen).
 
+``--device-only`` runs the rig's device process (stickslip_ros.ros.rig_firmware: the controller,
+every topic built and serialized each tick, no rclpy) with this process as its driver, without
+DDS: ticks on time, p99 tick period and worst lateness (the device's tick statistics over the
+window), impulse -> its tick's bytes back here (a round trip over the link), the CPU of both
+processes.
+
 The rig serves Foxglove as config/rig.yaml says, on a free port.  ``--foxglove`` connects a
 Foxglove WebSocket client here that subscribes to every channel and reads everything (what
 the Foxglove app does with every panel open); without it no client connects.
@@ -184,11 +190,15 @@ def main():
     parser.add_argument('--instruments', action='store_true',
                         help='every instrument of every measured quantity on (INSTRUMENTS)')
     parser.add_argument('--record', default='', help='record the session to this MCAP file')
+    parser.add_argument('--device-only', action='store_true',
+                        help='the device process alone, this process its driver (no DDS)')
     parser.add_argument('--realtime-priority', type=int, default=None,
                         help="override the rig's realtime_priority (SCHED_FIFO; 0: off; "
                              'default: config/rig.yaml)')
     args = parser.parse_args()
     env = bench_env()
+    if args.device_only:
+        return bench_device(args)
 
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import Vector3, WrenchStamped
@@ -386,6 +396,79 @@ def main():
     if errors:
         print('  rig log errors:\n    ' + '\n    '.join(errors[:10]))
     print(f'  machine load average after the run:  {_load()}')
+
+
+def bench_device(args):
+    """Run the device process with every topic read; print its figures (--device-only)."""
+    from stickslip_ros.core import Impulse, Parameters, Scales
+    from stickslip_ros.rig import link
+    from stickslip_ros.rig.device import DeviceProcess
+    from stickslip_ros.rig.hardware import Joints
+    from stickslip_ros.rig.inputs import Disturb
+    from stickslip_ros.rig.ticks import tick_dtau
+    from stickslip_ros.rig.units import Units
+    from stickslip_ros.ros.rig_firmware import RigConfig
+
+    scales = Scales(1.0, 1e4, 10.0)         # config/rig.yaml's
+    units = Units(scales, 'si')
+    config = RigConfig(Parameters.paper(law='II'), tick_dtau(scales.omega0, 1.0, args.tick_rate),
+                       args.tick_rate, units, Joints(), {'input_share': 0.3},
+                       priority=args.realtime_priority or 0)
+    got = {'ticks': 0, 'bytes': 0}
+    applied = []                # monotonic ns at which a tick that applied an impulse came back
+
+    def on_item(kind, body):
+        if kind != link.TICK:
+            return
+        got['ticks'] += 1
+        for name, data in body[2]:
+            got['bytes'] += len(data)
+            if name == '~/events' and b'"impulse"' in data:
+                applied.append(time.monotonic_ns())
+    load = _load()
+    device = DeviceProcess('stickslip_ros.ros.rig_firmware:firmware', config, on_item)
+    try:
+        ready = device.wait_ready(120.0)
+        device.call('read', None).result(5.0)
+        time.sleep(args.warmup)
+        first = device.call('stats').result(5.0)
+        cpu0 = cpu_seconds(device.pid), cpu_seconds(os.getpid())
+        wall0, ticks0 = time.monotonic(), got['ticks']
+        sends = []
+        kick = args.kick / (scales.X0 * scales.omega0)      # m/s in units of X0 omega0
+        end = wall0 + args.duration
+        while time.monotonic() < end:
+            sends.append(time.monotonic_ns())
+            device.submit([Disturb(Impulse(d_xi2_dot=kick))])
+            time.sleep(args.kick_period)
+        last = device.call('stats').result(5.0)
+        cpu1 = cpu_seconds(device.pid), cpu_seconds(os.getpid())
+        wall1 = time.monotonic()
+    finally:
+        device.stop()
+    ticks = last.ticks - first.ticks
+    span = wall1 - wall0
+    print(f'device bench: tick_rate {args.tick_rate:g} Hz, {args.duration:g} s window after '
+          f'{args.warmup:g} s warm-up, every topic built and serialized, no DDS; '
+          f'compiled core ready in {ready["core_ready_s"]}, rclpy in the device: '
+          f'{ready["rclpy_imported"]}')
+    print(f'  machine load average before the run: {load}')
+    print(f'  ticks on time          {100 * (last.on_time - first.on_time) / ticks:9.2f} %  '
+          f'({ticks} ticks, {last.overruns - first.overruns} overruns)')
+    print(f'  tick period p99, run   {last.p99_period_ns / 1e6:9.3f} ms (since the start)')
+    print(f'  worst lateness, run    {last.max_lateness_ns / 1e6:9.3f} ms')
+    print(f'  tick items received    {got["ticks"] - ticks0} ({device.items.lost} lost), '
+          f'{got["bytes"] / 1e6:.1f} MB in all')
+    lat = [(b - a) / 1e6 for a, b in zip(sends, applied)]
+    if lat:
+        period_ms = 1e3 / args.tick_rate
+        print(f'  impulse -> tick back   {statistics.median(lat):9.3f} ms median '
+              f'({statistics.median(lat) / period_ms:.2f} ticks), {max(lat):.3f} ms worst '
+              f'({len(lat)} of {len(sends)})')
+    print(f'  device CPU             {100 * (cpu1[0] - cpu0[0]) / span:9.1f} % of one core')
+    print(f'  driver CPU             {100 * (cpu1[1] - cpu0[1]) / span:9.1f} % of one core')
+    print(f'  machine load average after the run:  {_load()}')
+    return 0
 
 
 def _load():
