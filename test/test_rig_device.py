@@ -123,6 +123,8 @@ def test_sigterm_stops_the_device_in_order_and_is_reported(device):
     got.wait(lambda: got.deaths, 'the end reported')
     assert got.deaths == [f'the rig device (pid {process.pid}) has ended: exit code 0']
     assert process.final['reason'] == 'SIGTERM' and process.final['ticks_stopped']
+    late = process.call('submitted')        # failed at once: no answer can come
+    assert isinstance(late.exception(timeout=0), DeviceError)
 
 
 def test_the_device_leaves_sigint_and_sighup_to_its_driver(device):

@@ -213,8 +213,10 @@ class DeviceProcess:
         self.ready = Future()
         self.final = None           # the device's last report (``bye``)
         self._calls = {}
+        self._calls_lock = threading.Lock()
         self._ids = itertools.count()
         self._stopping = False
+        self._ended_reason = None   # set once the link has ended: no answer comes after it
         self.link.send(START, (firmware_name, config, list(sys.path)))
         self._reader = threading.Thread(target=self._read, name='rig_device_link',
                                         daemon=True)
@@ -241,14 +243,27 @@ class DeviceProcess:
     def call(self, name: str, *args) -> Future:
         """Call the firmware; the Future gets its value, or a DeviceError."""
         future = Future()
-        call_id = next(self._ids)
-        self._calls[call_id] = future
+        with self._calls_lock:
+            if self._ended_reason is not None:      # no answer would come
+                future.set_exception(DeviceError(self._ended_reason))
+                return future
+            call_id = next(self._ids)
+            self._calls[call_id] = future
         try:
             self._send(wire.CALL, (call_id, name, args))
         except DeviceError as exc:
-            self._calls.pop(call_id, None)
-            future.set_exception(exc)
+            self._answer(call_id, exc)
         return future
+
+    def _answer(self, call_id: int, error: Optional[Exception], value=None) -> None:
+        with self._calls_lock:
+            future = self._calls.pop(call_id, None)
+        if future is None:
+            return
+        if error is None:
+            future.set_result(value)
+        else:
+            future.set_exception(error)
 
     def stop(self, timeout: float = STOP_S) -> bool:
         """
@@ -304,22 +319,18 @@ class DeviceProcess:
         error = DeviceError(reason)
         if not self.ready.done():
             self.ready.set_exception(error)
-        for future in list(self._calls.values()):
-            if not future.done():
-                future.set_exception(error)
-        self._calls.clear()
+        with self._calls_lock:
+            self._ended_reason = reason
+            waiting, self._calls = list(self._calls.values()), {}
+        for future in waiting:
+            future.set_exception(error)
         if not self._stopping:
             self._on_death(reason)
 
     def _dispatch(self, kind: str, item) -> None:
         if kind == wire.REPLY:
             call_id, ok, value = item
-            future = self._calls.pop(call_id, None)
-            if future is not None:
-                if ok:
-                    future.set_result(value)
-                else:
-                    future.set_exception(DeviceError(value))
+            self._answer(call_id, None if ok else DeviceError(value), value)
         elif kind == wire.READY:
             self.ready.set_result(item)
         elif kind == wire.FAILED:
