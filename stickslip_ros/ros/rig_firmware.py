@@ -23,8 +23,8 @@ driver hands the device: the controller's arguments, the units and the joints, p
 The device's items to the driver: ``tick`` ``(index, tau, [(topic name, CDR bytes), ...])``
 for the topics the driver reads (``read``), and ``log`` lines, the narration of each tick's
 events among them.  Calls: ``read(names)`` (None: every topic), ``step()``, ``pause(bool)``,
-``reset()``, each answered after its tick's items, ``status()`` and ``stats()`` (the tick
-loop's TickSummary since its start).
+``reset()``, each answered after its tick's items, ``status()``, ``stats()`` (the tick
+loop's TickSummary since its start) and ``diagnostics()``.
 """
 
 from dataclasses import dataclass, field
@@ -144,6 +144,18 @@ class RigFirmware:
     def _call_stats(self):
         loop = self._device.loop
         return loop.stats.total() if loop is not None else None
+
+    def _call_diagnostics(self) -> dict:
+        """Return what /diagnostics reports of the device, its window of ticks restarted."""
+        controller, loop = self.controller, self._device.loop
+        snapshot = self._fanout.last_snapshot
+        return {'window': loop.stats.window(), 'total': loop.stats.total(),
+                'last_tick_ns': loop.last_tick_ns, 'tau_advanced': controller.tau_advanced,
+                'tick_rate': controller.tick_rate, 'paused': controller.paused,
+                'tau': controller.tau, 'stick_count': controller.stick_count,
+                'queued': controller.queued, 'fault': controller.fault,
+                'mode': snapshot.mode if snapshot is not None else None,
+                'counts': dict(controller.counts), 'items_dropped': self._device.out.dropped}
 
     def _call_status(self) -> dict:
         controller, loop = self.controller, self._device.loop

@@ -1,0 +1,205 @@
+# Copyright 2025 stickslip_ros contributors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The rig node as the driver of the rig's device process (``rig -- --device``; a first version).
+
+The device (:mod:`stickslip_ros.rig.device` running :mod:`stickslip_ros.ros.rig_firmware`)
+ticks the controller and serializes each tick's messages in an interpreter of its own.  This
+node is plain public rclpy: it starts the device, publishes the bytes each tick sends
+(``Publisher.publish`` takes serialized bytes), hands the input topics' messages (raw
+subscriptions, decoded strictly here) to the device, answers ``~/reset``, ``~/pause`` and
+``~/step`` through it, reports /diagnostics from the device's figures, stops the device on
+shutdown and says so when it dies (one log line; /diagnostics an error from then on).
+
+Not here yet (the in-process :class:`stickslip_ros.ros.rig_node.RigNode` has them): parameter
+changes while running (refused, with the reason), ``~/record`` and recording, Foxglove, topics
+built only while read, the inputs a service call finds waiting taken before it.
+"""
+
+import collections
+import functools
+import time
+from types import SimpleNamespace
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock as RclpyClock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.node import Node
+from std_srvs.srv import SetBool, Trigger
+
+from stickslip_ros.rig import link, messages
+from stickslip_ros.rig.device import DeviceError, DeviceProcess
+from stickslip_ros.rig.health import Health
+from stickslip_ros.rig.inputs import Disturb, Reject, Source
+from stickslip_ros.ros import rig_parameters as rp
+from stickslip_ros.ros.rig_diagnostics import diagnostics
+from stickslip_ros.ros.rig_startup import configure, qos_profile, running_line, StartupError
+from stickslip_ros.sessions import CdrError, decode_strict
+
+FIRMWARE = 'stickslip_ros.ros.rig_firmware:firmware'
+START_S = 120.0             # longest the device may take to start (it may compile the core)
+SERVICE_WAIT_S = 0.5        # longest a service or /diagnostics waits for the device
+DIAGNOSTICS_PERIOD_S = 1.0
+FIXED = ('parameters are fixed while the rig runs as a device process (rig -- --device): '
+         'restart it with the new value')
+
+
+class RigDriver(Node):
+    """The rig node whose device runs in a process of its own."""
+
+    def __init__(self, **kwargs):
+        super().__init__('rig', **kwargs)
+        for name, default, descriptor in rp.descriptors():
+            self.declare_parameter(name, default, descriptor)
+        self.setup = setup = configure(self._value, self.get_logger().info)
+        self._counts = collections.Counter()
+        self._death = None
+        self._health = Health(DIAGNOSTICS_PERIOD_S)
+        self._sequence = 0
+        self._pubs = {t: self.create_publisher(t.type, t.name, qos_profile(t.qos))
+                      for t in messages.OUTPUT_TOPICS}
+        self._by_name = {t.name: pub for t, pub in self._pubs.items()}
+        self.device = DeviceProcess(FIRMWARE, setup.config, self._on_item, self._on_death)
+        try:
+            self.device.wait_ready(START_S)
+            self.device.call('read', None).result(START_S)
+        except (DeviceError, TimeoutError) as exc:
+            self.device.stop()
+            raise StartupError(f'the rig device did not start: {exc}') from None
+        for spec in messages.input_topics(setup.joints):
+            events = SubscriptionEventCallbacks(
+                message_lost=functools.partial(self._on_lost, spec))
+            self.create_subscription(spec.topic.type, spec.topic.name,
+                                     functools.partial(self._input, spec),
+                                     qos_profile(messages.INPUT), raw=True,
+                                     event_callbacks=events)
+        self.create_service(Trigger, '~/reset', functools.partial(self._on_call, 'reset'))
+        self.create_service(SetBool, '~/pause', functools.partial(self._on_call, 'pause'))
+        self.create_service(Trigger, '~/step', functools.partial(self._on_call, 'step'))
+        self.add_on_set_parameters_callback(
+            lambda parameters: SetParametersResult(successful=False, reason=FIXED))
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics,
+                          clock=RclpyClock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(running_line(setup, self._value)
+                               + f'; device process pid {self.device.pid}')
+
+    def _value(self, name):
+        return self.get_parameter(name).value
+
+    # ------------------------------------------------------------ the device's side
+
+    def _on_item(self, kind, body):
+        """Publish a tick's bytes, or log the device's line (the link's reader thread)."""
+        if kind == link.TICK:
+            by_name = self._by_name
+            for name, data in body[2]:
+                by_name[name].publish(data)
+        elif kind == link.LOG:
+            level, text = body
+            getattr(self.get_logger(), level)(text)
+
+    def _on_death(self, reason):
+        self._death = reason
+        self.get_logger().error(f'{reason}; the rig is stopped (restart the node)')
+
+    # ------------------------------------------------------------------- inputs
+
+    def _input(self, spec, data):
+        receipt_ns = time.time_ns()
+        try:
+            msg = decode_strict(data, spec.topic.type)
+        except CdrError as exc:
+            self._counts['inputs_malformed'] += 1
+            self._submit(Reject(spec.kind, f'malformed message: {exc}'))
+            return
+        disturbance = spec.convert(msg, self.setup.units)
+        source = Source(spec.topic.name, data, receipt_ns)
+        if isinstance(disturbance, str):
+            self._submit(Reject(spec.kind, disturbance, source))
+        else:
+            self._submit(Disturb(disturbance, source))
+
+    def _submit(self, item):
+        try:
+            self.device.submit([item])
+        except DeviceError:
+            self._counts['inputs_lost'] += 1     # the device has gone (reported once)
+
+    def _on_lost(self, spec, info):
+        self._counts['inputs_lost'] += info.total_count_change
+
+    # ----------------------------------------------------------------- services
+
+    def _on_call(self, name, request, response):
+        args = (bool(request.data),) if name == 'pause' else ()
+        try:
+            ok, value = self.device.call(name, *args).result(SERVICE_WAIT_S)
+        except TimeoutError:
+            response.success = False
+            response.message = (f'rig busy: the device has not answered for {SERVICE_WAIT_S} '
+                                'seconds; try again')
+            return response
+        except DeviceError as exc:
+            response.success, response.message = False, str(exc)
+            return response
+        response.success = ok
+        response.message = f'tau={value:.12g}' if isinstance(value, float) else str(value)
+        return response
+
+    # -------------------------------------------------------------- diagnostics
+
+    def _publish_diagnostics(self):
+        """Publish the device's figures of the period, or its death."""
+        if self._death is None:
+            try:
+                d = self.device.call('diagnostics').result(SERVICE_WAIT_S)
+            except (TimeoutError, DeviceError) as exc:
+                d, reason = None, f'the rig device did not answer: {exc!r}'
+        else:
+            d, reason = None, self._death
+        if d is None:
+            status = DiagnosticStatus(name=f'{self.get_name()}: real-time loop',
+                                      hardware_id='stickslip_ros virtual friction rig',
+                                      level=DiagnosticStatus.ERROR, message=reason)
+            array = DiagnosticArray(status=[status])
+        else:
+            array = self._diagnostics_of(d)
+        self._pubs[messages.DIAGNOSTICS_TOPIC].publish(array)
+        self._sequence += 1
+
+    def _diagnostics_of(self, d):
+        units, omega0 = self.setup.units, self.setup.scales.omega0
+        assessment = self._health.assess(d['window'], time.monotonic_ns(), d['last_tick_ns'],
+                                         d['tau_advanced'], omega0, d['paused'],
+                                         d['tick_rate'])
+        names = ('paused', 'tau', 'stick_count', 'queued', 'fault')
+        controller = SimpleNamespace(**{k: d[k] for k in names})
+        snapshot = SimpleNamespace(mode=d['mode']) if d['mode'] is not None else None
+        counts = {**d['counts'], **self._counts,
+                  'ticks_unpublished': self.device.items.lost + d['items_dropped']}
+        array = diagnostics(self.get_name(), self._sequence, units.stamp_ns(d['tau']),
+                            d['window'], d['total'], assessment, controller, snapshot,
+                            counts, ('off', {}), self._value('tick_rate'),
+                            self._value('real_time_factor'))
+        return array
+
+    # ----------------------------------------------------------------- teardown
+
+    def destroy_node(self):
+        """Stop the device (it finishes its tick and says bye), then destroy the node."""
+        if not self.device.stop():
+            self.get_logger().error('the rig device did not stop when told: it was killed')
+        return super().destroy_node()

@@ -1,0 +1,161 @@
+"""
+The rig node as its device's driver (stickslip_ros.ros.rig_driver, ``rig -- --device``).
+
+In-process, as test_rig_node.py: the driver node and a client node on the test's context,
+one executor; the device is the driver's child process.  The paper's rig (law II) at 50 Hz
+ticks: a step advances tau by 2, stamped tau / omega0 with omega0 = 100 rad/s.
+"""
+
+import os
+import signal
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import Vector3
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+
+from stickslip_ros.core import Parameters, simulate
+from stickslip_ros.rig.events import event_records
+
+TIMEOUT = 60.0
+STATE_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
+QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class Driven:
+    """A RigDriver and a client spun by one executor."""
+
+    def __init__(self, context):
+        from stickslip_ros.ros.rig_driver import RigDriver
+        self.rig = RigDriver(context=context, parameter_overrides=[
+            Parameter('start_paused', value=True), Parameter('tick_rate', value=50.0),
+            Parameter('units', value='dimensionless')])
+        self.client = rclpy.create_node('driver_client', context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.rig)
+        self.executor.add_node(self.client)
+        self.joints, self.events, self.statuses = [], [], []
+        c = self.client
+        c.create_subscription(JointState, '/rig/joint_states', self.joints.append, STATE_QOS)
+        c.create_subscription(String, '/rig/events',
+                              lambda m: self.events.extend(event_records(m.data)), QOS)
+        c.create_subscription(DiagnosticArray, '/diagnostics',
+                              lambda m: self.statuses.extend(m.status), QOS)
+        self.impulse = c.create_publisher(Vector3, '/rig/disturbance/impulse', QOS)
+        self.step_client = c.create_client(Trigger, '/rig/step')
+        self.spin_until(lambda: self.joints and self.impulse.get_subscription_count(),
+                        'discovery')
+
+    def spin_until(self, condition, what):
+        deadline = time.monotonic() + TIMEOUT
+        while not condition():
+            if time.monotonic() > deadline:
+                raise AssertionError(f'timed out waiting for {what}')
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def step(self):
+        future = self.step_client.call_async(Trigger.Request())
+        self.spin_until(future.done, 'the step')
+        return future.result()
+
+    def joint_at(self, ns):
+        def found():
+            return [j for j in self.joints
+                    if j.header.stamp.sec * 10**9 + j.header.stamp.nanosec == ns]
+        self.spin_until(found, f'joint_states stamped {ns}')
+        return found()[-1]
+
+    def destroy(self):
+        self.executor.shutdown()
+        self.client.destroy_node()
+        self.rig.destroy_node()
+
+
+@pytest.fixture
+def driven(rclpy_context):
+    made = Driven(rclpy_context)
+    yield made
+    made.destroy()
+
+
+def test_the_driver_publishes_what_its_device_steps(driven):
+    answers = [driven.step() for _ in range(3)]
+    assert [(a.success, a.message) for a in answers] == [
+        (True, 'tau=2'), (True, 'tau=4'), (True, 'tau=6')]
+    run = simulate(Parameters.paper(law='II'), 6.0, dt=2.0)
+    s = run.samples
+    for k, tau in enumerate((2.0, 4.0, 6.0), start=1):
+        msg = driven.joint_at(round(tau * 1e9 / 100.0))
+        got = [msg.position[0], msg.position[1], msg.velocity[0], msg.velocity[1],
+               msg.effort[1]]
+        want = [s.xi1[k], s.xi2[k], s.xi1_dot[k], s.xi2_dot[k], s.contact_force[k]]
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+
+
+def test_an_input_topic_reaches_the_device(driven):
+    driven.impulse.publish(Vector3(x=0.0, y=0.25, z=0.0))
+    # paused, the rig still ticks: the next tick applies it at the tau it holds
+    driven.spin_until(lambda: any(e.get('type') == 'impulse' for e in driven.events),
+                      'the impulse applied')
+    impulse, = [e for e in driven.events if e.get('type') == 'impulse']
+    assert impulse['tau'] == 0.0
+
+
+def test_the_devices_death_is_said_once_and_in_diagnostics(driven, capfd):
+    os.kill(driven.rig.device.pid, signal.SIGKILL)
+    died = f'the rig device (pid {driven.rig.device.pid}) has ended: killed by SIGKILL'
+    driven.spin_until(lambda: any(s.level == DiagnosticStatus.ERROR and s.message == died
+                                  for s in driven.statuses), 'the death in /diagnostics')
+    assert capfd.readouterr().err.count(died) == 1
+    assert not driven.step().success
+
+
+def gone(pid):
+    """Return whether the process has ended (gone, or a zombie not yet reaped)."""
+    try:
+        with open(f'/proc/{pid}/status') as status:
+            state, = [line.split()[1] for line in status if line.startswith('State:')]
+    except FileNotFoundError:
+        return True
+    return state == 'Z'
+
+
+@pytest.mark.parametrize('signal_number', [signal.SIGINT, signal.SIGTERM, signal.SIGKILL])
+def test_a_signal_to_the_node_ends_its_device_too(signal_number):
+    import re
+    import subprocess
+    import sys
+    proc = subprocess.Popen(
+        [sys.executable, '-m', 'stickslip_ros.ros.rig_main', '--ros-args', '-p',
+         'tick_rate:=50.0', '--', '--device'], stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE, text=True)
+    try:
+        for line in proc.stderr:
+            found = re.search(r'device process pid (\d+)', line)
+            if found:
+                break
+        else:
+            raise AssertionError('the rig never said it runs')
+        device = int(found.group(1))
+        proc.send_signal(signal_number)
+        proc.wait(TIMEOUT)
+        rest = proc.stderr.read()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == (-signal.SIGKILL if signal_number == signal.SIGKILL else 0), rest
+    assert 'has ended' not in rest      # a stop the node asked for is no death
+    deadline = time.monotonic() + TIMEOUT
+    while not gone(device):
+        if time.monotonic() > deadline:
+            raise AssertionError(f'timed out waiting for the device (pid {device}) to end')
+        time.sleep(0.01)
