@@ -63,7 +63,10 @@ def parse_arguments(args=None):
 
 def wants_device(args=None) -> bool:
     """Return whether the command line asks for the device process (``--device``)."""
-    return '--device' in remove_ros_args(sys.argv if args is None else args)[1:]
+    try:
+        return '--device' in remove_ros_args(sys.argv if args is None else args)[1:]
+    except RuntimeError:
+        return False    # ROS arguments rcl cannot parse: parse_arguments says why
 
 
 def startup_error(exc) -> str:
