@@ -34,11 +34,12 @@ on ~/disturbance/impulse.  Figures:
   the deadline of that tick, from the stamps (sim time = wall time - C on the
   node's schedule; C is bounded by the fastest delivery seen).
 
-``--device-only`` runs the rig's device process (stickslip_ros.ros.rig_firmware: the controller,
-every topic built and serialized each tick, no rclpy) with this process as its driver, without
-DDS: ticks on time, p99 tick period and worst lateness (the device's tick statistics over the
-window), impulse -> its tick's bytes back here (a round trip over the link), the CPU of both
-processes.
+``--device`` runs the rig as a device process and its driver node (``rig -- --device``): the rig
+CPU is then that of both processes.  ``--device-only`` runs the rig's device process
+(stickslip_ros.ros.rig_firmware: the controller, every topic built and serialized each tick,
+no rclpy) with this process as its driver, without DDS: ticks on time, p99 tick period and
+worst lateness (the device's tick statistics over the window), impulse -> its tick's bytes
+back here (a round trip over the link), the CPU of both processes.
 
 The rig serves Foxglove as config/rig.yaml says, on a free port.  ``--foxglove`` connects a
 Foxglove WebSocket client here that subscribes to every channel and reads everything (what
@@ -110,6 +111,8 @@ def start_rig(args, env):
         cmd += ['-p', f'realtime_priority:={args.realtime_priority}']
     if args.record:
         cmd += ['-p', f'record_path:={args.record}']
+    if getattr(args, 'device', False):
+        cmd += ['--', '--device']
     if getattr(args, 'instruments', False):      # bench_faults' options have none
         cmd += ['-p', 'instruments_seed:=1']
         for quantity, settings in INSTRUMENTS.items():
@@ -190,6 +193,8 @@ def main():
     parser.add_argument('--instruments', action='store_true',
                         help='every instrument of every measured quantity on (INSTRUMENTS)')
     parser.add_argument('--record', default='', help='record the session to this MCAP file')
+    parser.add_argument('--device', action='store_true',
+                        help='the rig as a device process and its driver node (rig -- --device)')
     parser.add_argument('--device-only', action='store_true',
                         help='the device process alone, this process its driver (no DDS)')
     parser.add_argument('--realtime-priority', type=int, default=None,
@@ -274,7 +279,9 @@ def main():
     while not diags:
         spin_for(0.1)
     t_first_diag, first_diag = diags[-1]
-    cpu0, wall0 = cpu_seconds(proc.pid), time.monotonic()
+    pids = [proc.pid] + [int(m.group(1)) for m in (
+        re.search(r'device process pid (\d+)', line) for line in log) if m]
+    cpu0, wall0 = sum(cpu_seconds(pid) for pid in pids), time.monotonic()
     n_diag0 = len(diags)
     fox0 = (fox.messages, fox.bytes) if fox else (0, 0)
 
@@ -288,7 +295,7 @@ def main():
             sends.append(time.monotonic_ns())
             kick_pub.publish(Vector3(x=0.0, y=args.kick, z=0.0))
             next_kick += args.kick_period * rng.uniform(0.5, 1.5)
-    cpu1, wall1 = cpu_seconds(proc.pid), time.monotonic()
+    cpu1, wall1 = sum(cpu_seconds(pid) for pid in pids), time.monotonic()
     fox1 = (fox.messages, fox.bytes) if fox else (0, 0)
     spin_for(1.2)   # the diagnostics of the last window
     t_last_diag, last_diag = diags[-1]
@@ -360,7 +367,8 @@ def main():
           f'(node histogram since its start, warm-up included; p50 '
           f'{f(last_diag, "total_tick_period_p50_ms"):.3f} ms)')
     print(f'  worst lateness         {max(late):9.3f} ms')
-    print(f'  rig CPU                {100 * (cpu1 - cpu0) / (wall1 - wall0):9.1f} % of one core')
+    print(f'  rig CPU                {100 * (cpu1 - cpu0) / (wall1 - wall0):9.1f} % of one core'
+          + (' (node and device processes together)' if len(pids) > 1 else ''))
     if latencies:
         lat = sorted(latencies)
         print(f'  disturbance latency    {1e3 * statistics.median(lat):9.3f} ms median, '
