@@ -18,6 +18,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
@@ -33,11 +34,12 @@ QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 class Driven:
     """A RigDriver and a client spun by one executor."""
 
-    def __init__(self, context):
+    def __init__(self, context, **overrides):
         from stickslip_ros.ros.rig_driver import RigDriver
+        overrides = {'start_paused': True, 'tick_rate': 50.0, 'units': 'dimensionless',
+                     **overrides}
         self.rig = RigDriver(context=context, parameter_overrides=[
-            Parameter('start_paused', value=True), Parameter('tick_rate', value=50.0),
-            Parameter('units', value='dimensionless')])
+            Parameter(name, value=value) for name, value in overrides.items()])
         self.client = rclpy.create_node('driver_client', context=context)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.rig)
@@ -84,6 +86,36 @@ def driven(rclpy_context):
     made = Driven(rclpy_context)
     yield made
     made.destroy()
+
+
+def test_foxglove_gets_the_bytes_dds_gets_and_a_clients_input_reaches_the_device(
+        rclpy_context):
+    from foxglove_client import FoxgloveClient
+    from stickslip_ros.rig import messages
+    driven = Driven(rclpy_context, foxglove=True, foxglove_port=0)
+    client = FoxgloveClient(driven.rig.foxglove.port)
+    try:
+        served = len(messages.OUTPUT_TOPICS) + len(messages.INPUT_TOPICS) + 1  # + event log
+        driven.spin_until(lambda: len(client.channels) == served
+                          and len(client.services) == 3, 'the Foxglove advertisements')
+        client.subscribe()
+        assert driven.step().message == 'tau=2'
+        stamp = round(2.0 * 1e9 / 100.0)
+        dds = driven.joint_at(stamp)
+
+        def on_foxglove():
+            return [p for t, p in client.messages.get('/rig/joint_states', ()) if t == stamp]
+        driven.spin_until(on_foxglove, 'the step on Foxglove')
+        fox = deserialize_message(on_foxglove()[0], JointState)
+        assert list(fox.position) == list(dds.position)
+        assert list(fox.velocity) == list(dds.velocity)
+        channel = client.advertise('/rig/disturbance/impulse', 'geometry_msgs/msg/Vector3')
+        client.publish(channel, serialize_message(Vector3(x=0.0, y=0.25, z=0.0)))
+        driven.spin_until(lambda: any(e.get('type') == 'impulse' for e in driven.events),
+                          'the impulse of the client applied')
+    finally:
+        client.close()
+        driven.destroy()
 
 
 def test_the_driver_publishes_what_its_device_steps(driven):

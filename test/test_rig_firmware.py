@@ -47,7 +47,7 @@ def rig():
 def joint_states_at(rig, tau):
     """Wait for the tick item of ``tau`` and return its decoded ~/joint_states."""
     def found():
-        return [b for _, t, b in rig.ticks if t == tau and any(
+        return [b for _, t, b, _, _ in rig.ticks if t == tau and any(
             name == '~/joint_states' for name, _ in b)]
     with rig.changed:
         if not rig.changed.wait_for(found, TIMEOUT):
@@ -80,7 +80,7 @@ def test_an_input_sent_before_a_step_is_applied_by_that_step(rig):
     rig.submit([Disturb(Impulse(d_xi2_dot=0.25))])
     assert rig.call('step').result(TIMEOUT) == (True, 2.0)
     with rig.changed:      # the step's answer comes after its tick's items
-        records = [r for _, _, body in rig.ticks for name, data in body
+        records = [r for _, _, body, _, _ in rig.ticks for name, data in body
                    if name == '~/events'
                    for r in event_records(deserialize_message(data, String).data)]
     impulses = [r for r in records if r.get('type') == 'impulse']

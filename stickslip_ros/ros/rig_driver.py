@@ -23,9 +23,12 @@ subscriptions, decoded strictly here) to the device, answers ``~/reset``, ``~/pa
 ``~/step`` through it, reports /diagnostics from the device's figures, stops the device on
 shutdown and says so when it dies (one log line; /diagnostics an error from then on).
 
+With ``foxglove`` on, the node serves Foxglove
+(:class:`stickslip_ros.ros.foxglove_bridge.FoxgloveBridge`) from the same bytes.
+
 Not here yet (the in-process :class:`stickslip_ros.ros.rig_node.RigNode` has them): parameter
-changes while running (refused, with the reason), ``~/record`` and recording, Foxglove, topics
-built only while read, the inputs a service call finds waiting taken before it.
+changes while running (refused, with the reason), ``~/record`` and recording, topics built
+only while read, the inputs a service call finds waiting taken before it.
 """
 
 import collections
@@ -38,16 +41,19 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock as RclpyClock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+from std_msgs.msg import String
 from std_srvs.srv import SetBool, Trigger
 
 from stickslip_ros.rig import link, messages
 from stickslip_ros.rig.device import DeviceError, DeviceProcess
 from stickslip_ros.rig.health import Health
 from stickslip_ros.rig.inputs import Disturb, Reject, Source
+from stickslip_ros.rig.messages import Wire
 from stickslip_ros.ros import rig_parameters as rp
 from stickslip_ros.ros.rig_diagnostics import diagnostics
 from stickslip_ros.ros.rig_startup import configure, qos_profile, running_line, StartupError
-from stickslip_ros.sessions import CdrError, decode_strict
+from stickslip_ros.sessions import CdrError, decode_strict, serialize
 
 FIRMWARE = 'stickslip_ros.ros.rig_firmware:firmware'
 START_S = 120.0             # longest the device may take to start (it may compile the core)
@@ -72,6 +78,8 @@ class RigDriver(Node):
         self._pubs = {t: self.create_publisher(t.type, t.name, qos_profile(t.qos))
                       for t in messages.OUTPUT_TOPICS}
         self._by_name = {t.name: pub for t, pub in self._pubs.items()}
+        self._topics = {t.name: t for t in messages.OUTPUT_TOPICS}
+        self.foxglove = None
         self.device = DeviceProcess(FIRMWARE, setup.config, self._on_item, self._on_death)
         try:
             self.device.wait_ready(START_S)
@@ -89,6 +97,9 @@ class RigDriver(Node):
         self.create_service(Trigger, '~/reset', functools.partial(self._on_call, 'reset'))
         self.create_service(SetBool, '~/pause', functools.partial(self._on_call, 'pause'))
         self.create_service(Trigger, '~/step', functools.partial(self._on_call, 'step'))
+        if self._value('foxglove'):
+            from stickslip_ros.ros.foxglove_bridge import FoxgloveBridge   # the SDK when on
+            self.foxglove = FoxgloveBridge.start(self, setup.units, self._log)
         self.add_on_set_parameters_callback(
             lambda parameters: SetParametersResult(successful=False, reason=FIXED))
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics,
@@ -99,17 +110,31 @@ class RigDriver(Node):
     def _value(self, name):
         return self.get_parameter(name).value
 
+    def _log(self, level, text):
+        getattr(self.get_logger(), level)(text)
+
     # ------------------------------------------------------------ the device's side
 
     def _on_item(self, kind, body):
         """Publish a tick's bytes, or log the device's line (the link's reader thread)."""
         if kind == link.TICK:
+            _, tau, out, applied, kinds = body
             by_name = self._by_name
-            for name, data in body[2]:
+            for name, data in out:
                 by_name[name].publish(data)
+            if self.foxglove is not None:
+                self._to_foxglove(tau, out, applied, kinds)
         elif kind == link.LOG:
-            level, text = body
-            getattr(self.get_logger(), level)(text)
+            self._log(*body)
+
+    def _to_foxglove(self, tau, out, applied, kinds):
+        """Queue a tick for the Foxglove server, as the in-process node hands it one."""
+        events = messages.EVENTS_TOPIC
+        wire = [Wire(self._topics[name], deserialize_message(data, String)
+                     if self._topics[name] is events else None, data) for name, data in out]
+        result = SimpleNamespace(tau=tau, applied=applied,
+                                 events=[SimpleNamespace(kind=k) for k in kinds])
+        self.foxglove.tick(result, wire)
 
     def _on_death(self, reason):
         self._death = reason
@@ -178,6 +203,10 @@ class RigDriver(Node):
         else:
             array = self._diagnostics_of(d)
         self._pubs[messages.DIAGNOSTICS_TOPIC].publish(array)
+        if self.foxglove is not None:
+            data = serialize(array)
+            self.foxglove.publish([Wire(messages.DIAGNOSTICS_TOPIC, array, data)],
+                                  d['tau'] if d is not None else 0.0)
         self._sequence += 1
 
     def _diagnostics_of(self, d):
@@ -200,6 +229,9 @@ class RigDriver(Node):
 
     def destroy_node(self):
         """Stop the device (it finishes its tick and says bye), then destroy the node."""
+        foxglove, self.foxglove = self.foxglove, None
+        if foxglove is not None:
+            foxglove.close()
         if not self.device.stop():
             self.get_logger().error('the rig device did not stop when told: it was killed')
         return super().destroy_node()

@@ -20,11 +20,12 @@ tick's messages (:class:`stickslip_ros.ros.rig_fanout.TickFanout`) and hands the
 driver over the link, while the driver alone talks to DDS.  :class:`RigConfig` is what the
 driver hands the device: the controller's arguments, the units and the joints, picklable.
 
-The device's items to the driver: ``tick`` ``(index, tau, [(topic name, CDR bytes), ...])``
-for the topics the driver reads (``read``), and ``log`` lines, the narration of each tick's
-events among them.  Calls: ``read(names)`` (None: every topic), ``step()``, ``pause(bool)``,
-``reset()``, each answered after its tick's items, ``status()``, ``stats()`` (the tick
-loop's TickSummary since its start) and ``diagnostics()``.
+The device's items to the driver: ``tick`` ``(index, tau, [(topic name, CDR bytes), ...],
+applied, event kinds)`` for the topics the driver reads (``read``; ``applied``: the tick's
+(Source, tau) pairs), and ``log`` lines, the narration of each tick's events among them.
+Calls: ``read(names)`` (None: every topic), ``step()``, ``pause(bool)``, ``reset()``, each
+answered after its tick's items, ``status()``, ``stats()`` (the tick loop's TickSummary since
+its start) and ``diagnostics()``.
 """
 
 from dataclasses import dataclass, field
@@ -74,7 +75,8 @@ class LinkSink:
     def tick(self, result, wire_items: list) -> None:
         """Queue the tick's bytes for the driver (a tick's state may be dropped, events not)."""
         self._out.put(wire.TICK, (result.index, result.tau,
-                                  [(w.topic.name, w.data) for w in wire_items]),
+                                  [(w.topic.name, w.data) for w in wire_items],
+                                  result.applied, [e.kind for e in result.events]),
                       keep=bool(result.events))
 
     def publish(self, wire_items: list, tau: float) -> None:
