@@ -118,6 +118,25 @@ def test_foxglove_gets_the_bytes_dds_gets_and_a_clients_input_reaches_the_device
         driven.destroy()
 
 
+def test_a_recording_holds_every_step_and_is_finalized_at_shutdown(rclpy_context, tmp_path):
+    from stickslip_ros.sessions import SessionReader
+    path = tmp_path / 'device.mcap'
+    driven = Driven(rclpy_context, record=True, record_path=str(path))
+    try:
+        driven.impulse.publish(Vector3(x=0.0, y=0.25, z=0.0))
+        driven.spin_until(lambda: any(e.get('type') == 'impulse' for e in driven.events),
+                          'the impulse applied')
+        assert [driven.step().message for _ in range(2)] == ['tau=2', 'tau=4']
+    finally:
+        driven.destroy()
+    with SessionReader(str(path)) as session:
+        assert session.finalized
+        stamps = {m.publish_time for m in session.messages('/rig/joint_states')}
+        impulses = list(session.messages('/rig/disturbance/impulse'))
+    assert {round(tau * 1e9 / 100.0) for tau in (2.0, 4.0)} <= stamps
+    assert len(impulses) == 1 and impulses[0].message.y == 0.25
+
+
 def test_the_driver_publishes_what_its_device_steps(driven):
     answers = [driven.step() for _ in range(3)]
     assert [(a.success, a.message) for a in answers] == [

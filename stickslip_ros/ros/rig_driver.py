@@ -26,13 +26,19 @@ shutdown and says so when it dies (one log line; /diagnostics an error from then
 With ``foxglove`` on, the node serves Foxglove
 (:class:`stickslip_ros.ros.foxglove_bridge.FoxgloveBridge`) from the same bytes.
 
+With ``record`` on at the start (``-- --record [PATH]``), the node records the session
+(:class:`stickslip_ros.ros.rig_recording.RecordingSink`) from the same bytes, each tick whole,
+and finalizes it at shutdown.
+
 Not here yet (the in-process :class:`stickslip_ros.ros.rig_node.RigNode` has them): parameter
-changes while running (refused, with the reason), ``~/record`` and recording, topics built
-only while read, the inputs a service call finds waiting taken before it.
+changes while running (refused, with the reason), ``~/record``, topics built only while
+read, the inputs a service call finds waiting taken before it.
 """
 
 import collections
+import contextlib
 import functools
+import threading
 import time
 from types import SimpleNamespace
 
@@ -52,6 +58,7 @@ from stickslip_ros.rig.inputs import Disturb, Reject, Source
 from stickslip_ros.rig.messages import Wire
 from stickslip_ros.ros import rig_parameters as rp
 from stickslip_ros.ros.rig_diagnostics import diagnostics
+from stickslip_ros.ros.rig_recording import RecordingSink
 from stickslip_ros.ros.rig_startup import configure, qos_profile, running_line, StartupError
 from stickslip_ros.sessions import CdrError, decode_strict, serialize
 
@@ -80,6 +87,13 @@ class RigDriver(Node):
         self._by_name = {t.name: pub for t, pub in self._pubs.items()}
         self._topics = {t.name: t for t in messages.OUTPUT_TOPICS}
         self.foxglove = None
+        self._tick_lock = threading.Lock()      # held while a tick is handed on: whole ticks
+        self._tau = 0.0                         # of the last tick handed on
+        self._subs = {}
+        self._recording = RecordingSink(
+            self._holding_ticks, self._log, self._value, self._channels,
+            self._session_metadata, self._name_and_type, setup.units.stamp_ns,
+            lambda: None, lambda: None)
         self.device = DeviceProcess(FIRMWARE, setup.config, self._on_item, self._on_death)
         try:
             self.device.wait_ready(START_S)
@@ -90,10 +104,9 @@ class RigDriver(Node):
         for spec in messages.input_topics(setup.joints):
             events = SubscriptionEventCallbacks(
                 message_lost=functools.partial(self._on_lost, spec))
-            self.create_subscription(spec.topic.type, spec.topic.name,
-                                     functools.partial(self._input, spec),
-                                     qos_profile(messages.INPUT), raw=True,
-                                     event_callbacks=events)
+            self._subs[spec.topic.name] = self.create_subscription(
+                spec.topic.type, spec.topic.name, functools.partial(self._input, spec),
+                qos_profile(messages.INPUT), raw=True, event_callbacks=events)
         self.create_service(Trigger, '~/reset', functools.partial(self._on_call, 'reset'))
         self.create_service(SetBool, '~/pause', functools.partial(self._on_call, 'pause'))
         self.create_service(Trigger, '~/step', functools.partial(self._on_call, 'step'))
@@ -104,6 +117,8 @@ class RigDriver(Node):
             lambda parameters: SetParametersResult(successful=False, reason=FIXED))
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics,
                           clock=RclpyClock(clock_type=ClockType.STEADY_TIME))
+        if self._value('record'):
+            self._recording.switch_on()
         self.get_logger().info(running_line(setup, self._value)
                                + f'; device process pid {self.device.pid}')
 
@@ -122,8 +137,14 @@ class RigDriver(Node):
             by_name = self._by_name
             for name, data in out:
                 by_name[name].publish(data)
-            if self.foxglove is not None:
-                self._to_foxglove(tau, out, applied, kinds)
+            with self._tick_lock:
+                self._tau = tau
+                if self.foxglove is not None:
+                    self._to_foxglove(tau, out, applied, kinds)
+                if self._recording.active:
+                    topics = self._topics
+                    self._recording.tick(SimpleNamespace(tau=tau, applied=applied),
+                                         [Wire(topics[n], None, d) for n, d in out])
         elif kind == link.LOG:
             self._log(*body)
 
@@ -139,6 +160,33 @@ class RigDriver(Node):
     def _on_death(self, reason):
         self._death = reason
         self.get_logger().error(f'{reason}; the rig is stopped (restart the node)')
+
+    @contextlib.contextmanager
+    def _holding_ticks(self):
+        """Hold the ticks' hand-over between two ticks (a recording starts or ends there)."""
+        with self._tick_lock:
+            yield
+
+    def _channels(self) -> list:
+        """Return (topic name, type, QoS) of every publisher and input subscription."""
+        return ([(pub.topic_name, topic.type, pub.qos_profile)
+                 for topic, pub in self._pubs.items()]
+                + [(sub.topic_name, sub.msg_type, sub.qos_profile)
+                   for sub in self._subs.values()])
+
+    def _session_metadata(self) -> dict:
+        return messages.session_metadata(
+            {name: self._value(name) for name in rp.PARAMETERS}, self.setup.params,
+            self.setup.scales, self.setup.units, self.get_fully_qualified_name(), self._tau,
+            'log time = wall time of publish/receipt; publish time = simulation time',
+            diagnostics_sequence=self._sequence)
+
+    def _name_and_type(self, topic):
+        """Return the full name and type of a Topic, or of an input's Source topic."""
+        if isinstance(topic, str):
+            sub = self._subs[topic]
+            return sub.topic_name, sub.msg_type
+        return self._pubs[topic].topic_name, topic.type
 
     # ------------------------------------------------------------------- inputs
 
@@ -188,6 +236,7 @@ class RigDriver(Node):
 
     def _publish_diagnostics(self):
         """Publish the device's figures of the period, or its death."""
+        self._recording.check()     # a recorder that failed (disk full) stops, saying why
         if self._death is None:
             try:
                 d = self.device.call('diagnostics').result(SERVICE_WAIT_S)
@@ -203,10 +252,11 @@ class RigDriver(Node):
         else:
             array = self._diagnostics_of(d)
         self._pubs[messages.DIAGNOSTICS_TOPIC].publish(array)
-        if self.foxglove is not None:
-            data = serialize(array)
-            self.foxglove.publish([Wire(messages.DIAGNOSTICS_TOPIC, array, data)],
-                                  d['tau'] if d is not None else 0.0)
+        wire = [Wire(messages.DIAGNOSTICS_TOPIC, array, serialize(array))]
+        with self._tick_lock:
+            if self.foxglove is not None:
+                self.foxglove.publish(wire, self._tau)
+            self._recording.publish(wire, self._tau)
         self._sequence += 1
 
     def _diagnostics_of(self, d):
@@ -221,7 +271,7 @@ class RigDriver(Node):
                   'ticks_unpublished': self.device.items.lost + d['items_dropped']}
         array = diagnostics(self.get_name(), self._sequence, units.stamp_ns(d['tau']),
                             d['window'], d['total'], assessment, controller, snapshot,
-                            counts, ('off', {}), self._value('tick_rate'),
+                            counts, self._recording.diagnostics(), self._value('tick_rate'),
                             self._value('real_time_factor'))
         return array
 
@@ -234,4 +284,5 @@ class RigDriver(Node):
             foxglove.close()
         if not self.device.stop():
             self.get_logger().error('the rig device did not stop when told: it was killed')
+        self._recording.stop()      # after the device's last tick
         return super().destroy_node()
