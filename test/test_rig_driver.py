@@ -20,7 +20,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
-from std_msgs.msg import String
+from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 
 from stickslip_ros.core import Parameters, simulate
@@ -149,6 +149,18 @@ def test_the_driver_publishes_what_its_device_steps(driven):
                msg.effort[1]]
         want = [s.xi1[k], s.xi2[k], s.xi1_dot[k], s.xi2_dot[k], s.contact_force[k]]
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+
+
+def test_the_device_builds_a_state_topic_only_while_it_is_read(driven):
+    def read():
+        return driven.rig.device.call('status').result(TIMEOUT)['read']
+    assert '~/xi1' not in read() and '~/joint_states' in read()
+    assert '~/events' in read() and '/diagnostics' in read()
+    got = []
+    sub = driven.client.create_subscription(Float64, '/rig/xi1', got.append, STATE_QOS)
+    driven.spin_until(lambda: got and '~/xi1' in read(), 'xi1 read and received')
+    driven.client.destroy_subscription(sub)
+    driven.spin_until(lambda: '~/xi1' not in read(), 'xi1 no longer read')
 
 
 def test_an_input_topic_reaches_the_device(driven):

@@ -30,9 +30,13 @@ With ``record`` on at the start (``-- --record [PATH]``), the node records the s
 (:class:`stickslip_ros.ros.rig_recording.RecordingSink`) from the same bytes, each tick whole,
 and finalizes it at shutdown.
 
+The device builds only the topics someone reads: those a DDS subscription matches (the
+publishers' matched events), ``~/events`` and /diagnostics always, every topic while Foxglove
+serves or a recording runs.
+
 Not here yet (the in-process :class:`stickslip_ros.ros.rig_node.RigNode` has them): parameter
-changes while running (refused, with the reason), ``~/record``, topics built only while
-read, the inputs a service call finds waiting taken before it.
+changes while running (refused, with the reason), ``~/record``, the inputs a service call
+finds waiting taken before it.
 """
 
 import collections
@@ -45,7 +49,7 @@ from types import SimpleNamespace
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock as RclpyClock, ClockType
-from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import String
@@ -66,6 +70,9 @@ FIRMWARE = 'stickslip_ros.ros.rig_firmware:firmware'
 START_S = 120.0             # longest the device may take to start (it may compile the core)
 SERVICE_WAIT_S = 0.5        # longest a service or /diagnostics waits for the device
 DIAGNOSTICS_PERIOD_S = 1.0
+# Built and published only while read (``~/events`` always: a client that subscribes and at
+# once sends an input gets that input's event).
+LAZY = (messages.STATE, messages.SENSOR_DATA)
 FIXED = ('parameters are fixed while the rig runs as a device process (rig -- --device): '
          'restart it with the new value')
 
@@ -82,8 +89,11 @@ class RigDriver(Node):
         self._death = None
         self._health = Health(DIAGNOSTICS_PERIOD_S)
         self._sequence = 0
-        self._pubs = {t: self.create_publisher(t.type, t.name, qos_profile(t.qos))
-                      for t in messages.OUTPUT_TOPICS}
+        self._unread = {t for t in messages.OUTPUT_TOPICS if t.qos in LAZY}
+        self._pubs = {t: self.create_publisher(
+            t.type, t.name, qos_profile(t.qos), event_callbacks=PublisherEventCallbacks(
+                matched=functools.partial(self._on_matched, t) if t in self._unread else None))
+            for t in messages.OUTPUT_TOPICS}
         self._by_name = {t.name: pub for t, pub in self._pubs.items()}
         self._topics = {t.name: t for t in messages.OUTPUT_TOPICS}
         self.foxglove = None
@@ -97,7 +107,7 @@ class RigDriver(Node):
         self.device = DeviceProcess(FIRMWARE, setup.config, self._on_item, self._on_death)
         try:
             self.device.wait_ready(START_S)
-            self.device.call('read', None).result(START_S)
+            self.device.call('read', self._read()).result(START_S)
         except (DeviceError, TimeoutError) as exc:
             self.device.stop()
             raise StartupError(f'the rig device did not start: {exc}') from None
@@ -119,6 +129,7 @@ class RigDriver(Node):
                           clock=RclpyClock(clock_type=ClockType.STEADY_TIME))
         if self._value('record'):
             self._recording.switch_on()
+        self._tell_read()
         self.get_logger().info(running_line(setup, self._value)
                                + f'; device process pid {self.device.pid}')
 
@@ -187,6 +198,22 @@ class RigDriver(Node):
             sub = self._subs[topic]
             return sub.topic_name, sub.msg_type
         return self._pubs[topic].topic_name, topic.type
+
+    def _read(self):
+        """Return the names of the topics someone reads (None: every topic)."""
+        if self.foxglove is not None or self._recording.active:
+            return None
+        return sorted(t.name for t in messages.OUTPUT_TOPICS if t not in self._unread)
+
+    def _tell_read(self):
+        self.device.call('read', self._read())    # answered or failed: nothing to wait for
+
+    def _on_matched(self, topic, info):
+        if info.current_count > 0:
+            self._unread.discard(topic)
+        else:
+            self._unread.add(topic)
+        self._tell_read()
 
     # ------------------------------------------------------------------- inputs
 

@@ -161,7 +161,9 @@ class RigFirmware:
 
     def _call_status(self) -> dict:
         controller, loop = self.controller, self._device.loop
-        return {'tau': controller.tau, 'paused': controller.paused,
+        topics = self._link.topics
+        return {'read': None if topics is None else sorted(t.name for t in topics),
+                'tau': controller.tau, 'paused': controller.paused,
                 'counts': dict(controller.counts), 'fault': controller.fault,
                 'ticks': loop.stats.total().ticks if loop is not None else 0}
 
