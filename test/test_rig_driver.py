@@ -63,6 +63,20 @@ class Driven:
                 raise AssertionError(f'timed out waiting for {what}')
             self.executor.spin_once(timeout_sec=0.05)
 
+    def set_parameters(self, **values):
+        from rclpy.parameter_client import AsyncParameterClient
+        params = AsyncParameterClient(self.client, 'rig')
+        assert params.wait_for_services(timeout_sec=TIMEOUT)
+        future = params.set_parameters([Parameter(k, value=v) for k, v in values.items()])
+        self.spin_until(future.done, 'set_parameters')
+        return future.result().results
+
+    def call(self, srv_type, name, request):
+        client = self.client.create_client(srv_type, name)
+        future = client.call_async(request)
+        self.spin_until(future.done, name)
+        return future.result()
+
     def step(self):
         future = self.step_client.call_async(Trigger.Request())
         self.spin_until(future.done, 'the step')
@@ -97,7 +111,7 @@ def test_foxglove_gets_the_bytes_dds_gets_and_a_clients_input_reaches_the_device
     try:
         served = len(messages.OUTPUT_TOPICS) + len(messages.INPUT_TOPICS) + 1  # + event log
         driven.spin_until(lambda: len(client.channels) == served
-                          and len(client.services) == 3, 'the Foxglove advertisements')
+                          and len(client.services) == 4, 'the Foxglove advertisements')
         client.subscribe()
         assert driven.step().message == 'tau=2'
         stamp = round(2.0 * 1e9 / 100.0)
@@ -161,6 +175,34 @@ def test_the_device_builds_a_state_topic_only_while_it_is_read(driven):
     driven.spin_until(lambda: got and '~/xi1' in read(), 'xi1 read and received')
     driven.client.destroy_subscription(sub)
     driven.spin_until(lambda: '~/xi1' not in read(), 'xi1 no longer read')
+
+
+def test_parameters_go_to_the_device_through_the_node_pipeline(driven, tmp_path):
+    from std_srvs.srv import SetBool
+    result, = driven.set_parameters(tick_rate=100.0)
+    assert result.successful, result.reason
+    # omega0 100 rad/s at real time, 100 ticks a second: a tick advances tau by 1
+    driven.spin_until(lambda: any(e.get('kind') == 'timing' for e in driven.events),
+                      'the timing event')
+    timing, = [e for e in driven.events if e.get('kind') == 'timing']
+    assert timing['dtau'] == 1.0
+    assert driven.step().message == 'tau=1'
+    refused, = driven.set_parameters(tick_rate=-5.0)
+    assert not refused.successful and refused.reason
+    path = tmp_path / 'switched.mcap'
+    assert driven.set_parameters(record_path=str(path))[0].successful
+    on = driven.call(SetBool, '/rig/record', SetBool.Request(data=True))
+    assert on.success and on.message == str(path), on.message
+    assert driven.step().message == 'tau=2'
+    off = driven.call(SetBool, '/rig/record', SetBool.Request(data=False))
+    assert off.success
+    from stickslip_ros.sessions import SessionReader
+    with SessionReader(str(path)) as session:
+        assert session.finalized
+        stamps = {m.publish_time for m in session.messages('/rig/joint_states')}
+    assert round(2.0 * 1e9 / 100.0) in stamps
+    reset = driven.call(Trigger, '/rig/reset', Trigger.Request())
+    assert reset.success and reset.message == 'reset to tau=0; now tau=0'
 
 
 def test_an_input_topic_reaches_the_device(driven):

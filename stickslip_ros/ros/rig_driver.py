@@ -34,9 +34,13 @@ The device builds only the topics someone reads: those a DDS subscription matche
 publishers' matched events), ``~/events`` and /diagnostics always, every topic while Foxglove
 serves or a recording runs.
 
-Not here yet (the in-process :class:`stickslip_ros.ros.rig_node.RigNode` has them): parameter
-changes while running (refused, with the reason), ``~/record``, the inputs a service call
-finds waiting taken before it.
+Parameter changes take the in-process node's pipeline
+(:class:`stickslip_ros.ros.rig_parameter_handler.ParameterHandler`) with the device behind a
+:class:`DeviceController`; ``~/record`` switches the recording through ``record``.
+
+Not here yet (the in-process :class:`stickslip_ros.ros.rig_node.RigNode` has it): the inputs
+a service call finds waiting in DDS taken before it (rclpy has no public take: a service
+request the executor runs first is answered before an input sent just before it).
 """
 
 import collections
@@ -47,10 +51,10 @@ import time
 from types import SimpleNamespace
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock as RclpyClock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import String
 from std_srvs.srv import SetBool, Trigger
@@ -58,10 +62,11 @@ from std_srvs.srv import SetBool, Trigger
 from stickslip_ros.rig import link, messages
 from stickslip_ros.rig.device import DeviceError, DeviceProcess
 from stickslip_ros.rig.health import Health
-from stickslip_ros.rig.inputs import Disturb, Reject, Source
+from stickslip_ros.rig.inputs import Disturb, Reject, SetDriveLimits, Source
 from stickslip_ros.rig.messages import Wire
 from stickslip_ros.ros import rig_parameters as rp
 from stickslip_ros.ros.rig_diagnostics import diagnostics
+from stickslip_ros.ros.rig_parameter_handler import ParameterHandler
 from stickslip_ros.ros.rig_recording import RecordingSink
 from stickslip_ros.ros.rig_startup import configure, qos_profile, running_line, StartupError
 from stickslip_ros.sessions import CdrError, decode_strict, serialize
@@ -73,8 +78,32 @@ DIAGNOSTICS_PERIOD_S = 1.0
 # Built and published only while read (``~/events`` always: a client that subscribes and at
 # once sends an input gets that input's event).
 LAZY = (messages.STATE, messages.SENSOR_DATA)
-FIXED = ('parameters are fixed while the rig runs as a device process (rig -- --device): '
-         'restart it with the new value')
+
+
+class DeviceController:
+    """What the parameter pipeline asks of a controller, for the device's."""
+
+    def __init__(self, device, setup):
+        self._device = device
+        controller = setup.controller
+        self.velocity_limit = controller.velocity_limit
+        self._input_limit = controller.input_limit
+
+    def submit(self, item) -> None:
+        """Hand an input to the device (its drive limits known here at once)."""
+        if isinstance(item, SetDriveLimits):
+            self.velocity_limit = item.velocity_limit
+        self._device.submit([item])
+
+    @property
+    def input_limit(self) -> float:
+        """Return the input limit the device was last told."""
+        return self._input_limit
+
+    @input_limit.setter
+    def input_limit(self, limit: float) -> None:
+        self._input_limit = limit
+        self._device.call('set_input_limit', limit)
 
 
 class RigDriver(Node):
@@ -103,7 +132,7 @@ class RigDriver(Node):
         self._recording = RecordingSink(
             self._holding_ticks, self._log, self._value, self._channels,
             self._session_metadata, self._name_and_type, setup.units.stamp_ns,
-            lambda: None, lambda: None)
+            lambda: self._parameter_handler.unset_record(), self._tell_read)
         self.device = DeviceProcess(FIRMWARE, setup.config, self._on_item, self._on_death)
         try:
             self.device.wait_ready(START_S)
@@ -111,6 +140,19 @@ class RigDriver(Node):
         except (DeviceError, TimeoutError) as exc:
             self.device.stop()
             raise StartupError(f'the rig device did not start: {exc}') from None
+        try:
+            self._wire(setup)
+        except BaseException:
+            self.device.stop()     # no device outlives a node that did not start
+            raise
+        self.get_logger().info(running_line(setup, self._value)
+                               + f'; device process pid {self.device.pid}')
+
+    def _value(self, name):
+        return self.get_parameter(name).value
+
+    def _wire(self, setup):
+        """Create the inputs, services, parameter pipeline, Foxglove, diagnostics, recording."""
         for spec in messages.input_topics(setup.joints):
             events = SubscriptionEventCallbacks(
                 message_lost=functools.partial(self._on_lost, spec))
@@ -120,21 +162,19 @@ class RigDriver(Node):
         self.create_service(Trigger, '~/reset', functools.partial(self._on_call, 'reset'))
         self.create_service(SetBool, '~/pause', functools.partial(self._on_call, 'pause'))
         self.create_service(Trigger, '~/step', functools.partial(self._on_call, 'step'))
+        self.create_service(SetBool, '~/record', self._on_record)
+        self._parameter_handler = ParameterHandler(
+            self, SimpleNamespace(controller=DeviceController(self.device, setup),
+                                  scales=setup.scales, params=setup.params),
+            self._counts, self._recording)
         if self._value('foxglove'):
             from stickslip_ros.ros.foxglove_bridge import FoxgloveBridge   # the SDK when on
             self.foxglove = FoxgloveBridge.start(self, setup.units, self._log)
-        self.add_on_set_parameters_callback(
-            lambda parameters: SetParametersResult(successful=False, reason=FIXED))
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics,
                           clock=RclpyClock(clock_type=ClockType.STEADY_TIME))
         if self._value('record'):
             self._recording.switch_on()
         self._tell_read()
-        self.get_logger().info(running_line(setup, self._value)
-                               + f'; device process pid {self.device.pid}')
-
-    def _value(self, name):
-        return self.get_parameter(name).value
 
     def _log(self, level, text):
         getattr(self.get_logger(), level)(text)
@@ -256,7 +296,26 @@ class RigDriver(Node):
             response.success, response.message = False, str(exc)
             return response
         response.success = ok
-        response.message = f'tau={value:.12g}' if isinstance(value, float) else str(value)
+        if name == 'reset':
+            tau, setpoint = value
+            response.message = f'reset to tau=0; now tau={tau:.12g}'
+            if ok:
+                self._parameter_handler.show_setpoint(setpoint)
+        else:
+            response.message = f'tau={value:.12g}' if isinstance(value, float) else str(value)
+        return response
+
+    def _on_record(self, request, response):
+        """Start or stop recording, through the ``record`` parameter (it shows the state)."""
+        result = self.set_parameters([Parameter('record', value=bool(request.data))])[0]
+        recording = self._recording
+        response.success = result.successful and recording.active == request.data
+        if response.success:
+            response.message = recording.path
+        elif not result.successful:
+            response.message = result.reason
+        else:
+            response.message = recording.last_error or 'the recording did not start'
         return response
 
     # -------------------------------------------------------------- diagnostics

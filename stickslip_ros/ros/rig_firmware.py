@@ -23,8 +23,9 @@ driver hands the device: the controller's arguments, the units and the joints, p
 The device's items to the driver: ``tick`` ``(index, tau, [(topic name, CDR bytes), ...],
 applied, event kinds)`` for the topics the driver reads (``read``; ``applied``: the tick's
 (Source, tau) pairs), and ``log`` lines, the narration of each tick's events among them.
-Calls: ``read(names)`` (None: every topic), ``step()``, ``pause(bool)``, ``reset()``, each
-answered after its tick's items, ``status()``, ``stats()`` (the tick loop's TickSummary since
+Calls: ``read(names)`` (None: every topic), ``step()``, ``pause(bool)``, ``reset()`` (its
+answer: tau and the start setpoint), each answered after its tick's items,
+``set_input_limit(limit)``, ``status()``, ``stats()`` (the tick loop's TickSummary since
 its start) and ``diagnostics()``.
 """
 
@@ -123,6 +124,9 @@ class RigFirmware:
             self._device.emit(result)
         return result
 
+    def _call_set_input_limit(self, limit: float) -> None:
+        self.controller.input_limit = float(limit)
+
     def _call_read(self, names) -> None:
         self._link.topics = None if names is None else frozenset(NAMES[n] for n in names)
 
@@ -141,7 +145,7 @@ class RigFirmware:
         runs = self.controller.runs
         self.controller.submit(Reset())
         result = self._tick_now()
-        return self.controller.runs > runs, result.tau
+        return self.controller.runs > runs, (result.tau, self.controller.start_setpoint)
 
     def _call_stats(self):
         loop = self._device.loop
