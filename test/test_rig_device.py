@@ -85,6 +85,26 @@ def test_every_input_comes_back_applied_in_order_and_every_tick_numbered(device)
     assert got.deaths == []         # a stop asked for is no death
 
 
+def test_an_item_its_driver_cannot_take_is_counted_and_the_rest_come():
+    got = Ticks()
+
+    def on_item(kind, body):
+        if kind == wire.TICK and not got.ticks:
+            got.ticks.append((0, []))
+            raise ValueError('cannot take the first tick')
+        got.on_item(kind, body)
+    process = DeviceProcess(FIRMWARE, {'tick_rate': 1000.0}, on_item)
+    try:
+        process.wait_ready(TIMEOUT)
+        got.wait(lambda: len(got.ticks) > 1, 'ticks after the refused one')
+        process.submit([7])
+        got.wait(lambda: 7 in got.applied(), 'the input applied')
+        assert process.item_errors == 1
+        assert process.last_error == "ValueError('cannot take the first tick')"
+    finally:
+        process.stop()
+
+
 def test_a_call_answers_after_the_inputs_sent_before_it(device):
     process, _ = device(tick_rate=10.0)
     process.wait_ready(TIMEOUT)

@@ -194,7 +194,8 @@ class DeviceProcess:
     The driver's handle on a device process.
 
     ``on_item(kind, body)`` receives each ``tick`` and ``log`` item in order, on the link's
-    reader thread; ``on_death(reason)`` is called once if the device ends unasked.
+    reader thread (an exception it raises is counted, ``item_errors`` and ``last_error``, and
+    the next item goes on); ``on_death(reason)`` is called once if the device ends unasked.
     :attr:`items` counts the holes in the device's item numbers (items dropped there).
     """
 
@@ -212,6 +213,8 @@ class DeviceProcess:
         self.items = SequenceCheck()
         self.ready = Future()
         self.final = None           # the device's last report (``bye``)
+        self.item_errors = 0        # items whose on_item raised
+        self.last_error = ''
         self._calls = {}
         self._calls_lock = threading.Lock()
         self._ids = itertools.count()
@@ -336,7 +339,11 @@ class DeviceProcess:
         elif kind == wire.FAILED:
             self.ready.set_exception(DeviceError(item))
         else:
-            self._on_item(kind, item)
+            try:
+                self._on_item(kind, item)
+            except Exception as exc:   # noqa: B902 - the reader must outlive a bad item
+                self.item_errors += 1
+                self.last_error = repr(exc)
 
 
 if __name__ == '__main__':
