@@ -55,10 +55,12 @@ from rclpy.clock import Clock as RclpyClock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos_overriding_options import QoSOverridingOptions
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import String
 from std_srvs.srv import SetBool, Trigger
 
+from stickslip_ros.core import Setpoint
 from stickslip_ros.rig import link, messages
 from stickslip_ros.rig.device import DeviceError, DeviceProcess
 from stickslip_ros.rig.health import Health
@@ -73,7 +75,8 @@ from stickslip_ros.sessions import CdrError, decode_strict, serialize
 
 FIRMWARE = 'stickslip_ros.ros.rig_firmware:firmware'
 START_S = 120.0             # longest the device may take to start (it may compile the core)
-SERVICE_WAIT_S = 0.5        # longest a service or /diagnostics waits for the device
+SERVICE_WAIT_S = 0.5        # longest /diagnostics waits for the device
+CALL_S = 30.0               # longest a service waits (the device answers busy after 0.5 s)
 DIAGNOSTICS_PERIOD_S = 1.0
 # Built and published only while read (``~/events`` always: a client that subscribes and at
 # once sends an input gets that input's event).
@@ -119,10 +122,11 @@ class RigDriver(Node):
         self._health = Health(DIAGNOSTICS_PERIOD_S)
         self._sequence = 0
         self._unread = {t for t in messages.OUTPUT_TOPICS if t.qos in LAZY}
+        options = QoSOverridingOptions.with_default_policies
         self._pubs = {t: self.create_publisher(
             t.type, t.name, qos_profile(t.qos), event_callbacks=PublisherEventCallbacks(
-                matched=functools.partial(self._on_matched, t) if t in self._unread else None))
-            for t in messages.OUTPUT_TOPICS}
+                matched=functools.partial(self._on_matched, t) if t in self._unread else None),
+            qos_overriding_options=options()) for t in messages.OUTPUT_TOPICS}
         self._by_name = {t.name: pub for t, pub in self._pubs.items()}
         self._topics = {t.name: t for t in messages.OUTPUT_TOPICS}
         self.foxglove = None
@@ -158,7 +162,8 @@ class RigDriver(Node):
                 message_lost=functools.partial(self._on_lost, spec))
             self._subs[spec.topic.name] = self.create_subscription(
                 spec.topic.type, spec.topic.name, functools.partial(self._input, spec),
-                qos_profile(messages.INPUT), raw=True, event_callbacks=events)
+                qos_profile(messages.INPUT), raw=True, event_callbacks=events,
+                qos_overriding_options=QoSOverridingOptions.with_default_policies())
         self.create_service(Trigger, '~/reset', functools.partial(self._on_call, 'reset'))
         self.create_service(SetBool, '~/pause', functools.partial(self._on_call, 'pause'))
         self.create_service(Trigger, '~/step', functools.partial(self._on_call, 'step'))
@@ -177,7 +182,14 @@ class RigDriver(Node):
         self._tell_read()
 
     def _log(self, level, text):
-        getattr(self.get_logger(), level)(text)
+        # one call site per severity: rclpy refuses another severity from the same line
+        logger = self.get_logger()
+        if level == 'error':
+            logger.error(text)
+        elif level == 'warning':
+            logger.warning(text)
+        else:
+            logger.info(text)
 
     # ------------------------------------------------------------ the device's side
 
@@ -271,6 +283,8 @@ class RigDriver(Node):
             self._submit(Reject(spec.kind, disturbance, source))
         else:
             self._submit(Disturb(disturbance, source))
+            if isinstance(disturbance, Setpoint):
+                self._parameter_handler.setpoint_queued(disturbance.velocity)
 
     def _submit(self, item):
         try:
@@ -286,14 +300,14 @@ class RigDriver(Node):
     def _on_call(self, name, request, response):
         args = (bool(request.data),) if name == 'pause' else ()
         try:
-            ok, value = self.device.call(name, *args).result(SERVICE_WAIT_S)
+            ok, value = self.device.call(name, *args).result(CALL_S)
         except TimeoutError:
             response.success = False
-            response.message = (f'rig busy: the device has not answered for {SERVICE_WAIT_S} '
-                                'seconds; try again')
+            response.message = f'the rig device has not answered for {CALL_S} seconds'
             return response
-        except DeviceError as exc:
-            response.success, response.message = False, str(exc)
+        except DeviceError as exc:     # the device's RigBusy among them
+            response.success = False
+            response.message = str(exc).replace('RigBusy: ', '')
             return response
         response.success = ok
         if name == 'reset':
@@ -354,12 +368,27 @@ class RigDriver(Node):
         controller = SimpleNamespace(**{k: d[k] for k in names})
         snapshot = SimpleNamespace(mode=d['mode']) if d['mode'] is not None else None
         counts = {**d['counts'], **self._counts,
-                  'ticks_unpublished': self.device.items.lost + d['items_dropped']}
+                  'ticks_unpublished': self.device.items.lost + d['items_dropped'],
+                  'driver_errors': self.device.item_errors}
         array = diagnostics(self.get_name(), self._sequence, units.stamp_ns(d['tau']),
                             d['window'], d['total'], assessment, controller, snapshot,
                             counts, self._recording.diagnostics(), self._value('tick_rate'),
                             self._value('real_time_factor'))
         return array
+
+    # ------------------------------------------------------------ what tests look at
+
+    @property
+    def _diagnostics_count(self) -> int:
+        return self._sequence
+
+    @property
+    def _units(self):
+        return self.setup.units
+
+    @property
+    def _params(self):
+        return self._parameter_handler.params
 
     # ----------------------------------------------------------------- teardown
 

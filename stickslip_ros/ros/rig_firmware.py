@@ -43,6 +43,11 @@ from stickslip_ros.rig.units import Units
 from stickslip_ros.ros.rig_fanout import LogSink, OUTPUTS, TickFanout
 
 NAMES = {t.name: t for t in OUTPUTS}
+BUSY_S = 0.5        # longest a call waits for the tick that holds the rig
+
+
+class RigBusy(Exception):
+    """A tick has held the rig too long for a call to tick it (the call may be tried again)."""
 
 
 @dataclass
@@ -119,9 +124,15 @@ class RigFirmware:
         return getattr(self, '_call_' + name)(*args)
 
     def _tick_now(self, steps: int = 0, while_paused: bool = False):
-        with self.controller.lock:
+        """Tick now for a call; RigBusy if a tick holds the rig for over BUSY_S."""
+        lock = self.controller.lock
+        if not lock.acquire(timeout=BUSY_S):
+            raise RigBusy(f'rig busy: a tick has held it for over {BUSY_S} seconds; try again')
+        try:
             result = self.controller.tick(steps, while_paused=while_paused, all_queued=True)
             self._device.emit(result)
+        finally:
+            lock.release()
         return result
 
     def _call_set_input_limit(self, limit: float) -> None:
