@@ -55,6 +55,7 @@ from rclpy.clock import Clock as RclpyClock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import String
@@ -70,6 +71,7 @@ from stickslip_ros.ros import rig_parameters as rp
 from stickslip_ros.ros.rig_diagnostics import diagnostics
 from stickslip_ros.ros.rig_parameter_handler import ParameterHandler
 from stickslip_ros.ros.rig_recording import RecordingSink
+from stickslip_ros.ros.rig_services import SERVICE_DEPTH
 from stickslip_ros.ros.rig_startup import configure, qos_profile, running_line, StartupError
 from stickslip_ros.sessions import CdrError, decode_strict, serialize
 
@@ -164,10 +166,15 @@ class RigDriver(Node):
                 spec.topic.type, spec.topic.name, functools.partial(self._input, spec),
                 qos_profile(messages.INPUT), raw=True, event_callbacks=events,
                 qos_overriding_options=QoSOverridingOptions.with_default_policies())
-        self.create_service(Trigger, '~/reset', functools.partial(self._on_call, 'reset'))
-        self.create_service(SetBool, '~/pause', functools.partial(self._on_call, 'pause'))
-        self.create_service(Trigger, '~/step', functools.partial(self._on_call, 'step'))
-        self.create_service(SetBool, '~/record', self._on_record)
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SERVICE_DEPTH,
+                         reliability=ReliabilityPolicy.RELIABLE)     # a burst is answered
+        self.create_service(Trigger, '~/reset', functools.partial(self._on_call, 'reset'),
+                            qos_profile=qos)
+        self.create_service(SetBool, '~/pause', functools.partial(self._on_call, 'pause'),
+                            qos_profile=qos)
+        self.create_service(Trigger, '~/step', functools.partial(self._on_call, 'step'),
+                            qos_profile=qos)
+        self.create_service(SetBool, '~/record', self._on_record, qos_profile=qos)
         self._parameter_handler = ParameterHandler(
             self, SimpleNamespace(controller=DeviceController(self.device, setup),
                                   scales=setup.scales, params=setup.params),
