@@ -24,7 +24,6 @@ import re
 import sys
 
 import rclpy
-from rclpy._rclpy_pybind11 import RCLError, RCLInvalidROSArgsError
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.parameter import Parameter
@@ -50,6 +49,9 @@ def parse_arguments(args=None):
     parser.add_argument('--record', nargs='?', const='', default=None, metavar='PATH',
                         help='record the session to MCAP (default path '
                              'sessions/<UTC timestamp>.mcap)')
+    parser.add_argument('--device', action='store_true',
+                        help='run the rig as a device process of its own, this node its '
+                             'driver (a first version: stickslip_ros.ros.rig_driver)')
     options = parser.parse_args(argv)
     overrides = []
     if options.record is not None:
@@ -57,6 +59,14 @@ def parse_arguments(args=None):
         if options.record:
             overrides.append(Parameter('record_path', value=options.record))
     return overrides
+
+
+def wants_device(args=None) -> bool:
+    """Return whether the command line asks for the device process (``--device``)."""
+    try:
+        return '--device' in remove_ros_args(sys.argv if args is None else args)[1:]
+    except RuntimeError:
+        return False    # ROS arguments rcl cannot parse: parse_arguments says why
 
 
 def startup_error(exc) -> str:
@@ -81,36 +91,49 @@ def main(args=None):
     the tick thread, finalizes the recording, destroys the node and shuts down, in that order.
     A parameter the rig cannot start with is one line on stderr and exit code 2.
     """
-    # The tick thread must get the interpreter promptly when its sleep ends, also while the
-    # executor thread runs Python; the default switch interval is 5 ms.
-    sys.setswitchinterval(0.0002)
+    device = wants_device(args)     # the ticks in a process of their own: no lock to share
+    if not device:
+        # The tick thread must get the interpreter promptly when its sleep ends, also while
+        # the executor thread runs Python; the default switch interval is 5 ms.
+        sys.setswitchinterval(0.0002)
     # A second signal never cuts the shutdown short: the recording is finalized whatever comes,
     # and the exit code is 0 (the signals are ignored after: the process ends with main).
     with shutdown.requested_by_signals(
             insist=False, notice='rig: already shutting down (a recording is finalized first)',
             restore=False) as stop:
         node = executor = None
+        spinning = False
         try:
             overrides = parse_arguments(args)
             shutdown.init(args)
             if not stop.is_set():
-                node = RigNode(parameter_overrides=overrides)
+                if device:
+                    from stickslip_ros.ros.rig_driver import RigDriver
+                    node = RigDriver(parameter_overrides=overrides)
+                else:
+                    node = RigNode(parameter_overrides=overrides)
                 executor = SingleThreadedExecutor()
                 executor.add_node(node)
                 # The interpreter, rclpy, numpy and scipy make ~60k long-lived objects; a full
                 # cyclic collection over them holds the GIL for ~35 ms and stalls the ticks.
                 # Frozen, the collector only ever scans what the running rig allocates.
-                gc.freeze()
+                if not device:
+                    gc.freeze()
                 # A signal ends the executor's wait (each wait costs a wait set built in
                 # Python over every entity of the node: no polling); SIGNAL_POLL_S is the
                 # fallback.
                 woken = node.create_guard_condition(lambda: None)
+                spinning = True
                 with shutdown.wake_on_signals(woken.trigger):
                     while not stop.is_set() and rclpy.ok():
                         executor.spin_once(timeout_sec=SIGNAL_POLL_S)
         except ExternalShutdownException:
             pass
-        except (StartupError, ParameterException, RCLError, RCLInvalidROSArgsError) as exc:
+        except (StartupError, ParameterException, RuntimeError) as exc:
+            # rcl's errors (ROS arguments, a params file) are RuntimeErrors; once the rig
+            # spins, one is no startup error
+            if spinning:
+                raise
             print(f'rig: {startup_error(exc)}', file=sys.stderr)
             return 2
         finally:
