@@ -25,12 +25,14 @@ reason.  ``IdentifyError`` refuses a session with a one-line reason.
 """
 
 import math
+from types import SimpleNamespace
 from typing import Dict, Optional
 
 import numpy as np
 
 from stickslip_ros.core import Parameters
 from stickslip_ros.studies import identify_fit as fit
+from stickslip_ros.studies import identify_segments as seg
 from stickslip_ros.studies.identify_model import (CandidateMapper, Estimate, Identification,
                                                   IdentifyError, law_class, LEVEL, Measurement,
                                                   MIN_SAMPLES, MIN_STICKS, SIGNALS, Z)
@@ -89,7 +91,8 @@ def _velocity(measurement: Measurement) -> Optional[np.ndarray]:
 
 def identify(measurement: Measurement, seed: int = 0, workers=1, scheduler: Optional[str] = None,
              search: str = 'always', popsize: int = 8, maxiter: int = 20,
-             window_cycles: int = 3, resamples: int = 400) -> Identification:
+             window_cycles: int = 3, resamples: int = 400,
+             refine: str = 'whole') -> Identification:
     """
     Identify the model's parameters from ``measurement`` (module doc); IdentifyError refuses.
 
@@ -97,6 +100,9 @@ def identify(measurement: Measurement, seed: int = 0, workers=1, scheduler: Opti
     features' first values leaves a misfit (``identify_fit.is_noise``); 'never' skips it.
     ``workers``: processes for its candidate runs (or ``scheduler``, a Dask
     address); ``window_cycles``: the stick-slip cycles of the search's window.
+    ``refine``: 'segments' fits segment by segment (``identify_segments``; it needs x2 and
+    the contact force, else the whole run is fitted), 'whole' the whole run from tau = 0
+    over a window that doubles.
     """
     _check(measurement)
     rng = np.random.default_rng(seed)
@@ -148,7 +154,7 @@ def identify(measurement: Measurement, seed: int = 0, workers=1, scheduler: Opti
         return Identification(estimates, law_name, drive, undetermined,
                               measurement=measurement, sticks=len(phases))
     return _dynamics(measurement, estimates, law_name, drive, phases, undetermined, rng,
-                     workers, scheduler, search, popsize, maxiter, window_cycles)
+                     workers, scheduler, search, popsize, maxiter, window_cycles, refine)
 
 
 def _base(estimates, law_name, drive) -> Parameters:
@@ -160,7 +166,7 @@ def _base(estimates, law_name, drive) -> Parameters:
 
 
 def _dynamics(measurement, estimates, law_name, drive, phases, undetermined, rng, workers,
-              scheduler, search, popsize, maxiter, window_cycles) -> Identification:
+              scheduler, search, popsize, maxiter, window_cycles, refine) -> Identification:
     from scipy.optimize import differential_evolution, least_squares
     tau = measurement.tau
     s = measurement.signals
@@ -212,44 +218,88 @@ def _dynamics(measurement, estimates, law_name, drive, phases, undetermined, rng
         evaluations += result.nfev
         starts.append(result.x)
     best = min(starts, key=sim)
-    result = None
+    segments = seg.signals_of(s) if refine == 'segments' else None
+    if segments is not None:
+        noise = {name: seg.noise_level(values) for name, values in segments.items()}
+        cut = seg.Segments(base, names, tau, segments, noise, phases, s['contact_force'])
+        z, result = seg.refine(cut, best)
+        evaluations += result.nfev + 1
+        best = z[:len(names)]
+        estimates.update(_wald(names, best, result, len(segments), 'segments'))
+        run = cut.run(z)
+        samples = None if run is None else SimpleNamespace(**run)
+        rms = {} if run is None else {
+            name: float(np.sqrt(np.mean((run[name] - values) ** 2)))
+            for name, values in segments.items()}
+    else:
+        best, result, n = _whole_run(sim, best, ends, window, x_scale, tau.size)
+        evaluations += n
+        estimates.update(_wald(names, best, result, len(compared), 'whole'))
+        samples = sim.run(best, tau.size)
+        rms = {}
+        if samples is not None:
+            for name, values in (('xi2_dot', s.get('x2_dot')), ('xi2', s.get('x2')),
+                                 ('contact_force', s.get('contact_force'))):
+                if values is not None:
+                    rms[name] = float(np.sqrt(np.mean((getattr(samples, name) - values) ** 2)))
+    params = sim.params(best)
+    if samples is None:
+        samples = sim.run(best, tau.size)
+    return Identification(estimates, law_name, drive, undetermined, rms, params, samples,
+                          measurement, len(phases), evaluations)
+
+
+def _whole_run(sim, best, ends, window, x_scale, size):
+    """Fit by least squares over the whole run from tau = 0, the window doubling to it."""
+    from scipy.optimize import least_squares
+    evaluations = 0
     stages = []
     k = window
     while k < len(ends) - 1:        # the window doubles: cycles window, 2 window, ...
         stages.append(k)
         k = 2 * k + 1
     for k in stages + [None]:
-        sim.upto = ends[k] + 1 if k is not None else tau.size
+        sim.upto = ends[k] + 1 if k is not None else size
         result = least_squares(sim.residual, best, x_scale=x_scale, diff_step=1e-7,
                                xtol=1e-12, ftol=1e-12, gtol=1e-12)
         evaluations += result.nfev
         best = result.x
-    params = sim.params(best)
+    return best, result, evaluations
+
+
+def _wald(names, best, result, parts, how) -> Dict[str, Estimate]:
+    """Linearised (Wald) intervals from the least squares' Jacobian at its optimum."""
+    k = len(names)
     r = result.fun
-    dof = max(r.size - len(names), 1)
-    s2 = float(r @ r) / dof * fit.correlation_factor(r, len(compared))
-    J = result.jac
+    J = result.jac[:, :k] if how == 'whole' else _profiled(result.jac, k)
+    dof = max(r.size - result.x.size, 1)
+    s2 = float(r @ r) / dof
+    if how == 'whole':
+        s2 *= fit.correlation_factor(r, parts)
     try:
         cov = s2 * np.linalg.inv(J.T @ J)
     except np.linalg.LinAlgError:
-        cov = np.full((len(names), len(names)), np.inf)
+        cov = np.full((k, k), np.inf)
     se = np.sqrt(np.clip(np.diag(cov), 0.0, np.inf))
+    out = {}
     for i, name in enumerate(names):
         lo, hi = best[i] - Z * se[i], best[i] + Z * se[i]
         if name in ('mu', 'sigma'):
-            estimates[name] = Estimate(math.exp(best[i]), math.exp(lo), math.exp(hi),
-                                       'linearised (Wald), log scale')
+            out[name] = Estimate(math.exp(best[i]), math.exp(lo), math.exp(hi),
+                                 'linearised (Wald), log scale')
         else:
-            estimates[name] = Estimate(best[i], lo, hi, 'linearised (Wald)')
-    samples = sim.run(best, tau.size)
-    rms = {}
-    if samples is not None:
-        for name, values in (('xi2_dot', s.get('x2_dot')), ('xi2', s.get('x2')),
-                             ('contact_force', s.get('contact_force'))):
-            if values is not None:
-                rms[name] = float(np.sqrt(np.mean((getattr(samples, name) - values) ** 2)))
-    return Identification(estimates, law_name, drive, undetermined, rms, params, samples,
-                          measurement, len(phases), evaluations)
+            out[name] = Estimate(best[i], lo, hi, 'linearised (Wald)')
+    return out
+
+
+def _profiled(jac, k):
+    """Return the shared columns of a Jacobian, the segments' unknowns projected out."""
+    J = jac.toarray() if hasattr(jac, 'toarray') else np.asarray(jac)
+    A, B = J[:, :k], J[:, k:]
+    if B.shape[1] == 0:
+        return A
+    coef, *_ = np.linalg.lstsq(B, A, rcond=None)
+    return A - B @ coef
 
 
 __all__ = ['dimensionless', 'Estimate', 'identify', 'Identification', 'IdentifyError',
