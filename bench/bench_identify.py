@@ -8,11 +8,9 @@ In one run, with the load average before and after:
   processes) on a session MCAP of 10 s at 1 kHz (omega0 = 100 rad/s: tau in [0, 1000],
   10 001 samples per signal) written by the batch session writer from a law III set with
   the noise and quantization of test/identify_truth.py added to its values;
-* the 40 seeded parameter sets of test/test_identify.py (the paper's ranges, at least ten
-  stick-slip cycles each, with noise and quantization), identified as the command does
-  (global search always, its default size): per set the truth, the estimate and its 95 %
-  interval of each parameter; then how many sets meet every bound (rho 1 %, D* 0.002,
-  D 10 %, mu and sigma 5 %, the law's class) and how often each interval covers the truth.
+* the 40 seeded parameter sets of test/test_identify.py, identified as the command does
+  (global search always, its default size): ``bench_identify_table.table``'s table (truth,
+  estimate, 95 % interval, covered), the coverage counts and the misses.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/bench_identify.py [--workers 2] [--sets 40]
 """
@@ -29,25 +27,12 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
 sys.path.insert(0, os.path.join(os.path.dirname(HERE), 'test'))
 
-from identify_truth import measured, NOISE, truth_sets  # noqa: E402, I100
+from identify_truth import measured, NOISE  # noqa: E402, I100
 from stickslip_ros.core import Parameters, simulate, warm_up  # noqa: E402
-from stickslip_ros.studies.identify import identify, Measurement  # noqa: E402
-
-NAMES = ('rho', 'D_star', 'mu', 'sigma', 'D')
 
 
 def _load():
     return '/'.join(f'{x:.2f}' for x in os.getloadavg())
-
-
-def _within(p, result):
-    e = {name: result.value(name) for name in NAMES}
-    checks = {'rho': abs(e['rho'] - p.rho) <= 0.01 * p.rho,
-              'D_star': abs(e['D_star'] - p.D_star) <= 0.002,
-              'D': abs(e['D'] - p.D) <= 0.1 * p.D, 'mu': abs(e['mu'] - p.mu) <= 0.05 * p.mu,
-              'sigma': abs(e['sigma'] - p.sigma) <= 0.05 * p.sigma,
-              'law': result.law == p.law}
-    return checks
 
 
 def long_session(workers):
@@ -75,43 +60,6 @@ def long_session(workers):
           f'{code}; target <= 60 s); load {_load()}', flush=True)
 
 
-def table(count, workers):
-    """Identify the 40 ground-truth sets; print the table and the summary."""
-    sets = truth_sets(seed=7, count=count)
-    rng = np.random.default_rng(1)
-    hits = 0
-    covered = dict.fromkeys(NAMES, 0)
-    misses = []
-    print('| set | law (fit) | ' + ' | '.join(f'{n}: truth, estimate [95 %]' for n in NAMES)
-          + ' | within |')
-    print('|---' * (3 + len(NAMES)) + '|')
-    t0 = time.perf_counter()
-    for i, (p, samples) in enumerate(sets):
-        result = identify(Measurement(samples.tau, measured(samples, rng)), seed=i,
-                          workers=workers)
-        checks = _within(p, result)
-        ok = all(checks.values())
-        hits += ok
-        cells = []
-        for name in NAMES:
-            e = result.estimates[name]
-            truth = getattr(p, name)
-            covered[name] += e.covers(truth)
-            cells.append(f'{truth:.4g}, {e.value:.4g} [{e.low:.4g}, {e.high:.4g}]')
-        if not ok:
-            misses.append((i, [k for k, v in checks.items() if not v]))
-        print(f'| {i} | {p.law} ({result.law}) | ' + ' | '.join(cells)
-              + f' | {"yes" if ok else "no"} |', flush=True)
-    wall = time.perf_counter() - t0
-    print(f'\n{hits} of {len(sets)} sets within every bound (target >= 38); intervals covering '
-          'the truth: ' + ', '.join(f'{n} {covered[n]}/{len(sets)}' for n in NAMES)
-          + f' (95 % level: {0.95 * len(sets):.0f} expected)')
-    for i, what in misses:
-        print(f'  miss: set {i}: {", ".join(what)}')
-    print(f'{len(sets)} sets in {wall:.1f} s ({wall / len(sets):.2f} s each, {workers} '
-          f'workers); load {_load()}')
-
-
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--workers', type=int, default=2)
@@ -122,7 +70,8 @@ def main(argv=None):
     print(f'load {_load()}')
     long_session(args.workers)
     if not args.no_table:
-        table(args.sets, args.workers)
+        from bench_identify_table import table
+        table(args.sets, args.workers, {})
     print(f'load {_load()}')
     return 0
 

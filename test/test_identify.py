@@ -5,11 +5,14 @@ Forty parameter sets drawn from the paper's ranges (seeded), each a session with
 ten stick-slip cycles, measured with white noise and quantization (levels in
 ``identify_truth.NOISE``: 1 um of position, 0.5 mm/s of velocity, 50 mN of force at the rig's
 scales): the estimates recover rho within 1 %, D* within 0.002, D within 10 %, mu and sigma
-within 5 % and the law's class in at least 38 of the 40, and each 95 % interval covers the
-truth in about 95 % of them.  Exact signals give the parameters to rounding.  A session MCAP
-of the batch writer and a CSV in declared units go through the command; its YAML has the rig
-node's parameter names.  With fewer signals the report names what cannot be determined;
-what cannot be fitted is refused with exit code 2.
+within 5 % and the law's class in at least 38 of the 40, and each 95 % interval (rho, D*: a
+bootstrap over the slip phases; mu, sigma, D: a bootstrap over the segments of the
+refinement, ``identify_boot``) covers the truth in at least 34 of them (a 1-in-300 draw;
+``bench/bench_identify_table.py`` prints the table and the misses).  Exact signals give the
+mu, sigma, D to 1e-5, rho and D* to rounding.  A session MCAP of the batch writer and a CSV in declared units go
+through the command; its YAML has the rig node's parameter names and the intervals' methods.
+With fewer signals the report names what cannot be determined; what cannot be fitted is
+refused with exit code 2.
 """
 
 import ast
@@ -28,16 +31,26 @@ from stickslip_ros.studies.identify_io import read_session
 import yaml
 
 NAMES = ('rho', 'D_star', 'mu', 'sigma', 'D')
-FAST = {'search': 'auto', 'popsize': 6, 'maxiter': 12, 'window_cycles': 2, 'resamples': 200}
+FAST = {'search': 'auto', 'popsize': 6, 'maxiter': 12, 'window_cycles': 2, 'resamples': 200,
+        'refits': 30}
+# exact signals: mu, sigma, D to 1e-5 (the drive, fitted from its velocity to about 1e-9 and
+# held, and the segments' starts at the measured positions carry its error into them)
+EXACT = 1e-5
 RIG_PARAMETERS = os.path.join(os.path.dirname(__file__), '..', 'stickslip_ros', 'ros',
                               'rig_parameters.py')
 
 
-def _within(p: Parameters, result) -> bool:
+def within(p: Parameters, result) -> dict:
+    """Return which of the issue's bounds the estimates of ``result`` meet."""
     e = {name: result.value(name) for name in NAMES}
-    return (abs(e['rho'] - p.rho) <= 0.01 * p.rho and abs(e['D_star'] - p.D_star) <= 0.002
-            and abs(e['D'] - p.D) <= 0.1 * p.D and abs(e['mu'] - p.mu) <= 0.05 * p.mu
-            and abs(e['sigma'] - p.sigma) <= 0.05 * p.sigma and result.law == p.law)
+    return {'rho': abs(e['rho'] - p.rho) <= 0.01 * p.rho,
+            'D_star': abs(e['D_star'] - p.D_star) <= 0.002,
+            'D': abs(e['D'] - p.D) <= 0.1 * p.D, 'mu': abs(e['mu'] - p.mu) <= 0.05 * p.mu,
+            'sigma': abs(e['sigma'] - p.sigma) <= 0.05 * p.sigma, 'law': result.law == p.law}
+
+
+def _within(p: Parameters, result) -> bool:
+    return all(within(p, result).values())
 
 
 @pytest.fixture(scope='module')
@@ -56,8 +69,11 @@ def test_forty_measured_sessions_give_the_parameters_and_intervals_that_cover_th
         for name in NAMES:
             covered[name] += result.estimates[name].covers(getattr(p, name))
     assert hits >= 38
-    # 95 % intervals over 40 sets: 38 expected; fewer than 34 would be a 1-in-200 draw
+    # 95 % intervals over 40 sets: 38 covering expected; fewer than 34 would be a 1-in-300
+    # draw (P(Binomial(40, 0.95) <= 33) = 0.0034), above 0.8 of the level (30.4)
     assert all(n >= 34 for n in covered.values()), covered
+    for name in ('mu', 'sigma', 'D'):
+        assert result.estimates[name].method.startswith('bootstrap over the segments (')
 
 
 def test_exact_signals_give_the_parameters_to_rounding(forty):
@@ -65,7 +81,7 @@ def test_exact_signals_give_the_parameters_to_rounding(forty):
         result = identify(Measurement(samples.tau, exact(samples)), seed=i, **FAST)
         assert result.law == p.law
         for name in ('mu', 'sigma', 'D'):
-            assert abs(result.value(name) / getattr(p, name) - 1.0) < 1e-6, name
+            assert abs(result.value(name) / getattr(p, name) - 1.0) < EXACT, name
         assert abs(result.value('rho') - p.rho) < 1e-9
         assert abs(result.value('D_star') - p.D_star) < 1e-9
 
@@ -88,14 +104,17 @@ def test_a_recorded_session_gives_a_yaml_the_rig_starts_from(forty, tmp_path, ca
     assert main(['identify', session, '--out', str(out), '--search', 'auto',
                  '--workers', '1']) == 0
     text = capsys.readouterr().out
-    assert 'bootstrap over the slip phases' in text and 'linearised (Wald)' in text
-    config = yaml.safe_load((out / 'fitted.yaml').read_text())
+    assert 'bootstrap over the slip phases' in text and 'bootstrap over the segments' in text
+    written = (out / 'fitted.yaml').read_text()
+    assert '#   mu ' in written and 'bootstrap over the segments' in written   # the intervals
+    config = yaml.safe_load(written)
     values = config['rig']['ros__parameters']
     assert set(values) <= _rig_parameter_names()
     assert (values['m'], values['k'], values['R_S'], values['units']) == (1.0, 1e4, 10.0, 'si')
     assert values['law'] == p.law
     for name in ('mu', 'sigma', 'D', 'v', 'u', 'alpha'):
-        assert abs(values[name] / getattr(p, name) - 1.0) < 1e-6, name
+        assert abs(values[name] / getattr(p, name) - 1.0) < (EXACT if name in 'mu sigma D'
+                                                            else 1e-6), name
     assert isinstance(values['a'], float) and isinstance(values['setpoint'], float)
     assert (out / 'identify.png').stat().st_size > 0
 
@@ -118,7 +137,7 @@ def test_a_csv_in_declared_units_gives_the_same_parameters(forty, tmp_path, caps
         'rig']['ros__parameters']
     assert (values['m'], values['k'], values['R_S']) == (2.0, 5e3, 4.0)
     for name in ('mu', 'sigma', 'D'):
-        assert abs(values[name] / getattr(p, name) - 1.0) < 1e-6, name
+        assert abs(values[name] / getattr(p, name) - 1.0) < EXACT, name
     capsys.readouterr()
     # one column without its unit: refused
     assert main(args + ['--units', 't=ms,x2=mm,x2_dot=mm/s,force=N']) == 2

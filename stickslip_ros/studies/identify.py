@@ -31,6 +31,7 @@ from typing import Dict, Optional
 import numpy as np
 
 from stickslip_ros.core import Parameters
+from stickslip_ros.studies import identify_boot as boot
 from stickslip_ros.studies import identify_fit as fit
 from stickslip_ros.studies import identify_segments as seg
 from stickslip_ros.studies.identify_model import (CandidateMapper, Estimate, Identification,
@@ -92,7 +93,7 @@ def _velocity(measurement: Measurement) -> Optional[np.ndarray]:
 def identify(measurement: Measurement, seed: int = 0, workers=1, scheduler: Optional[str] = None,
              search: str = 'always', popsize: int = 8, maxiter: int = 20,
              window_cycles: int = 3, resamples: int = 400,
-             refine: str = 'whole') -> Identification:
+             refine: str = 'segments', refits: int = 40) -> Identification:
     """
     Identify the model's parameters from ``measurement`` (module doc); IdentifyError refuses.
 
@@ -102,7 +103,8 @@ def identify(measurement: Measurement, seed: int = 0, workers=1, scheduler: Opti
     address); ``window_cycles``: the stick-slip cycles of the search's window.
     ``refine``: 'segments' fits segment by segment (``identify_segments``; it needs x2 and
     the contact force, else the whole run is fitted), 'whole' the whole run from tau = 0
-    over a window that doubles.
+    over a window that doubles.  ``refits``: the bootstrap's resamples for the intervals of
+    mu, sigma, D (``identify_boot``; 0: linearised, Wald).
     """
     _check(measurement)
     rng = np.random.default_rng(seed)
@@ -154,7 +156,8 @@ def identify(measurement: Measurement, seed: int = 0, workers=1, scheduler: Opti
         return Identification(estimates, law_name, drive, undetermined,
                               measurement=measurement, sticks=len(phases))
     return _dynamics(measurement, estimates, law_name, drive, phases, undetermined, rng,
-                     workers, scheduler, search, popsize, maxiter, window_cycles, refine)
+                     workers, scheduler, search, popsize, maxiter, window_cycles, refine,
+                     refits)
 
 
 def _base(estimates, law_name, drive) -> Parameters:
@@ -166,7 +169,8 @@ def _base(estimates, law_name, drive) -> Parameters:
 
 
 def _dynamics(measurement, estimates, law_name, drive, phases, undetermined, rng, workers,
-              scheduler, search, popsize, maxiter, window_cycles, refine) -> Identification:
+              scheduler, search, popsize, maxiter, window_cycles, refine,
+              refits) -> Identification:
     from scipy.optimize import differential_evolution, least_squares
     tau = measurement.tau
     s = measurement.signals
@@ -222,10 +226,18 @@ def _dynamics(measurement, estimates, law_name, drive, phases, undetermined, rng
     if segments is not None:
         noise = {name: seg.noise_level(values) for name, values in segments.items()}
         cut = seg.Segments(base, names, tau, segments, noise, phases, s['contact_force'])
-        z, result = seg.refine(cut, best)
+        # the segments' unknowns start from the run's own state: first the search's window
+        local = least_squares(sim.residual, best, x_scale=x_scale, diff_step=1e-7,
+                              xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=60)
+        evaluations += local.nfev
+        z, result = seg.refine(cut, local.x)
         evaluations += result.nfev + 1
         best = z[:len(names)]
-        estimates.update(_wald(names, best, result, len(segments), 'segments'))
+        if refits:
+            estimates.update(boot.bootstrap(cut, z, refits, rng, workers, scheduler))
+            evaluations += refits
+        else:
+            estimates.update(_wald(names, best, result, len(segments), 'segments'))
         run = cut.run(z)
         samples = None if run is None else SimpleNamespace(**run)
         rms = {} if run is None else {

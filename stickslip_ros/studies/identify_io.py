@@ -172,7 +172,13 @@ def write_yaml(result: Identification, path: str, scales: Optional[dict] = None)
     values = yaml_parameters(result, scales)
     lines = [f'# Fitted by stickslip identify from {result.measurement.source}',
              '#   ros2 run stickslip_ros rig --ros-args --params-file ' + os.path.basename(path),
-             'rig:', '  ros__parameters:']
+             ]
+    for name in ('rho', 'D_star', 'mu', 'sigma', 'D'):
+        e = result.estimates.get(name)
+        if e is not None:
+            lines.append(f'#   {name} {_number(e.value)}, 95 % interval [{_number(e.low)}, '
+                         f'{_number(e.high)}]: {e.method}')
+    lines += ['rig:', '  ros__parameters:']
     for name, value in values.items():
         if isinstance(value, str):
             text = f"'{value}'"

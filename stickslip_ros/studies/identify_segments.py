@@ -37,7 +37,7 @@ F_SCALE = 3.0
 NUISANCE = 3            # F0, w and the drive's offset delta per segment j >= 1
 
 
-def noise_level(values: np.ndarray, floor: float = 1e-9) -> float:
+def noise_level(values: np.ndarray, floor: float = 1e-6) -> float:
     """
     Return the standard deviation of a signal's white noise: the MAD of fourth differences.
 
@@ -254,5 +254,5 @@ def refine(seg: Segments, theta=None, z0=None, max_nfev: Optional[int] = None):
     # optimum sits on a kink the gradient never vanishes; the steps and the cost do stop
     result = least_squares(seg.residual, z0, jac=seg.jacobian, x_scale=seg.x_scale(),
                            loss=LOSS, f_scale=F_SCALE,
-                           xtol=1e-9, ftol=1e-9, gtol=1e-9, max_nfev=max_nfev or 100)
+                           xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=max_nfev or 60)
     return result.x, result
