@@ -12,7 +12,8 @@ refinement, ``identify_boot``) covers the truth in at least 34 of them (a 1-in-3
 mu, sigma, D to 1e-5, rho and D* to rounding.  A session MCAP of the batch writer and a CSV in declared units go
 through the command; its YAML has the rig node's parameter names and the intervals' methods.
 With fewer signals the report names what cannot be determined; what cannot be fitted is
-refused with exit code 2.
+refused with exit code 2.  No disturbance is found in these sessions
+(``test_identify_disturb`` finds one that is there).
 """
 
 import ast
@@ -66,6 +67,7 @@ def test_forty_measured_sessions_give_the_parameters_and_intervals_that_cover_th
         assert np.sum(np.diff((samples.mode == 0).astype(int)) == 1) >= 10   # cycles
         result = identify(Measurement(samples.tau, measured(samples, rng)), seed=i, **FAST)
         hits += _within(p, result)
+        assert not result.disturbances, (i, result.disturbances)    # none in these sessions
         for name in NAMES:
             covered[name] += result.estimates[name].covers(getattr(p, name))
     assert hits >= 38

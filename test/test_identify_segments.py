@@ -43,7 +43,7 @@ def _errors(p, result):
 def test_one_unexplained_segment_does_not_derail_the_fit(kicked, index):
     p, samples = kicked[index]
     measurement = Measurement(samples.tau, measured(samples, np.random.default_rng(index)))
-    settings = dict(FAST, seed=index)
+    settings = dict(FAST, seed=index, find_disturbances=False)
     whole = _errors(p, identify(measurement, refine='whole', **settings))
     assert whole['D'] > 0.1, whole
     segments = _errors(p, identify(measurement, refine='segments', **settings))

@@ -32,6 +32,7 @@ import numpy as np
 
 from stickslip_ros.core import Parameters
 from stickslip_ros.studies import identify_boot as boot
+from stickslip_ros.studies import identify_disturb as disturb
 from stickslip_ros.studies import identify_fit as fit
 from stickslip_ros.studies import identify_segments as seg
 from stickslip_ros.studies.identify_model import (CandidateMapper, Estimate, Identification,
@@ -93,7 +94,8 @@ def _velocity(measurement: Measurement) -> Optional[np.ndarray]:
 def identify(measurement: Measurement, seed: int = 0, workers=1, scheduler: Optional[str] = None,
              search: str = 'always', popsize: int = 8, maxiter: int = 20,
              window_cycles: int = 3, resamples: int = 400,
-             refine: str = 'segments', refits: int = 40) -> Identification:
+             refine: str = 'segments', refits: int = 40,
+             find_disturbances: bool = True) -> Identification:
     """
     Identify the model's parameters from ``measurement`` (module doc); IdentifyError refuses.
 
@@ -104,7 +106,8 @@ def identify(measurement: Measurement, seed: int = 0, workers=1, scheduler: Opti
     ``refine``: 'segments' fits segment by segment (``identify_segments``; it needs x2 and
     the contact force, else the whole run is fitted), 'whole' the whole run from tau = 0
     over a window that doubles.  ``refits``: the bootstrap's resamples for the intervals of
-    mu, sigma, D (``identify_boot``; 0: linearised, Wald).
+    mu, sigma, D (``identify_boot``; 0: linearised, Wald).  ``find_disturbances``: look for
+    a stop or an impulse no event says (``identify_disturb``; on the segments' fit only).
     """
     _check(measurement)
     rng = np.random.default_rng(seed)
@@ -157,7 +160,7 @@ def identify(measurement: Measurement, seed: int = 0, workers=1, scheduler: Opti
                               measurement=measurement, sticks=len(phases))
     return _dynamics(measurement, estimates, law_name, drive, phases, undetermined, rng,
                      workers, scheduler, search, popsize, maxiter, window_cycles, refine,
-                     refits)
+                     refits, find_disturbances)
 
 
 def _base(estimates, law_name, drive) -> Parameters:
@@ -170,7 +173,7 @@ def _base(estimates, law_name, drive) -> Parameters:
 
 def _dynamics(measurement, estimates, law_name, drive, phases, undetermined, rng, workers,
               scheduler, search, popsize, maxiter, window_cycles, refine,
-              refits) -> Identification:
+              refits, find_disturbances) -> Identification:
     from scipy.optimize import differential_evolution, least_squares
     tau = measurement.tau
     s = measurement.signals
@@ -232,6 +235,10 @@ def _dynamics(measurement, estimates, law_name, drive, phases, undetermined, rng
         evaluations += local.nfev
         z, result = seg.refine(cut, local.x)
         evaluations += result.nfev + 1
+        found = []
+        if find_disturbances and 'xi2_dot' in segments:
+            z, found, n = disturb.find(cut, z, lambda z0: seg.refine(cut, z0=z0))
+            evaluations += n
         best = z[:len(names)]
         if refits:
             estimates.update(boot.bootstrap(cut, z, refits, rng, workers, scheduler))
@@ -244,6 +251,7 @@ def _dynamics(measurement, estimates, law_name, drive, phases, undetermined, rng
             name: float(np.sqrt(np.mean((run[name] - values) ** 2)))
             for name, values in segments.items()}
     else:
+        found = []
         best, result, n = _whole_run(sim, best, ends, window, x_scale, tau.size)
         evaluations += n
         estimates.update(_wald(names, best, result, len(compared), 'whole'))
@@ -258,7 +266,7 @@ def _dynamics(measurement, estimates, law_name, drive, phases, undetermined, rng
     if samples is None:
         samples = sim.run(best, tau.size)
     return Identification(estimates, law_name, drive, undetermined, rms, params, samples,
-                          measurement, len(phases), evaluations)
+                          measurement, len(phases), evaluations, disturbances=found)
 
 
 def _whole_run(sim, best, ends, window, x_scale, size):

@@ -143,6 +143,8 @@ def report(result: Identification) -> str:
                          f'{_number(e.high)}] | {e.method} |')
     for name, reason in result.undetermined.items():
         lines.append(f'| {name} | undetermined | | {reason} |')
+    for d in result.disturbances:
+        lines.append(_disturbance(d))
     if result.residual_rms:
         lines.append('residual rms (measured - fitted, dimensionless): ' + ', '.join(
             f'{k} {v:.3g}' for k, v in result.residual_rms.items()))
@@ -152,6 +154,17 @@ def report(result: Identification) -> str:
     if result.evaluations:
         lines.append(f'model runs: {result.evaluations}')
     return '\n'.join(lines)
+
+
+def _disturbance(d: dict) -> str:
+    """Return a disturbance found in the data as one line of the report."""
+    t0, t1 = d['tau_interval']
+    text = (f'disturbance no event says: {d["type"]} at tau {_number(d["tau"])} (between the '
+            f'samples at {_number(t0)} and {_number(t1)})')
+    if d['type'] == 'impulse':
+        text += (f", d_xi2_dot {_number(d['d_xi2_dot'])} [{_number(d['low'])}, "
+                 f"{_number(d['high'])}] (95 %, linearised)")
+    return text
 
 
 def yaml_parameters(result: Identification, scales: Optional[dict]) -> dict:
@@ -178,6 +191,7 @@ def write_yaml(result: Identification, path: str, scales: Optional[dict] = None)
         if e is not None:
             lines.append(f'#   {name} {_number(e.value)}, 95 % interval [{_number(e.low)}, '
                          f'{_number(e.high)}]: {e.method}')
+    lines += ['# ' + _disturbance(d) for d in result.disturbances]
     lines += ['rig:', '  ros__parameters:']
     for name, value in values.items():
         if isinstance(value, str):

@@ -71,6 +71,7 @@ class Identification:
     sticks: int = 0
     evaluations: int = 0
     scales: Optional[Dict[str, float]] = None      # m, k, R_S where they were estimated
+    disturbances: list = field(default_factory=list)    # found in the data (identify_disturb)
 
     def value(self, name: str) -> float:
         """Return the estimate of ``name`` (nan if undetermined)."""
