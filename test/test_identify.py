@@ -7,13 +7,13 @@ ten stick-slip cycles, measured with white noise and quantization (levels in
 scales): the estimates recover rho within 1 %, D* within 0.002, D within 10 %, mu and sigma
 within 5 % and the law's class in at least 38 of the 40, and each 95 % interval (rho, D*: a
 bootstrap over the slip phases; mu, sigma, D: a bootstrap over the segments of the
-refinement, ``identify_boot``) covers the truth in at least 34 of them (a 1-in-300 draw;
-``bench/bench_identify_table.py`` prints the table and the misses).  Exact signals give the
-mu, sigma, D to 1e-5, rho and D* to rounding.  A session MCAP of the batch writer and a CSV in declared units go
-through the command; its YAML has the rig node's parameter names and the intervals' methods.
-With fewer signals the report names what cannot be determined; what cannot be fitted is
-refused with exit code 2.  No disturbance is found in these sessions
-(``test_identify_disturb`` finds one that is there).
+refinement, ``identify_boot``) covers the truth in at least 34 of them (fewer would be a
+1-in-300 draw for intervals of the right width; ``bench/bench_identify_table.py`` prints
+the table and the misses); no disturbance is found in them (``test_identify_disturb``
+finds one that is there).  Exact signals give mu, sigma, D to 1e-5, rho and D* to rounding.
+A session MCAP of the batch writer and a CSV in declared units go through the command; its
+YAML has the rig node's parameter names and the intervals' methods.  With fewer signals the
+report names what cannot be determined; what cannot be fitted is refused with exit code 2.
 """
 
 import ast
@@ -115,8 +115,8 @@ def test_a_recorded_session_gives_a_yaml_the_rig_starts_from(forty, tmp_path, ca
     assert (values['m'], values['k'], values['R_S'], values['units']) == (1.0, 1e4, 10.0, 'si')
     assert values['law'] == p.law
     for name in ('mu', 'sigma', 'D', 'v', 'u', 'alpha'):
-        assert abs(values[name] / getattr(p, name) - 1.0) < (EXACT if name in 'mu sigma D'
-                                                            else 1e-6), name
+        tolerance = EXACT if name in ('mu', 'sigma', 'D') else 1e-6
+        assert abs(values[name] / getattr(p, name) - 1.0) < tolerance, name
     assert isinstance(values['a'], float) and isinstance(values['setpoint'], float)
     assert (out / 'identify.png').stat().st_size > 0
 
