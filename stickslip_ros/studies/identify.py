@@ -291,7 +291,7 @@ def _wald(names, best, result, parts, how) -> Dict[str, Estimate]:
     """Linearised (Wald) intervals from the least squares' Jacobian at its optimum."""
     k = len(names)
     r = result.fun
-    J = result.jac[:, :k] if how == 'whole' else _profiled(result.jac, k)
+    J = result.jac[:, :k] if how == 'whole' else result.profiled
     dof = max(r.size - result.x.size, 1)
     s2 = float(r @ r) / dof
     if how == 'whole':
@@ -310,16 +310,6 @@ def _wald(names, best, result, parts, how) -> Dict[str, Estimate]:
         else:
             out[name] = Estimate(best[i], lo, hi, 'linearised (Wald)')
     return out
-
-
-def _profiled(jac, k):
-    """Return the shared columns of a Jacobian, the segments' unknowns projected out."""
-    J = jac.toarray() if hasattr(jac, 'toarray') else np.asarray(jac)
-    A, B = J[:, :k], J[:, k:]
-    if B.shape[1] == 0:
-        return A
-    coef, *_ = np.linalg.lstsq(B, A, rcond=None)
-    return A - B @ coef
 
 
 __all__ = ['dimensionless', 'Estimate', 'identify', 'Identification', 'IdentifyError',

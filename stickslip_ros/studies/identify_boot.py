@@ -23,39 +23,19 @@ import numpy as np
 from scipy.stats import t as student_t
 
 from stickslip_ros.studies.identify_model import CandidateMapper, Estimate, LEVEL
-from stickslip_ros.studies.identify_segments import F_SCALE, LOSS
+from stickslip_ros.studies.identify_segments import solve
 
 METHOD = 'bootstrap over the segments ({} refits of {} segments; t, from their spread{})'
 
 
 def refit(task) -> Optional[np.ndarray]:
     """Refit one resample: (Segments, z at the optimum, drawn segments); the shared part."""
-    from scipy.optimize import least_squares
     seg, z_hat, drawn = task
-    k = len(seg.names)
-    unique = sorted({int(j) for j in drawn})
-    free = np.concatenate([np.arange(k)] + [seg.columns(j) for j in unique]).astype(int)
-    rows = np.concatenate([seg.rows[j] for j in drawn])
-
-    def residual(x):
-        z = z_hat.copy()
-        z[free] = x
-        return seg.residual(z)[rows]
-
     try:
-        result = least_squares(residual, z_hat[free], x_scale=seg.x_scale()[free],
-                               jac=lambda x: _jacobian(seg, z_hat, free, drawn, x),
-                               loss=LOSS, f_scale=F_SCALE, xtol=1e-8, ftol=1e-8, gtol=1e-8,
-                               max_nfev=40)
-    except ValueError:
+        result = solve(seg, z_hat, segments=[int(j) for j in drawn], max_iter=15, tol=1e-8)
+    except (ValueError, np.linalg.LinAlgError):
         return None
-    return result.x[:k]
-
-
-def _jacobian(seg, z_hat, free, drawn, x):
-    z = z_hat.copy()
-    z[free] = x
-    return seg.jacobian(z, segments=drawn, free=free)
+    return result.x[:len(seg.names)]
 
 
 def _map(workers, scheduler, tasks):

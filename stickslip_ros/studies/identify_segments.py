@@ -17,14 +17,16 @@ after it.
 
 The least squares fit mu, sigma, D (shared) and the three unknowns of every segment
 together; a segment's unknowns touch only its own residuals, so the finite-difference
-Jacobian takes len(names) + 3 runs whatever the number of segments (``jacobian``).  The
+Jacobian takes len(names) + 3 runs whatever the number of segments (``blocks``), and a
+step eliminates the segments' 3 x 3 blocks first (``solve``).  The
 residual of each signal is over its noise level (``noise_level``), so its sum of squares is
-a chi-square; the loss is robust (Cauchy, ``LOSS`` at ``F_SCALE`` noise levels), so that a
+a chi-square; the loss is robust (Cauchy at ``F_SCALE`` noise levels), so that a
 segment the model cannot fit (a disturbance no event says, ``identify_disturb``) weighs no
 more than a few outliers.  Disturbances with a tau are applied in the run.
 """
 
 import math
+from types import SimpleNamespace
 from typing import Dict, Optional, Sequence
 
 import numpy as np
@@ -32,7 +34,6 @@ import numpy as np
 from stickslip_ros.core import advance_features, HybridIntegrator, IntegrationError, Parameters
 
 COMPARED = (('xi2_dot', 'x2_dot'), ('xi2', 'x2'), ('contact_force', 'contact_force'))
-LOSS = 'cauchy'
 F_SCALE = 3.0
 NUISANCE = 3            # F0, w and the drive's offset delta per segment j >= 1
 
@@ -165,46 +166,45 @@ class Segments:
         for name, values in out.items():
             values[pos:pos + n] = getattr(samples, name)
 
-    def jacobian(self, z, segments: Optional[Sequence[int]] = None,
-                 free: Optional[np.ndarray] = None, step: float = 1e-7) -> np.ndarray:
+    def blocks(self, z, segments: Optional[Sequence[int]] = None, step: float = 1e-7):
         """
-        Return the forward-difference Jacobian of ``residual`` at z, by column groups.
+        Return the residual and its forward-difference Jacobian at z, by blocks.
 
         A segment's unknowns touch only its own rows, so the first unknown of every segment
-        is stepped in one run, the second in another.  ``segments`` (with repeats) picks the
-        rows, ``free`` the columns (all: None).
+        is stepped in one run, the second in another, the third in a third: len(names) + 3
+        runs.  ``segments`` (with repeats) picks the rows.  Returns (r, A, B, positions):
+        A the shared columns (rows x len(names)), B[j] segment j's columns at the rows
+        ``positions[j]``.
         """
         k = len(self.names)
-        free = np.arange(z.size) if free is None else np.asarray(free)
         chosen = list(range(self.count)) if segments is None else list(segments)
         rows = np.concatenate([self.rows[j] for j in chosen])
         r0 = self.residual(z)[rows]
-        where = {int(c): i for i, c in enumerate(free)}
-        J = np.zeros((rows.size, free.size))
-        groups = [[c] for c in free if c < k]
-        for part in range(NUISANCE):
-            cols = [c for c in free if c >= k and (c - k) % NUISANCE == part]
-            if cols:
-                groups.append(cols)
         owner = np.full(self.size, -1)
         for j in range(1, self.count):
             owner[self.rows[j]] = j
-        for cols in groups:
+        seg_of_row = owner[rows]
+        positions = {j: np.flatnonzero(seg_of_row == j) for j in sorted(set(chosen)) if j}
+        A = np.empty((rows.size, k))
+        B = {j: np.empty((pos.size, NUISANCE)) for j, pos in positions.items()}
+
+        def stepped(cols):
             zz = z.copy()
-            h = {}
-            for c in cols:
-                h[c] = step * max(1.0, abs(z[c])) * (1.0 if z[c] >= 0 else -1.0)
-                zz[c] = z[c] + h[c]
-            dr = (self.residual(zz)[rows] - r0)
-            if len(cols) == 1 and cols[0] < k:
-                J[:, where[cols[0]]] = dr / h[cols[0]]
+            h = step * np.maximum(1.0, np.abs(z[cols])) * np.where(z[cols] >= 0, 1.0, -1.0)
+            zz[cols] = z[cols] + h
+            return self.residual(zz)[rows] - r0, h
+
+        for i in range(k):
+            dr, h = stepped(np.array([i]))
+            A[:, i] = dr / h[0]
+        for part in range(NUISANCE):
+            cols = np.array([self.columns(j)[part] for j in positions], dtype=int)
+            if cols.size == 0:
                 continue
-            seg_of_row = owner[rows]
-            for c in cols:
-                j = (c - k) // NUISANCE + 1
-                mask = seg_of_row == j
-                J[mask, where[c]] = dr[mask] / h[c]
-        return J
+            dr, h = stepped(cols)
+            for (j, pos), hj in zip(positions.items(), h):
+                B[j][:, part] = dr[pos] / hj
+        return r0, A, B, positions
 
     def residual(self, z) -> np.ndarray:
         """Return simulated minus measured, each over its noise level, segment by segment."""
@@ -245,14 +245,88 @@ def signals_of(s: Dict[str, Optional[np.ndarray]]) -> Optional[Dict[str, np.ndar
     return {name: s[key] for name, key in COMPARED if s.get(key) is not None}
 
 
-def refine(seg: Segments, theta=None, z0=None, max_nfev: Optional[int] = None):
-    """Least squares over z from ``theta`` (its first unknowns) or ``z0``; (z, result)."""
-    from scipy.optimize import least_squares
+def _cost(r, f_scale):
+    """Return the Cauchy loss of a residual: 0.5 f^2 sum ln(1 + (r / f)^2)."""
+    return 0.5 * f_scale ** 2 * float(np.sum(np.log1p((r / f_scale) ** 2)))
+
+
+def solve(seg: Segments, z0, segments: Optional[Sequence[int]] = None,
+          f_scale: float = F_SCALE, max_iter: int = 40, tol: float = 1e-10):
+    """
+    Minimise the robust loss of the residual over z by Levenberg-Marquardt, block-wise.
+
+    Each step is the Gauss-Newton step of the loss's reweighted least squares (weights
+    1 / (1 + (r / f)^2), Cauchy) with Marquardt's damping; the segments' 3 x 3 blocks are
+    eliminated first (the Schur complement), so a step costs the runs of ``blocks`` and
+    small solves however many segments there are.  ``segments`` (with repeats) picks the
+    rows, and only the unknowns of the segments picked move.  Returns an object with x,
+    cost, fun (the residual), nfev and ``profiled`` (the shared columns with the segments'
+    unknowns projected out, for a linearised interval).
+    """
+    k = len(seg.names)
+    z = np.array(z0, dtype=float)
+    lam = 1e-3
+    nfev = 0
+    cost = None
+    profiled = None
+    r = None
+    for _ in range(max_iter):
+        r, A, B, positions = seg.blocks(z, segments)
+        nfev += k + NUISANCE + 1
+        if cost is None:
+            cost = _cost(r, f_scale)
+        w = 1.0 / (1.0 + (r / f_scale) ** 2)
+        U = A.T @ (w[:, None] * A)
+        g = A.T @ (w * r)
+        parts = []
+        profiled = A.copy()
+        for j, pos in positions.items():
+            Bj, wj = B[j], w[pos]
+            V = A[pos].T @ (wj[:, None] * Bj)
+            Y = Bj.T @ (wj[:, None] * Bj)
+            parts.append((j, pos, V, Y, Bj.T @ (wj * r[pos])))
+            coef = np.linalg.lstsq(Bj, A[pos], rcond=None)[0]
+            profiled[pos] = A[pos] - Bj @ coef
+        accepted = False
+        for _ in range(12):
+            S = U + lam * np.diag(np.diag(U))
+            rhs = -g
+            solved = []
+            for j, pos, V, Y, gj in parts:
+                Yl = np.linalg.pinv(Y + lam * np.diag(np.diag(Y)))
+                S = S - V @ Yl @ V.T
+                rhs = rhs + V @ (Yl @ gj)
+                solved.append((j, V, Yl, gj))
+            d_theta = np.linalg.lstsq(S, rhs, rcond=None)[0]
+            trial = z.copy()
+            trial[:k] += d_theta
+            for j, V, Yl, gj in solved:
+                trial[seg.columns(j)] += Yl @ (-gj - V.T @ d_theta)
+            chosen = range(seg.count) if segments is None else segments
+            rows = np.concatenate([seg.rows[j] for j in chosen])
+            r_trial = seg.residual(trial)[rows]
+            nfev += 1
+            trial_cost = _cost(r_trial, f_scale)
+            if trial_cost < cost:
+                accepted = True
+                break
+            lam *= 4.0
+        if not accepted:
+            break
+        gain = cost - trial_cost
+        moved = float(np.max(np.abs(trial - z) / seg.x_scale()))
+        z, cost, r = trial, trial_cost, r_trial
+        lam = max(lam / 3.0, 1e-9)
+        # a switching time moves with z: the residual is only piecewise smooth, and where
+        # the optimum sits on a kink the gradient never vanishes; the steps and cost do stop
+        if gain <= tol * cost or moved <= 1e-9:
+            break
+    return SimpleNamespace(x=z, cost=cost, fun=r, nfev=nfev, profiled=profiled)
+
+
+def refine(seg: Segments, theta=None, z0=None):
+    """Fit z from ``theta`` (its first unknowns) or ``z0`` (``solve``); return (z, result)."""
     if z0 is None:
         z0 = seg.first(theta)
-    # a switching time moves with z: the residual is only piecewise smooth, and where the
-    # optimum sits on a kink the gradient never vanishes; the steps and the cost do stop
-    result = least_squares(seg.residual, z0, jac=seg.jacobian, x_scale=seg.x_scale(),
-                           loss=LOSS, f_scale=F_SCALE,
-                           xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=max_nfev or 60)
+    result = solve(seg, z0)
     return result.x, result
