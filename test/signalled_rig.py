@@ -30,6 +30,16 @@ def stuck_marker(flag) -> Path:
     return Path(str(flag) + '.stuck')
 
 
+def gone(pid):
+    """Return whether the process has ended (gone, or a zombie not yet reaped)."""
+    try:
+        with open(f'/proc/{pid}/status') as status:
+            state, = [line.split()[1] for line in status if line.startswith('State:')]
+    except FileNotFoundError:
+        return True
+    return state == 'Z'
+
+
 def wait_for_file(path, what, ok=lambda: True, timeout=START_TIMEOUT, min_size=0):
     """Wait until ``path`` exists and holds ``min_size`` bytes at least, while ``ok()``."""
     path = Path(path)

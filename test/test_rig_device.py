@@ -15,6 +15,7 @@ import time
 
 import pytest
 
+from signalled_rig import gone
 from stickslip_ros.rig import link as wire
 from stickslip_ros.rig.device import DeviceError, DeviceProcess
 from stickslip_ros.rig.link import Outgoing, SequenceCheck
@@ -188,16 +189,6 @@ def test_the_device_ends_when_its_driver_is_killed(tmp_path):
         if time.monotonic() > deadline:
             raise AssertionError(f'timed out waiting for the device (pid {pid}) to end')
         time.sleep(0.01)
-
-
-def gone(pid):
-    """Return whether the process has ended (gone, or a zombie not yet reaped)."""
-    try:
-        with open(f'/proc/{pid}/status') as status:
-            state, = [line.split()[1] for line in status if line.startswith('State:')]
-    except FileNotFoundError:
-        return True
-    return state == 'Z'
 
 
 def test_a_hole_in_the_numbers_is_counted_as_lost():

@@ -20,6 +20,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
+from signalled_rig import gone
 from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 
@@ -221,16 +222,6 @@ def test_the_devices_death_is_said_once_and_in_diagnostics(driven, capfd):
                                   for s in driven.statuses), 'the death in /diagnostics')
     assert capfd.readouterr().err.count(died) == 1
     assert not driven.step().success
-
-
-def gone(pid):
-    """Return whether the process has ended (gone, or a zombie not yet reaped)."""
-    try:
-        with open(f'/proc/{pid}/status') as status:
-            state, = [line.split()[1] for line in status if line.startswith('State:')]
-    except FileNotFoundError:
-        return True
-    return state == 'Z'
 
 
 @pytest.mark.parametrize('signal_number', [signal.SIGINT, signal.SIGTERM, signal.SIGKILL])

@@ -54,7 +54,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.clock import Clock as RclpyClock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from rclpy.serialization import deserialize_message
@@ -71,7 +70,7 @@ from stickslip_ros.ros import rig_parameters as rp
 from stickslip_ros.ros.rig_diagnostics import diagnostics
 from stickslip_ros.ros.rig_parameter_handler import ParameterHandler
 from stickslip_ros.ros.rig_recording import RecordingSink
-from stickslip_ros.ros.rig_services import SERVICE_DEPTH
+from stickslip_ros.ros.rig_services import answer_record, SERVICE_DEPTH
 from stickslip_ros.ros.rig_startup import configure, qos_profile, running_line, StartupError
 from stickslip_ros.sessions import CdrError, decode_strict, serialize
 
@@ -329,16 +328,7 @@ class RigDriver(Node):
 
     def _on_record(self, request, response):
         """Start or stop recording, through the ``record`` parameter (it shows the state)."""
-        result = self.set_parameters([Parameter('record', value=bool(request.data))])[0]
-        recording = self._recording
-        response.success = result.successful and recording.active == request.data
-        if response.success:
-            response.message = recording.path
-        elif not result.successful:
-            response.message = result.reason
-        else:
-            response.message = recording.last_error or 'the recording did not start'
-        return response
+        return answer_record(self, self._recording, request, response)
 
     # -------------------------------------------------------------- diagnostics
 

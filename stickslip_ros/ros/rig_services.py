@@ -138,13 +138,17 @@ class RigServices:
 
     def record(self, request, response):
         """Start or stop recording, through the ``record`` parameter (it shows the state)."""
-        result = self._node.set_parameters([Parameter('record', value=bool(request.data))])[0]
-        recording = self._recording
-        response.success = result.successful and recording.active == request.data
-        if response.success:
-            response.message = recording.path
-        elif not result.successful:
-            response.message = result.reason
-        else:       # the recorder could not open its file (the parameter reads false again)
-            response.message = recording.last_error or 'the recording did not start'
-        return response
+        return answer_record(self._node, self._recording, request, response)
+
+
+def answer_record(node, recording, request, response):
+    """Set ``record`` as ~/record asks and answer with the file, or why it did not start."""
+    result = node.set_parameters([Parameter('record', value=bool(request.data))])[0]
+    response.success = result.successful and recording.active == request.data
+    if response.success:
+        response.message = recording.path
+    elif not result.successful:
+        response.message = result.reason
+    else:       # the recorder could not open its file (the parameter reads false again)
+        response.message = recording.last_error or 'the recording did not start'
+    return response
