@@ -108,28 +108,9 @@ def start_exclusion(f: EventFunction, h: float) -> float:
 _RTOL = 4 * np.finfo(float).eps
 
 
-def _checked_solver():
-    """
-    Scipy's C Brent solver without ``brentq``'s per-call NaN wrapper, if it is the expected one.
-
-    The event functions are finite exponential polynomials, so the wrapper only costs time
-    (about a tenth of the event search).  Falls back to ``brentq`` if scipy's private entry
-    point is missing or behaves differently.
-    """
-    try:
-        from scipy.optimize._zeros import _brentq as solver
-
-        def c_brentq(f, a, b):
-            return solver(f, a, b, 1e-15, _RTOL, 200, (), False, True)
-        probe = (lambda s: s * s - 2.0), 0.0, 2.0
-        if c_brentq(*probe) == brentq(*probe, xtol=1e-15, rtol=_RTOL, maxiter=200):
-            return c_brentq
-    except Exception:  # noqa: B902 - any failure means: use the public API
-        pass
-    return lambda f, a, b: brentq(f, a, b, xtol=1e-15, rtol=_RTOL, maxiter=200)
-
-
-_brent = _checked_solver()
+def _brent(f, a, b):
+    """Scipy's Brent root of f in [a, b], to the last bits of a double."""
+    return brentq(f, a, b, xtol=1e-15, rtol=_RTOL, maxiter=200)
 
 
 def _root(f: EventFunction, a: float, b: float) -> Optional[float]:
