@@ -64,15 +64,16 @@ from stickslip_ros.core import Setpoint
 from stickslip_ros.rig import link, messages
 from stickslip_ros.rig.device import DeviceError, DeviceProcess
 from stickslip_ros.rig.health import Health
-from stickslip_ros.rig.inputs import Disturb, Reject, SetDriveLimits, Source
+from stickslip_ros.rig.inputs import Disturb, SetDriveLimits
 from stickslip_ros.rig.messages import OutgoingMessage
 from stickslip_ros.ros import rig_parameters as rp
 from stickslip_ros.ros.rig_diagnostics import diagnostics
+from stickslip_ros.ros.rig_input_items import input_item
 from stickslip_ros.ros.rig_parameter_handler import ParameterHandler
 from stickslip_ros.ros.rig_recording import RecordingSink
 from stickslip_ros.ros.rig_services import answer_record, SERVICE_DEPTH
 from stickslip_ros.ros.rig_startup import configure, qos_profile, running_line, StartupError
-from stickslip_ros.sessions import CdrError, decode_strict, serialize
+from stickslip_ros.sessions import serialize
 
 FIRMWARE = 'stickslip_ros.ros.rig_firmware:firmware'
 START_S = 120.0             # longest the device may take to start (it may compile the core)
@@ -277,21 +278,11 @@ class RigDriver(Node):
     # ------------------------------------------------------------------- inputs
 
     def _input(self, spec, data):
-        receipt_ns = time.time_ns()
-        try:
-            msg = decode_strict(data, spec.topic.type)
-        except CdrError as exc:
-            self._counts['inputs_malformed'] += 1
-            self._submit(Reject(spec.kind, f'malformed message: {exc}'))
-            return
-        disturbance = spec.convert(msg, self.setup.units)
-        source = Source(spec.topic.name, data, receipt_ns)
-        if isinstance(disturbance, str):
-            self._submit(Reject(spec.kind, disturbance, source))
-        else:
-            self._submit(Disturb(disturbance, source))
-            if isinstance(disturbance, Setpoint):
-                self._parameter_handler.setpoint_queued(disturbance.velocity)
+        item, malformed = input_item(spec, data, self.setup.units, time.time_ns())
+        self._counts['inputs_malformed'] += malformed
+        self._submit(item)
+        if isinstance(item, Disturb) and isinstance(item.disturbance, Setpoint):
+            self._parameter_handler.setpoint_queued(item.disturbance.velocity)
 
     def _submit(self, item):
         try:

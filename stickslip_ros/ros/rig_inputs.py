@@ -30,10 +30,10 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
 from stickslip_ros.core import Setpoint
 from stickslip_ros.rig import messages
-from stickslip_ros.rig.inputs import Disturb, Reject, Source
+from stickslip_ros.rig.inputs import Disturb
 from stickslip_ros.rig.realtime import request_fifo
 from stickslip_ros.ros.fast_rcl import SerializedTaker
-from stickslip_ros.sessions import CdrError, decode_strict
+from stickslip_ros.ros.rig_input_items import input_item
 
 LOST_WARN_PERIOD_S = 5.0
 TAKE_ROUND = 16          # messages taken from one topic before the next topic's turn
@@ -211,22 +211,12 @@ class InputTopics:
                 self._input(spec, data, receipt_ns)
 
     def _input(self, spec, data, receipt_ns=None):
-        if receipt_ns is None:
-            receipt_ns = time.time_ns()
-        try:
-            msg = decode_strict(data, spec.topic.type)
-        except CdrError as exc:
-            self._counts['inputs_malformed'] += 1
-            self._controller.submit(Reject(spec.kind, f'malformed message: {exc}'))
-            return
-        source = Source(spec.topic.name, data, receipt_ns)
-        disturbance = spec.convert(msg, self._units)
-        if isinstance(disturbance, str):
-            self._controller.submit(Reject(spec.kind, disturbance, source))
-            return
-        self._controller.submit(Disturb(disturbance, source))
-        if isinstance(disturbance, Setpoint):
-            self._on_setpoint(disturbance.velocity)
+        item, malformed = input_item(spec, data, self._units,
+                                     time.time_ns() if receipt_ns is None else receipt_ns)
+        self._counts['inputs_malformed'] += malformed
+        self._controller.submit(item)
+        if isinstance(item, Disturb) and isinstance(item.disturbance, Setpoint):
+            self._on_setpoint(item.disturbance.velocity)
 
     def _on_lost(self, spec, info):
         self._counts['inputs_lost'] += info.total_count_change
