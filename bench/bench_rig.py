@@ -27,15 +27,15 @@ on ~/disturbance/impulse.  Figures:
   histogram of every period since its start;
 * achieved real-time factor: the node's figure of each 1 s window (simulated over wall
   seconds);
-* CPU % of the rig process (utime + stime from /proc over the window);
+* CPU % of the rig: its node and device processes together (utime + stime from /proc over
+  the window);
 * disturbance latency: wall time from publishing the impulse here to
   receiving, here, the state of the tick that applied it (the node names that
   tick on ~/events; a round trip with both DDS hops), and from publishing it to
   the deadline of that tick, from the stamps (sim time = wall time - C on the
   node's schedule; C is bounded by the fastest delivery seen).
 
-``--device`` runs the rig as a device process and its driver node (``rig -- --device``): the rig
-CPU is then that of both processes.  ``--device-only`` runs the rig's device process
+``--device-only`` runs the rig's device process
 (stickslip_ros.ros.rig_firmware: the controller, every topic built and serialized each tick,
 no rclpy) with this process as its driver, without DDS: ticks on time, p99 tick period and
 worst lateness (the device's tick statistics over the window), impulse -> its tick's bytes
@@ -111,8 +111,6 @@ def start_rig(args, env):
         cmd += ['-p', f'realtime_priority:={args.realtime_priority}']
     if args.record:
         cmd += ['-p', f'record_path:={args.record}']
-    if getattr(args, 'device', False):
-        cmd += ['--', '--device']
     if getattr(args, 'instruments', False):      # bench_faults' options have none
         cmd += ['-p', 'instruments_seed:=1']
         for quantity, settings in INSTRUMENTS.items():
@@ -193,8 +191,6 @@ def main():
     parser.add_argument('--instruments', action='store_true',
                         help='every instrument of every measured quantity on (INSTRUMENTS)')
     parser.add_argument('--record', default='', help='record the session to this MCAP file')
-    parser.add_argument('--device', action='store_true',
-                        help='the rig as a device process and its driver node (rig -- --device)')
     parser.add_argument('--device-only', action='store_true',
                         help='the device process alone, this process its driver (no DDS)')
     parser.add_argument('--realtime-priority', type=int, default=None,

@@ -61,13 +61,14 @@ def stamp_ns(stamp):
 class Harness:
     """A rig node plus a client node on one context, spun by one executor."""
 
-    def __init__(self, context, diagnostics_period=None, **overrides):
+    def __init__(self, context, diagnostics_period=None, firmware=None, **overrides):
         """
         Build the rig with these parameter ``overrides`` and discover it.
 
         ``diagnostics_period``: seconds between the rig's /diagnostics, for a test that reads
         its counts there and need not wait the node's own period (rig_node's
-        DIAGNOSTICS_PERIOD_S, 1 s) for each; None keeps that.
+        DIAGNOSTICS_PERIOD_S, 1 s) for each; None keeps that.  ``firmware``: the device's
+        firmware (``'module:name'``, e.g. ``rig_test_firmware.NAME``); None: the rig's own.
         """
         overrides.setdefault('start_paused', True)
         overrides.setdefault('tick_rate', 50.0)
@@ -75,7 +76,8 @@ class Harness:
         self.context = context
         period = rig_node.DIAGNOSTICS_PERIOD_S if diagnostics_period is None else float(
             diagnostics_period)
-        with mock.patch.object(rig_node, 'DIAGNOSTICS_PERIOD_S', period):
+        with mock.patch.object(rig_node, 'DIAGNOSTICS_PERIOD_S', period), \
+                mock.patch.object(rig_node, 'FIRMWARE', firmware or rig_node.FIRMWARE):
             self.rig = RigNode(context=context, parameter_overrides=[
                 Parameter(name, value=value) for name, value in overrides.items()])
         self.client = rclpy.create_node('rig_test_client', context=context)
@@ -139,6 +141,10 @@ class Harness:
         self.executor = None
         self.client.destroy_node()
         self.rig.destroy_node()
+
+    def device(self, name, *args):
+        """Return the answer of the rig's device to the call ``name(*args)``."""
+        return self.rig.device.call(name, *args).result(TIMEOUT)
 
     # ------------------------------------------------------------------ spinning
 

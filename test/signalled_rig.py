@@ -1,9 +1,10 @@
 """
 A recording rig in a child process, signalled; its ticks can be made to stick (a fault).
 
-Run as a script, ``python signalled_rig.py FLAG [rig arguments]`` is the rig node whose ticks
-stick (each sleeps 600 s holding the rig, as a stiff integration would) once the file FLAG
-exists; the tick that sticks first writes the file :func:`stuck_marker` of FLAG.
+Run as a script, ``python signalled_rig.py FLAG [rig arguments]`` is the rig node whose device
+ticks stick (each sleeps 600 s holding the rig, as a stiff integration would) once the file
+FLAG exists; the tick that sticks first writes the file :func:`stuck_marker` of FLAG
+(:mod:`rig_test_firmware`).
 test_rig_node.py and bench/bench_faults.py signal both kinds of rig.
 """
 
@@ -93,7 +94,11 @@ def signal_a_recording_rig(command, path, signal_number, before_signal=lambda: N
         return proc.poll() is None
     try:
         started = ''.join(_read_until(proc, 'rig running', START_TIMEOUT))
-        wait_for_file(path, 'a first chunk in the recording', running, min_size=2000)
+        # The recording opened before 'rig running' (its header and metadata): it grows next
+        # by its first chunk of ticks.
+        wait_for_file(path, 'the recording opened', running)
+        opened = Path(path).stat().st_size
+        wait_for_file(path, 'a first chunk in the recording', running, min_size=opened + 1)
         before_signal()
         sent = time.monotonic()
         proc.send_signal(signal_number)
@@ -113,18 +118,10 @@ def signal_a_recording_rig(command, path, signal_number, before_signal=lambda: N
 
 
 def _run_stuck_rig(flag, args):
-    from stickslip_ros.rig.controller import RigController
-    from stickslip_ros.ros import rig_main
-    advance = RigController._advance
-    marker = stuck_marker(flag)
-
-    def stuck_once_told(self, target, result):
-        if os.path.exists(flag):
-            marker.write_text('')
-            time.sleep(600)
-        return advance(self, target, result)
-
-    RigController._advance = stuck_once_told
+    import rig_test_firmware
+    from stickslip_ros.ros import rig_main, rig_node
+    os.environ[rig_test_firmware.STUCK_FLAG] = str(flag)    # the device inherits it
+    rig_node.FIRMWARE = rig_test_firmware.NAME
     return rig_main.main(args)
 
 

@@ -65,7 +65,7 @@ def test_a_value_just_outside_its_range_is_refused_with_its_reason(make_rig):
             accepted.append((name, value, result.successful, result.reason))
     assert accepted == []
     assert rig.get_parameters(*RANGED) == before
-    assert rig.rig.controller.params.as_dict() == rig.rig._params.as_dict()
+    assert rig.device('status')['params'] == rig.rig._params.as_dict()
     got = counts(rig, 'parameters_rejected', 'parameter_changes')
     assert got == {'parameters_rejected': len(JUST_OUTSIDE), 'parameter_changes': 0}
 
@@ -212,9 +212,10 @@ def test_a_reset_recovers_a_faulted_rig_whose_inputs_wait(make_rig):
     # A machine so busy that the tick thread never gets to the queue (it is stopped here) and
     # each input takes longer than a tick's share for inputs: only services apply inputs, and
     # the law set after the fault waits in the queue with the reset.
-    rig = make_rig()
-    rig.rig._loop.stop()
-    rig.rig.controller.input_share = 1e-12
+    from rig_test_firmware import NAME
+    rig = make_rig(firmware=NAME)
+    assert rig.device('stop_ticks')
+    rig.device('set', 'input_share', 1e-12)
     assert rig.set_parameters_atomically(law='custom', D_star=10.0).successful
     for _ in range(20):
         rig.call(rig.srv_step, Trigger.Request())
@@ -225,11 +226,11 @@ def test_a_reset_recovers_a_faulted_rig_whose_inputs_wait(make_rig):
     response = rig.call(rig.srv_reset, Trigger.Request())
     assert response.success, response.message
     assert rig.get_parameters('law', 'D_star') == {'law': 'II', 'D_star': 0.0}
-    assert rig.rig.controller.params.law == 'II'
+    assert rig.device('status')['params']['law'] == 'II'
     faults = len(rig.events_of('fault'))
     # past the tau of the fault (about 6.4; tau 2 a step) with the stable law
     assert rig.step(10) == pytest.approx(20.0, rel=1e-12)
-    assert len(rig.events_of('fault')) == faults and not rig.rig.controller.fault
+    assert len(rig.events_of('fault')) == faults and not rig.device('status')['fault']
 
 
 # ------------------------------------------------------------------ item 7: two signals

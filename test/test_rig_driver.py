@@ -33,13 +33,13 @@ QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 
 class Driven:
-    """A RigDriver and a client spun by one executor."""
+    """A rig node and a client spun by one executor."""
 
     def __init__(self, context, **overrides):
-        from stickslip_ros.ros.rig_driver import RigDriver
+        from stickslip_ros.ros.rig_node import RigNode
         overrides = {'start_paused': True, 'tick_rate': 50.0, 'units': 'dimensionless',
                      **overrides}
-        self.rig = RigDriver(context=context, parameter_overrides=[
+        self.rig = RigNode(context=context, parameter_overrides=[
             Parameter(name, value=value) for name, value in overrides.items()])
         self.client = rclpy.create_node('driver_client', context=context)
         self.executor = SingleThreadedExecutor(context=context)
@@ -231,7 +231,7 @@ def test_a_signal_to_the_node_ends_its_device_too(signal_number):
     import sys
     proc = subprocess.Popen(
         [sys.executable, '-m', 'stickslip_ros.ros.rig_main', '--ros-args', '-p',
-         'tick_rate:=50.0', '--', '--device'], stdout=subprocess.DEVNULL,
+         'tick_rate:=50.0'], stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE, text=True)
     try:
         for line in proc.stderr:

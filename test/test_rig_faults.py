@@ -208,7 +208,8 @@ def test_a_diverging_law_pauses_the_rig_and_it_stays_responsive(make_rig, d_star
     assert rig.set_parameters(law='II')[0].successful
     response = rig.call(rig.srv_reset, Trigger.Request())
     assert response.success, response.message
-    assert rig.rig.controller.params.law == 'II' and not rig.rig.controller.fault
+    status = rig.device('status')
+    assert status['params']['law'] == 'II' and not status['fault']
     faults = len(rig.events_of('fault'))
     rig.pause(False)
     before = len(rig.joints)
@@ -223,36 +224,6 @@ def test_parameters_the_rig_cannot_integrate_in_real_time_are_refused(make_rig):
     result = rig.set_parameters_atomically(mu=1e-5, sigma=1e5)
     assert not result.successful and 'too stiff for real time' in result.reason
     assert rig.get_parameters('mu', 'sigma') == {'mu': 5.0, 'sigma': 10.0}
-
-
-class _Flood:
-    """A taker whose topic never runs dry: message k, received at k ns."""
-
-    def __init__(self, start=1):
-        self.k = start - 1
-
-    def take(self):
-        self.k += 1
-        return b'%d' % self.k, self.k
-
-
-def test_a_take_of_the_input_thread_comes_back_under_an_endless_flood():
-    # Each wake-up of the input thread takes a bounded number of rounds, so it always gets
-    # back to its stop and queue-limit checks; the rest waits in DDS, in order.
-    import threading
-    from stickslip_ros.ros import rig_inputs
-    inputs = rig_inputs.InputTopics.__new__(rig_inputs.InputTopics)
-    got = []
-    inputs._input = lambda spec, data, receipt_ns: got.append((spec, receipt_ns))
-    inputs._taking_lock = threading.Lock()
-    floods = [('a', None, _Flood(1)), ('b', None, _Flood(2))]
-    inputs.take(floods, rounds=3)
-    per_topic = 3 * rig_inputs.TAKE_ROUND
-    assert len(got) == 2 * per_topic
-    assert [ns for _, ns in got] == sorted(ns for _, ns in got)      # merged by receipt
-    assert {spec for spec, _ in got} == {'a', 'b'}
-    inputs.take(floods, rounds=1)                                      # goes on where it was
-    assert [ns for spec, ns in got[2 * per_topic:] if spec == 'a'][0] == per_topic + 1
 
 
 def test_a_record_path_that_cannot_be_written_is_refused_when_set(make_rig, tmp_path):
@@ -352,24 +323,14 @@ def test_a_file_size_limit_while_recording_turns_record_false_and_says_why(rclpy
 
 
 def test_a_service_answers_busy_when_a_tick_holds_the_rig(make_rig):
-    import threading
-    rig = make_rig()
-    held, release = threading.Event(), threading.Event()
-
-    def hold():
-        with rig.rig.controller.lock:
-            held.set()
-            release.wait(30.0)
-
-    holder = threading.Thread(target=hold)
-    holder.start()
+    from rig_test_firmware import NAME
+    rig = make_rig(firmware=NAME)
+    assert rig.device('hold')                    # the device's rig held, as by a long tick
     try:
-        assert held.wait(5.0)
         answer = rig.call(rig.srv_step, Trigger.Request())
         law = rig.get_parameters('law')          # parameters answer meanwhile
     finally:
-        release.set()
-        holder.join()
+        rig.device('release')
     assert not answer.success and 'rig busy' in answer.message
     assert law == {'law': 'II'}
     assert rig.call(rig.srv_step, Trigger.Request()).success
@@ -411,10 +372,10 @@ def test_inputs_lost_in_transport_are_counted_and_warned_of_once_a_period(make_r
     from rclpy.event_handler import QoSSubscriptionEventType
     from stickslip_ros.rig import messages
     rig = make_rig(diagnostics_period=QUICK_DIAGNOSTICS_S)
-    inputs = rig.rig._inputs
+    inputs = rig.rig.inputs
     lost = QoSSubscriptionEventType.RCL_SUBSCRIPTION_MESSAGE_LOST
     for spec in messages.INPUT_TOPICS:     # DDS's message-lost event is asked for, per topic
-        handlers = inputs.subscriptions[spec.kind].event_handlers
+        handlers = inputs.subscriptions[spec.topic.name].event_handlers
         assert [h.event_type for h in handlers] == [lost], spec.kind
     impulse, = [s for s in messages.INPUT_TOPICS if s.kind == 'impulse']
     capfd.readouterr()
@@ -446,25 +407,3 @@ def test_every_parameter_refuses_a_wrong_type_and_values_out_of_its_range(make_r
     assert set(tried) == set(PARAMETERS) and len(tried) > 2 * len(PARAMETERS)
     assert rig.get_parameters(*PARAMETERS) == before
     assert counts(rig, 'parameters_rejected')['parameters_rejected'] == len(tried)
-
-
-def test_no_executor_waits_on_an_input_subscription_or_its_lost_events(make_rig):
-    # In an executor's wait set, a subscription's event handler wakes it at every message.
-    rig = make_rig()
-    for kind, sub in rig.rig._inputs.subscriptions.items():
-        for entity in (sub, *sub.event_handlers):
-            assert not entity.callback_group.can_execute(entity), (kind, entity)
-
-
-def test_the_intake_hands_a_ready_event_to_its_callback():
-    from types import SimpleNamespace
-    from stickslip_ros.ros.rig_inputs import handle_events
-    got = []
-
-    def handler(ready, info):
-        return SimpleNamespace(is_ready=lambda wait_set: ready, take_data=lambda: info,
-                               callback=got.append)
-
-    handle_events([handler(True, 'lost 3'), handler(False, 'not ready'), handler(True, None)],
-                  wait_set=object())
-    assert got == ['lost 3']

@@ -93,11 +93,11 @@ def test_resuming_does_not_jump(make_rig):
     tau = rig.step(3)
     paused = rig.wait_samples(25, what='ticks while paused')
     assert {j[0] for j in paused} == {ns(tau)}
-    before = rig.rig._loop.stats.total()
+    before = rig.device('stats')           # the device's tick loop, since its start
     assert rig.pause(False) == pytest.approx(tau)
     rig.spin_until(lambda: rig.joints[-1][0] > ns(tau), what='ticks after resuming')
     tau_end = rig.pause(True)
-    after = rig.rig._loop.stats.total()
+    after = rig.device('stats')
     steps = round((tau_end - tau) / 2.0)
     assert steps >= 1 and tau_end == pytest.approx(tau + 2.0 * steps)
     assert steps <= (after.ticks - before.ticks) + (after.overruns - before.overruns)
@@ -570,25 +570,27 @@ def test_a_state_topic_reaches_a_subscriber_that_comes_late_leaves_and_comes_bac
 
 
 def new_events_reader(rig):
-    """Replace the harness's reader of ~/events, once the rig knows it has none: (got, sub)."""
+    """Replace the harness's reader of ~/events, once DDS has unmatched it: (got, sub)."""
     from rig_harness import EVENTS_QOS
     from std_msgs.msg import String
     from stickslip_ros.rig.messages import EVENTS_TOPIC
     harness_sub, = [s for s in rig.client.subscriptions if s.topic_name == '/rig/events']
     rig.client.destroy_subscription(harness_sub)
-    rig.spin_until(lambda: EVENTS_TOPIC in rig.rig._unread, what='no reader of ~/events')
+    events_pub = rig.rig._pubs[EVENTS_TOPIC]
+    rig.spin_until(lambda: events_pub.get_subscription_count() == 0,
+                   what='no reader of ~/events')
     got = []
     sub = rig.client.create_subscription(
         String, '/rig/events', lambda m: got.extend(event_records(m.data)), EVENTS_QOS)
     return got, sub
 
 
-def test_events_are_made_while_someone_reads_them_and_a_late_reader_gets_the_next(make_rig):
-    # ~/events is volatile: with no reader, the tick writes no JSON for it.
+def test_a_late_reader_of_events_gets_the_next(make_rig):
     from stickslip_ros.rig.messages import EVENTS_TOPIC
     rig = make_rig(start_paused=False)
     got, sub = new_events_reader(rig)
-    rig.spin_until(lambda: EVENTS_TOPIC not in rig.rig._unread, what='a reader of ~/events')
+    events_pub = rig.rig._pubs[EVENTS_TOPIC]
+    rig.spin_until(events_pub.get_subscription_count, what='a reader of ~/events')
     rig.pub_impulse.publish(Vector3(x=0.0, y=0.25, z=0.0))
     rig.spin_until(lambda: any(e.get('type') == 'impulse' for e in got), what='the impulse')
     kick, = [e for e in got if e.get('type') == 'impulse']
@@ -597,10 +599,10 @@ def test_events_are_made_while_someone_reads_them_and_a_late_reader_gets_the_nex
 
 
 def test_an_input_sent_as_soon_as_dds_matched_a_new_events_reader_gets_its_event(make_rig):
-    # The executor, which would run the node's matched-event callback, does not spin until
-    # the input has been applied: the tick itself must see that DDS matched the reader.
-    # So the rig's node is taken out of the executor (its inputs and ticks have threads of
-    # their own): only the client's callbacks run until the impulse's event has arrived.
+    # The rig's executor, which would run the node's matched-event callbacks, does not spin
+    # until the input has been applied: ~/events is built whether or not the node has seen
+    # the match.  So the rig's node is taken out of the executor (its inputs and its device
+    # have threads of their own): only the client's callbacks run until the event arrives.
     from stickslip_ros.rig.messages import EVENTS_TOPIC
     rig = make_rig(start_paused=False)
     got, sub = new_events_reader(rig)

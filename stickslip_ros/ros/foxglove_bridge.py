@@ -150,25 +150,31 @@ class FoxgloveBridge(ServerListener):
     """
 
     @classmethod
-    def start(cls, node, units, log: Logger) -> Optional['FoxgloveBridge']:
-        """Return the bridge of ``node`` as its parameters ask, or None (off, or no port)."""
+    def start(cls, node, units, log: Logger, inputs=None) -> Optional['FoxgloveBridge']:
+        """
+        Return the bridge of ``node`` as its parameters ask, or None (off, or no port).
+
+        ``inputs``: the subscriptions of the input topics (None: the node's own).
+        """
         def value(name):
             return node.get_parameter(name).value
         if not value('foxglove'):
             return None
         bridge = cls(node, units, log, value('foxglove_host'), value('foxglove_port'),
-                     priority=value('realtime_priority'))
+                     priority=value('realtime_priority'), inputs=inputs)
         if bridge.server is None:
             bridge.close()
             return None
         return bridge
 
-    def __init__(self, node, units, log: Logger, host: str, port: int, priority: int = 0):
+    def __init__(self, node, units, log: Logger, host: str, port: int, priority: int = 0,
+                 inputs=None):
         self._node = node
         self._log = log
         self._calls = ExecutorCalls(node)
-        inputs = {node.resolve_topic_name(s.topic.name) for s in messages.INPUT_TOPICS}
-        self._inputs = {s.topic_name: s for s in node.subscriptions if s.topic_name in inputs}
+        names = {node.resolve_topic_name(s.topic.name) for s in messages.INPUT_TOPICS}
+        self._inputs = {s.topic_name: s for s in (node.subscriptions if inputs is None
+                                                  else inputs) if s.topic_name in names}
         self._advertised = {}       # (client id, client channel id) -> subscription
         self._stream = None
         self._context = context = Context()     # the channels live as long as it does

@@ -12,12 +12,17 @@ timer and a publisher of its own.  :class:`RigDiagnostics` is the node's periodi
 
 import math
 import time
+from types import SimpleNamespace
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from stickslip_ros.core import MODE_NAMES
 from stickslip_ros.rig import messages
+from stickslip_ros.rig.device import DeviceError
 from stickslip_ros.rig.messages import stamp
+from stickslip_ros.sessions import serialize
+
+DEVICE_WAIT_S = 0.5        # longest the period's array waits for the device's figures
 
 
 NOT_MEASURED = 'not yet measured'
@@ -109,56 +114,62 @@ class RigDiagnostics:
     """
     The node's diagnostics task, run by its timer once a period.
 
-    ``setup``: the node's RigSetup; ``loop``: its TickLoop; ``counts``: the node's own counts;
-    ``fanout``: its TickFanout (the array goes to every sink); ``dds``, ``foxglove``: the
-    sinks whose backlog and drops are reported (``foxglove`` None when off); ``recording``:
-    the RecordingSink; ``log(level, text)`` and ``flush()``: the node's log writer.
+    Each period it asks the device (``device``, a DeviceProcess) for its figures, assesses them
+    (``health``), publishes the array to every sink (``sinks``, the node's TickSinks) and
+    stops a failed recorder (``recording``).  ``counts`` are the node's own; ``death()`` says
+    why the device has died, or None; ``log(level, text)`` is the node's.
     """
 
-    def __init__(self, node, setup, health, loop, counts, fanout, dds, foxglove, recording,
-                 log, flush):
-        self._node = node
-        self._controller, self._units = setup.controller, setup.units
-        self._omega0 = setup.scales.omega0
-        self._health, self._loop, self._counts = health, loop, counts
-        self._fanout, self._dds, self._foxglove = fanout, dds, foxglove
-        self._recording = recording
-        self._log, self._flush = log, flush
+    def __init__(self, node, setup, device, health, counts, sinks, recording, death, log):
+        self._node, self._setup, self._device, self._log = node, setup, device, log
+        self._health, self._counts = health, counts
+        self._sinks, self._recording, self._death = sinks, recording, death
         self.sequence = 0       # arrays built so far: the next one's number
         self._named = 1         # nodes of this name on the graph, last seen
 
     def update(self) -> None:
-        """Assess the period, publish its array to every sink, stop a failed recorder."""
-        loop, controller = self._loop, self._controller
-        window, total = loop.stats.window(), loop.stats.total()
-        assessment = self._health.assess(window, time.monotonic_ns(), loop.last_tick_ns,
-                                         controller.tau_advanced, self._omega0,
-                                         controller.paused, controller.tick_rate)
-        if assessment.message:
-            self._log(*assessment.message)
-        self._recording.check()
-        value = self._value
-        array = diagnostics(self._node.get_name(), self.sequence,
-                            self._units.stamp_ns(controller.tau), window, total, assessment,
-                            controller, self._fanout.last_snapshot, self.counts(),
-                            self._recording.diagnostics(), value('tick_rate'),
-                            value('real_time_factor'))
-        self._fanout.publish(messages.DIAGNOSTICS_TOPIC, array, controller.tau)
+        """Build and publish the period's array, stop a failed recorder, warn of a twin."""
+        self._recording.check()     # a recorder that failed (disk full) stops, saying why
+        reason = self._death()
+        figures = None
+        if reason is None:
+            try:
+                figures = self._device.call('diagnostics').result(DEVICE_WAIT_S)
+            except (TimeoutError, DeviceError) as exc:
+                reason = f'the rig device did not answer: {exc!r}'
+        array = self._of(figures) if figures is not None else self._dead(reason)
+        self._sinks.between_ticks(messages.DIAGNOSTICS_TOPIC, array, serialize(array))
         self.sequence += 1
         if self.sequence >= 2:   # discovery has had a second
             self._warn_if_named_twice()
-        self._flush()
 
-    def _value(self, name):
-        return self._node.get_parameter(name).value
+    def _dead(self, reason: str) -> DiagnosticArray:
+        status = DiagnosticStatus(name=f'{self._node.get_name()}: real-time loop',
+                                  hardware_id='stickslip_ros virtual friction rig',
+                                  level=DiagnosticStatus.ERROR, message=reason)
+        return DiagnosticArray(status=[status])
 
-    def counts(self) -> dict:
-        """Return the controller's counts, the node's and the sinks'."""
-        foxglove = self._foxglove
-        return {**self._controller.counts, **self._counts,
-                'ticks_unpublished': self._dds.outbox.dropped,
-                'foxglove_ticks_unpublished': foxglove.bridge.dropped if foxglove else 0,
-                'publish_backlog': self._dds.outbox.backlog}
+    def _of(self, d: dict) -> DiagnosticArray:
+        """Return the array of the device's figures ``d`` (its firmware's diagnostics())."""
+        node, setup = self._node, self._setup
+        assessment = self._health.assess(d['window'], time.monotonic_ns(), d['last_tick_ns'],
+                                         d['tau_advanced'], setup.scales.omega0, d['paused'],
+                                         d['tick_rate'])
+        if assessment.message:
+            self._log(*assessment.message)
+        controller = SimpleNamespace(**{k: d[k] for k in (
+            'paused', 'tau', 'stick_count', 'queued', 'fault')})
+        snapshot = SimpleNamespace(mode=d['mode']) if d['mode'] is not None else None
+        foxglove = self._sinks.foxglove
+        counts = {**d['counts'], **self._counts,
+                  'ticks_unpublished': self._device.items.lost + d['items_dropped'],
+                  'foxglove_ticks_unpublished': foxglove.dropped if foxglove else 0,
+                  'driver_errors': self._device.item_errors}
+        value = node.get_parameter
+        return diagnostics(node.get_name(), self.sequence, setup.units.stamp_ns(d['tau']),
+                           d['window'], d['total'], assessment, controller, snapshot, counts,
+                           self._recording.diagnostics(), value('tick_rate').value,
+                           value('real_time_factor').value)
 
     def _warn_if_named_twice(self) -> None:
         """Warn when more nodes share this rig's name than at the last look (a later twin)."""

@@ -179,6 +179,7 @@ class RigFirmware:
         topics = self._link.topics
         return {'read': None if topics is None else sorted(t.name for t in topics),
                 'tau': controller.tau, 'paused': controller.paused,
+                'params': controller.params.as_dict(),
                 'counts': dict(controller.counts), 'fault': controller.fault,
                 'ticks': loop.stats.total().ticks if loop is not None else 0}
 

@@ -19,7 +19,6 @@ The ``rig`` executable: the rig node until SIGINT, SIGTERM or SIGHUP.
 """
 
 import argparse
-import gc
 import re
 import sys
 
@@ -49,9 +48,6 @@ def parse_arguments(args=None):
     parser.add_argument('--record', nargs='?', const='', default=None, metavar='PATH',
                         help='record the session to MCAP (default path '
                              'sessions/<UTC timestamp>.mcap)')
-    parser.add_argument('--device', action='store_true',
-                        help='run the rig as a device process of its own, this node its '
-                             'driver (a first version: stickslip_ros.ros.rig_driver)')
     options = parser.parse_args(argv)
     overrides = []
     if options.record is not None:
@@ -59,14 +55,6 @@ def parse_arguments(args=None):
         if options.record:
             overrides.append(Parameter('record_path', value=options.record))
     return overrides
-
-
-def wants_device(args=None) -> bool:
-    """Return whether the command line asks for the device process (``--device``)."""
-    try:
-        return '--device' in remove_ros_args(sys.argv if args is None else args)[1:]
-    except RuntimeError:
-        return False    # ROS arguments rcl cannot parse: parse_arguments says why
 
 
 def startup_error(exc) -> str:
@@ -91,11 +79,6 @@ def main(args=None):
     the tick thread, finalizes the recording, destroys the node and shuts down, in that order.
     A parameter the rig cannot start with is one line on stderr and exit code 2.
     """
-    device = wants_device(args)     # the ticks in a process of their own: no lock to share
-    if not device:
-        # The tick thread must get the interpreter promptly when its sleep ends, also while
-        # the executor thread runs Python; the default switch interval is 5 ms.
-        sys.setswitchinterval(0.0002)
     # A second signal never cuts the shutdown short: the recording is finalized whatever comes,
     # and the exit code is 0 (the signals are ignored after: the process ends with main).
     with shutdown.requested_by_signals(
@@ -107,18 +90,9 @@ def main(args=None):
             overrides = parse_arguments(args)
             shutdown.init(args)
             if not stop.is_set():
-                if device:
-                    from stickslip_ros.ros.rig_driver import RigDriver
-                    node = RigDriver(parameter_overrides=overrides)
-                else:
-                    node = RigNode(parameter_overrides=overrides)
+                node = RigNode(parameter_overrides=overrides)
                 executor = SingleThreadedExecutor()
                 executor.add_node(node)
-                # The interpreter, rclpy, numpy and scipy make ~60k long-lived objects; a full
-                # cyclic collection over them holds the GIL for ~35 ms and stalls the ticks.
-                # Frozen, the collector only ever scans what the running rig allocates.
-                if not device:
-                    gc.freeze()
                 # A signal ends the executor's wait (each wait costs a wait set built in
                 # Python over every entity of the node: no polling); SIGNAL_POLL_S is the
                 # fallback.

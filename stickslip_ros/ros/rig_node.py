@@ -15,45 +15,42 @@
 """
 The ROS 2 node ``rig``: the friction rig of the paper as a real-time virtual device.
 
-Wiring only.  What an input means, the tick grid and the node-level events live in
-:class:`stickslip_ros.rig.controller.RigController`; the tick thread in
-:class:`stickslip_ros.rig.realtime.TickLoop`; the messages in :mod:`stickslip_ros.rig.messages`.
+The rig's real-time part is a device in a process of its own
+(:mod:`stickslip_ros.rig.device` running :mod:`stickslip_ros.ros.rig_firmware`, no rclpy): it
+ticks the controller and serializes each tick's messages.  This node is its driver, wiring
+only, in plain public rclpy.  It starts the device, publishes the bytes each tick sends, hands
+the input topics' messages to it, and answers services and parameters through it; it stops the
+device on shutdown and says so, once, if it dies (/diagnostics an error from then on).
+
 The node's parts, a module each: the start (:mod:`~stickslip_ros.ros.rig_startup`), the
 parameter pipeline (:mod:`~stickslip_ros.ros.rig_parameter_handler`), the services
-(:mod:`~stickslip_ros.ros.rig_services`), the input topics (:mod:`~stickslip_ros.ros.rig_inputs`),
-where each tick goes (:mod:`~stickslip_ros.ros.rig_sinks`: DDS, Foxglove, the recording, the
-log) and /diagnostics (:mod:`~stickslip_ros.ros.rig_diagnostics`).
-
-The executor thread never waits for the tick thread longer than ``SERVICE_WAIT_S``: the input
-topics' messages are taken by a thread of their own into the controller's queue, and a service
-that must see its effect takes the controller's lock with that timeout.
+(:mod:`~stickslip_ros.ros.rig_services`), the input topics (:mod:`~stickslip_ros.ros.rig_inputs`,
+a node and thread of their own), where each tick goes (:mod:`~stickslip_ros.ros.rig_sinks`:
+DDS, Foxglove, the recording) and /diagnostics (:mod:`~stickslip_ros.ros.rig_diagnostics`).
 """
 
 import collections
-import functools
+from types import SimpleNamespace
 
-import rclpy
 from rclpy.clock import Clock as RclpyClock, ClockType
 from rclpy.node import Node
-from rclpy.qos_overriding_options import QoSOverridingOptions
 
-from stickslip_ros.rig import messages
+from stickslip_ros.rig import link, messages
+from stickslip_ros.rig.device import DeviceError, DeviceProcess
 from stickslip_ros.rig.health import Health
-from stickslip_ros.rig.messages import MessageBuilder
-from stickslip_ros.rig.realtime import TickLoop
-from stickslip_ros.ros import fast_rcl, rig_parameters as rp
+from stickslip_ros.ros import rig_parameters as rp
 from stickslip_ros.ros.rig_diagnostics import RigDiagnostics
-from stickslip_ros.ros.rig_fanout import LogSink, TickFanout
-from stickslip_ros.ros.rig_inputs import InputTopics
+from stickslip_ros.ros.rig_inputs import InputNode
 from stickslip_ros.ros.rig_parameter_handler import ParameterHandler
 from stickslip_ros.ros.rig_recording import RecordingSink
-from stickslip_ros.ros.rig_services import holding, RigServices, SERVICE_WAIT_S
-from stickslip_ros.ros.rig_sinks import DdsSink, FoxgloveSink
-from stickslip_ros.ros.rig_startup import configure, qos_profile, running_line, \
-    StartupError
+from stickslip_ros.ros.rig_services import DeviceController, RigServices
+from stickslip_ros.ros.rig_sinks import TickSinks
+from stickslip_ros.ros.rig_startup import configure, running_line, saying_so, StartupError
 
-__all__ = ['RigNode', 'StartupError', 'DIAGNOSTICS_PERIOD_S', 'SERVICE_WAIT_S']
+__all__ = ['RigNode', 'StartupError', 'DIAGNOSTICS_PERIOD_S']
 
+FIRMWARE = 'stickslip_ros.ros.rig_firmware:firmware'
+START_S = 120.0             # longest the device may take to start (it may compile the core)
 DIAGNOSTICS_PERIOD_S = 1.0
 
 
@@ -64,110 +61,126 @@ class RigNode(Node):
         super().__init__('rig', **kwargs)
         for name, default, descriptor in rp.descriptors():
             self.declare_parameter(name, default, descriptor)
-        value = self._value
-        self.setup = setup = configure(value, self.get_logger().info)
-        self.controller = setup.controller
+        self.setup = setup = configure(self._value, self.get_logger().info)
         self._counts = collections.Counter()    # the node's own: parameters, lost, malformed
-        # Lines of every thread are written by a thread of their own (and go to rosout).
-        self._log_writer = fast_rcl.LogWriter(self._live_logger)
-        priority = value('realtime_priority')
-        self._dds = DdsSink(self, self._log, priority)
-        self._recording = RecordingSink(
-            functools.partial(holding, self.controller.lock), self._log, value,
-            self._channels, self._session_metadata, self._name_and_type,
-            setup.units.stamp_ns, lambda: self.parameter_handler.unset_record(),
-            self._log_writer.flush)
-        self.parameter_handler = ParameterHandler(self, setup, self._counts, self._recording)
-        self._inputs = InputTopics(self, self.controller, setup.units, self._counts,
-                                   functools.partial(qos_profile, messages.INPUT),
-                                   QoSOverridingOptions.with_default_policies,
-                                   self.parameter_handler.setpoint_queued, priority=priority,
-                                   specs=messages.input_topics(setup.joints))
-        self._loop = TickLoop(self.controller, value('tick_rate'), self._on_tick, self._log,
-                              priority=priority)
-        self.rig_services = RigServices(
-            self, self.controller, self._inputs.take, self._on_tick, self._dds.flush,
-            self.parameter_handler, self._recording)
-        # Foxglove serves the topics, inputs, parameters and services made above.
-        sinks = [self._dds] + self._foxglove_sink() + [
-            self._recording, LogSink(setup.units, self._log_writer.put)]
-        self._fanout = TickFanout(self.controller, MessageBuilder(setup.units, setup.joints),
-                                  sinks, self._loop.retime)
+        self._death = None
+        self._sinks = TickSinks(self, self._tell_read)
+        self._recording = self._sinks.recording = RecordingSink(
+            self._sinks.holding, self._log, self._value, self._channels,
+            self._session_metadata, self._name_and_type, setup.units.stamp_ns,
+            lambda: self.parameter_handler.unset_record(), self._tell_read)
+        self.device = DeviceProcess(FIRMWARE, setup.config, self._on_item, self._on_death)
+        try:
+            ready = saying_so(lambda: self.device.wait_ready(START_S), self.get_logger().info)
+            self.device.call('read', self._sinks.read()).result(START_S)
+            self._wire(setup)
+        except (DeviceError, TimeoutError) as exc:
+            self.device.stop()
+            raise StartupError(f'the rig device did not start: {exc}') from None
+        except BaseException:
+            self.device.stop()     # no device outlives a node that did not start
+            raise
+        self.get_logger().info(running_line(setup, self._value, ready['core_ready_s'])
+                               + f'; device process pid {self.device.pid}')
+
+    def _wire(self, setup):
+        """Create the parameter pipeline, inputs, services, Foxglove, diagnostics, recording."""
+        self.parameter_handler = ParameterHandler(
+            self, SimpleNamespace(controller=DeviceController(
+                self.device, setup.config.options['velocity_limit'],
+                setup.config.options['input_limit']),
+                                  scales=setup.scales, params=setup.params),
+            self._counts, self._recording)
+        self.inputs = InputNode(self, setup.units, setup.joints, self._counts, self._submit,
+                                self.parameter_handler.setpoint_queued)
+        self.rig_services = RigServices(self, self.device, self.parameter_handler,
+                                        self._recording)
+        if self._value('foxglove'):
+            from stickslip_ros.ros.foxglove_bridge import FoxgloveBridge   # the SDK when on
+            self._sinks.foxglove = self.foxglove = FoxgloveBridge.start(
+                self, setup.units, self._log, self.inputs.subscriptions.values())
+        else:
+            self.foxglove = None
         self._diagnostics = RigDiagnostics(
-            self, setup, Health(DIAGNOSTICS_PERIOD_S), self._loop, self._counts, self._fanout,
-            self._dds, self._foxglove, self._recording, self._log, self._log_writer.flush)
+            self, setup, self.device, Health(DIAGNOSTICS_PERIOD_S), self._counts, self._sinks,
+            self._recording, lambda: self._death, self._log)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._diagnostics.update,
                           clock=RclpyClock(clock_type=ClockType.STEADY_TIME))
-        if value('record'):
+        if self._value('record'):
             self._recording.switch_on()
-        self._loop.start()
-        self._inputs.start()
-        self.get_logger().info(running_line(setup, value))
+        self._tell_read()
+        self.inputs.start()
 
     def _value(self, name):
         return self.get_parameter(name).value
 
-    def _foxglove_sink(self) -> list:
-        """Start the Foxglove server when ``foxglove`` is on: [its sink], or []."""
-        self._foxglove = self.foxglove = None
-        if not self._value('foxglove'):
-            return []
-        from stickslip_ros.ros.foxglove_bridge import FoxgloveBridge   # the SDK when on
-        self.foxglove = FoxgloveBridge.start(self, self.setup.units, self._log)
-        self._log_writer.flush()       # where it serves, or why not, before 'rig running'
-        if self.foxglove is None:
-            return []
-        self._foxglove = FoxgloveSink(self.foxglove)
-        return [self._foxglove]
-
-    def _on_tick(self, result):
-        """Hand one tick to the sinks (called under the controller's lock)."""
-        self._fanout.on_tick(result)
-
     def _log(self, level, text):
-        """Log a line from any thread (the log thread writes it)."""
-        self._log_writer.put(((level, text),))
+        """Log a line from any thread, the device's lines among them."""
+        logger = self.get_logger()
+        # one call site per severity: rclpy refuses another severity from the same line
+        if level == 'error':
+            logger.error(text)
+        elif level == 'warning':
+            logger.warning(text)
+        else:
+            logger.info(text)
 
-    def _live_logger(self):
-        """Return the node's logger; once the context is shut down, one without rosout."""
-        if self.context.ok():
-            return self.get_logger()
-        # After SIGINT the rosout publisher is gone and rcl would report every line.
-        return rclpy.logging.get_logger(f'{self.get_name()}_shutdown')
+    # ------------------------------------------------------------ the device's side
+
+    def _on_item(self, kind, body):
+        """Hand a tick on to the sinks, or log the device's line (the link's reader thread)."""
+        if kind == link.TICK:
+            self._sinks.tick(*body[1:])
+        elif kind == link.LOG:
+            self._log(*body)
+
+    def _on_death(self, reason):
+        self._death = reason
+        self.get_logger().error(f'{reason}; the rig is stopped (restart the node)')
+
+    def _submit(self, item):
+        try:
+            self.device.submit([item])
+        except DeviceError:
+            self._counts['inputs_lost'] += 1     # the device has gone (said once)
+
+    def _tell_read(self):
+        """Tell the device which topics to build (answered or failed: nothing to wait for)."""
+        self.device.call('read', self._sinks.read())
 
     # ------------------------------------------------------- what the recording names
 
     def _channels(self) -> list:
         """Return (topic name, type, QoS) of every publisher and input subscription."""
-        channels = [(pub.topic_name, topic.type, pub.qos_profile)
-                    for topic, pub in self._dds.publishers.items()]
-        return channels + [(sub.topic_name, sub.msg_type, sub.qos_profile)
-                           for sub in self._inputs.subscriptions.values()]
+        return ([(pub.topic_name, topic.type, pub.qos_profile)
+                 for topic, pub in self._sinks.publishers.items()]
+                + [(sub.topic_name, sub.msg_type, sub.qos_profile)
+                   for sub in self.inputs.subscriptions.values()])
 
     def _session_metadata(self) -> dict:
         return messages.session_metadata(
             {name: self._value(name) for name in rp.PARAMETERS}, self.parameter_handler.params,
             self.setup.scales, self.setup.units, self.get_fully_qualified_name(),
-            self.controller.tau,
+            self._sinks.tau,
             'log time = wall time of publish/receipt; publish time = simulation time',
             diagnostics_sequence=self._diagnostics.sequence)
 
     def _name_and_type(self, topic):
         """Return the full name and type of a Topic, or of an input's Source topic."""
         if isinstance(topic, str):
-            sub = self._inputs.by_topic[topic]
+            sub = self.inputs.subscriptions[topic]
             return sub.topic_name, sub.msg_type
-        return self._dds.publishers[topic].topic_name, topic.type
+        return self._sinks.publishers[topic].topic_name, topic.type
 
     # ------------------------------------------------------------ what tests look at
 
     @property
     def _pubs(self) -> dict:
-        return self._dds.publishers
+        return self._sinks.publishers
 
     @property
     def _unread(self) -> set:
-        return self._dds.unread
+        return self._sinks.unread
 
     @property
     def _params(self):
@@ -184,14 +197,16 @@ class RigNode(Node):
     # ----------------------------------------------------------------- teardown
 
     def destroy_node(self):
-        """Stop the input and tick threads, close every sink (the recording last), destroy."""
-        if not self._inputs.stop(timeout=1.0):
+        """Stop the inputs, Foxglove and the device (its last tick is handed on), then destroy."""
+        if not self.inputs.stop(timeout=1.0):
             self.get_logger().error('the input thread did not stop within 1 s')
-        # A stuck tick (it holds the rig) costs the shutdown SERVICE_WAIT_S once, not again
-        # for the recording, which is then finalized without it.
-        ticks_stopped = self._loop.stop(timeout=SERVICE_WAIT_S)
-        if not ticks_stopped:
-            self.get_logger().error(f'the tick thread did not stop within {SERVICE_WAIT_S} s')
-        self._fanout.close(between_ticks=ticks_stopped)
-        self._log_writer.close()
+        foxglove, self._sinks.foxglove = self.foxglove, None
+        if foxglove is not None:
+            foxglove.close()
+        if not self.device.stop():
+            self.get_logger().error('the rig device did not stop when told: it was killed')
+        elif not (self.device.final or {}).get('ticks_stopped', True):
+            self.get_logger().error('the tick thread did not stop (a tick holds the rig): '
+                                    'the recording ends without its last tick')
+        self._recording.stop()      # after the device's last tick
         return super().destroy_node()

@@ -15,130 +15,108 @@
 """
 The rig node's services: ``~/reset``, ``~/pause``, ``~/step`` and ``~/record``.
 
-The executor thread never waits for the tick thread longer than ``SERVICE_WAIT_S``: a service
-that must see its effect takes the controller's lock with that timeout, or answers busy.  It
-answers after its tick's messages are published, so that a lockstep client has the state of
-its step when the step returns.
-"""
+:class:`DeviceController` is what the parameter pipeline asks of the rig, for the device.
 
-import contextlib
-from typing import Callable
+``~/reset``, ``~/pause`` and ``~/step`` are calls of the device (its firmware,
+:mod:`stickslip_ros.ros.rig_firmware`), which answers each after its tick's items: a lockstep
+client has the state of its step when the step returns.  The device answers busy when a tick
+has held the rig for over its ``BUSY_S``; the node gives up on a device silent for ``CALL_S``.
+"""
 
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import SetBool, Trigger
 
-from stickslip_ros.rig.inputs import Pause, Reset
+from stickslip_ros.rig.device import DeviceError
+from stickslip_ros.rig.inputs import SetDriveLimits
 
-SERVICE_WAIT_S = 0.5       # longest a service waits for the tick thread
 SERVICE_DEPTH = 1000       # requests a service queues (as rclpy's parameter services do)
+CALL_S = 30.0              # longest a service waits for the device's answer
 
 
-@contextlib.contextmanager
-def holding(lock, timeout: float = SERVICE_WAIT_S):
-    """
-    Hold the rig between two ticks, so that a tick is recorded whole or not at all.
+class DeviceController:
+    """What the parameter pipeline asks of a controller, for the device's."""
 
-    If a tick holds it for over ``timeout``, go on without: a shutdown or a stop of the
-    recording must not wait for a tick that may never end.
-    """
-    held = lock.acquire(timeout=timeout)
-    try:
-        yield
-    finally:
-        if held:
-            lock.release()
+    def __init__(self, device, velocity_limit: float, input_limit: float):
+        self._device = device
+        self.velocity_limit = velocity_limit
+        self._input_limit = input_limit
+
+    def submit(self, item) -> None:
+        """Hand an input to the device (its drive limits known here at once)."""
+        if isinstance(item, SetDriveLimits):
+            self.velocity_limit = item.velocity_limit
+        self._device.submit([item])
+
+    @property
+    def input_limit(self) -> float:
+        """Return the input limit the device was last told."""
+        return self._input_limit
+
+    @input_limit.setter
+    def input_limit(self, limit: float) -> None:
+        self._input_limit = limit
+        self._device.call('set_input_limit', limit)
 
 
 class RigServices:
     """
-    The services of ``node`` over its ``controller``.
+    The services of ``node`` over its ``device``.
 
-    ``take()`` queues the inputs waiting in DDS; ``on_tick(result)`` hands a tick on;
-    ``flush(timeout)`` waits for the ticks handed on to be published; ``parameters`` is the
-    node's ParameterHandler, ``recording`` its RecordingSink.
+    ``parameters`` is the node's ParameterHandler (a reset shows the start setpoint),
+    ``recording`` its RecordingSink.
     """
 
-    def __init__(self, node, controller, take: Callable[[], None], on_tick: Callable,
-                 flush: Callable[[float], bool], parameters, recording):
-        self._node = node
-        self._controller = controller
-        self._take, self._on_tick, self._flush = take, on_tick, flush
-        self._parameters = parameters
-        self._recording = recording
-        # Deep request queues: a burst of calls is answered, not dropped by DDS.
+    def __init__(self, node, device, parameters, recording):
+        self._device, self._parameters = device, parameters
+        self._node, self._recording = node, recording
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SERVICE_DEPTH,
-                         reliability=ReliabilityPolicy.RELIABLE)
+                         reliability=ReliabilityPolicy.RELIABLE)     # a burst is answered
         node.create_service(Trigger, '~/reset', self.reset, qos_profile=qos)
         node.create_service(SetBool, '~/pause', self.pause, qos_profile=qos)
         node.create_service(Trigger, '~/step', self.step, qos_profile=qos)
         node.create_service(SetBool, '~/record', self.record, qos_profile=qos)
 
-    def _with_rig(self, response, action):
-        """Run ``action()`` holding the rig, or answer busy after SERVICE_WAIT_S."""
-        lock = self._controller.lock
-        if not lock.acquire(timeout=SERVICE_WAIT_S):
-            response.success = False
-            response.message = (f'rig busy: a tick has held it for over {SERVICE_WAIT_S} '
-                                'seconds; try again')
-            return response
-        try:
-            self._take()     # what was sent before the call applies before it
-            response = action()
-        finally:
-            lock.release()
-        self._flush(SERVICE_WAIT_S)
-        return response
-
-    @staticmethod
-    def _answer(response, success, tau):
-        response.success = success
-        response.message = f'tau={tau:.12g}'
-        return response
-
     def reset(self, request, response):
-        """Restart at tau = 0; ``setpoint`` shows the start setpoint."""
-        controller = self._controller
-        runs = controller.runs
-
-        def reset():
-            controller.submit(Reset())
-            self._on_tick(controller.tick(0, all_queued=True))
-            response.success = controller.runs > runs
-            response.message = f'reset to tau=0; now tau={controller.tau:.12g}'
-            return response
-        response = self._with_rig(response, reset)
-        if response.success:
-            self._parameters.show_setpoint(controller.start_setpoint)
+        """Start the run again from the trivial solution (section 4)."""
+        value = self._call(response, 'reset')
+        if value is not None:
+            tau, setpoint = value
+            response.message = f'reset to tau=0; now tau={tau:.12g}'
+            if response.success:
+                self._parameters.show_setpoint(setpoint)
         return response
 
     def pause(self, request, response):
-        """Pause (tau held, the state still published) or resume."""
-        controller = self._controller
-
-        def pause():
-            controller.submit(Pause(bool(request.data)))
-            self._on_tick(controller.tick(0, all_queued=True))
-            return self._answer(response, controller.paused == request.data, controller.tau)
-        return self._with_rig(response, pause)
+        """Pause (data true) or resume the ticks."""
+        self._call(response, 'pause', bool(request.data))
+        return response
 
     def step(self, request, response):
         """Advance one tick while paused."""
-        controller = self._controller
-
-        def step():
-            if not controller.paused:
-                response.success = False
-                response.message = 'not paused: ~/step advances one tick only while paused'
-                return response
-            result = controller.tick(1, while_paused=True, all_queued=True)
-            self._on_tick(result)
-            return self._answer(response, result.snapshot is not None, result.tau)
-        return self._with_rig(response, step)
+        self._call(response, 'step')
+        return response
 
     def record(self, request, response):
         """Start or stop recording, through the ``record`` parameter (it shows the state)."""
         return answer_record(self._node, self._recording, request, response)
+
+    def _call(self, response, name, *args):
+        """Call the device; fill ``response`` with its answer, return the call's value."""
+        try:
+            ok, value = self._device.call(name, *args).result(CALL_S)
+        except TimeoutError:
+            response.success = False
+            response.message = f'the rig device has not answered for {CALL_S} seconds'
+            return None
+        except DeviceError as exc:     # the device's RigBusy among them
+            response.success = False
+            response.message = str(exc).replace('RigBusy: ', '')
+            return None
+        response.success = ok
+        if name != 'reset':
+            response.message = f'tau={value:.12g}' if isinstance(value, float) else str(value)
+        return value
 
 
 def answer_record(node, recording, request, response):

@@ -13,115 +13,108 @@
 # limitations under the License.
 
 """
-The node's tick sinks: DDS and Foxglove (the recording's is in :mod:`.rig_recording`).
+Where each tick's messages go: the node's DDS publishers, Foxglove, the recording.
 
-Each is a :class:`stickslip_ros.ros.rig_fanout.TickSink`, handed every tick's bytes by the
-:class:`stickslip_ros.ros.rig_fanout.TickFanout`; their ``tick`` never blocks (DDS and
-Foxglove queue to a thread of their own, :class:`stickslip_ros.rig.outbox.Outbox`).
+The device sends each tick as its topics' CDR bytes (:mod:`stickslip_ros.ros.rig_firmware`);
+:meth:`TickSinks.tick` publishes them (``Publisher.publish`` takes serialized bytes) and hands
+the same bytes to the Foxglove server and the recording, on the link's reader thread.  A tick
+is handed on whole, under a lock that a recording's start and end take (:meth:`holding`).
+
+The device builds only the topics someone reads: those a DDS subscription matches (the
+publishers' matched events), ``~/events`` and /diagnostics always (a client that subscribes
+and at once sends an input gets that input's event), every topic while Foxglove serves or a
+recording runs.
 """
 
+import contextlib
 import functools
-from typing import AbstractSet, Callable
+import threading
+from types import SimpleNamespace
+from typing import Callable, Optional
 
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.qos_overriding_options import QoSOverridingOptions
+from rclpy.serialization import deserialize_message
+from std_msgs.msg import String
 
 from stickslip_ros.rig import messages
-from stickslip_ros.rig.outbox import Outbox
-from stickslip_ros.ros import fast_rcl
-from stickslip_ros.ros.rig_fanout import OUTPUTS
+from stickslip_ros.rig.messages import OutgoingMessage
 from stickslip_ros.ros.rig_startup import qos_profile
 
-# Built and handed to DDS only while a subscription reads them (volatile: a later subscriber
-# gets none of the earlier messages); diagnostics (1 Hz) always go out.
-LAZY = (messages.STATE, messages.EVENTS, messages.SENSOR_DATA)
+# Built and published only while read.
+LAZY = (messages.STATE, messages.SENSOR_DATA)
 
 
-class DdsSink:
+class TickSinks:
     """
-    The rig's publishers; each tick's bytes written by a thread of their own (an Outbox).
+    The publishers of ``node``, and the Foxglove server and recording beside them.
 
-    A dead or slow subscriber costs the tick nothing: a tick's state may be dropped there when
-    far behind (counted), events never are.  ``log(level, text)`` takes its errors.
+    ``on_read()`` is told when the topics read (:meth:`read`) may have changed.
     """
 
-    def __init__(self, node, log: Callable[[str, str], None], priority: int = 0):
-        options = QoSOverridingOptions.with_default_policies
+    def __init__(self, node, on_read: Callable[[], None]):
+        self._on_read = on_read
         self.unread = {t for t in messages.OUTPUT_TOPICS if t.qos in LAZY}
-        self.publishers = {}
-        for t in messages.OUTPUT_TOPICS:
-            # No default (incompatible QoS / type) handlers: the subscriber's side reports
-            # those, and each handler is an entity every executor wake-up walks in Python.
-            events = PublisherEventCallbacks(
-                matched=(functools.partial(self._on_matched, t) if t.qos in LAZY else None),
-                use_default_callbacks=False)
-            self.publishers[t] = node.create_publisher(t.type, t.name, qos_profile(t.qos),
-                                                       event_callbacks=events,
-                                                       qos_overriding_options=options())
-        # Writes with the interpreter lock released: a dead or slow reader's cost in DDS is
-        # not taken from the tick thread.
-        self._senders = {t: fast_rcl.serialized_sender(p) for t, p in self.publishers.items()}
-        self.outbox = Outbox(self._send, on_error=lambda exc: log(
-            'error', f'publishing failed: {exc!r}'), priority=priority)
+        self.publishers = {t: node.create_publisher(
+            t.type, t.name, qos_profile(t.qos), event_callbacks=PublisherEventCallbacks(
+                matched=functools.partial(self._on_matched, t) if t in self.unread else None,
+                use_default_callbacks=False),
+            qos_overriding_options=QoSOverridingOptions.with_default_policies())
+            for t in messages.OUTPUT_TOPICS}
+        self._by_name = {t.name: pub for t, pub in self.publishers.items()}
+        self._topics = {t.name: t for t in messages.OUTPUT_TOPICS}
+        self.foxglove = None        # the FoxgloveBridge, once serving
+        self.recording = None       # the RecordingSink
+        self.tau = 0.0              # of the last tick handed on
+        self._lock = threading.Lock()
 
-    def read(self, result) -> AbstractSet:
-        """Return the topics a DDS subscription reads."""
-        if (result.events and messages.EVENTS_TOPIC in self.unread
-                and self.publishers[messages.EVENTS_TOPIC].get_subscription_count()):
-            # DDS has matched a reader the executor has not told of yet: a client that
-            # subscribes and at once sends an input still gets that input's event.
-            self.unread.discard(messages.EVENTS_TOPIC)
-        return OUTPUTS - self.unread
+    @contextlib.contextmanager
+    def holding(self):
+        """Hold the ticks' hand-over between two ticks (a recording starts or ends there)."""
+        with self._lock:
+            yield
 
-    def tick(self, result, wire: list) -> None:
-        """Queue the tick's messages someone reads (a tick with none wakes no thread)."""
-        unread = self.unread
-        dds = [w for w in wire if w.topic not in unread]
-        if dds:
-            self.outbox.put(dds, keep=bool(result.events))
+    def read(self) -> Optional[list]:
+        """Return the names of the topics someone reads (None: every topic)."""
+        if self.foxglove is not None or self.recording.active:
+            return None
+        return sorted(t.name for t in messages.OUTPUT_TOPICS if t not in self.unread)
 
-    def publish(self, wire: list, tau: float) -> None:
-        """Publish at once, on the caller's thread."""
-        self._send(wire)
+    def tick(self, tau: float, out: list, applied: list, kinds: list) -> None:
+        """Publish one tick's ``out`` [(topic name, bytes)], then hand it to the others."""
+        by_name = self._by_name
+        for name, data in out:
+            by_name[name].publish(data)
+        with self._lock:
+            self.tau = tau
+            if self.foxglove is not None:
+                self._to_foxglove(tau, out, applied, kinds)
+            if self.recording.active:
+                topics = self._topics
+                self.recording.tick(SimpleNamespace(tau=tau, applied=applied),
+                                    [OutgoingMessage(topics[n], None, d) for n, d in out])
 
-    def flush(self, timeout: float) -> bool:
-        """Wait until what was queued is written; False on timeout."""
-        return self.outbox.flush(timeout)
+    def between_ticks(self, topic, msg, data: bytes) -> None:
+        """Publish a message made between ticks (/diagnostics) to every sink."""
+        self.publishers[topic].publish(msg)
+        wire = [OutgoingMessage(topic, msg, data)]
+        with self._lock:
+            if self.foxglove is not None:
+                self.foxglove.publish(wire, self.tau)
+            self.recording.publish(wire, self.tau)
 
-    def close(self, between_ticks: bool = True) -> None:
-        """Write what is queued (within 1 s) and stop the writer."""
-        self.outbox.close(timeout=1.0)
-
-    def _send(self, wire: list) -> None:
-        senders = self._senders
-        for w in wire:
-            senders[w.topic](w.data)
+    def _to_foxglove(self, tau, out, applied, kinds) -> None:
+        events = messages.EVENTS_TOPIC
+        wire = [OutgoingMessage(self._topics[name], deserialize_message(data, String)
+                                if self._topics[name] is events else None, data)
+                for name, data in out]
+        result = SimpleNamespace(tau=tau, applied=applied,
+                                 events=[SimpleNamespace(kind=k) for k in kinds])
+        self.foxglove.tick(result, wire)
 
     def _on_matched(self, topic, info) -> None:
         if info.current_count > 0:
             self.unread.discard(topic)
         else:
             self.unread.add(topic)
-
-
-class FoxgloveSink:
-    """The node's Foxglove server (:class:`stickslip_ros.ros.foxglove_bridge.FoxgloveBridge`)."""
-
-    def __init__(self, bridge):
-        self.bridge = bridge
-
-    def read(self, result) -> AbstractSet:
-        """Return the topics a Foxglove client subscribes to."""
-        return self.bridge.read()
-
-    def tick(self, result, wire: list) -> None:
-        """Queue the tick for the server's sender."""
-        self.bridge.tick(result, wire)
-
-    def publish(self, wire: list, tau: float) -> None:
-        """Queue messages made between ticks."""
-        self.bridge.publish(wire, tau)
-
-    def close(self, between_ticks: bool = True) -> None:
-        """Stop the server."""
-        self.bridge.close()
+        self._on_read()

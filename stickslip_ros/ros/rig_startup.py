@@ -13,12 +13,12 @@
 # limitations under the License.
 
 """
-The rig node's start: its parameters read once, checked, the compiled core warmed up.
+The rig node's start: its parameters read once and checked, the device's start said.
 
 :func:`configure` turns the declared parameters into what the rig runs with (a
 :class:`RigSetup`: the model, its scales and units, the tick step, the instruments, the joints,
-the :class:`stickslip_ros.rig.controller.RigController`), or refuses with a
-:class:`StartupError` of one line.  No tick has run yet: the node wires the rest.
+the :class:`~stickslip_ros.ros.rig_firmware.RigConfig` the device builds its controller
+from), or refuses with a :class:`StartupError` of one line.  No tick has run yet.
 """
 
 from dataclasses import dataclass
@@ -27,9 +27,9 @@ from typing import Callable, Optional
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from stickslip_ros.core import Parameters, Scales, warm_up
+from stickslip_ros.core import Parameters, Scales
 from stickslip_ros.rig import limits, messages
-from stickslip_ros.rig.controller import realtime_reason, RigController
+from stickslip_ros.rig.controller import realtime_reason
 from stickslip_ros.rig.hardware import Joints
 from stickslip_ros.rig.measurement import Measurement
 from stickslip_ros.rig.ticks import tick_dtau
@@ -65,9 +65,7 @@ class RigSetup:
     scales: Scales
     units: Units
     joints: Joints
-    controller: RigController
-    ready: Optional[float]
-    config: RigConfig       # what the controller was built from (a device builds its own)
+    config: RigConfig       # what the device builds its controller from
 
 
 def configure(value: Callable[[str], object], info: Callable[[str], None]) -> RigSetup:
@@ -99,17 +97,15 @@ def configure(value: Callable[[str], object], info: Callable[[str], None]) -> Ri
         'acceleration_limit': value(limits.ACCELERATION_LIMIT)}
     config = RigConfig(params, dtau, value('tick_rate'), units, joints, options,
                        priority=value('realtime_priority'))
-    ready = warm_up_saying_so(info)
-    controller = config.controller()
-    return RigSetup(params, scales, units, joints, controller, ready, config)
+    return RigSetup(params, scales, units, joints, config)
 
 
-def warm_up_saying_so(info: Callable[[str], None]) -> Optional[float]:
+def saying_so(start: Callable[[], dict], info: Callable[[str], None]) -> dict:
     """
-    Have the compiled core ready before the first integrator and tick: no tick compiles.
+    Return ``start()``, the device's start-up report; ``info`` is told if it compiles the core.
 
-    Loading it from its disk cache takes well under COMPILE_NOTICE_S; past it, the core is
-    being compiled and ``info`` says so.
+    Loading the compiled core from its disk cache takes well under COMPILE_NOTICE_S; past it,
+    the core is being compiled (no tick compiles: the device has it ready before its first).
     """
     notice = threading.Timer(COMPILE_NOTICE_S, lambda: info(
         'compiling the core with numba: once per install, about half a minute; later '
@@ -117,18 +113,19 @@ def warm_up_saying_so(info: Callable[[str], None]) -> Optional[float]:
     notice.daemon = True
     notice.start()
     try:
-        return warm_up()
+        return start()
     finally:
         notice.cancel()
 
 
-def running_line(setup: RigSetup, value: Callable[[str], object]) -> str:
+def running_line(setup: RigSetup, value: Callable[[str], object],
+                 ready: Optional[float]) -> str:
     """Return the log line that says the rig runs, and with what."""
     p, s = setup.params, setup.scales
     return (f'rig running: law {p.law} (rho={p.rho}, D*={p.D_star}), mu={p.mu}, '
             f'sigma={p.sigma}, D={p.D}, v={p.v:.6g}, a={p.a}, u={p.u}, alpha={p.alpha}; '
             f'omega0={s.omega0:.6g} rad/s, X0={s.X0:.6g} m; {value("tick_rate"):g} Hz ticks, '
             f'real_time_factor {value("real_time_factor"):g}, units {setup.units.system}'
-            + (', paused' if setup.controller.paused else '')
-            + (f'; compiled core ready in {setup.ready:.2f} s' if setup.ready is not None
+            + (', paused' if setup.config.options['paused'] else '')
+            + (f'; compiled core ready in {ready:.2f} s' if ready is not None
                else '; numpy core (numba not available)'))
