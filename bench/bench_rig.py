@@ -27,8 +27,8 @@ on ~/disturbance/impulse.  Figures:
   histogram of every period since its start;
 * achieved real-time factor: the node's figure of each 1 s window (simulated over wall
   seconds);
-* CPU % of the rig: its node and device processes together (utime + stime from /proc over
-  the window);
+* CPU % of the rig: its node, device and input processes together (utime + stime from /proc
+  over the window);
 * disturbance latency: wall time from publishing the impulse here to
   receiving, here, the state of the tick that applied it (the node names that
   tick on ~/events; a round trip with both DDS hops), and from publishing it to
@@ -276,7 +276,9 @@ def main():
         spin_for(0.1)
     t_first_diag, first_diag = diags[-1]
     pids = [proc.pid] + [int(m.group(1)) for m in (
-        re.search(r'device process pid (\d+)', line) for line in log) if m]
+        re.search(r'device process pid (\d+)', line) for line in log) if m] + [
+        int(m.group(1)) for m in (
+            re.search(r'input process pid (\d+)', line) for line in log) if m]
     cpu0, wall0 = sum(cpu_seconds(pid) for pid in pids), time.monotonic()
     n_diag0 = len(diags)
     fox0 = (fox.messages, fox.bytes) if fox else (0, 0)
@@ -364,7 +366,7 @@ def main():
           f'{f(last_diag, "total_tick_period_p50_ms"):.3f} ms)')
     print(f'  worst lateness         {max(late):9.3f} ms')
     print(f'  rig CPU                {100 * (cpu1 - cpu0) / (wall1 - wall0):9.1f} % of one core'
-          + (' (node and device processes together)' if len(pids) > 1 else ''))
+          + (' (node, device and input processes together)' if len(pids) > 2 else ''))
     if latencies:
         lat = sorted(latencies)
         print(f'  disturbance latency    {1e3 * statistics.median(lat):9.3f} ms median, '
@@ -434,6 +436,7 @@ def bench_device(args):
     try:
         ready = device.wait_ready(120.0)
         device.call('read', None).result(5.0)
+        device.call('start').result(5.0)
         time.sleep(args.warmup)
         first = device.call('stats').result(5.0)
         cpu0 = cpu_seconds(device.pid), cpu_seconds(os.getpid())

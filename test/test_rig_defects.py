@@ -11,13 +11,11 @@ import os
 import signal
 import subprocess
 
-from geometry_msgs.msg import Vector3
 import pytest
 from rcl_interfaces.msg import Log
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from std_msgs.msg import Empty
 from std_srvs.srv import SetBool, Trigger
 
 # A client that keeps every reply of a burst (rclpy's default service QoS keeps 10).
@@ -164,15 +162,16 @@ def test_a_refused_recording_says_why_in_its_answer(make_rig):
 # ------------------------------------------------------------------ item 9: payloads
 
 def test_an_empty_or_short_payload_is_counted_as_malformed(make_rig):
+    # Fast DDS delivers no payload shorter than its type between processes (the input
+    # process never sees one): these come as another transport's do (Foxglove), through the
+    # input topic's callback in the node.
     rig = make_rig()
-    impulse = rig.client.create_publisher(Vector3, '/rig/disturbance/impulse', DEEP)
-    stop = rig.client.create_publisher(Empty, '/rig/disturbance/stop', DEEP)
-    rig.spin_until(lambda: impulse.get_subscription_count() and stop.get_subscription_count(),
-                   what='discovery')
+    inputs = rig.rig.inputs.subscriptions
+    impulse, stop = inputs['~/disturbance/impulse'], inputs['~/disturbance/stop']
     # A Vector3 is 4 + 3 * 8 = 28 bytes of CDR, an Empty 4 + 1.
-    impulse.publish(b'')
-    impulse.publish(b'\x00\x01\x00\x00' + bytes(23))     # 27 bytes
-    stop.publish(b'')
+    impulse.callback(b'')
+    impulse.callback(b'\x00\x01\x00\x00' + bytes(23))     # 27 bytes
+    stop.callback(b'')
     rig.spin_until(lambda: len(rig.events_of('rejected')) == 3, what='three refusals')
     assert all('malformed' in e['reason'] or 'short' in e['reason']
                for e in rig.events_of('rejected'))

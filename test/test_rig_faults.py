@@ -367,24 +367,37 @@ def test_every_applied_setpoint_is_recorded_also_one_equal_to_the_current(make_r
     assert recorded == values
 
 
-def test_inputs_lost_in_transport_are_counted_and_warned_of_once_a_period(make_rig, capfd):
+def test_inputs_lost_in_transport_are_counted_and_warned_of_once_a_period(rclpy_context):
+    # The input process's handler: DDS's message-lost event is asked for on each input topic,
+    # each count goes to the device, and one warning a period says so.
     from types import SimpleNamespace
+    import rclpy
     from rclpy.event_handler import QoSSubscriptionEventType
+    from stickslip_ros.core import Scales
     from stickslip_ros.rig import messages
-    rig = make_rig(diagnostics_period=QUICK_DIAGNOSTICS_S)
-    inputs = rig.rig.inputs
-    lost = QoSSubscriptionEventType.RCL_SUBSCRIPTION_MESSAGE_LOST
-    for spec in messages.INPUT_TOPICS:     # DDS's message-lost event is asked for, per topic
-        handlers = inputs.subscriptions[spec.topic.name].event_handlers
-        assert [h.event_type for h in handlers] == [lost], spec.kind
+    from stickslip_ros.rig.hardware import Joints
+    from stickslip_ros.rig.units import Units
+    from stickslip_ros.ros.rig_inputs import InputHandler, subscribe
+    counted, warnings = [], []
+    handler = InputHandler(Units(Scales(1.0, 1e4, 10.0), 'dimensionless'), lambda item: None,
+                           lambda name, n: counted.append((name, n)), lambda v: None,
+                           warnings.append)
+    node = rclpy.create_node('lost_inputs', context=rclpy_context)
+    try:
+        names = {s.topic.name: '/lost' + s.topic.name[1:] for s in messages.INPUT_TOPICS}
+        subscriptions = subscribe(node, handler, names, Joints())
+        lost = QoSSubscriptionEventType.RCL_SUBSCRIPTION_MESSAGE_LOST
+        for spec in messages.INPUT_TOPICS:
+            handlers = subscriptions[spec.topic.name].event_handlers
+            assert [h.event_type for h in handlers] == [lost], spec.kind
+    finally:
+        node.destroy_node()
     impulse, = [s for s in messages.INPUT_TOPICS if s.kind == 'impulse']
-    capfd.readouterr()
     for change in (3, 4):                  # what rclpy hands the callback: the count's change
-        inputs._on_lost(impulse, SimpleNamespace(total_count_change=change))
-    assert counts(rig, 'inputs_lost') == {'inputs_lost': 7}
-    err = capfd.readouterr().err
-    assert err.count('inputs lost in transport') == 1, err
-    assert '3 impulse inputs lost in transport (3 in all)' in err
+        handler.lost(impulse, SimpleNamespace(total_count_change=change))
+    assert counted == [('inputs_lost', 3), ('inputs_lost', 4)]
+    assert warnings == ['3 impulse inputs lost in transport (3 in all): the sender outpaces '
+                        'the rig']
 
 
 def test_every_parameter_refuses_a_wrong_type_and_values_out_of_its_range(make_rig):

@@ -39,6 +39,7 @@ def rig():
     units = Units(Scales(1.0, 1e4, 10.0), 'dimensionless')
     config = RigConfig(PAPER, 2.0, 50.0, units, Joints(), {'paused': True})
     device = DeviceProcess('stickslip_ros.ros.rig_firmware:firmware', config, on_item)
+    device.call('start')        # the rig's firmware ticks once told
     device.ticks, device.changed = ticks, changed
     yield device
     device.stop()

@@ -32,12 +32,19 @@ end-of-file: a driver killed by SIGKILL leaves no device behind).  SIGINT and SI
 terminal sends to the whole process group, are left to the driver, which stops the device in
 its own order.  The driver sees the device's end as end-of-file on the link, and reports a
 death it did not ask for once (``on_death(reason)``).
+
+A second link carries the inputs of an input process (the driver's reader of its input
+topics, :attr:`DeviceProcess.inputs_socket`) to the device straight, past the driver's
+interpreter: its inputs go to the firmware's ``submit_inputs``, its counts to ``count``, its
+lines to the driver's log.  The device outlives that link's end (said once in the log).
 """
 
 from concurrent.futures import Future
 import importlib
 import itertools
+from multiprocessing.connection import wait
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -69,6 +76,12 @@ class Firmware(Protocol):
     def submit(self, items: list) -> None:
         """Take the driver's inputs, in order."""
 
+    def submit_inputs(self, items: list) -> None:
+        """Take the input process's inputs, in order."""
+
+    def count(self, increments: dict) -> None:
+        """Add the input process's counts."""
+
     def call(self, name: str, args: tuple) -> object:
         """Answer a call of the driver (on the device's command thread)."""
 
@@ -79,8 +92,10 @@ class Firmware(Protocol):
 class Device:
     """The device side: the firmware, its tick thread and the link's outgoing items."""
 
-    def __init__(self, link: LinkEnd, firmware_name: str, config):
+    def __init__(self, link: LinkEnd, firmware_name: str, config,
+                 inputs: Optional[LinkEnd] = None):
         self.link = link
+        self.inputs = inputs
         self.out = Outgoing(link)
         self.loop = None
         self.firmware = load(firmware_name)(config, self)
@@ -103,22 +118,41 @@ class Device:
     def serve(self, stopping: threading.Event) -> str:
         """Tick, and carry out the driver's frames until told to stop; return why it stopped."""
         self.out.put(wire.READY, getattr(self.firmware, 'ready', None))
-        self.loop.start()
+        if getattr(self.firmware, 'starts_ticking', True):   # else at a call of its own
+            self.loop.start()
+        ends = {self.link.connection: self.link}
+        if self.inputs is not None:
+            ends[self.inputs.connection] = self.inputs
         while not stopping.is_set():
-            try:
-                frame = self.link.recv(POLL_S)
-            except LinkClosed:
-                return 'the driver has gone'
-            if frame is None:
-                continue
-            kind, body = frame
-            if kind == wire.INPUTS:
-                self.firmware.submit(body)
-            elif kind == wire.CALL:
-                self._call(*body)
-            elif kind == wire.STOP:
-                return 'stopped by the driver'
+            for connection in wait(list(ends), POLL_S):
+                end = ends[connection]
+                try:
+                    kind, body = end.recv()
+                except LinkClosed:
+                    if end is self.link:
+                        return 'the driver has gone'
+                    del ends[connection]
+                    if not stopping.is_set():
+                        self.log('warning', 'the input process has ended: no input topic '
+                                 'reaches the rig')
+                    continue
+                if end is self.inputs:
+                    self._from_inputs(kind, body)
+                elif kind == wire.INPUTS:
+                    self.firmware.submit(body)
+                elif kind == wire.CALL:
+                    self._call(*body)
+                elif kind == wire.STOP:
+                    return 'stopped by the driver'
         return 'SIGTERM'
+
+    def _from_inputs(self, kind: str, body) -> None:
+        if kind == wire.INPUTS:
+            self.firmware.submit_inputs(body)
+        elif kind == wire.COUNTS:
+            self.firmware.count(body)
+        elif kind == wire.LOG:
+            self.log(*body)
 
     def _call(self, call_id: int, name: str, args: tuple) -> None:
         try:
@@ -151,7 +185,11 @@ def load(name: str) -> Callable:
 
 
 def main(argv=None) -> int:
-    """Run the device on the link whose descriptor is the one argument (the driver's child)."""
+    """
+    Run the device on the link whose descriptor is the first argument (the driver's child).
+
+    A second argument is the descriptor of the input process's link.
+    """
     argv = sys.argv[1:] if argv is None else argv
     stopping = threading.Event()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -159,6 +197,7 @@ def main(argv=None) -> int:
     signal.signal(signal.SIGTERM, lambda number, frame: stopping.set())
     from multiprocessing.connection import Connection
     link = LinkEnd(Connection(int(argv[0])))
+    inputs = LinkEnd(Connection(int(argv[1]))) if len(argv) > 1 else None
     try:
         frame = link.recv()
     except LinkClosed:
@@ -166,7 +205,7 @@ def main(argv=None) -> int:
     kind, (firmware_name, config, path) = frame
     sys.path[:0] = [p for p in path if p not in sys.path]
     try:
-        device = Device(link, firmware_name, config)
+        device = Device(link, firmware_name, config, inputs)
     except Exception as exc:   # noqa: B902 - said to the driver, which reports it
         out = Outgoing(link)
         out.put(wire.FAILED, f'{type(exc).__name__}: {exc}')
@@ -205,10 +244,14 @@ class DeviceProcess:
         self._on_item = on_item
         self._on_death = on_death
         mine, theirs = wire.pair()
+        # the input process's link: the device's end, and the one the driver hands on
+        inputs_device, self.inputs_socket = socket.socketpair()
         self.process = subprocess.Popen(
-            [python, '-m', 'stickslip_ros.rig.device', str(theirs.fileno())],
-            pass_fds=(theirs.fileno(),))
+            [python, '-m', 'stickslip_ros.rig.device', str(theirs.fileno()),
+             str(inputs_device.fileno())],
+            pass_fds=(theirs.fileno(), inputs_device.fileno()))
         theirs.close()      # the device's end is the device's alone: its death is our EOF
+        inputs_device.close()
         self.link = LinkEnd(mine)
         self.items = SequenceCheck()
         self.ready = Future()
@@ -292,6 +335,7 @@ class DeviceProcess:
                 self.process.wait()
         self._reader.join(timeout)
         self.link.close()
+        self.inputs_socket.close()
         return clean
 
     def _send(self, kind: str, body) -> None:

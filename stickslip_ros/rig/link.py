@@ -25,11 +25,17 @@ Driver to device, one frame each, in the order sent (:meth:`LinkEnd.send`):
 * ``('call', (id, name, args))``: a call into the device's firmware, answered by a ``reply``;
 * ``('stop', None)``: stop ticking, close the firmware (finalize a recording), say ``bye``.
 
+An input process (the driver's reader of the input topics) has a link of its own to the
+device, one way, frames of its own: ``('inputs', [item, ...])`` as the driver's,
+``('counts', {name: increment})`` (inputs malformed or lost in transport) and
+``('log', (level, text))``.
+
 Device to driver, frames of items gathered by :class:`Outgoing` (one frame a wake-up):
 
 * ``('items', [(seq, kind, body), ...])``, ``kind`` one of ``tick`` (what the firmware made of
   a tick), ``log`` (``(level, text)``), ``reply`` (``(id, ok, value)``), ``ready`` (the
-  firmware's start-up report) or ``failed`` (why the firmware could not start);
+  firmware's start-up report), ``failed`` (why the firmware could not start) or
+  ``setpoint`` (a drive setpoint the input process handed on, for the driver to show);
 * ``('bye', counts)`` last, after a stop.
 
 Every frame carries the sender's frame number, and every item the device's item number:
@@ -48,9 +54,9 @@ import threading
 from typing import Optional, Tuple
 
 # Kinds of items the device sends.
-TICK, LOG, REPLY, READY, FAILED = 'tick', 'log', 'reply', 'ready', 'failed'
+TICK, LOG, REPLY, READY, FAILED, SETPOINT = 'tick', 'log', 'reply', 'ready', 'failed', 'setpoint'
 # Kinds of frames.
-INPUTS, CALL, STOP, ITEMS, BYE = 'inputs', 'call', 'stop', 'items', 'bye'
+INPUTS, CALL, STOP, ITEMS, BYE, COUNTS = 'inputs', 'call', 'stop', 'items', 'bye', 'counts'
 MAX_ITEMS = 1000       # items the device holds for a driver that is behind
 
 

@@ -10,6 +10,7 @@ recording and to Foxglove as the same bytes as to DDS, where an Updater publishe
 timer and a publisher of its own.  :class:`RigDiagnostics` is the node's periodic task.
 """
 
+import collections
 import math
 import time
 from types import SimpleNamespace
@@ -161,7 +162,7 @@ class RigDiagnostics:
             'paused', 'tau', 'stick_count', 'queued', 'fault')})
         snapshot = SimpleNamespace(mode=d['mode']) if d['mode'] is not None else None
         foxglove = self._sinks.foxglove
-        counts = {**d['counts'], **self._counts,
+        counts = {**collections.Counter(d['counts']) + collections.Counter(self._counts),
                   'ticks_unpublished': self._device.items.lost + d['items_dropped'],
                   'foxglove_ticks_unpublished': foxglove.dropped if foxglove else 0,
                   'driver_errors': self._device.item_errors}

@@ -23,7 +23,8 @@ driver hands the device: the controller's arguments, the units and the joints, p
 The device's items to the driver: ``tick`` ``(index, tau, [(topic name, CDR bytes), ...],
 applied, event kinds)`` for the topics the driver reads (``read``; ``applied``: the tick's
 (Source, tau) pairs), and ``log`` lines, the narration of each tick's events among them.
-Calls: ``read(names)`` (None: every topic), ``step()``, ``pause(bool)``, ``reset()`` (its
+Calls: ``start()`` (the first tick; the device waits for it), ``read(names)`` (None: every
+topic), ``step()``, ``pause(bool)``, ``reset()`` (its
 answer: tau and the start setpoint), each answered after its tick's items,
 ``set_input_limit(limit)``, ``status()``, ``stats()`` (the tick loop's TickSummary since
 its start) and ``diagnostics()``.
@@ -33,11 +34,11 @@ from dataclasses import dataclass, field
 import sys
 from typing import Optional
 
-from stickslip_ros.core import Parameters, warm_up
+from stickslip_ros.core import Parameters, Setpoint, warm_up
 from stickslip_ros.rig import link as wire
 from stickslip_ros.rig.controller import RigController
 from stickslip_ros.rig.hardware import Joints
-from stickslip_ros.rig.inputs import Pause, Reset
+from stickslip_ros.rig.inputs import Disturb, Pause, Reset
 from stickslip_ros.rig.messages import MessageBuilder
 from stickslip_ros.rig.units import Units
 from stickslip_ros.ros.rig_fanout import LogSink, OUTPUTS, TickFanout
@@ -95,6 +96,10 @@ class LinkSink:
 class RigFirmware:
     """The rig's controller and its tick's messages, in the device."""
 
+    # The driver has the ticks start (``start``) once its recording and readers are set up:
+    # a recording then holds every tick from the first (instruments' state depends on them).
+    starts_ticking = False
+
     def __init__(self, config: RigConfig, device):
         ready = warm_up()
         self._device = device
@@ -119,6 +124,17 @@ class RigFirmware:
         for item in items:
             self.controller.submit(item)
 
+    def submit_inputs(self, items: list) -> None:
+        """Queue the input process's inputs; tell the driver of each setpoint, to show it."""
+        for item in items:
+            self.controller.submit(item)
+            if isinstance(item, Disturb) and isinstance(item.disturbance, Setpoint):
+                self._device.out.put(wire.SETPOINT, item.disturbance.velocity)
+
+    def count(self, increments: dict) -> None:
+        """Add the input process's counts (inputs malformed, lost in transport)."""
+        self.controller.counts.update(increments)
+
     def call(self, name: str, args: tuple):
         """Carry out one of the calls of the module docstring."""
         return getattr(self, '_call_' + name)(*args)
@@ -134,6 +150,9 @@ class RigFirmware:
         finally:
             lock.release()
         return result
+
+    def _call_start(self) -> None:
+        self._device.loop.start()
 
     def _call_set_input_limit(self, limit: float) -> None:
         self.controller.input_limit = float(limit)

@@ -25,8 +25,9 @@ device on shutdown and says so, once, if it dies (/diagnostics an error from the
 The node's parts, a module each: the start (:mod:`~stickslip_ros.ros.rig_startup`), the
 parameter pipeline (:mod:`~stickslip_ros.ros.rig_parameter_handler`), the services
 (:mod:`~stickslip_ros.ros.rig_services`), the input topics (:mod:`~stickslip_ros.ros.rig_inputs`,
-a node and thread of their own), where each tick goes (:mod:`~stickslip_ros.ros.rig_sinks`:
-DDS, Foxglove, the recording) and /diagnostics (:mod:`~stickslip_ros.ros.rig_diagnostics`).
+a process of their own that hands each input to the device), where each tick goes
+(:mod:`~stickslip_ros.ros.rig_sinks`: DDS, Foxglove, the recording) and /diagnostics
+(:mod:`~stickslip_ros.ros.rig_diagnostics`).
 """
 
 import collections
@@ -40,7 +41,7 @@ from stickslip_ros.rig.device import DeviceError, DeviceProcess
 from stickslip_ros.rig.health import Health
 from stickslip_ros.ros import rig_parameters as rp
 from stickslip_ros.ros.rig_diagnostics import RigDiagnostics
-from stickslip_ros.ros.rig_inputs import InputNode
+from stickslip_ros.ros.rig_inputs import InputHandler, InputProcess
 from stickslip_ros.ros.rig_parameter_handler import ParameterHandler
 from stickslip_ros.ros.rig_recording import RecordingSink
 from stickslip_ros.ros.rig_services import DeviceController, RigServices
@@ -74,6 +75,7 @@ class RigNode(Node):
             ready = saying_so(lambda: self.device.wait_ready(START_S), self.get_logger().info)
             self.device.call('read', self._sinks.read()).result(START_S)
             self._wire(setup)
+            self.device.call('start').result(START_S)
         except (DeviceError, TimeoutError) as exc:
             self.device.stop()
             raise StartupError(f'the rig device did not start: {exc}') from None
@@ -81,7 +83,8 @@ class RigNode(Node):
             self.device.stop()     # no device outlives a node that did not start
             raise
         self.get_logger().info(running_line(setup, self._value, ready['core_ready_s'])
-                               + f'; device process pid {self.device.pid}')
+                               + f'; device process pid {self.device.pid}, input process pid '
+                               f'{self.inputs.pid}')
 
     def _wire(self, setup):
         """Create the parameter pipeline, inputs, services, Foxglove, diagnostics, recording."""
@@ -91,8 +94,12 @@ class RigNode(Node):
                 setup.config.options['input_limit']),
                                   scales=setup.scales, params=setup.params),
             self._counts, self._recording)
-        self.inputs = InputNode(self, setup.units, setup.joints, self._counts, self._submit,
-                                self.parameter_handler.setpoint_queued)
+        handler = InputHandler(setup.units, self._submit, self._count,
+                               self.parameter_handler.setpoint_queued,
+                               lambda text: self._log('warning', text))
+        self.inputs = InputProcess(self, self.device.inputs_socket, setup.units, setup.joints,
+                                   handler)
+        self.inputs.wait_ready()
         self.rig_services = RigServices(self, self.device, self.parameter_handler,
                                         self._recording)
         if self._value('foxglove'):
@@ -109,7 +116,6 @@ class RigNode(Node):
         if self._value('record'):
             self._recording.switch_on()
         self._tell_read()
-        self.inputs.start()
 
     def _value(self, name):
         return self.get_parameter(name).value
@@ -133,10 +139,15 @@ class RigNode(Node):
             self._sinks.tick(*body[1:])
         elif kind == link.LOG:
             self._log(*body)
+        elif kind == link.SETPOINT:     # from the input process: shown in `setpoint`
+            self.parameter_handler.setpoint_queued(body)
 
     def _on_death(self, reason):
         self._death = reason
         self.get_logger().error(f'{reason}; the rig is stopped (restart the node)')
+
+    def _count(self, name, increment):
+        self._counts[name] += increment
 
     def _submit(self, item):
         try:
@@ -197,9 +208,7 @@ class RigNode(Node):
     # ----------------------------------------------------------------- teardown
 
     def destroy_node(self):
-        """Stop the inputs, Foxglove and the device (its last tick is handed on), then destroy."""
-        if not self.inputs.stop(timeout=1.0):
-            self.get_logger().error('the input thread did not stop within 1 s')
+        """Stop Foxglove, the device (its last tick handed on) and the inputs, then destroy."""
         foxglove, self._sinks.foxglove = self.foxglove, None
         if foxglove is not None:
             foxglove.close()
@@ -208,5 +217,7 @@ class RigNode(Node):
         elif not (self.device.final or {}).get('ticks_stopped', True):
             self.get_logger().error('the tick thread did not stop (a tick holds the rig): '
                                     'the recording ends without its last tick')
+        if not self.inputs.stop():      # its link to the device closed: it ends
+            self.get_logger().error('the input process did not stop when told: it was killed')
         self._recording.stop()      # after the device's last tick
         return super().destroy_node()
