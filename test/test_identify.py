@@ -7,10 +7,11 @@ ten stick-slip cycles, measured with white noise and quantization (levels in
 scales): the estimates recover rho within 1 %, D* within 0.002, D within 10 %, mu and sigma
 within 5 % and the law's class in at least 38 of the 40, and each 95 % interval (rho, D*: a
 bootstrap over the slip phases; mu, sigma, D: a bootstrap over the segments of the
-refinement, ``identify_boot``) covers the truth in at least 34 of them (fewer would be a
-1-in-300 draw for intervals of the right width; ``bench/bench_identify_table.py`` prints
-the table and the misses); no disturbance is found in them (``test_identify_disturb``
-finds one that is there).  Exact signals give mu, sigma, D to 1e-5, rho and D* to rounding.
+refinement, the drive refitted on each resample, ``identify_boot``) covers the truth in at
+least 36 of them (fewer would be a 1-in-20 draw for intervals of the right width;
+``bench/bench_identify_table.py`` prints the table and the misses); no disturbance is found
+in them (``test_identify_disturb`` finds one that is there).  Exact signals give mu, sigma, D
+to 1e-5, rho and D* to rounding.
 A session MCAP of the batch writer and a CSV in declared units go through the command; its
 YAML has the rig node's parameter names and the intervals' methods.  With fewer signals the
 report names what cannot be determined; what cannot be fitted is refused with exit code 2.
@@ -71,9 +72,10 @@ def test_forty_measured_sessions_give_the_parameters_and_intervals_that_cover_th
         for name in NAMES:
             covered[name] += result.estimates[name].covers(getattr(p, name))
     assert hits >= 38
-    # 95 % intervals over 40 sets: 38 covering expected; fewer than 34 would be a 1-in-300
-    # draw (P(Binomial(40, 0.95) <= 33) = 0.0034), above 0.8 of the level (30.4)
-    assert all(n >= 34 for n in covered.values()), covered
+    # 95 % intervals over 40 sets: 38 covering expected; an interval of the right width
+    # covers in fewer than 36 with P(Binomial(40, 0.95) <= 35) = 0.048 (one that omits the
+    # drive's uncertainty, at about 90 %, in 36 of 40 on these sets)
+    assert all(n >= 36 for n in covered.values()), covered
     for name in ('mu', 'sigma', 'D'):
         assert result.estimates[name].method.startswith('bootstrap over the segments (')
 

@@ -12,14 +12,14 @@ them with the rest.  It is identified in three steps suited to non-smooth dynami
    of mu, sigma, D);
 2. a global search (``scipy.optimize.differential_evolution``) of mu, sigma, D over the first
    stick-slip cycles, its candidate runs on ``workers`` local processes or a Dask cluster;
-3. a least-squares refinement (``scipy.optimize.least_squares``) over a window that grows
-   cycle by cycle to the whole record, each step from the last.
+3. a least-squares refinement segment by segment (``identify_segments``; the whole run from
+   tau = 0 over a window that doubles where a segment cannot start), then the disturbances
+   no event says (``identify_disturb``).
 
 Every estimate has a 95 % interval: rho and D* by a bootstrap over the slip phases, mu, sigma
-and D from the refinement's Jacobian at its optimum (linearised, Wald), the residual variance
-widened by the residuals' autocorrelation (``identify_fit.correlation_factor``).  The law's
-class is
-the preset I-IV whose rho and D* lie within the estimates' intervals (at least 1 % of rho and
+and D by a bootstrap over the segments with the drive refitted on each resample
+(``identify_boot``; linearised, Wald, on the whole run's path).  The law's class is the
+preset I-IV whose rho and D* lie within the estimates' intervals (at least 1 % of rho and
 0.002 of D*), else custom.  What the signals given cannot determine is reported with the
 reason.  ``IdentifyError`` refuses a session with a one-line reason.
 """
@@ -160,20 +160,25 @@ def identify(measurement: Measurement, seed: int = 0, workers=1, scheduler: Opti
                               measurement=measurement, sticks=len(phases))
     return _dynamics(measurement, estimates, law_name, drive, phases, undetermined, rng,
                      workers, scheduler, search, popsize, maxiter, window_cycles, refine,
-                     refits, find_disturbances)
+                     refits, find_disturbances, slips)
 
 
 def _base(estimates, law_name, drive) -> Parameters:
-    rho, d_star = estimates['rho'].value, estimates['D_star'].value
+    return _law_base(law_name, drive, (estimates['rho'].value, estimates['D_star'].value))
+
+
+def _law_base(law_name, drive, law) -> Parameters:
+    """Return the Parameters of the drive and the law (a preset, or custom with law's)."""
     base = Parameters(v=drive['v'], a=drive['a'], u=drive['u'], alpha=drive['alpha'])
     if law_name != 'custom':
         return base.replace(law=law_name)
+    rho, d_star = law
     return base.replace(law='custom', rho=min(rho, 1.0), D_star=d_star)
 
 
 def _dynamics(measurement, estimates, law_name, drive, phases, undetermined, rng, workers,
               scheduler, search, popsize, maxiter, window_cycles, refine,
-              refits, find_disturbances) -> Identification:
+              refits, find_disturbances, slips) -> Identification:
     from scipy.optimize import differential_evolution, least_squares
     tau = measurement.tau
     s = measurement.signals
@@ -233,18 +238,20 @@ def _dynamics(measurement, estimates, law_name, drive, phases, undetermined, rng
         local = least_squares(sim.residual, best, x_scale=x_scale, diff_step=1e-7,
                               xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=60)
         evaluations += local.nfev
-        z, result = seg.refine(cut, local.x)
-        evaluations += result.nfev + 1
-        found = []
-        if find_disturbances and 'xi2_dot' in segments:
-            z, found, n = disturb.find(cut, z, lambda z0: seg.refine(cut, z0=z0))
-            evaluations += n
+        law = (estimates['rho'].value, estimates['D_star'].value)
+        custom = law_name == 'custom'
+
+        def changes(drive_b, law_b):
+            return {'base': _law_base(law_name, drive_b, law_b or law)}
+
+        refeatured = boot.Refeatured(tau, s['drive_velocity'], drive, changes,
+                                     slips if custom else None, _velocity(measurement),
+                                     s['contact_force'])
+        z, shared, found, n = refine_segments(cut, local.x, refits, rng, workers, scheduler,
+                                              refeatured, find_disturbances)
+        evaluations += n
+        estimates.update(shared)
         best = z[:len(names)]
-        if refits:
-            estimates.update(boot.bootstrap(cut, z, refits, rng, workers, scheduler))
-            evaluations += refits
-        else:
-            estimates.update(_wald(names, best, result, len(segments), 'segments'))
         run = cut.run(z)
         samples = None if run is None else SimpleNamespace(**run)
         rms = {} if run is None else {
@@ -269,6 +276,29 @@ def _dynamics(measurement, estimates, law_name, drive, phases, undetermined, rng
                           measurement, len(phases), evaluations, disturbances=found)
 
 
+def refine_segments(cut, theta, refits, rng, workers, scheduler, refeatured,
+                    find_disturbances):
+    """
+    Refine segment by segment from ``theta``, find disturbances, bootstrap the intervals.
+
+    The steps 3 on of the module doc, for ``identify_segments.Segments``.  Returns (z, the
+    shared parameters' Estimates, the disturbances found, the model runs).
+    """
+    z, result = seg.refine(cut, theta)
+    evaluations = result.nfev + 1
+    found = []
+    if find_disturbances and 'xi2_dot' in cut.signals:
+        z, found, n = disturb.find(cut, z, lambda z0: seg.refine(cut, z0=z0))
+        evaluations += n
+    if refits:
+        estimates = boot.bootstrap(cut, z, refits, rng, workers, scheduler, refeatured)
+        evaluations += refits
+    else:
+        estimates = _wald(cut.names, z[:len(cut.names)], result, cut.count, 'segments',
+                          cut.LOG)
+    return z, estimates, found, evaluations
+
+
 def _whole_run(sim, best, ends, window, x_scale, size):
     """Fit by least squares over the whole run from tau = 0, the window doubling to it."""
     from scipy.optimize import least_squares
@@ -287,7 +317,7 @@ def _whole_run(sim, best, ends, window, x_scale, size):
     return best, result, evaluations
 
 
-def _wald(names, best, result, parts, how) -> Dict[str, Estimate]:
+def _wald(names, best, result, parts, how, log=('mu', 'sigma')) -> Dict[str, Estimate]:
     """Linearised (Wald) intervals from the least squares' Jacobian at its optimum."""
     k = len(names)
     r = result.fun
@@ -304,7 +334,7 @@ def _wald(names, best, result, parts, how) -> Dict[str, Estimate]:
     out = {}
     for i, name in enumerate(names):
         lo, hi = best[i] - Z * se[i], best[i] + Z * se[i]
-        if name in ('mu', 'sigma'):
+        if name in log:
             out[name] = Estimate(math.exp(best[i]), math.exp(lo), math.exp(hi),
                                  'linearised (Wald), log scale')
         else:

@@ -6,7 +6,7 @@ In the order the identification uses them:
 * ``stick_phases``: the samples where m sticks (xi2' = 0 within the noise), as runs;
 * ``slip_law``: rho and D* from the slip force against xi2' (eq. 10: F = -rho + 2 D* xi2'
   while sliding), by least squares over the slip samples, with a bootstrap over the slip
-  phases (resampled whole, with replacement) for their intervals;
+  phases (resampled whole, with replacement) for their intervals (t, from its spread);
 * ``drive_fit``: v, a, u, alpha from the drive velocity eta' = v + a tau + u alpha cos(alpha
   tau) (eq. 7), the frequency from the spectrum's peak, then least squares;
 * ``stick_dynamics``: first values of mu, sigma, D from the contact force while sticking: eq.
@@ -74,8 +74,12 @@ def slip_law(xi2_dot: np.ndarray, force: np.ndarray, slips: list, rng: np.random
     """
     Estimate rho and D* by eq. (10) over the slip samples: (estimate, low, high, std. error).
 
-    The interval is the bootstrap's percentile interval over the slip phases.
+    The bootstrap resamples the k slip phases whole; the interval is the estimate plus or
+    minus the resamples' standard deviation times t(k - 1) and sqrt(k / (k - 1)), as the
+    segments' (``identify_boot``): a session of ten cycles has about ten slip phases, too
+    few for a percentile interval of the level (it covers about 90 % with ten).
     """
+    from scipy.stats import t as student_t
     idx = np.concatenate(slips)
     c0, c1 = _line(xi2_dot[idx], force[idx])
     rho, d_star = -c0, 0.5 * c1
@@ -85,44 +89,70 @@ def slip_law(xi2_dot: np.ndarray, force: np.ndarray, slips: list, rng: np.random
         pick = np.concatenate([slips[j] for j in rng.integers(0, k, k)])
         b0, b1 = _line(xi2_dot[pick], force[pick])
         boots[i] = (-b0, 0.5 * b1)
-    lo, hi = np.percentile(boots, [50 * (1 - level), 50 * (1 + level)], axis=0)
     se = boots.std(axis=0, ddof=1)
+    factor = float(student_t.ppf(0.5 + 0.5 * level, k - 1)) * math.sqrt(k / (k - 1)) \
+        if k > 1 else math.inf
+    lo, hi = np.array([rho, d_star]) - factor * se, np.array([rho, d_star]) + factor * se
     return {'rho': (rho, lo[0], hi[0], se[0]), 'D_star': (d_star, lo[1], hi[1], se[1])}
+
+
+def slip_line(xi2_dot: np.ndarray, force: np.ndarray, rows: np.ndarray) -> tuple:
+    """Return (rho, D*) of eq. (10)'s line F = -rho + 2 D* xi2' over the samples ``rows``."""
+    c0, c1 = _line(xi2_dot[rows], force[rows])
+    return float(-c0), float(0.5 * c1)
+
+
+def drive_rows(tau: np.ndarray, drive_velocity: np.ndarray) -> np.ndarray:
+    """Return the samples eq. (7) is fitted over: the drive running, before it stops."""
+    running = np.flatnonzero(np.abs(drive_velocity) > 0.05 * np.max(np.abs(drive_velocity)))
+    v0, a0 = _line(tau[running], drive_velocity[running])
+    if a0 < 0.0:        # the drive stops at tau_s = -v/a (eq. 7): only the samples before it
+        dt = tau[running[1]] - tau[running[0]] if running.size > 1 else 0.0
+        running = running[tau[running] < -v0 / a0 - 2.0 * dt]
+    return running
+
+
+def _drive_least_squares(t, w, x0):
+    """Return the drive dict of eq. (7) fitted to (t, w) by least squares from x0."""
+    from scipy.optimize import least_squares
+
+    def residual(x):
+        v, a, c, alpha = x
+        return v + a * t + c * np.cos(alpha * t) - w
+
+    fit = least_squares(residual, x0, x_scale='jac')
+    v, a, c, alpha = fit.x
+    c = abs(c)      # u alpha cos: a negative amplitude is the same wave shifted; keep u >= 0
+    u = c / alpha if alpha > 0 else 0.0
+    return {'v': float(v), 'a': float(min(a, 0.0)), 'u': float(u), 'alpha': float(alpha)}
 
 
 def drive_fit(tau: np.ndarray, drive_velocity: np.ndarray) -> Dict[str, float]:
     """v, a, u, alpha of eq. (7) from the drive velocity while the drive runs."""
-    from scipy.optimize import least_squares
-    running = np.abs(drive_velocity) > 0.05 * np.max(np.abs(drive_velocity))
-    t, w = tau[running], drive_velocity[running]
+    rows = drive_rows(tau, drive_velocity)
+    t, w = tau[rows], drive_velocity[rows]
     v0, a0 = _line(t, w)
-    if a0 < 0.0:        # the drive stops at tau_s = -v/a (eq. 7): only the samples before it
-        keep = t < -v0 / a0 - 2.0 * (t[1] - t[0])
-        t, w = t[keep], w[keep]
-        v0, a0 = _line(t, w)
     rest = w - (v0 + a0 * t)
-    alpha0, c0 = 0.0, 0.0
     if t.size >= 16 and np.std(rest) > 1e-9 * max(1.0, abs(v0)):
         grid = np.linspace(t[0], t[-1], t.size)
         spectrum = np.abs(np.fft.rfft(np.interp(grid, t, rest)))
         freqs = 2 * math.pi * np.fft.rfftfreq(grid.size, grid[1] - grid[0])
         peak = int(np.argmax(spectrum[1:])) + 1
         alpha0 = float(freqs[peak])
-        c0 = float(np.sqrt(2.0) * np.std(rest))
+        return _drive_least_squares(t, w, [v0, a0, float(np.sqrt(2.0) * np.std(rest)),
+                                           alpha0])
+    return {'v': float(v0), 'a': float(min(a0, 0.0)), 'u': 0.0, 'alpha': 0.0}
 
-    def residual(x):
-        v, a, c, alpha = x
-        return v + a * t + c * np.cos(alpha * t) - w
 
-    if alpha0 > 0.0:
-        fit = least_squares(residual, [v0, a0, c0, alpha0], x_scale='jac')
-        v, a, c, alpha = fit.x
-        if c < 0:      # u alpha cos: a negative amplitude is the same wave shifted; keep u >= 0
-            c = -c
-        u = c / alpha if alpha > 0 else 0.0
-    else:
-        v, a, u, alpha = v0, a0, 0.0, 0.0
-    return {'v': float(v), 'a': float(min(a, 0.0)), 'u': float(u), 'alpha': float(alpha)}
+def drive_refit(tau: np.ndarray, drive_velocity: np.ndarray, drive: Dict[str, float],
+                rows: np.ndarray) -> Dict[str, float]:
+    """Return eq. (7) refitted from ``drive`` over the samples ``rows`` (repeats count)."""
+    t, w = tau[rows], drive_velocity[rows]
+    if drive['alpha'] > 0.0 and drive['u'] > 0.0:
+        return _drive_least_squares(t, w, [drive['v'], drive['a'],
+                                           drive['u'] * drive['alpha'], drive['alpha']])
+    v, a = _line(t, w)
+    return {'v': float(v), 'a': float(min(a, 0.0)), 'u': 0.0, 'alpha': 0.0}
 
 
 def drive_position(tau, drive):

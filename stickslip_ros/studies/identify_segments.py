@@ -63,6 +63,8 @@ class Segments:
     force (first values of F0); ``disturbances``: Disturbance objects with a tau.
     """
 
+    LOG = ('mu', 'sigma')       # the names z holds as logarithms
+
     def __init__(self, base: Parameters, names: Sequence[str], tau: np.ndarray,
                  signals: Dict[str, np.ndarray], noise: Dict[str, float], phases: list,
                  force: np.ndarray, disturbances: Sequence = ()):
@@ -97,7 +99,7 @@ class Segments:
 
     def params(self, theta) -> Parameters:
         """Return the Parameters of the shared part of a vector."""
-        changes = {n: math.exp(v) if n in ('mu', 'sigma') else float(v)
+        changes = {n: math.exp(v) if n in self.LOG else float(v)
                    for n, v in zip(self.names, theta)}
         return self.base.replace(**changes)
 
