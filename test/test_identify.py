@@ -11,7 +11,8 @@ refinement, the drive refitted on each resample, ``identify_boot``) covers the t
 least 36 of them (fewer would be a 1-in-20 draw for intervals of the right width;
 ``bench/bench_identify_table.py`` prints the table and the misses); no disturbance is found
 in them (``test_identify_disturb`` finds one that is there).  Exact signals give mu, sigma, D
-to 1e-5, rho and D* to rounding.
+to 1e-5, rho and D* to rounding.  Without the scales, noisy SI sessions give the scales with
+the rest by the same segments' fit.
 A session MCAP of the batch writer and a CSV in declared units go through the command; its
 YAML has the rig node's parameter names and the intervals' methods.  With fewer signals the
 report names what cannot be determined; what cannot be fitted is refused with exit code 2.
@@ -28,7 +29,7 @@ from stickslip_ros.core import Parameters, simulate
 from stickslip_ros.sessions.batch_session import write_session
 from stickslip_ros.studies import identify_fit
 from stickslip_ros.studies.cli import main
-from stickslip_ros.studies.identify import identify, IdentifyError, Measurement
+from stickslip_ros.studies.identify import dimensionless, identify, IdentifyError, Measurement
 from stickslip_ros.studies.identify_io import read_session
 import yaml
 
@@ -245,3 +246,34 @@ def test_without_the_scales_x0_and_omega0_are_estimated(forty, tmp_path, capsys)
     for name, truth in (('m', 1.0), ('k', 1e4), ('R_S', r_s), ('mu', p.mu),
                         ('sigma', p.sigma), ('D', p.D), ('v', p.v), ('alpha', p.alpha)):
         assert abs(values[name] / truth - 1.0) < 1e-4, name
+
+
+def test_without_the_scales_measured_sessions_give_the_parameters_and_scales(forty):
+    # SI values of a rig with m = 2 kg, k = 5e3 N/m, R_S = 4 N (X0 = 0.8 mm, omega0 = 50
+    # rad/s), measured with the test's noise, no scales given: the segments' fit finds
+    # omega0, X0 and R_S with mu, sigma, D (bootstrap intervals).  rho, D*, D and the law
+    # meet the issue's bounds; m, k and R_S come within 1 %, and so does M's frequency while
+    # m sticks, omega0 sqrt((1 + sigma)/mu) = sqrt((K + k)/M) (eq. 9), which the stick phases
+    # show; mu and sigma themselves within 10 %: with omega0 free they move together along
+    # that frequency's ridge, which only the slip phases' dynamics cut across
+    x0, omega0, r_s = 0.8e-3, 50.0, 4.0
+    si = {'x2': x0, 'x2_dot': x0 * omega0, 'contact_force': r_s, 'drive_velocity': x0 * omega0}
+    rng = np.random.default_rng(4)
+    for i, (p, samples) in enumerate(forty[:4]):
+        values = {k: v * si[k] for k, v in measured(samples, rng).items()}
+        measurement = dimensionless(samples.tau / omega0, values, None, 'si')
+        assert measurement.unscaled
+        result = identify(measurement, seed=i, **FAST)
+        ok = within(p, result)
+        assert ok['rho'] and ok['D_star'] and ok['D'] and ok['law'], (i, ok)
+        for name in ('mu', 'sigma'):
+            assert abs(result.value(name) / getattr(p, name) - 1.0) <= 0.1, (i, name)
+        stick = result.value('omega0') * np.sqrt((1 + result.value('sigma'))
+                                                 / result.value('mu'))
+        assert abs(stick / (omega0 * np.sqrt((1 + p.sigma) / p.mu)) - 1.0) <= 0.01, i
+        for name, truth in (('m', 2.0), ('k', 5e3), ('R_S', r_s)):
+            assert abs(result.scales[name] / truth - 1.0) <= 0.01, (i, name, result.scales)
+        for name in ('mu', 'sigma', 'D', 'omega0', 'X0', 'R_S'):
+            assert result.estimates[name].method.startswith('bootstrap over the segments ('), \
+                name
+        assert not result.disturbances, (i, result.disturbances)

@@ -114,7 +114,7 @@ def identify(measurement: Measurement, seed: int = 0, workers=1, scheduler: Opti
     if measurement.unscaled:
         from stickslip_ros.studies.identify_scales import identify_unscaled
         return identify_unscaled(measurement, rng, workers, scheduler, search, popsize, maxiter,
-                                 window_cycles, resamples)
+                                 window_cycles, resamples, refine, refits, find_disturbances)
     tau = measurement.tau
     s = measurement.signals
     velocity = _velocity(measurement)
@@ -281,8 +281,9 @@ def refine_segments(cut, theta, refits, rng, workers, scheduler, refeatured,
     """
     Refine segment by segment from ``theta``, find disturbances, bootstrap the intervals.
 
-    The steps 3 on of the module doc, for ``identify_segments.Segments``.  Returns (z, the
-    shared parameters' Estimates, the disturbances found, the model runs).
+    The steps 3 on of the module doc, for ``identify_segments.Segments`` (or a subclass:
+    ``identify_scales.ScaledSegments``).  Returns (z, the shared parameters' Estimates, the
+    disturbances found, the model runs).
     """
     z, result = seg.refine(cut, theta)
     evaluations = result.nfev + 1

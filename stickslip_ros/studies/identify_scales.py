@@ -10,7 +10,9 @@ a candidate's run is on tau = omega0 t with v = V/(X0 omega0), a = A/(X0 omega0^
 u = U/X0, alpha = Omega/omega0, D* = (D*/(X0 omega0)) X0 omega0, and it is compared in SI
 (x2' = X0 omega0 xi2', x2 = X0 xi2).  First values: X0 from the stick phases' force slope
 (F' ~ -xi1' ~ -eta' while m sticks: X0 ~ R_S |w| / |dF/dt|), omega0 from the slip phases'
-length (about half a period of the sliding system, eq. 8: omega0 ~ pi / duration).
+length (about half a period of the sliding system, eq. 8: omega0 ~ pi / duration).  After
+the search the refinement, the disturbances and the intervals are ``identify``'s
+(``identify.refine_segments``) on ``ScaledSegments``, the segments in SI.
 """
 
 import math
@@ -18,12 +20,24 @@ from typing import Dict, Sequence
 
 import numpy as np
 
-from stickslip_ros.core import Parameters
+from stickslip_ros.core import Impulse, Parameters, Stop
+from stickslip_ros.studies import identify_boot as boot
 from stickslip_ros.studies import identify_fit as fit
 from stickslip_ros.studies import identify_model as idf
+from stickslip_ros.studies import identify_segments as seg
 
 SCALE_NAMES = ('mu', 'sigma', 'D', 'omega0', 'X0', 'R_S')
 LOG = ('mu', 'sigma', 'omega0', 'X0', 'R_S')
+
+
+def scaled_params(v: Dict[str, float], r_d: float, slope: float,
+                  drive_si: Dict[str, float]) -> Parameters:
+    """Return the dimensionless Parameters of mu, sigma, D, omega0, X0, R_S (module doc)."""
+    w0, x0, r_s = v['omega0'], v['X0'], v['R_S']
+    d = drive_si
+    return Parameters(mu=v['mu'], sigma=v['sigma'], D=v['D'], v=d['v'] / (x0 * w0),
+                      a=d['a'] / (x0 * w0 * w0), u=d['u'] / x0, alpha=d['alpha'] / w0,
+                      law='custom', rho=min(r_d / r_s, 1.0), D_star=slope * x0 * w0 / r_s)
 
 
 class ScaledSimulated(fit.Simulated):
@@ -37,14 +51,10 @@ class ScaledSimulated(fit.Simulated):
 
     def params(self, x) -> Parameters:
         """Return the dimensionless Parameters of vector x (module doc)."""
-        v = dict(zip(self.names, (math.exp(a) if n in LOG else float(a)
+        v = {'R_S': self.r_s}
+        v.update(zip(self.names, (math.exp(a) if n in LOG else float(a)
                                   for n, a in zip(self.names, x))))
-        w0, x0, r_s = v['omega0'], v['X0'], v.get('R_S', self.r_s)
-        d = self.drive_si
-        return Parameters(mu=v['mu'], sigma=v['sigma'], D=v['D'], v=d['v'] / (x0 * w0),
-                          a=d['a'] / (x0 * w0 * w0), u=d['u'] / x0, alpha=d['alpha'] / w0,
-                          law='custom', rho=min(self.r_d / r_s, 1.0),
-                          D_star=self.slope * x0 * w0 / r_s)
+        return scaled_params(v, self.r_d, self.slope, self.drive_si)
 
     def vector(self, values: Dict[str, float]) -> np.ndarray:
         """Return the vector x of a dict of parameter values."""
@@ -59,6 +69,78 @@ class ScaledSimulated(fit.Simulated):
         if samples is None:
             return None
         return _SI(samples.xi2_dot * (x0 * w0), samples.xi2 * x0, samples.contact_force)
+
+
+class ScaledSegments(seg.Segments):
+    """
+    ``identify_segments.Segments`` over SI signals, omega0, X0, R_S among the shared names.
+
+    The samples' times are seconds (the model's tau = omega0 t), the segments' unknowns F0,
+    w, delta in newtons, m/s and m, and the disturbances found in the data (tau in seconds,
+    an impulse's kick in m/s) are converted to the model's units with the scales of z.
+    """
+
+    LOG = LOG
+
+    def __init__(self, r_d, slope, drive_si, first, *args, **kwargs):
+        super().__init__(Parameters(), SCALE_NAMES, *args, **kwargs)
+        self.r_d, self.slope, self.drive_si, self.first_scales = r_d, slope, drive_si, first
+
+    def _scales(self, z):
+        return math.exp(z[3]), math.exp(z[4]), math.exp(z[5])
+
+    def params(self, theta) -> Parameters:
+        """Return the dimensionless Parameters of the shared part of z."""
+        v = {n: math.exp(a) if n in LOG else float(a) for n, a in zip(self.names, theta)}
+        return scaled_params(v, self.r_d, self.slope, self.drive_si)
+
+    def model_tau(self, z) -> np.ndarray:
+        """Return the samples' tau = omega0 t."""
+        return self.tau * self._scales(z)[0]
+
+    def timed(self, p, z) -> list:
+        """Return the disturbances found (SI) in the model's units."""
+        w0, x0, _ = self._scales(z)
+        out = []
+        for d in self.disturbances:
+            if isinstance(d, Impulse):
+                d = Impulse(tau=d.tau * w0, d_xi1_dot=d.d_xi1_dot / (x0 * w0),
+                            d_xi2_dot=d.d_xi2_dot / (x0 * w0))
+            elif isinstance(d, Stop):
+                d = Stop(tau=d.tau * w0)
+            else:
+                raise ValueError(f'a {d.kind} disturbance in SI is not converted')
+            out.append((d.tau, d))
+        return out
+
+    def to_model(self, z, nuisance) -> tuple:
+        """Return (F0, w, delta) in units of R_S, X0 omega0 and X0."""
+        w0, x0, r_s = self._scales(z)
+        f0, w, delta = nuisance
+        return f0 / r_s, w / (x0 * w0), delta / x0
+
+    def from_model(self, z, nuisance) -> tuple:
+        """Return (F0, w, delta) in N, m/s and m."""
+        w0, x0, r_s = self._scales(z)
+        f0, w, delta = nuisance
+        return f0 * r_s, w * x0 * w0, delta * x0
+
+    def stuck_model(self, z, j: int) -> float:
+        """Return segment j's stuck position in units of X0."""
+        return self.stuck[j] / self._scales(z)[1]
+
+    def to_signals(self, z, out: dict) -> dict:
+        """Return the run's arrays in SI."""
+        w0, x0, r_s = self._scales(z)
+        factor = {'xi2_dot': x0 * w0, 'xi2': x0, 'contact_force': r_s}
+        return {name: values * factor[name] for name, values in out.items()}
+
+    def x_scale(self) -> np.ndarray:
+        """Return the least squares' scales of z (``Segments.x_scale``'s, in SI)."""
+        f = self.first_scales
+        nuisance = [0.01 * f['R_S'], 0.1 * f['X0'] * f['omega0'], 0.01 * f['X0']]
+        return np.concatenate([[0.1, 0.1, 0.01, 0.1, 0.1, 0.1],
+                               np.tile(nuisance, self.count - 1)])
 
 
 class _SI:
@@ -96,7 +178,8 @@ def bounds(first: Dict[str, float], spread: float = 6.0) -> Sequence[tuple]:
 
 
 def identify_unscaled(measurement, rng, workers, scheduler, search, popsize, maxiter,
-                      window_cycles, resamples):
+                      window_cycles, resamples, refine='segments', refits=40,
+                      find_disturbances=True):
     """``identify`` of SI signals without the scales (module doc)."""
     from scipy.optimize import differential_evolution, least_squares
     t = measurement.tau
@@ -150,20 +233,90 @@ def identify_unscaled(measurement, rng, workers, scheduler, search, popsize, max
     start = np.append(start, max(math.log(first['R_S']), lowest + 1e-6))
     limits = (np.array([-np.inf] * 5 + [lowest]), np.full(6, np.inf))
     x_scale = np.array([0.1, 0.1, 0.01, 0.1, 0.1, 0.01])
+    found = []
+    segments = seg.signals_of(s) if refine == 'segments' else None
+    if segments is not None:
+        # the search's window by least squares, then segment by segment (identify's step 3)
+        from stickslip_ros.studies.identify import refine_segments
+        result = least_squares(sim.residual, start, x_scale=x_scale, diff_step=1e-7,
+                               xtol=1e-10, ftol=1e-10, gtol=1e-10, bounds=limits, max_nfev=60)
+        evaluations += result.nfev
+        unit = {'xi2_dot': first['X0'] * first['omega0'], 'xi2': first['X0'],
+                'contact_force': first['R_S']}
+        noise = {name: seg.noise_level(values / unit[name]) * unit[name]
+                 for name, values in segments.items()}
+        cut = ScaledSegments(r_d, slope, drive_si, first, t, segments, noise, phases,
+                             s['contact_force'])
+
+        def changes(drive_b, law_b):
+            r_b, slope_b = law_b or (r_d, slope)
+            return {'drive_si': drive_b, 'r_d': r_b, 'slope': slope_b}
+
+        refeatured = boot.Refeatured(t, s['drive_velocity'], drive_si, changes, slips,
+                                     velocity, s['contact_force'],
+                                     offset=lambda drive, z, tau: fit.drive_position(tau, drive))
+        z, estimates, found, n = refine_segments(cut, result.x, refits, rng, workers,
+                                                 scheduler, refeatured, find_disturbances)
+        evaluations += n
+        start = z[:len(SCALE_NAMES)]
+        w0, x0 = math.exp(start[3]), math.exp(start[4])
+        for record in found:        # found in seconds and m/s: in tau and X0 omega0
+            record['tau'] *= w0
+            record['tau_interval'] = tuple(w0 * v for v in record['tau_interval'])
+            for name in ('d_xi2_dot', 'low', 'high'):
+                if name in record:
+                    record[name] /= x0 * w0
+    else:
+        start, estimates, n = _whole_run(sim, start, ends, window, x_scale, limits,
+                                         len(compared), t.size)
+        evaluations += n
+    w0, x0, r_s = (estimates[n].value for n in ('omega0', 'X0', 'R_S'))
+    value, low, high, _ = law['rho']
+    estimates['rho'] = idf.Estimate(value / r_s, low / r_s, high / r_s,
+                                    'bootstrap over the slip phases (R_D, at the fitted R_S)')
+    value, low, high, _ = law['D_star']
+    f = x0 * w0 / r_s
+    estimates['D_star'] = idf.Estimate(value * f, low * f, high * f,
+                                       'bootstrap over the slip phases (at the fitted scales)')
+    law_name = idf.law_class(estimates['rho'], estimates['D_star'])
+    params = sim.params(start)
+    if law_name != 'custom':
+        params = params.replace(law=law_name)
+    if segments is not None:
+        samples, compared = cut.run(z), segments
+    else:
+        samples = sim.run(start, t.size)
+        samples = None if samples is None else vars(samples)
+    rms = {}
+    if samples is not None:
+        for name, values in compared.items():
+            rms[name] = float(np.sqrt(np.mean((samples[name] - values) ** 2)))
+    k_spring = r_s / x0
+    drive = {'v': params.v, 'a': params.a, 'u': params.u, 'alpha': params.alpha}
+    result = idf.Identification(estimates, law_name, drive, {}, rms, params, None, measurement,
+                                len(phases), evaluations, disturbances=found)
+    result.scales = {'m': k_spring / (w0 * w0), 'k': k_spring, 'R_S': r_s}
+    return result
+
+
+def _whole_run(sim, start, ends, window, x_scale, limits, parts, size):
+    """Fit the whole run from tau = 0 over a window that doubles; Wald intervals."""
+    from scipy.optimize import least_squares
     stages = []
     k = window
     while k < len(ends) - 1:
         stages.append(k)
         k = 2 * k + 1
     result = None
+    evaluations = 0
     for k in stages + [None]:
-        sim.upto = ends[k] + 1 if k is not None else t.size
+        sim.upto = ends[k] + 1 if k is not None else size
         result = least_squares(sim.residual, start, x_scale=x_scale, diff_step=1e-7,
                                xtol=1e-12, ftol=1e-12, gtol=1e-12, bounds=limits)
         evaluations += result.nfev
         start = result.x
     r = result.fun
-    s2 = float(r @ r) / max(r.size - len(start), 1) * fit.correlation_factor(r, len(compared))
+    s2 = float(r @ r) / max(r.size - len(start), 1) * fit.correlation_factor(r, parts)
     try:
         cov = s2 * np.linalg.inv(result.jac.T @ result.jac)
     except np.linalg.LinAlgError:
@@ -178,26 +331,4 @@ def identify_unscaled(measurement, rng, workers, scheduler, search, popsize, max
                                            'linearised (Wald), log scale')
         else:
             estimates[name] = idf.Estimate(start[i], lo, hi, 'linearised (Wald)')
-    w0, x0, r_s = (estimates[n].value for n in ('omega0', 'X0', 'R_S'))
-    value, low, high, _ = law['rho']
-    estimates['rho'] = idf.Estimate(value / r_s, low / r_s, high / r_s,
-                                    'bootstrap over the slip phases (R_D, at the fitted R_S)')
-    value, low, high, _ = law['D_star']
-    f = x0 * w0 / r_s
-    estimates['D_star'] = idf.Estimate(value * f, low * f, high * f,
-                                       'bootstrap over the slip phases (at the fitted scales)')
-    law_name = idf.law_class(estimates['rho'], estimates['D_star'])
-    params = sim.params(start)
-    if law_name != 'custom':
-        params = params.replace(law=law_name)
-    samples = sim.run(start, t.size)
-    rms = {}
-    if samples is not None:
-        for name, values in compared.items():
-            rms[name] = float(np.sqrt(np.mean((getattr(samples, name) - values) ** 2)))
-    k_spring = r_s / x0
-    drive = {'v': params.v, 'a': params.a, 'u': params.u, 'alpha': params.alpha}
-    result = idf.Identification(estimates, law_name, drive, {}, rms, params, None, measurement,
-                                len(phases), evaluations)
-    result.scales = {'m': k_spring / (w0 * w0), 'k': k_spring, 'R_S': r_s}
-    return result
+    return start, estimates, evaluations

@@ -127,20 +127,20 @@ class Segments:
             rig = HybridIntegrator(p, audit_energy=False, max_phases=200_000)
         except (IntegrationError, ValueError):
             return None
-        tau = self.tau
+        tau = self.model_tau(z)
         out = {name: np.empty(tau.size) for name in self.signals}
         used = np.zeros((self.count - 1, NUISANCE))
-        timed = sorted(((d.time(p), d) for d in self.disturbances), key=lambda item: item[0])
+        timed = sorted(self.timed(p, z), key=lambda item: item[0])
         try:
             for j, (lo, hi) in enumerate(self.bounds):
                 delta = 0.0
                 if j:
-                    f0, w, delta = z[self.columns(j)]
+                    f0, w, delta = self.to_model(z, z[self.columns(j)])
                     snap = rig.snapshot()
                     if math.isnan(w):
                         w = snap.xi1_dot
-                    used[j - 1] = (f0, w, delta)
-                    xi2 = self.stuck[j] + delta
+                    used[j - 1] = self.from_model(z, (f0, w, delta))
+                    xi2 = self.stuck_model(z, j) + delta
                     rig.displace(xi2 - f0 - 2.0 * p.D * w - snap.xi1, xi2 - snap.xi2)
                     rig.kick(w - snap.xi1_dot, 0.0)
                     rig.stop_mass()
@@ -157,7 +157,34 @@ class Segments:
                     out['xi2'][lo:hi] -= delta
         except (IntegrationError, ValueError):
             return None
+        out = self.to_signals(z, out)
         return (out, used) if velocities else out
+
+    # The model's units against the signals': the identity here, where the signals are
+    # dimensionless; identify_scales.ScaledSegments converts with the scales z holds.
+    def model_tau(self, z) -> np.ndarray:
+        """Return the samples' tau of the model."""
+        return self.tau
+
+    def timed(self, p: Parameters, z) -> list:
+        """Return (tau, Disturbance) of the disturbances to apply, in the model's units."""
+        return [(d.time(p), d) for d in self.disturbances]
+
+    def to_model(self, z, nuisance) -> tuple:
+        """Return a segment's (F0, w, delta) of z in the model's units."""
+        return tuple(nuisance)
+
+    def from_model(self, z, nuisance) -> tuple:
+        """Return a segment's (F0, w, delta) of the model's units in z's."""
+        return tuple(nuisance)
+
+    def stuck_model(self, z, j: int) -> float:
+        """Return segment j's stuck position xi2* in the model's units."""
+        return self.stuck[j]
+
+    def to_signals(self, z, out: dict) -> dict:
+        """Return the run's arrays in the signals' units."""
+        return out
 
     @staticmethod
     def _take(out, features, pos):
