@@ -15,7 +15,9 @@ from identify_truth import measured, truth_sets
 import numpy as np
 import pytest
 from stickslip_ros.core import Impulse, simulate, Stop
+from stickslip_ros.sessions.batch_session import write_session
 from stickslip_ros.studies.identify import identify, Measurement
+from stickslip_ros.studies.identify_io import read_session, report
 from test_identify import FAST, within
 
 NOISE_D = 3.0 * np.sqrt(2.0) * 5e-3
@@ -68,3 +70,27 @@ def test_a_sudden_stop_is_found_to_a_sample(sets):
     t0, t1 = result.disturbances[0]['tau_interval']
     assert t0 < tau_d <= t1
     assert all(within(p, result).values()), within(p, result)
+
+
+def test_the_disturbances_a_session_records_are_applied(sets, tmp_path):
+    # an impulse of 0.3 and a stop in two slip phases of set 1, recorded by the batch session
+    # writer as the rig's ~/events (SI values at the node's default scales, each with the
+    # test's noise): the events say tau and the disturbance, so the fit applies them, finds
+    # no disturbance of its own and meets the bounds as a session without them does
+    p, samples = sets[1]
+    kicks = [Impulse(tau=_mid_slip(samples, 3), d_xi2_dot=0.3), Stop(tau=_mid_slip(samples, 6))]
+    run = simulate(p, float(samples.tau[-1]), dt=0.1, disturbances=kicks, audit_energy=False)
+    values = measured(run.samples, np.random.default_rng(1))
+    s = run.samples
+    s.xi2[:], s.xi2_dot[:], s.contact_force[:], s.eta_dot[:] = (
+        values['x2'], values['x2_dot'], values['contact_force'], values['drive_velocity'])
+    path = str(tmp_path / 'kicked.mcap')
+    write_session(path, run, units='si')
+    measurement = read_session(path)
+    assert [(type(d), round(d.tau, 9)) for d in measurement.disturbances] == [
+        (type(k), round(k.tau, 9)) for k in kicks]
+    assert measurement.disturbances[0].d_xi2_dot == pytest.approx(0.3, rel=1e-12)
+    result = identify(measurement, seed=1, **FAST)
+    assert result.disturbances == [], result.disturbances
+    assert all(within(p, result).values()), within(p, result)
+    assert 'disturbance the events say (applied): impulse at tau' in report(result)
