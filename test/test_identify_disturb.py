@@ -8,15 +8,17 @@ disturbance is found in the sampling interval it acted in (tau to a sample); an 
 size d within 3 sqrt(2) 5e-3 = 0.021 of the truth: a jump of xi2' between two samples, each
 with the velocity's noise 5e-3, is known to sqrt(2) 5e-3, and the fit uses more samples than
 those two.  The parameters stay within the issue's bounds, and a session without a
-disturbance gives none (the 40 sets of ``test_identify``).
+disturbance gives none (the 40 sets of ``test_identify``).  Those a session's ~/events
+record are read with it and applied (none is found then); a recorded change of the drive
+refuses the session with its reason.
 """
 
 from identify_truth import measured, truth_sets
 import numpy as np
 import pytest
-from stickslip_ros.core import Impulse, simulate, Stop
+from stickslip_ros.core import Impulse, Setpoint, simulate, Stop
 from stickslip_ros.sessions.batch_session import write_session
-from stickslip_ros.studies.identify import identify, Measurement
+from stickslip_ros.studies.identify import identify, IdentifyError, Measurement
 from stickslip_ros.studies.identify_io import read_session, report
 from test_identify import FAST, within
 
@@ -94,3 +96,17 @@ def test_the_disturbances_a_session_records_are_applied(sets, tmp_path):
     assert result.disturbances == [], result.disturbances
     assert all(within(p, result).values()), within(p, result)
     assert 'disturbance the events say (applied): impulse at tau' in report(result)
+
+
+def test_a_recorded_change_of_the_drive_is_refused_with_its_reason(sets, tmp_path):
+    # a new setpoint of the drive mid-session: the fit assumes one drive of eq. (7) from the
+    # start, so the session is refused, naming the event, not fitted as if it were not there
+    p, samples = sets[0]
+    tau_d = _mid_slip(samples, 3)
+    run = simulate(p, float(samples.tau[-1]), dt=0.1, audit_energy=False,
+                   disturbances=[Setpoint(tau=tau_d, velocity=0.5)])
+    path = str(tmp_path / 'setpoint.mcap')
+    write_session(path, run, units='si')
+    with pytest.raises(IdentifyError, match=f'a setpoint disturbance at tau {tau_d:.6g} '
+                                            'changes the model the fit assumes'):
+        read_session(path)

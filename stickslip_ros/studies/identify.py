@@ -14,7 +14,8 @@ them with the rest.  It is identified in three steps suited to non-smooth dynami
    stick-slip cycles, its candidate runs on ``workers`` local processes or a Dask cluster;
 3. a least-squares refinement segment by segment (``identify_segments``; the whole run from
    tau = 0 over a window that doubles where a segment cannot start), then the disturbances
-   no event says (``identify_disturb``).
+   no event says (``identify_disturb``); those the session's events say are applied
+   (``Measurement.disturbances``).
 
 Every estimate has a 95 % interval: rho and D* by a bootstrap over the slip phases, mu, sigma
 and D by a bootstrap over the segments with the drive refitted on each resample
@@ -194,7 +195,8 @@ def _dynamics(measurement, estimates, law_name, drive, phases, undetermined, rng
         scales[name] = float(np.std(values)) or 1.0
     base = _base(estimates, law_name, drive)
     names = ('mu', 'sigma', 'D')
-    sim = fit.Simulated(base, names, tau, compared, scales)
+    sim = fit.Simulated(base, names, tau, compared, scales,
+                        disturbances=measurement.disturbances)
     ends = [b for _, b in phases]
     window = min(len(ends) - 1, window_cycles)
     sim.upto = ends[window] + 1
@@ -233,7 +235,8 @@ def _dynamics(measurement, estimates, law_name, drive, phases, undetermined, rng
     segments = seg.signals_of(s) if refine == 'segments' else None
     if segments is not None:
         noise = {name: seg.noise_level(values) for name, values in segments.items()}
-        cut = seg.Segments(base, names, tau, segments, noise, phases, s['contact_force'])
+        cut = seg.Segments(base, names, tau, segments, noise, phases, s['contact_force'],
+                           measurement.disturbances)
         # the segments' unknowns start from the run's own state: first the search's window
         local = least_squares(sim.residual, best, x_scale=x_scale, diff_step=1e-7,
                               xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=60)

@@ -257,12 +257,15 @@ class Simulated:
     ``base``: the Parameters fixed by the features (law, drive); ``names``: the parameters
     varied, in the order of a vector ``x`` (mu and sigma as their logarithms); ``signals``:
     measured arrays by name (``SIMULATED_SIGNALS``), each divided by its scale;
-    ``upto``: how many samples the residual covers (the refinement grows it).
+    ``upto``: how many samples the residual covers (the refinement grows it);
+    ``disturbances``: core Disturbances with a tau the run applies (the session's events).
     """
 
     def __init__(self, base: Parameters, names: Sequence[str], tau: np.ndarray,
-                 signals: Dict[str, np.ndarray], scales: Dict[str, float], upto: int = 0):
+                 signals: Dict[str, np.ndarray], scales: Dict[str, float], upto: int = 0,
+                 disturbances: Sequence = ()):
         self.base = base
+        self.disturbances = tuple(disturbances)
         self.names = tuple(names)
         self.tau = tau
         self.signals = signals
@@ -287,7 +290,10 @@ class Simulated:
         tau = self.tau[:upto]
         try:
             p = self.params(x).validate()
-            return run_features(p, float(tau[-1]), sample_at=tau, max_phases=200_000).samples
+            end = float(tau[-1])
+            within = [d for d in self.disturbances if d.time(p) <= end]   # the window's
+            return run_features(p, end, disturbances=within, sample_at=tau,
+                                max_phases=200_000).samples
         except (IntegrationError, ValueError):
             return None
 

@@ -4,7 +4,8 @@ What ``stickslip identify`` reads and writes: sessions and CSVs in, report, YAML
 * ``read_session``: a session MCAP the rig recorded (``stickslip_ros.sessions``): the
   topics /rig/xi2, /rig/xi2_dot, /rig/contact_force, /rig/drive_velocity (whichever are
   there; ``use`` picks fewer) at their publish times, in the units and scales the session's
-  metadata declares (``--m``, ``--k``, ``--R-S`` override the scales);
+  metadata declares (``--m``, ``--k``, ``--R-S`` override the scales), and the disturbances
+  its /rig/events say (``recorded_disturbances``);
 * ``read_csv``: a CSV with a header naming its columns (time or t, and any of x2, x2_dot,
   contact_force, drive_velocity); every column's unit is declared (``parse_units``);
 * ``report``: the estimates with their intervals and methods, the residuals, what is
@@ -21,6 +22,10 @@ import numpy as np
 from stickslip_ros.studies.identify import (dimensionless, Identification, IdentifyError,
                                             Measurement, SIGNALS)
 
+EVENTS = '/rig/events'
+# disturbances of section 6 on the masses' state: the fit applies them where the events say;
+# a change of the drive's setpoint or of the parameters changes the model the fit assumes
+APPLIED = ('stop', 'impulse', 'displacement')
 TOPICS = {'x2': '/rig/xi2', 'x2_dot': '/rig/xi2_dot', 'contact_force': '/rig/contact_force',
           'drive_velocity': '/rig/drive_velocity'}
 # SI factor of each unit a CSV column may declare, by kind
@@ -120,7 +125,78 @@ def read_session(path: str, scales: Optional[dict] = None,
             raise IdentifyError(f'{path}: no scales m, k to convert its time stamps to tau '
                                 '(--m, --k)')
         t = t * math.sqrt(scales['k'] / scales['m'])
-    return dimensionless(t, values, scales, units, source=path)
+    measurement = dimensionless(t, values, scales, units, source=path)
+    if EVENTS in topics:
+        events = load_session(path, topics=[EVENTS])[EVENTS]
+        texts = events['data'] if len(events) else []     # a channel without messages
+        measurement.disturbances = recorded_disturbances(
+            path, texts, recorded, scales, units, float(measurement.tau[0]))
+        if measurement.disturbances and measurement.unscaled:
+            raise IdentifyError(f'{path}: its events record disturbances, in units of scales '
+                                'it does not declare (--m, --k, --R-S)')
+    return measurement
+
+
+def recorded_disturbances(path: str, texts, recorded: dict, scales: dict, units: str,
+                          tau0: float) -> list:
+    """
+    Return the disturbances of a session's ~/events texts, on the measurement's tau.
+
+    An event's tau and values are the rig's (its scales ``recorded``); with other ``scales``
+    given they are converted (in ``si`` units: a session's dimensionless values are the
+    rig's).  A reset or a model change after the first sample (the run restarts at tau = 0)
+    and a disturbance the fit cannot apply (``APPLIED``) refuse the session.
+    """
+    from stickslip_ros.core import from_info
+    from stickslip_ros.rig.events import event_records
+    rec = {k: recorded.get(k) for k in ('m', 'k', 'R_S')}
+    time_factor = length = speed = 1.0
+    if all(rec.get(k) is not None for k in ('m', 'k')) and all(
+            scales.get(k) is not None for k in ('m', 'k')):
+        time_factor = math.sqrt(scales['k'] / scales['m']) / math.sqrt(rec['k'] / rec['m'])
+        if units == 'si' and rec.get('R_S') is not None and scales.get('R_S') is not None:
+            length = (rec['R_S'] / rec['k']) / (scales['R_S'] / scales['k'])
+            speed = length / time_factor
+    out = []
+    for text in texts:
+        try:
+            records = event_records(str(text))
+        except ValueError as exc:
+            raise IdentifyError(f'{path}: an event it records is not readable: {exc}') from None
+        for record in records:
+            kind, tau = record.get('kind'), record.get('tau')
+            if kind in ('reset', 'model') and tau is not None and \
+                    float(tau) * time_factor > tau0:
+                raise IdentifyError(f'{path}: the run restarts at tau {float(tau):.6g} (a {kind} '
+                                    'event): identify a session of one run')
+            if kind != 'disturbance':
+                continue
+            info = {k: v for k, v in record.items() if k not in (
+                'tau', 'kind', 'mode_before', 'mode_after', 'state', 'stick_count', 't',
+                'input_topic')}
+            if info.get('type') not in APPLIED:
+                raise IdentifyError(f'{path}: a {info.get("type")} disturbance at tau '
+                                    f'{float(tau):.6g} changes the model the fit assumes '
+                                    f'(it applies {", ".join(APPLIED)})')
+            try:
+                d = from_info(info, tau=float(tau) * time_factor)
+            except ValueError as exc:
+                raise IdentifyError(f'{path}: {exc}') from None
+            out.append(_rescaled(d, length, speed))
+    return out
+
+
+def _rescaled(d, length: float, speed: float):
+    """Return disturbance ``d`` with its lengths and velocities in the measurement's units."""
+    import dataclasses
+    if length == 1.0 and speed == 1.0:
+        return d
+    if d.kind == 'impulse':
+        return dataclasses.replace(d, d_xi1_dot=d.d_xi1_dot * speed,
+                                   d_xi2_dot=d.d_xi2_dot * speed)
+    if d.kind == 'displacement':
+        return dataclasses.replace(d, d_xi1=d.d_xi1 * length, d_xi2=d.d_xi2 * length)
+    return d
 
 
 def _number(x: float) -> str:
@@ -143,6 +219,8 @@ def report(result: Identification) -> str:
                          f'{_number(e.high)}] | {e.method} |')
     for name, reason in result.undetermined.items():
         lines.append(f'| {name} | undetermined | | {reason} |')
+    for d in (result.measurement.disturbances if result.measurement else ()):
+        lines.append(_recorded(d))
     for d in result.disturbances:
         lines.append(_disturbance(d))
     if result.residual_rms:
@@ -154,6 +232,13 @@ def report(result: Identification) -> str:
     if result.evaluations:
         lines.append(f'model runs: {result.evaluations}')
     return '\n'.join(lines)
+
+
+def _recorded(d) -> str:
+    """Return a disturbance the session's events say (applied in the fit) as one line."""
+    values = ', '.join(f'{k} {_number(v)}' for k, v in d.info().items())
+    return (f'disturbance the events say (applied): {d.kind} at tau {_number(d.tau)}'
+            + (f' ({values})' if values else ''))
 
 
 def _disturbance(d: dict) -> str:
@@ -191,6 +276,7 @@ def write_yaml(result: Identification, path: str, scales: Optional[dict] = None)
         if e is not None:
             lines.append(f'#   {name} {_number(e.value)}, 95 % interval [{_number(e.low)}, '
                          f'{_number(e.high)}]: {e.method}')
+    lines += ['# ' + _recorded(d) for d in result.measurement.disturbances]
     lines += ['# ' + _disturbance(d) for d in result.disturbances]
     lines += ['rig:', '  ros__parameters:']
     for name, value in values.items():

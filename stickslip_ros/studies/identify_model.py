@@ -36,6 +36,8 @@ class Measurement:
     scales: Optional[Dict[str, float]] = None     # m, k, R_S [SI] where known
     source: str = ''
     unscaled: bool = False      # SI values (time in s) whose scales are to be estimated
+    # disturbances the session's events say (core Disturbances, tau on the measurement's)
+    disturbances: list = field(default_factory=list)
 
     def has(self, name: str) -> bool:
         """Whether signal ``name`` was measured."""
