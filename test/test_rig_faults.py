@@ -104,13 +104,18 @@ def test_a_burst_of_inputs_is_applied_whole_and_in_order(make_rig):
 
 
 def test_inputs_are_applied_while_the_executor_is_busy_elsewhere(make_rig):
-    # The input topics have a thread of their own: with the rig's executor not spinning at
+    # The input topics have a process of their own: with the rig's executor not spinning at
     # all (as while it answers a slow service call), a burst is still taken and applied.
+    # (A writer's history as deep as the burst: DDS sends to another process after the
+    # writes, and a shallower one drops the oldest unsent.)
     rig = make_rig(tick_rate=20.0)
-    rig.executor.remove_node(rig.rig)
     n = 200
+    burst = rig.client.create_publisher(Vector3, '/rig/disturbance/impulse', QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=n, reliability=ReliabilityPolicy.RELIABLE))
+    rig.spin_until(lambda: burst.get_subscription_count() > 0, what='discovery')
+    rig.executor.remove_node(rig.rig)
     for k in range(n):
-        rig.pub_impulse.publish(Vector3(x=0.0, y=1e-6 * (k + 1), z=0.0))
+        burst.publish(Vector3(x=0.0, y=1e-6 * (k + 1), z=0.0))
     rig.spin_until(lambda: len(rig.events_of('disturbance', type='impulse')) == n,
                    what=f'{n} impulses applied without the executor', timeout=30.0)
     kicks = [e['d_xi2_dot'] for e in rig.events_of('disturbance', type='impulse')]

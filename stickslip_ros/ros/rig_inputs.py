@@ -211,7 +211,7 @@ def _serve(config: InputConfig, link: LinkEnd, stopping: threading.Event, woken:
            ready: int) -> int:
     import rclpy
     from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
     context = Context()
     rclpy.init(args=[], context=context)
@@ -229,10 +229,12 @@ def _serve(config: InputConfig, link: LinkEnd, stopping: threading.Event, woken:
                            lambda name, n: send(wire.COUNTS, {name: n}), lambda v: None,
                            lambda text: send(wire.LOG, ('warning', text)))
     subscribe(node, handler, config.names, config.joints)
-    executor = SingleThreadedExecutor(context=context)
+    # rclpy's events executor: each message's callback straight from the middleware's event,
+    # no wait set built again in Python for each (a burst is taken at DDS's pace)
+    executor = EventsExecutor(context=context)
     executor.add_node(node)
-    guard = node.create_guard_condition(lambda: None)
-    threading.Thread(target=_watch, args=(link, woken, stopping, guard), daemon=True).start()
+    threading.Thread(target=_watch, args=(link, woken, stopping, executor.wake),
+                     daemon=True).start()
     with os.fdopen(ready, 'w') as said:
         said.write(READY + '\n')
     try:
@@ -245,7 +247,7 @@ def _serve(config: InputConfig, link: LinkEnd, stopping: threading.Event, woken:
     return 0
 
 
-def _watch(link: LinkEnd, woken: int, stopping: threading.Event, guard) -> None:
+def _watch(link: LinkEnd, woken: int, stopping: threading.Event, wake: Callable) -> None:
     """Wake the executor to end on a SIGTERM, or once the device's end of the link closed."""
     while not stopping.is_set():
         ready = wait([link.connection, woken])
@@ -256,7 +258,7 @@ def _watch(link: LinkEnd, woken: int, stopping: threading.Event, guard) -> None:
         except LinkClosed:
             break
     stopping.set()
-    guard.trigger()
+    wake()
 
 
 if __name__ == '__main__':
