@@ -33,12 +33,12 @@ import numpy as np
 
 from stickslip_ros.core import Parameters
 from stickslip_ros.studies import identify_boot as boot
-from stickslip_ros.studies import identify_disturb as disturb
 from stickslip_ros.studies import identify_fit as fit
 from stickslip_ros.studies import identify_segments as seg
 from stickslip_ros.studies.identify_model import (CandidateMapper, Estimate, Identification,
                                                   IdentifyError, law_class, LEVEL, Measurement,
-                                                  MIN_SAMPLES, MIN_STICKS, SIGNALS, Z)
+                                                  MIN_SAMPLES, MIN_STICKS, SIGNALS)
+from stickslip_ros.studies.identify_refine import refine_segments
 
 SEARCH_BOUNDS = fit.SEARCH_BOUNDS
 
@@ -264,7 +264,7 @@ def _dynamics(measurement, estimates, law_name, drive, phases, undetermined, rng
         found = []
         best, result, n = _whole_run(sim, best, ends, window, x_scale, tau.size)
         evaluations += n
-        estimates.update(_wald(names, best, result, len(compared), 'whole'))
+        estimates.update(boot.wald(names, best, result, len(compared), 'whole'))
         samples = sim.run(best, tau.size)
         rms = {}
         if samples is not None:
@@ -277,30 +277,6 @@ def _dynamics(measurement, estimates, law_name, drive, phases, undetermined, rng
         samples = sim.run(best, tau.size)
     return Identification(estimates, law_name, drive, undetermined, rms, params, samples,
                           measurement, len(phases), evaluations, disturbances=found)
-
-
-def refine_segments(cut, theta, refits, rng, workers, scheduler, refeatured,
-                    find_disturbances):
-    """
-    Refine segment by segment from ``theta``, find disturbances, bootstrap the intervals.
-
-    The steps 3 on of the module doc, for ``identify_segments.Segments`` (or a subclass:
-    ``identify_scales.ScaledSegments``).  Returns (z, the shared parameters' Estimates, the
-    disturbances found, the model runs).
-    """
-    z, result = seg.refine(cut, theta)
-    evaluations = result.nfev + 1
-    found = []
-    if find_disturbances and 'xi2_dot' in cut.signals:
-        z, found, n = disturb.find(cut, z, lambda z0: seg.refine(cut, z0=z0))
-        evaluations += n
-    if refits:
-        estimates = boot.bootstrap(cut, z, refits, rng, workers, scheduler, refeatured)
-        evaluations += refits
-    else:
-        estimates = _wald(cut.names, z[:len(cut.names)], result, cut.count, 'segments',
-                          cut.LOG)
-    return z, estimates, found, evaluations
 
 
 def _whole_run(sim, best, ends, window, x_scale, size):
@@ -319,31 +295,6 @@ def _whole_run(sim, best, ends, window, x_scale, size):
         evaluations += result.nfev
         best = result.x
     return best, result, evaluations
-
-
-def _wald(names, best, result, parts, how, log=('mu', 'sigma')) -> Dict[str, Estimate]:
-    """Linearised (Wald) intervals from the least squares' Jacobian at its optimum."""
-    k = len(names)
-    r = result.fun
-    J = result.jac[:, :k] if how == 'whole' else result.profiled
-    dof = max(r.size - result.x.size, 1)
-    s2 = float(r @ r) / dof
-    if how == 'whole':
-        s2 *= fit.correlation_factor(r, parts)
-    try:
-        cov = s2 * np.linalg.inv(J.T @ J)
-    except np.linalg.LinAlgError:
-        cov = np.full((k, k), np.inf)
-    se = np.sqrt(np.clip(np.diag(cov), 0.0, np.inf))
-    out = {}
-    for i, name in enumerate(names):
-        lo, hi = best[i] - Z * se[i], best[i] + Z * se[i]
-        if name in log:
-            out[name] = Estimate(math.exp(best[i]), math.exp(lo), math.exp(hi),
-                                 'linearised (Wald), log scale')
-        else:
-            out[name] = Estimate(best[i], lo, hi, 'linearised (Wald)')
-    return out
 
 
 __all__ = ['dimensionless', 'Estimate', 'identify', 'Identification', 'IdentifyError',

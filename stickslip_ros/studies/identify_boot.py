@@ -29,7 +29,7 @@ import numpy as np
 from scipy.stats import t as student_t
 
 from stickslip_ros.studies import identify_fit as fit
-from stickslip_ros.studies.identify_model import CandidateMapper, Estimate, LEVEL
+from stickslip_ros.studies.identify_model import CandidateMapper, Estimate, LEVEL, Z
 from stickslip_ros.studies.identify_segments import solve
 
 METHOD = 'bootstrap over the segments ({} refits of {} segments{}; t, from their spread{})'
@@ -148,4 +148,29 @@ def bootstrap(seg, z_hat: np.ndarray, refits: int, rng: np.random.Generator, wor
                                  METHOD.format(len(draws), units, refitted, ', log scale'))
         else:
             out[name] = Estimate(value, lo, hi, METHOD.format(len(draws), units, refitted, ''))
+    return out
+
+
+def wald(names, best, result, parts, how, log=('mu', 'sigma')) -> Dict[str, Estimate]:
+    """Linearised (Wald) intervals from the least squares' Jacobian at its optimum."""
+    k = len(names)
+    r = result.fun
+    J = result.jac[:, :k] if how == 'whole' else result.profiled
+    dof = max(r.size - result.x.size, 1)
+    s2 = float(r @ r) / dof
+    if how == 'whole':
+        s2 *= fit.correlation_factor(r, parts)
+    try:
+        cov = s2 * np.linalg.inv(J.T @ J)
+    except np.linalg.LinAlgError:
+        cov = np.full((k, k), np.inf)
+    se = np.sqrt(np.clip(np.diag(cov), 0.0, np.inf))
+    out = {}
+    for i, name in enumerate(names):
+        lo, hi = best[i] - Z * se[i], best[i] + Z * se[i]
+        if name in log:
+            out[name] = Estimate(math.exp(best[i]), math.exp(lo), math.exp(hi),
+                                 'linearised (Wald), log scale')
+        else:
+            out[name] = Estimate(best[i], lo, hi, 'linearised (Wald)')
     return out

@@ -25,6 +25,7 @@ from stickslip_ros.studies import identify_boot as boot
 from stickslip_ros.studies import identify_fit as fit
 from stickslip_ros.studies import identify_model as idf
 from stickslip_ros.studies import identify_segments as seg
+from stickslip_ros.studies.identify_refine import refine_segments
 
 SCALE_NAMES = ('mu', 'sigma', 'D', 'omega0', 'X0', 'R_S')
 LOG = ('mu', 'sigma', 'omega0', 'X0', 'R_S')
@@ -237,7 +238,6 @@ def identify_unscaled(measurement, rng, workers, scheduler, search, popsize, max
     segments = seg.signals_of(s) if refine == 'segments' else None
     if segments is not None:
         # the search's window by least squares, then segment by segment (identify's step 3)
-        from stickslip_ros.studies.identify import refine_segments
         result = least_squares(sim.residual, start, x_scale=x_scale, diff_step=1e-7,
                                xtol=1e-10, ftol=1e-10, gtol=1e-10, bounds=limits, max_nfev=60)
         evaluations += result.nfev
