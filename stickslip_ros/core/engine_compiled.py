@@ -90,6 +90,7 @@ class CompiledEngine(NumpyEngine):
         self.pack: Optional[SystemPack] = None     # the present parameters' maps, or None
         self.kernel: Optional[KernelState] = None
         self._kernel_phase = None                  # the phase the kernel's R array holds
+        self._adopted = None       # (params, (method, audit)) that pack and kernel.prm are of
 
     @property
     def compiled(self) -> bool:
@@ -99,7 +100,11 @@ class CompiledEngine(NumpyEngine):
     def adopt(self) -> None:
         """Run the present parameters compiled where the kernel can (``pack`` else None)."""
         st = self.state
+        if (self._adopted is not None and self._adopted[0] is st.params
+                and self._adopted[1] == (st.systems.method, st.audit_energy)):
+            return      # a reset of the same parameters: the same pack (a sweep's points)
         self.pack = None
+        self._adopted = None
         if AVAILABLE:
             pack = system_pack(st.systems, st.params)
             if pack.usable:
@@ -108,6 +113,7 @@ class CompiledEngine(NumpyEngine):
                     self.kernel = KernelState()
                 self.kernel.prm = pack.prm.copy()
                 self.kernel.prm[L.PRM_AUDIT] = float(st.audit_energy)
+                self._adopted = (st.params, (st.systems.method, st.audit_energy))
         if self.insist and self.pack is None:
             raise ValueError('compiled=True, but the kernel cannot run these parameters '
                              '(no numba, or a mode needs the augmented fallback)')
