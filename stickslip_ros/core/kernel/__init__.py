@@ -46,7 +46,8 @@ class SystemPack:
         self.systems = systems
         self.sysf = np.zeros((3, L.SYS_SIZE))
         self.sysi = np.zeros((3, L.MAX_N), dtype=np.int64)
-        self.rmap = np.zeros((3, 7 * L.MAX_COLUMNS, L.MAX_MAP_COLUMNS))
+        # the phase maps transposed (a column of z at a time: rows of R summed in order)
+        self.rmap = np.zeros((3, L.MAX_MAP_COLUMNS, 7 * L.MAX_COLUMNS))
         self.modes = np.zeros((3, L.MAX_N), dtype=np.complex128)
         self.ext = np.zeros((3, L.MAX_TABLE_ROWS, RESTART_STEPS + 1))
         self.prm = np.zeros(L.PRM_SIZE)
@@ -64,10 +65,8 @@ class SystemPack:
                             system.growth, panel_length(system.grid_step))
             rows = np.arange(5)[system.state_index]
             self.sysi[i, :rows.size] = rows
-            if system.n:
-                self.rmap[i, :system.R_map.shape[0], :system.R_map.shape[1]] = system.R_map
-            else:
-                self.rmap[i, :system.Q_map.shape[0], :system.Q_map.shape[1]] = system.Q_map
+            rmap = system.R_map if system.n else system.Q_map
+            self.rmap[i, :rmap.shape[1], :rmap.shape[0]] = rmap.T
             self.modes[i, :k] = system.modes
             table = system.scan_grid(RESTART_STEPS).extended
             self.ext[i, :table.shape[0]] = table

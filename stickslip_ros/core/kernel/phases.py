@@ -62,6 +62,21 @@ def reaches_target(st, s):
 # ----------------------------------------------------------------- phases (phase.ModeSystem)
 
 @compiled
+def _combine(rmap, z, nz, rows, R, ncol):
+    """R[r, c] = sum_j rmap[j, ncol r + c] z[j], summed in the order of j (zero terms skipped)."""
+    total = np.zeros(rows)
+    for j in range(nz):
+        zj = z[j]
+        if zj != 0.0:
+            column = rmap[j]
+            for row in range(rows):
+                total[row] += column[row] * zj
+    for r in range(7):
+        for c in range(ncol):
+            R[r, c] = total[ncol * r + c]
+
+
+@compiled
 def build(st, mode, sysf, sysi, rmap, R):
     """Build the phase of ``mode`` from the state in st into R (``ModeSystem.phase``)."""
     mi = mode + 1
@@ -84,12 +99,7 @@ def build(st, mode, sysf, sysi, rmap, R):
     k = int(sysf[mi, L.SYS_K])
     ncol = 5 + 2 * k
     if n == 0:
-        for r in range(7):
-            for c in range(5):
-                total = 0.0
-                for j in range(12):
-                    total += rmap[mi, 5 * r + c, j] * f[j]
-                R[r, c] = total
+        _combine(rmap[mi], f, 12, 35, R, 5)
     else:
         z = np.empty(n + 36)
         for i in range(n):
@@ -99,13 +109,7 @@ def build(st, mode, sysf, sysi, rmap, R):
             z[n + j] = f[j]
             z[n + 12 + j] = sn * f[j]
             z[n + 24 + j] = cs * f[j]
-        for r in range(7):
-            for c in range(ncol):
-                total = 0.0
-                row = ncol * r + c
-                for j in range(n + 36):
-                    total += rmap[mi, row, j] * z[j]
-                R[r, c] = total
+        _combine(rmap[mi], z, n + 36, 7 * ncol, R, ncol)
     return theta0
 
 
