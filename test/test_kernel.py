@@ -196,6 +196,22 @@ def test_a_zero_kick_right_after_a_displacement_gives_the_same_events_on_both_pa
     assert [e.kind for e in kernel.events] == [e.kind for e in reference.events]
 
 
+def test_samples_beyond_the_table_of_powers_match_the_numpy_path():
+    """Phases with more samples than the kernel's table of powers reaches: exp again."""
+    from stickslip_ros.core.equations import SLIP_FORWARD
+    from stickslip_ros.core.kernel.outputs import ANCHOR, COARSE
+    p = Parameters(law='I', u=0.1, alpha=0.85, v=2.0 * math.pi)    # slides on: no switching
+    dt = 0.01
+    assert ModeSystem(p, SLIP_FORWARD).restart_length / dt > 2 * ANCHOR * COARSE
+    kernel, reference = (simulate(p, 400.0, dt=dt, audit_energy=False, compiled=c)
+                         for c in (None, False))
+    assert not kernel.events and not reference.events
+    assert np.array_equal(kernel.samples.tau, reference.samples.tau)
+    for name in ('xi1', 'xi2', 'xi1_dot', 'xi2_dot', 'contact_force', 'eta', 'eta_dot'):
+        assert np.allclose(getattr(kernel.samples, name), getattr(reference.samples, name),
+                           rtol=0.0, atol=1e-9), name
+
+
 def test_section7_law_III_on_both_paths():
     """The paper's longest run (2400 pi, ~2000 events): the same events to 1e-12."""
     from oracles.scenarios import section7

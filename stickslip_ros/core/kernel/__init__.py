@@ -21,6 +21,7 @@ import numpy as np
 from stickslip_ros.core.equations import MODE_NAMES
 from stickslip_ros.core.jit import AVAILABLE, cache_location, REASON
 from stickslip_ros.core.kernel import layout as L
+from stickslip_ros.core.kernel.outputs import ANCHOR, COARSE
 from stickslip_ros.core.modal_phase import RESTART_STEPS
 from stickslip_ros.core.results import Event, event_of, snapshot_of
 
@@ -51,6 +52,9 @@ class SystemPack:
         self.modes = np.zeros((3, L.MAX_N), dtype=np.complex128)
         self.ext = np.zeros((3, L.MAX_TABLE_ROWS, RESTART_STEPS + 1))
         self.prm = np.zeros(L.PRM_SIZE)
+        # each mode system's powers of the last sample step (outputs.fill_powers)
+        self.powers = np.zeros((3, L.MAX_N + 1, 2, ANCHOR + COARSE))
+        self.powers_step = np.zeros(3)
         law = params.friction_law
         self.prm[[L.PRM_STATIC, L.PRM_BIDIRECTIONAL, L.PRM_ONE_MASS, L.PRM_SIGMA, L.PRM_D]] = (
             law.static, params.direction == 'bidirectional', params.model == 'one_mass',
@@ -89,7 +93,8 @@ class KernelState:
         """Run one kernel action (``layout.RUN``, ``SETTLE``, ``SEARCH``); return its stop code."""
         return int(step(action, self.st, self.R, self.work, pack.sysf, pack.sysi, pack.rmap,
                         pack.modes, pack.ext, self.prm, float(tau_end), int(limit), sample_at,
-                        float(sample_step), out, out_mode, self.audit, self.events))
+                        float(sample_step), out, out_mode, self.audit, self.events,
+                        pack.powers, pack.powers_step))
 
     def take_events(self, cause_name: str = '') -> List[Event]:
         """Return the buffered events as ``Event`` objects and empty the buffer."""

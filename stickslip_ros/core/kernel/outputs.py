@@ -3,9 +3,10 @@ A phase's outputs, compiled: at one local time, at the samples of an advance, Ga
 
 A phase's outputs are y(s) = R b(s) with b(s) = [1, s, s**2, sin(theta0 + alpha s),
 cos(theta0 + alpha s), Re e^(lambda_0 s), Im e^(lambda_0 s), ...] (``modal_phase.Phase``).  On a
-uniform sample grid the exponentials advance by one complex product per sample, taken afresh
-from exp every ``ANCHOR`` samples, so that rounding cannot accumulate; at the Gauss nodes of
-the energy audit they are the panel centre's times the nodes' fixed offsets.
+uniform sample grid the exponentials at a sample are those at the phase's first sample times
+two entries of a table of powers of exp(lambda step) (``fill_powers``, kept per mode system
+and step), so that rounding cannot accumulate; at the Gauss nodes of the energy audit they are
+the panel centre's times the nodes' fixed offsets.
 """
 
 import cmath
@@ -18,7 +19,8 @@ from stickslip_ros.core.equations import (CONTACT_FORCE, ETA, ETA_DOT, N_OUT, XI
                                           XI2, XI2_DOT)
 from stickslip_ros.core.jit import compiled
 
-ANCHOR = 32
+ANCHOR = 32        # samples from one anchor's exponentials (a table of powers of the step)
+COARSE = 128       # anchors reached from the first sample by a table (beyond: exp)
 BLOCK = 64         # samples evaluated together
 GAUSS_X = _GAUSS_X.copy()
 GAUSS_W = _GAUSS_W.copy()
@@ -78,42 +80,136 @@ def _outputs(R, ncol, basis, count, out, column, offset_hi, offset_lo):
 
 
 @compiled
+def fill_powers(k, modes, alpha, step, count, table):
+    """
+    Fill table[j] with exp(rate_j step m) (m < ANCHOR), exp(rate_j step ANCHOR q) at ANCHOR + q.
+
+    rate_0 = i alpha (the harmonic), rate_j = modes[j - 1]; table[j, 0] the real parts,
+    table[j, 1] the imaginary ones; what ``count`` samples need of it (count < 0: all).
+    """
+    fine = ANCHOR if count < 0 else min(ANCHOR, count)
+    coarse = COARSE if count < 0 else min(COARSE, (count + ANCHOR - 1) // ANCHOR)
+    for j in range(k + 1):
+        rate = complex(0.0, alpha) if j == 0 else modes[j - 1]
+        for m in range(fine):
+            e = cmath.exp(rate * (step * m))
+            table[j, 0, m], table[j, 1, m] = e.real, e.imag
+        for q in range(coarse):
+            e = cmath.exp(rate * (step * (ANCHOR * q)))
+            table[j, 0, ANCHOR + q], table[j, 1, ANCHOR + q] = e.real, e.imag
+
+
+@compiled
 def samples(R, k, modes, theta0, alpha, tau0_hi, tau0_lo, off_hi, off_lo, mode, sample_at,
             first, count, step, out, out_mode):
+    """Evaluate samples as ``sampled`` does, with the powers of step they need made here."""
+    table = np.empty((k + 1, 2, ANCHOR + COARSE))
+    if step > 0.0:
+        fill_powers(k, modes, alpha, step, count, table)
+    sampled(R, k, modes, theta0, alpha, tau0_hi, tau0_lo, off_hi, off_lo, mode, sample_at,
+            first, count, step, out, out_mode, table)
+
+
+@compiled
+def sampled(R, k, modes, theta0, alpha, tau0_hi, tau0_lo, off_hi, off_lo, mode, sample_at,
+            first, count, step, out, out_mode, table):
     """
     Evaluate the samples first .. first + count - 1 of ``sample_at`` into out[1:], mode too.
 
-    ``step`` > 0: the taus are uniform with that step (``sampling.uniform_step``).  Evaluated
-    in blocks: the basis of a block's samples, then one product with R.
+    ``step`` > 0: the taus are uniform with that step (``sampling.uniform_step``) and
+    ``table`` holds its powers (``fill_powers``): the exponentials at a sample are those at
+    the call's first sample times the table's, from exp again past COARSE anchors.  Evaluated
+    in blocks: the basis of a block's samples (one flat array: no views in the loops), then
+    its product with R.
     """
     ncol = 5 + 2 * k
-    rates = _rates(k, modes, alpha)
-    z = np.empty(k + 1, np.complex128)
-    e = np.empty(k + 1, np.complex128)
-    for j in range(k + 1):
-        e[j] = cmath.exp(rates[j] * step)
-    basis = np.empty((ncol, BLOCK))
+    zr = np.empty(k + 1)
+    zi = np.empty(k + 1)
+    basis = np.empty(ncol * BLOCK)
+    if step > 0.0:
+        s0 = (sample_at[first] - tau0_hi) - tau0_lo
+        for j in range(k + 1):
+            z = _exp_rate(j, modes, theta0, alpha, s0)
+            zr[j], zi[j] = z.real, z.imag
     for block in range(0, count, BLOCK):
         size = min(BLOCK, count - block)
         for i in range(size):
             s = (sample_at[first + block + i] - tau0_hi) - tau0_lo
-            if step <= 0.0 or (block + i) % ANCHOR == 0:
-                z[0] = cmath.exp(complex(0.0, theta0 + alpha * s))
-                for j in range(k):
-                    z[j + 1] = cmath.exp(modes[j] * s)
-            else:
+            basis[BLOCK + i] = s
+            basis[2 * BLOCK + i] = s * s
+        if step <= 0.0:
+            for i in range(size):
+                s = basis[BLOCK + i]
                 for j in range(k + 1):
-                    z[j] = z[j] * e[j]
-            basis[1, i] = s
-            basis[2, i] = s * s
-            basis[3, i] = z[0].imag
-            basis[4, i] = z[0].real
-            for j in range(k):
-                basis[5 + 2 * j, i] = z[j + 1].real
-                basis[6 + 2 * j, i] = z[j + 1].imag
-        _outputs(R, ncol, basis, size, out, first + block, off_hi, off_lo)
+                    z = _exp_rate(j, modes, theta0, alpha, s)
+                    re_row, im_row = (4, 3) if j == 0 else (3 + 2 * j, 4 + 2 * j)
+                    basis[re_row * BLOCK + i] = z.real
+                    basis[im_row * BLOCK + i] = z.imag
+        else:
+            for a in range(0, size, ANCHOR):
+                q = (block + a) // ANCHOR
+                m_count = min(ANCHOR, size - a)
+                for j in range(k + 1):
+                    if q < COARSE:
+                        cr, ci = table[j, 0, ANCHOR + q], table[j, 1, ANCHOR + q]
+                        ar = zr[j] * cr - zi[j] * ci
+                        ai = zr[j] * ci + zi[j] * cr
+                    else:
+                        z = _exp_rate(j, modes, theta0, alpha, basis[BLOCK + a])
+                        ar, ai = z.real, z.imag
+                    re_row, im_row = (4, 3) if j == 0 else (3 + 2 * j, 4 + 2 * j)
+                    re0 = re_row * BLOCK + a
+                    im0 = im_row * BLOCK + a
+                    for m in range(m_count):
+                        pr, pi = table[j, 0, m], table[j, 1, m]
+                        basis[re0 + m] = ar * pr - ai * pi
+                        basis[im0 + m] = ar * pi + ai * pr
+        _products(R, ncol, basis, size, out, first + block, off_hi, off_lo)
     for i in range(count):
         out_mode[first + i] = mode
+
+
+@compiled
+def _exp_rate(j, modes, theta0, alpha, s):
+    """exp(i (theta0 + alpha s)) for j = 0, else exp(modes[j - 1] s)."""
+    if j == 0:
+        return cmath.exp(complex(0.0, theta0 + alpha * s))
+    return cmath.exp(modes[j - 1] * s)
+
+
+@compiled
+def _products(R, ncol, basis, count, out, column, offset_hi, offset_lo):
+    """
+    out[1 + r, column + i] = R[r] . basis[:, i] (basis flat, rows of BLOCK; positions offset).
+
+    The sum over the columns in their order, written out for the column counts of one and
+    two modes so that it stays in registers.
+    """
+    for r in range(N_OUT):
+        lo, hi = (offset_lo, offset_hi) if r == XI1 or r == XI2 or r == ETA else (0.0, 0.0)
+        r0, r1, r2, r3, r4 = R[r, 0], R[r, 1], R[r, 2], R[r, 3], R[r, 4]
+        if ncol == 9:
+            r5, r6, r7, r8 = R[r, 5], R[r, 6], R[r, 7], R[r, 8]
+            for i in range(count):
+                out[1 + r, column + i] = ((
+                    r0 + r1 * basis[BLOCK + i] + r2 * basis[2 * BLOCK + i]
+                    + r3 * basis[3 * BLOCK + i] + r4 * basis[4 * BLOCK + i]
+                    + r5 * basis[5 * BLOCK + i] + r6 * basis[6 * BLOCK + i]
+                    + r7 * basis[7 * BLOCK + i] + r8 * basis[8 * BLOCK + i]) + lo) + hi
+        elif ncol == 7:
+            r5, r6 = R[r, 5], R[r, 6]
+            for i in range(count):
+                out[1 + r, column + i] = ((
+                    r0 + r1 * basis[BLOCK + i] + r2 * basis[2 * BLOCK + i]
+                    + r3 * basis[3 * BLOCK + i] + r4 * basis[4 * BLOCK + i]
+                    + r5 * basis[5 * BLOCK + i] + r6 * basis[6 * BLOCK + i]) + lo) + hi
+        else:
+            for i in range(count):
+                total = (r0 + r1 * basis[BLOCK + i] + r2 * basis[2 * BLOCK + i]
+                         + r3 * basis[3 * BLOCK + i] + r4 * basis[4 * BLOCK + i])
+                for c in range(5, ncol):
+                    total += R[r, c] * basis[c * BLOCK + i]
+                out[1 + r, column + i] = (total + lo) + hi
 
 
 @compiled

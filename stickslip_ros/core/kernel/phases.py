@@ -20,7 +20,7 @@ from stickslip_ros.core.equations import (CONTACT_FORCE, ETA, SLIP_BACKWARD, SLI
 from stickslip_ros.core.jit import compiled
 from stickslip_ros.core.kernel import layout as L
 from stickslip_ros.core.kernel.event_rows import starts_admissible, value_and_derivative
-from stickslip_ros.core.kernel.outputs import audit_stretch, point, samples
+from stickslip_ros.core.kernel.outputs import audit_stretch, fill_powers, point, sampled
 from stickslip_ros.core.kernel.search import FOUND, grid_search, SPLIT_BUDGET, SPLIT_LIMIT, SPLITS
 from stickslip_ros.core.modal_phase import RESTART_STEPS
 from stickslip_ros.core.root_search import MAX_SPLITS, ZERO_TOL
@@ -359,14 +359,15 @@ def finish(st, y, R, work, sysf, sysi, rmap, modes, ext, prm, evb):
 
 @compiled
 def step(action, st, R, work, sysf, sysi, rmap, modes, ext, prm, tau_end, limit, sample_at,
-         sample_step, out, out_mode, audit, evb):
+         sample_step, out, out_mode, audit, evb, powers, powers_step):
     """
     Run one kernel action on the state in st; return why it stopped (``layout.STOP_*``).
 
     RUN phases towards tau_end, SETTLE at the present state, SEARCH the present phase's end,
     or START a phase of the present mode at the present state.  RUN stops where tau_end lies
     inside the current phase (STOP_INSIDE) or before what the Python layer handles.
-    ``limit`` < 0: no phase budget.
+    ``limit`` < 0: no phase budget.  ``powers``: the sample step's tables of each mode system
+    (``fill_powers``), made where ``powers_step`` does not name this step.
     """
     if action == L.SETTLE:
         status = settle(st, int(st[L.ST_CAUSE]), False, -1, R, work, sysf, sysi, rmap, modes,
@@ -406,9 +407,12 @@ def step(action, st, R, work, sysf, sysi, rmap, modes, ext, prm, tau_end, limit,
         while pos + count < sample_at.size and sample_at[pos + count] < tau_at_end:
             count += 1
         if count:
-            samples(R, k, modes[mi], theta0, st[L.ST_ALPHA], st[L.ST_TAU0_HI], st[L.ST_TAU0_LO],
+            if sample_step > 0.0 and powers_step[mi] != sample_step:
+                fill_powers(k, modes[mi], st[L.ST_ALPHA], sample_step, -1, powers[mi])
+                powers_step[mi] = sample_step
+            sampled(R, k, modes[mi], theta0, st[L.ST_ALPHA], st[L.ST_TAU0_HI], st[L.ST_TAU0_LO],
                     st[L.ST_OFF_HI], st[L.ST_OFF_LO], int(st[L.ST_MODE]), sample_at, pos, count,
-                    sample_step, out, out_mode)
+                    sample_step, out, out_mode, powers[mi])
             st[L.ST_POS] = pos + count
         if s_end > st[L.ST_S]:
             if prm[L.PRM_AUDIT] != 0.0:
