@@ -1,9 +1,10 @@
 """
-Roots and minima of an event function by Brent's method, compiled: scipy's brentq step for step.
+Roots and minima of an event function, compiled: scipy's brentq step for step, and Newton's.
 
 The event function is a row of a phase's real form (``event_rows``).  ``root`` and
 ``minimum`` are ``root_search._root`` and ``root_search._minimum`` of the numpy path, the same
-decisions where the values at the ends of an interval have one sign.
+decisions where the values at the ends of an interval have one sign; a root by a safeguarded
+Newton iteration on the exact g' (``newton``, to brentq's tolerance), a minimum by ``brent``.
 """
 
 import numpy as np
@@ -79,9 +80,51 @@ def brent(c, k, modes, theta0, alpha, xa, xb, slope):
 
 
 @compiled
+def newton(c, k, modes, theta0, alpha, xa, xb):
+    """
+    Zero of g in [xa, xb] by Newton's method on g' (exact), kept in the bracket by bisection.
+
+    The same answer as ``brent`` to its tolerance (a step below xtol 1e-15 + rtol 4 eps, so
+    that the iterate is closer still) in fewer evaluations; the same (False, 0.0) where the
+    values at the ends have one sign.
+    """
+    fa = value(c, k, modes, theta0, alpha, xa)
+    fb = value(c, k, modes, theta0, alpha, xb)
+    if fa == 0:
+        return True, xa
+    if fb == 0:
+        return True, xb
+    if np.signbit(fa) == np.signbit(fb):
+        return False, 0.0
+    low, high = (xa, xb) if fa < 0.0 else (xb, xa)      # g < 0 at low, g > 0 at high
+    x = xa - fa * (xb - xa) / (fb - fa)
+    step_before = step = abs(xb - xa)
+    for _ in range(_MAXITER):
+        f, df = value_and_derivative(c, k, modes, theta0, alpha, x)
+        if f == 0:
+            return True, x
+        if f < 0.0:
+            low = x
+        else:
+            high = x
+        delta = (_XTOL + _RTOL * abs(x)) / 2
+        if (((x - high) * df - f) * ((x - low) * df - f) >= 0.0
+                or abs(2.0 * f) > abs(step_before * df)):
+            # the Newton step leaves the bracket or does not halve: bisect
+            step_before, step = step, 0.5 * (high - low)
+            x = low + step
+        else:
+            step_before, step = step, f / df
+            x -= step
+        if abs(step) < delta:
+            return True, x
+    return True, x
+
+
+@compiled
 def root(c, k, modes, theta0, alpha, a, b):
     """``root_search._root``: (ok, s); not ok where g's own values at a and b have one sign."""
-    ok, s = brent(c, k, modes, theta0, alpha, a, b, False)
+    ok, s = newton(c, k, modes, theta0, alpha, a, b)
     if ok:
         return True, s
     if value_and_derivative(c, k, modes, theta0, alpha, a)[0] <= 0.0:
