@@ -18,10 +18,12 @@ from stickslip_ros.core.energy import _GAUSS_W, _GAUSS_X
 from stickslip_ros.core.equations import (CONTACT_FORCE, ETA, ETA_DOT, N_OUT, XI1, XI1_DOT,
                                           XI2, XI2_DOT)
 from stickslip_ros.core.jit import compiled
+from stickslip_ros.core.kernel.layout import MAX_COLUMNS, MAX_N
 
 ANCHOR = 32        # samples from one anchor's exponentials (a table of powers of the step)
 COARSE = 128       # anchors reached from the first sample by a table (beyond: exp)
 BLOCK = 64         # samples evaluated together
+SCRATCH = MAX_COLUMNS * BLOCK + 2 * (MAX_N + 1)     # a block's basis, the first exponentials
 GAUSS_X = _GAUSS_X.copy()
 GAUSS_W = _GAUSS_W.copy()
 
@@ -107,12 +109,12 @@ def samples(R, k, modes, theta0, alpha, tau0_hi, tau0_lo, off_hi, off_lo, mode, 
     if step > 0.0:
         fill_powers(k, modes, alpha, step, count, table)
     sampled(R, k, modes, theta0, alpha, tau0_hi, tau0_lo, off_hi, off_lo, mode, sample_at,
-            first, count, step, out, out_mode, table)
+            first, count, step, out, out_mode, table, np.empty(SCRATCH))
 
 
 @compiled
 def sampled(R, k, modes, theta0, alpha, tau0_hi, tau0_lo, off_hi, off_lo, mode, sample_at,
-            first, count, step, out, out_mode, table):
+            first, count, step, out, out_mode, table, scratch):
     """
     Evaluate the samples first .. first + count - 1 of ``sample_at`` into out[1:], mode too.
 
@@ -120,12 +122,12 @@ def sampled(R, k, modes, theta0, alpha, tau0_hi, tau0_lo, off_hi, off_lo, mode, 
     ``table`` holds its powers (``fill_powers``): the exponentials at a sample are those at
     the call's first sample times the table's, from exp again past COARSE anchors.  Evaluated
     in blocks: the basis of a block's samples (one flat array: no views in the loops), then
-    its product with R.
+    its product with R; ``scratch`` (SCRATCH entries) holds them.
     """
     ncol = 5 + 2 * k
-    zr = np.empty(k + 1)
-    zi = np.empty(k + 1)
-    basis = np.empty(ncol * BLOCK)
+    basis = scratch
+    zr = scratch[MAX_COLUMNS * BLOCK:]
+    zi = scratch[MAX_COLUMNS * BLOCK + MAX_N + 1:]
     if step > 0.0:
         s0 = (sample_at[first] - tau0_hi) - tau0_lo
         for j in range(k + 1):
@@ -183,33 +185,33 @@ def _products(R, ncol, basis, count, out, column, offset_hi, offset_lo):
     out[1 + r, column + i] = R[r] . basis[:, i] (basis flat, rows of BLOCK; positions offset).
 
     The sum over the columns in their order, written out for the column counts of one and
-    two modes so that it stays in registers.
+    two modes so that it stays in registers; the basis rows and the targets as views, so that
+    the loops index them from 0.
     """
+    b1, b2 = basis[BLOCK:2 * BLOCK], basis[2 * BLOCK:3 * BLOCK]
+    b3, b4 = basis[3 * BLOCK:4 * BLOCK], basis[4 * BLOCK:5 * BLOCK]
+    b5, b6 = basis[5 * BLOCK:6 * BLOCK], basis[6 * BLOCK:7 * BLOCK]
+    b7, b8 = basis[7 * BLOCK:8 * BLOCK], basis[8 * BLOCK:9 * BLOCK]
     for r in range(N_OUT):
         lo, hi = (offset_lo, offset_hi) if r == XI1 or r == XI2 or r == ETA else (0.0, 0.0)
         r0, r1, r2, r3, r4 = R[r, 0], R[r, 1], R[r, 2], R[r, 3], R[r, 4]
+        target = out[1 + r, column:column + count]
         if ncol == 9:
             r5, r6, r7, r8 = R[r, 5], R[r, 6], R[r, 7], R[r, 8]
             for i in range(count):
-                out[1 + r, column + i] = ((
-                    r0 + r1 * basis[BLOCK + i] + r2 * basis[2 * BLOCK + i]
-                    + r3 * basis[3 * BLOCK + i] + r4 * basis[4 * BLOCK + i]
-                    + r5 * basis[5 * BLOCK + i] + r6 * basis[6 * BLOCK + i]
-                    + r7 * basis[7 * BLOCK + i] + r8 * basis[8 * BLOCK + i]) + lo) + hi
+                target[i] = ((r0 + r1 * b1[i] + r2 * b2[i] + r3 * b3[i] + r4 * b4[i]
+                              + r5 * b5[i] + r6 * b6[i] + r7 * b7[i] + r8 * b8[i]) + lo) + hi
         elif ncol == 7:
             r5, r6 = R[r, 5], R[r, 6]
             for i in range(count):
-                out[1 + r, column + i] = ((
-                    r0 + r1 * basis[BLOCK + i] + r2 * basis[2 * BLOCK + i]
-                    + r3 * basis[3 * BLOCK + i] + r4 * basis[4 * BLOCK + i]
-                    + r5 * basis[5 * BLOCK + i] + r6 * basis[6 * BLOCK + i]) + lo) + hi
+                target[i] = ((r0 + r1 * b1[i] + r2 * b2[i] + r3 * b3[i] + r4 * b4[i]
+                              + r5 * b5[i] + r6 * b6[i]) + lo) + hi
         else:
             for i in range(count):
-                total = (r0 + r1 * basis[BLOCK + i] + r2 * basis[2 * BLOCK + i]
-                         + r3 * basis[3 * BLOCK + i] + r4 * basis[4 * BLOCK + i])
+                total = r0 + r1 * b1[i] + r2 * b2[i] + r3 * b3[i] + r4 * b4[i]
                 for c in range(5, ncol):
                     total += R[r, c] * basis[c * BLOCK + i]
-                out[1 + r, column + i] = (total + lo) + hi
+                target[i] = (total + lo) + hi
 
 
 @compiled

@@ -20,7 +20,8 @@ from stickslip_ros.core.equations import (CONTACT_FORCE, ETA, SLIP_BACKWARD, SLI
 from stickslip_ros.core.jit import compiled
 from stickslip_ros.core.kernel import layout as L
 from stickslip_ros.core.kernel.event_rows import starts_admissible, value_and_derivative
-from stickslip_ros.core.kernel.outputs import audit_stretch, fill_powers, point, sampled
+from stickslip_ros.core.kernel.outputs import (audit_stretch, fill_powers, point, sampled,
+                                               SCRATCH)
 from stickslip_ros.core.kernel.search import FOUND, grid_search, SPLIT_BUDGET, SPLIT_LIMIT, SPLITS
 from stickslip_ros.core.modal_phase import RESTART_STEPS
 from stickslip_ros.core.root_search import MAX_SPLITS, ZERO_TOL
@@ -382,6 +383,7 @@ def step(action, st, R, work, sysf, sysi, rmap, modes, ext, prm, tau_end, limit,
     if action != L.RUN:
         return L.STOP_DONE
     y = np.empty(7)
+    scratch = np.empty(SCRATCH if sample_at.size else 0)
     while True:
         if st[L.ST_END_REASON] == L.END_UNKNOWN:
             if search(st, st[L.ST_S], R, work, sysf, modes, ext, prm) == L.STOP_SPLIT_LIMIT:
@@ -404,15 +406,16 @@ def step(action, st, R, work, sysf, sysi, rmap, modes, ext, prm, tau_end, limit,
                 return L.STOP_DIVERGED
         pos = int(st[L.ST_POS])
         count = 0
-        while pos + count < sample_at.size and sample_at[pos + count] < tau_at_end:
-            count += 1
+        if pos < sample_at.size and sample_at[pos] < tau_at_end:
+            # the samples before the phase's end (sample_at sorted): a binary search
+            count = np.searchsorted(sample_at[pos:], tau_at_end)
         if count:
             if sample_step > 0.0 and powers_step[mi] != sample_step:
                 fill_powers(k, modes[mi], st[L.ST_ALPHA], sample_step, -1, powers[mi])
                 powers_step[mi] = sample_step
             sampled(R, k, modes[mi], theta0, st[L.ST_ALPHA], st[L.ST_TAU0_HI], st[L.ST_TAU0_LO],
                     st[L.ST_OFF_HI], st[L.ST_OFF_LO], int(st[L.ST_MODE]), sample_at, pos, count,
-                    sample_step, out, out_mode, powers[mi])
+                    sample_step, out, out_mode, powers[mi], scratch)
             st[L.ST_POS] = pos + count
         if s_end > st[L.ST_S]:
             if prm[L.PRM_AUDIT] != 0.0:
