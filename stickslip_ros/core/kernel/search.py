@@ -24,6 +24,7 @@ from stickslip_ros.core.kernel.event_rows import (derivative_at_zero,  # noqa: F
 from stickslip_ros.core.root_search import GRID_PREFIX, MIN_WIDTH, TOUCH_TOL, ZERO_TOL
 
 FOUND, NONE, SPLIT_LIMIT = 1, 0, -1
+_LONG = 64      # grid intervals from which a scan's values are summed over views
 # work counters: grid intervals scanned, intervals split, the split budget of this phase
 SCAN_STEPS, SPLITS, SPLIT_BUDGET = 0, 1, 2
 
@@ -155,6 +156,30 @@ def grid_search(F, nf, k, modes, theta0, alpha, ext, h, steps, length, s_lo, wor
 
 
 @compiled
+def _grid_values(rows, nf, ncol, nrow, ext, i0, count, g, limit):
+    """
+    Add g at the grid points i0 .. i0 + count and the chord bound's limits to g and limit.
+
+    The sums of ``_scan`` in the same order, over rows and slices as views that the loops
+    index from 0, so that they vectorise (worth the views on a long scan).
+    """
+    for f in range(nf):
+        g_f, limit_f = g[f], limit[f]
+        for r in range(ncol):
+            cr = rows[f, 0, r]
+            if cr != 0.0:
+                table = ext[r, i0:i0 + count + 1]
+                for j in range(count + 1):
+                    g_f[j] += cr * table[j]
+        for r in range(ncol, nrow):
+            mr = rows[f, 2, r]
+            if mr != 0.0:
+                table = ext[r, i0:i0 + count]
+                for j in range(count):
+                    limit_f[j] += mr * table[j]
+
+
+@compiled
 def _scan(F, nf, k, modes, theta0, alpha, ext, h, rows, i0, n, s_lo, length, cont, work, res):
     """
     Search the grid intervals i0 .. n-1 in order (``first_event_on_grid``, its continuation).
@@ -170,17 +195,20 @@ def _scan(F, nf, k, modes, theta0, alpha, ext, h, rows, i0, n, s_lo, length, con
     work[SCAN_STEPS] += count
     g = np.zeros((nf, count + 1))
     limit = np.zeros((nf, count))
-    for f in range(nf):
-        for r in range(ncol):
-            cr = rows[f, 0, r]
-            if cr != 0.0:
-                for j in range(count + 1):
-                    g[f, j] += cr * ext[r, i0 + j]
-        for r in range(ncol, nrow):
-            mr = rows[f, 2, r]
-            if mr != 0.0:
-                for j in range(count):
-                    limit[f, j] += mr * ext[r, i0 + j]
+    if count >= _LONG:
+        _grid_values(rows, nf, ncol, nrow, ext, i0, count, g, limit)
+    else:
+        for f in range(nf):
+            for r in range(ncol):
+                cr = rows[f, 0, r]
+                if cr != 0.0:
+                    for j in range(count + 1):
+                        g[f, j] += cr * ext[r, i0 + j]
+            for r in range(ncol, nrow):
+                mr = rows[f, 2, r]
+                if mr != 0.0:
+                    for j in range(count):
+                        limit[f, j] += mr * ext[r, i0 + j]
     s_grid = ext[1, i0:n + 1].copy()
     dg_first = np.full(nf, np.nan)
     dg_last = np.full(nf, np.nan)
