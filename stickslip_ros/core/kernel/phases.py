@@ -69,9 +69,8 @@ def _combine(rmap, z, nz, rows, R, ncol):
     for j in range(nz):
         zj = z[j]
         if zj != 0.0:
-            column = rmap[j]
             for row in range(rows):
-                total[row] += column[row] * zj
+                total[row] += rmap[j, row] * zj
     for r in range(7):
         for c in range(ncol):
             R[r, c] = total[ncol * r + c]
