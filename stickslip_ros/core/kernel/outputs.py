@@ -121,8 +121,8 @@ def sampled(R, k, modes, theta0, alpha, tau0_hi, tau0_lo, off_hi, off_lo, mode, 
     ``step`` > 0: the taus are uniform with that step (``sampling.uniform_step``) and
     ``table`` holds its powers (``fill_powers``): the exponentials at a sample are those at
     the call's first sample times the table's, from exp again past COARSE anchors.  Evaluated
-    in blocks: the basis of a block's samples (one flat array: no views in the loops), then
-    its product with R; ``scratch`` (SCRATCH entries) holds them.
+    in blocks: the basis of a block's samples (one flat array, indexed in place), then its
+    product with R; ``scratch`` (SCRATCH entries) holds them.
     """
     ncol = 5 + 2 * k
     basis = scratch
