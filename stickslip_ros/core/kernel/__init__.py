@@ -21,6 +21,7 @@ import numpy as np
 from stickslip_ros.core.equations import MODE_NAMES
 from stickslip_ros.core.jit import AVAILABLE, cache_location, REASON
 from stickslip_ros.core.kernel import layout as L
+from stickslip_ros.core.kernel.outputs import ANCHOR, COARSE
 from stickslip_ros.core.modal_phase import RESTART_STEPS
 from stickslip_ros.core.results import Event, event_of, snapshot_of
 
@@ -46,10 +47,14 @@ class SystemPack:
         self.systems = systems
         self.sysf = np.zeros((3, L.SYS_SIZE))
         self.sysi = np.zeros((3, L.MAX_N), dtype=np.int64)
-        self.rmap = np.zeros((3, 7 * L.MAX_COLUMNS, L.MAX_MAP_COLUMNS))
+        # the phase maps transposed (a column of z at a time: rows of R summed in order)
+        self.rmap = np.zeros((3, L.MAX_MAP_COLUMNS, 7 * L.MAX_COLUMNS))
         self.modes = np.zeros((3, L.MAX_N), dtype=np.complex128)
         self.ext = np.zeros((3, L.MAX_TABLE_ROWS, RESTART_STEPS + 1))
         self.prm = np.zeros(L.PRM_SIZE)
+        # each mode system's powers of the last sample step (outputs.fill_powers)
+        self.powers = np.zeros((3, L.MAX_N + 1, 2, ANCHOR + COARSE))
+        self.powers_step = np.zeros(3)
         law = params.friction_law
         self.prm[[L.PRM_STATIC, L.PRM_BIDIRECTIONAL, L.PRM_ONE_MASS, L.PRM_SIGMA, L.PRM_D]] = (
             law.static, params.direction == 'bidirectional', params.model == 'one_mass',
@@ -64,10 +69,8 @@ class SystemPack:
                             system.growth, panel_length(system.grid_step))
             rows = np.arange(5)[system.state_index]
             self.sysi[i, :rows.size] = rows
-            if system.n:
-                self.rmap[i, :system.R_map.shape[0], :system.R_map.shape[1]] = system.R_map
-            else:
-                self.rmap[i, :system.Q_map.shape[0], :system.Q_map.shape[1]] = system.Q_map
+            rmap = system.R_map if system.n else system.Q_map
+            self.rmap[i, :rmap.shape[1], :rmap.shape[0]] = rmap.T
             self.modes[i, :k] = system.modes
             table = system.scan_grid(RESTART_STEPS).extended
             self.ext[i, :table.shape[0]] = table
@@ -90,7 +93,8 @@ class KernelState:
         """Run one kernel action (``layout.RUN``, ``SETTLE``, ``SEARCH``); return its stop code."""
         return int(step(action, self.st, self.R, self.work, pack.sysf, pack.sysi, pack.rmap,
                         pack.modes, pack.ext, self.prm, float(tau_end), int(limit), sample_at,
-                        float(sample_step), out, out_mode, self.audit, self.events))
+                        float(sample_step), out, out_mode, self.audit, self.events,
+                        pack.powers, pack.powers_step))
 
     def take_events(self, cause_name: str = '') -> List[Event]:
         """Return the buffered events as ``Event`` objects and empty the buffer."""

@@ -20,7 +20,8 @@ from stickslip_ros.core.equations import (CONTACT_FORCE, ETA, SLIP_BACKWARD, SLI
 from stickslip_ros.core.jit import compiled
 from stickslip_ros.core.kernel import layout as L
 from stickslip_ros.core.kernel.event_rows import starts_admissible, value_and_derivative
-from stickslip_ros.core.kernel.outputs import audit_stretch, point, samples
+from stickslip_ros.core.kernel.outputs import (audit_stretch, fill_powers, point, sampled,
+                                               SCRATCH)
 from stickslip_ros.core.kernel.search import FOUND, grid_search, SPLIT_BUDGET, SPLIT_LIMIT, SPLITS
 from stickslip_ros.core.modal_phase import RESTART_STEPS
 from stickslip_ros.core.root_search import MAX_SPLITS, ZERO_TOL
@@ -62,6 +63,20 @@ def reaches_target(st, s):
 # ----------------------------------------------------------------- phases (phase.ModeSystem)
 
 @compiled
+def _combine(rmap, z, nz, rows, R, ncol):
+    """R[r, c] = sum_j rmap[j, ncol r + c] z[j], summed in the order of j (zero terms skipped)."""
+    total = np.zeros(rows)
+    for j in range(nz):
+        zj = z[j]
+        if zj != 0.0:
+            for row in range(rows):
+                total[row] += rmap[j, row] * zj
+    for r in range(7):
+        for c in range(ncol):
+            R[r, c] = total[ncol * r + c]
+
+
+@compiled
 def build(st, mode, sysf, sysi, rmap, R):
     """Build the phase of ``mode`` from the state in st into R (``ModeSystem.phase``)."""
     mi = mode + 1
@@ -84,12 +99,7 @@ def build(st, mode, sysf, sysi, rmap, R):
     k = int(sysf[mi, L.SYS_K])
     ncol = 5 + 2 * k
     if n == 0:
-        for r in range(7):
-            for c in range(5):
-                total = 0.0
-                for j in range(12):
-                    total += rmap[mi, 5 * r + c, j] * f[j]
-                R[r, c] = total
+        _combine(rmap[mi], f, 12, 35, R, 5)
     else:
         z = np.empty(n + 36)
         for i in range(n):
@@ -99,13 +109,7 @@ def build(st, mode, sysf, sysi, rmap, R):
             z[n + j] = f[j]
             z[n + 12 + j] = sn * f[j]
             z[n + 24 + j] = cs * f[j]
-        for r in range(7):
-            for c in range(ncol):
-                total = 0.0
-                row = ncol * r + c
-                for j in range(n + 36):
-                    total += rmap[mi, row, j] * z[j]
-                R[r, c] = total
+        _combine(rmap[mi], z, n + 36, 7 * ncol, R, ncol)
     return theta0
 
 
@@ -355,14 +359,15 @@ def finish(st, y, R, work, sysf, sysi, rmap, modes, ext, prm, evb):
 
 @compiled
 def step(action, st, R, work, sysf, sysi, rmap, modes, ext, prm, tau_end, limit, sample_at,
-         sample_step, out, out_mode, audit, evb):
+         sample_step, out, out_mode, audit, evb, powers, powers_step):
     """
     Run one kernel action on the state in st; return why it stopped (``layout.STOP_*``).
 
     RUN phases towards tau_end, SETTLE at the present state, SEARCH the present phase's end,
     or START a phase of the present mode at the present state.  RUN stops where tau_end lies
     inside the current phase (STOP_INSIDE) or before what the Python layer handles.
-    ``limit`` < 0: no phase budget.
+    ``limit`` < 0: no phase budget.  ``powers``: the sample step's tables of each mode system
+    (``fill_powers``), made where ``powers_step`` does not name this step.
     """
     if action == L.SETTLE:
         status = settle(st, int(st[L.ST_CAUSE]), False, -1, R, work, sysf, sysi, rmap, modes,
@@ -377,6 +382,7 @@ def step(action, st, R, work, sysf, sysi, rmap, modes, ext, prm, tau_end, limit,
     if action != L.RUN:
         return L.STOP_DONE
     y = np.empty(7)
+    scratch = np.empty(SCRATCH if sample_at.size else 0)
     while True:
         if st[L.ST_END_REASON] == L.END_UNKNOWN:
             if search(st, st[L.ST_S], R, work, sysf, modes, ext, prm) == L.STOP_SPLIT_LIMIT:
@@ -399,12 +405,16 @@ def step(action, st, R, work, sysf, sysi, rmap, modes, ext, prm, tau_end, limit,
                 return L.STOP_DIVERGED
         pos = int(st[L.ST_POS])
         count = 0
-        while pos + count < sample_at.size and sample_at[pos + count] < tau_at_end:
-            count += 1
+        if pos < sample_at.size and sample_at[pos] < tau_at_end:
+            # the samples before the phase's end (sample_at sorted): a binary search
+            count = np.searchsorted(sample_at[pos:], tau_at_end)
         if count:
-            samples(R, k, modes[mi], theta0, st[L.ST_ALPHA], st[L.ST_TAU0_HI], st[L.ST_TAU0_LO],
+            if sample_step > 0.0 and powers_step[mi] != sample_step:
+                fill_powers(k, modes[mi], st[L.ST_ALPHA], sample_step, -1, powers[mi])
+                powers_step[mi] = sample_step
+            sampled(R, k, modes[mi], theta0, st[L.ST_ALPHA], st[L.ST_TAU0_HI], st[L.ST_TAU0_LO],
                     st[L.ST_OFF_HI], st[L.ST_OFF_LO], int(st[L.ST_MODE]), sample_at, pos, count,
-                    sample_step, out, out_mode)
+                    sample_step, out, out_mode, powers[mi], scratch)
             st[L.ST_POS] = pos + count
         if s_end > st[L.ST_S]:
             if prm[L.PRM_AUDIT] != 0.0:
