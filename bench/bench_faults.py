@@ -363,9 +363,12 @@ def kill(client, args, env):
     victim.wait()
     client.spin(args.after_kill)
     windows = client.windows_since(t_kill)
-    fractions = [f'{100 * float(d["ticks_on_time_fraction"]):.1f}' for d in windows]
+    fractions = [f'{100 * float(d["ticks_on_time_fraction"]):.1f}'
+                 if 'ticks_on_time_fraction' in d else 'no figures' for d in windows]
+    unpublished = [d['ticks_unpublished'] for d in windows if 'ticks_unpublished' in d]
     print(f'  kill: a subscriber to every topic killed (SIGKILL); ticks on time in the 1 s '
-          f'windows after: {", ".join(fractions)} %')
+          f'windows after: {", ".join(fractions)} %; ticks unpublished (total): '
+          f'{", ".join(unpublished)}')
 
 
 def signals(env):

@@ -236,6 +236,8 @@ class DeviceProcess:
     reader thread (an exception it raises is counted, ``item_errors`` and ``last_error``, and
     the next item goes on); ``on_death(reason)`` is called once if the device ends unasked.
     :attr:`items` counts the holes in the device's item numbers (items dropped there).
+    While ``on_item`` has a tick, :attr:`ticks_behind` says how many later ticks have
+    already arrived (a driver that falls behind may leave the state of those stale ticks out).
     """
 
     def __init__(self, firmware_name: str, config, on_item: Callable[[str, object], None],
@@ -257,6 +259,7 @@ class DeviceProcess:
         self.ready = Future()
         self.final = None           # the device's last report (``bye``)
         self.item_errors = 0        # items whose on_item raised
+        self.ticks_behind = 0
         self.last_error = ''
         self._calls = {}
         self._calls_lock = threading.Lock()
@@ -357,8 +360,12 @@ class DeviceProcess:
                 if kind == wire.BYE:
                     self.final = body
                     break
+                ticks = sum(1 for _, item_kind, _ in body if item_kind == wire.TICK)
                 for seq, item_kind, item in body:
                     self.items.accept(seq)
+                    if item_kind == wire.TICK:
+                        ticks -= 1
+                        self.ticks_behind = ticks
                     self._dispatch(item_kind, item)
         except LinkClosed:
             pass

@@ -163,7 +163,8 @@ class RigDiagnostics:
         snapshot = SimpleNamespace(mode=d['mode']) if d['mode'] is not None else None
         foxglove = self._sinks.foxglove
         counts = {**collections.Counter(d['counts']) + collections.Counter(self._counts),
-                  'ticks_unpublished': self._device.items.lost + d['items_dropped'],
+                  'ticks_unpublished': (self._device.items.lost + d['items_dropped']
+                                        + self._sinks.stale),
                   'foxglove_ticks_unpublished': foxglove.dropped if foxglove else 0,
                   'driver_errors': self._device.item_errors}
         value = node.get_parameter

@@ -136,7 +136,7 @@ class RigNode(Node):
     def _on_item(self, kind, body):
         """Hand a tick on to the sinks, or log the device's line (the link's reader thread)."""
         if kind == link.TICK:
-            self._sinks.tick(*body[1:])
+            self._sinks.tick(*body[1:], behind=self.device.ticks_behind)
         elif kind == link.LOG:
             self._log(*body)
         elif kind == link.SETPOINT:     # from the input process: shown in `setpoint`

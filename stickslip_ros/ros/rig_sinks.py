@@ -20,6 +20,12 @@ The device sends each tick as its topics' CDR bytes (:mod:`stickslip_ros.ros.rig
 the same bytes to the Foxglove server and the recording, on the link's reader thread.  A tick
 is handed on whole, under a lock that a recording's start and end take (:meth:`holding`).
 
+A node that falls behind its device (a publish slowed down: Fast DDS spends ~0.1 ms of CPU
+on each write to a subscriber that was killed, until its lease ends) leaves out the state of
+a tick whose ``STALE_TICKS`` later ticks have already arrived: subscribers get the newest
+state, not a backlog.  Its events, Foxglove's copy and the recording are never left out; the
+ticks left out are counted (``ticks_unpublished``).
+
 The device builds only the topics someone reads: those a DDS subscription matches (the
 publishers' matched events), ``~/events`` and /diagnostics always (a client that subscribes
 and at once sends an input gets that input's event), every topic while Foxglove serves or a
@@ -43,6 +49,7 @@ from stickslip_ros.ros.rig_startup import qos_profile
 
 # Built and published only while read.
 LAZY = (messages.STATE, messages.SENSOR_DATA)
+STALE_TICKS = 3     # later ticks already here that make a tick's state stale
 
 
 class TickSinks:
@@ -66,6 +73,8 @@ class TickSinks:
         self.foxglove = None        # the FoxgloveBridge, once serving
         self.recording = None       # the RecordingSink
         self.tau = 0.0              # of the last tick handed on
+        self.stale = 0              # ticks whose state was left out
+        self._kept = {t.name for t in messages.OUTPUT_TOPICS if t.qos not in LAZY}
         self._lock = threading.Lock()
 
     @contextlib.contextmanager
@@ -80,11 +89,22 @@ class TickSinks:
             return None
         return sorted(t.name for t in messages.OUTPUT_TOPICS if t not in self.unread)
 
-    def tick(self, tau: float, out: list, applied: list, kinds: list) -> None:
-        """Publish one tick's ``out`` [(topic name, bytes)], then hand it to the others."""
+    def tick(self, tau: float, out: list, applied: list, kinds: list, behind: int = 0) -> None:
+        """
+        Publish one tick's ``out`` [(topic name, bytes)], then hand it to the others.
+
+        ``behind``: the later ticks already here (from STALE_TICKS on, only events published).
+        """
         by_name = self._by_name
-        for name, data in out:
-            by_name[name].publish(data)
+        if behind >= STALE_TICKS:
+            self.stale += 1
+            kept = self._kept
+            for name, data in out:
+                if name in kept:
+                    by_name[name].publish(data)
+        else:
+            for name, data in out:
+                by_name[name].publish(data)
         with self._lock:
             self.tau = tau
             if self.foxglove is not None:
