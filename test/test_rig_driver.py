@@ -1,8 +1,8 @@
 """
-The rig node as its device's driver (stickslip_ros.ros.rig_driver, ``rig -- --device``).
+The rig node as its device's driver (stickslip_ros.ros.rig_node, stickslip_ros.rig.device).
 
-In-process, as test_rig_node.py: the driver node and a client node on the test's context,
-one executor; the device is the driver's child process.  The paper's rig (law II) at 50 Hz
+As test_rig_node.py: the rig node and a client node on the test's context, one executor; the
+device and the input process are the node's children.  The paper's rig (law II) at 50 Hz
 ticks: a step advances tau by 2, stamped tau / omega0 with omega0 = 100 rad/s.
 """
 
@@ -225,7 +225,7 @@ def test_the_devices_death_is_said_once_and_in_diagnostics(driven, capfd):
 
 
 @pytest.mark.parametrize('signal_number', [signal.SIGINT, signal.SIGTERM, signal.SIGKILL])
-def test_a_signal_to_the_node_ends_its_device_too(signal_number):
+def test_a_signal_to_the_node_ends_its_device_and_input_process_too(signal_number):
     import re
     import subprocess
     import sys
@@ -235,12 +235,12 @@ def test_a_signal_to_the_node_ends_its_device_too(signal_number):
         stderr=subprocess.PIPE, text=True)
     try:
         for line in proc.stderr:
-            found = re.search(r'device process pid (\d+)', line)
+            found = re.search(r'device process pid (\d+), input process pid (\d+)', line)
             if found:
                 break
         else:
             raise AssertionError('the rig never said it runs')
-        device = int(found.group(1))
+        device, inputs = int(found.group(1)), int(found.group(2))
         proc.send_signal(signal_number)
         proc.wait(TIMEOUT)
         rest = proc.stderr.read()
@@ -251,7 +251,8 @@ def test_a_signal_to_the_node_ends_its_device_too(signal_number):
     assert proc.returncode == (-signal.SIGKILL if signal_number == signal.SIGKILL else 0), rest
     assert 'has ended' not in rest      # a stop the node asked for is no death
     deadline = time.monotonic() + TIMEOUT
-    while not gone(device):
-        if time.monotonic() > deadline:
-            raise AssertionError(f'timed out waiting for the device (pid {device}) to end')
-        time.sleep(0.01)
+    for name, pid in (('device', device), ('input process', inputs)):
+        while not gone(pid):
+            if time.monotonic() > deadline:
+                raise AssertionError(f'timed out waiting for the {name} (pid {pid}) to end')
+            time.sleep(0.01)
