@@ -25,6 +25,18 @@ def _g(c, k, modes, theta0, alpha, s, slope):
 
 
 @compiled
+def _at_the_ends(fa, fb, xa, xb):
+    """Return (settled, ok, x): an end that is a zero, or ends of one sign (brentq's error)."""
+    if fa == 0:
+        return True, True, xa
+    if fb == 0:
+        return True, True, xb
+    if np.signbit(fa) == np.signbit(fb):
+        return True, False, 0.0
+    return False, True, 0.0
+
+
+@compiled
 def brent(c, k, modes, theta0, alpha, xa, xb, slope):
     """
     Zero of g (or of g' with ``slope``) in [xa, xb] by scipy's brentq (xtol 1e-15, rtol 4 eps).
@@ -35,12 +47,9 @@ def brent(c, k, modes, theta0, alpha, xa, xb, slope):
     xblk, fblk, spre, scur = 0.0, 0.0, 0.0, 0.0
     fpre = _g(c, k, modes, theta0, alpha, xpre, slope)
     fcur = _g(c, k, modes, theta0, alpha, xcur, slope)
-    if fpre == 0:
-        return True, xpre
-    if fcur == 0:
-        return True, xcur
-    if np.signbit(fpre) == np.signbit(fcur):
-        return False, 0.0
+    settled, ok, x = _at_the_ends(fpre, fcur, xpre, xcur)
+    if settled:
+        return ok, x
     for _ in range(_MAXITER):
         if fpre != 0 and fcur != 0 and np.signbit(fpre) != np.signbit(fcur):
             xblk = xpre
@@ -90,12 +99,9 @@ def newton(c, k, modes, theta0, alpha, xa, xb):
     """
     fa = value(c, k, modes, theta0, alpha, xa)
     fb = value(c, k, modes, theta0, alpha, xb)
-    if fa == 0:
-        return True, xa
-    if fb == 0:
-        return True, xb
-    if np.signbit(fa) == np.signbit(fb):
-        return False, 0.0
+    settled, ok, x = _at_the_ends(fa, fb, xa, xb)
+    if settled:
+        return ok, x
     low, high = (xa, xb) if fa < 0.0 else (xb, xa)      # g < 0 at low, g > 0 at high
     x = xa - fa * (xb - xa) / (fb - fa)
     step_before = step = abs(xb - xa)
