@@ -73,7 +73,6 @@ class RigNode(Node):
         self.device = DeviceProcess(FIRMWARE, setup.config, self._on_item, self._on_death)
         try:
             ready = saying_so(lambda: self.device.wait_ready(START_S), self.get_logger().info)
-            self.device.call('read', self._sinks.read()).result(START_S)
             self._wire(setup)
             self.device.call('start').result(START_S)
         except (DeviceError, TimeoutError) as exc:
@@ -87,12 +86,17 @@ class RigNode(Node):
                                f'{self.inputs.pid}')
 
     def _wire(self, setup):
-        """Create the parameter pipeline, inputs, services, Foxglove, diagnostics, recording."""
+        """
+        Create the parameter pipeline, inputs, services, Foxglove, diagnostics, recording.
+
+        Last, the device is told which topics to build; it ticks once told to start.
+        """
+        options = setup.config.options
+        controller = DeviceController(self.device, options['velocity_limit'],
+                                      options['input_limit'])
         self.parameter_handler = ParameterHandler(
-            self, SimpleNamespace(controller=DeviceController(
-                self.device, setup.config.options['velocity_limit'],
-                setup.config.options['input_limit']),
-                                  scales=setup.scales, params=setup.params),
+            self, SimpleNamespace(controller=controller, scales=setup.scales,
+                                  params=setup.params),
             self._counts, self._recording)
         handler = InputHandler(setup.units, self._submit, self._count,
                                self.parameter_handler.setpoint_queued,
