@@ -33,17 +33,27 @@ def session(tmp_path_factory):
     return path.read_bytes(), chunks
 
 
+def damaged_file(path, data: bytes, at: int, new: bytes):
+    """Write ``data`` to ``path`` with ``new`` over its bytes from ``at``; return the path."""
+    damaged = bytearray(data)
+    damaged[at:at + len(new)] = new
+    path.write_bytes(bytes(damaged))
+    return path
+
+
+def load_error(path) -> str:
+    """Return the one line load_session refuses ``path`` with."""
+    with pytest.raises(SessionError) as error:
+        load_session(path)
+    return assert_one_line(error, path)
+
+
 def test_a_damaged_uncompressed_size_names_both_sizes(tmp_path, session):
     data, chunks = session
     chunk = chunks[1]
-    at = chunk.chunk_start_offset + SIZE_FIELD
-    damaged = bytearray(data)
-    damaged[at:at + 8] = (chunk.uncompressed_size + 1).to_bytes(8, 'little')
-    path = tmp_path / 'size.mcap'
-    path.write_bytes(bytes(damaged))
-    with pytest.raises(SessionError) as error:
-        load_session(path)
-    assert assert_one_line(error, path) == (
+    path = damaged_file(tmp_path / 'size.mcap', data, chunk.chunk_start_offset + SIZE_FIELD,
+                        (chunk.uncompressed_size + 1).to_bytes(8, 'little'))
+    assert load_error(path) == (
         f'{path}: chunk at offset {chunk.chunk_start_offset} is corrupt: decompressed to '
         f'{chunk.uncompressed_size} bytes, expected {chunk.uncompressed_size + 1}; {HINT}')
     with pytest.warns(SessionWarning):
@@ -55,13 +65,9 @@ def test_a_damaged_uncompressed_size_names_both_sizes(tmp_path, session):
 def test_an_unknown_compression_is_a_damaged_chunk_head(tmp_path, session):
     data, chunks = session
     chunk = chunks[1]
-    damaged = bytearray(data)
-    damaged[chunk.chunk_start_offset + COMPRESSION_NAME] = ord('x')        # 'xstd'
-    path = tmp_path / 'name.mcap'
-    path.write_bytes(bytes(damaged))
-    with pytest.raises(SessionError) as error:
-        load_session(path)
-    assert assert_one_line(error, path) == (
+    path = damaged_file(tmp_path / 'name.mcap', data,
+                        chunk.chunk_start_offset + COMPRESSION_NAME, b'x')     # 'xstd'
+    assert load_error(path) == (
         f'{path}: chunk at offset {chunk.chunk_start_offset} is corrupt: chunk record head is '
         f"damaged (compression 'xstd' is none MCAP names); {HINT}")
 
@@ -88,12 +94,8 @@ def test_a_record_that_overruns_its_chunk_is_named_by_its_position(tmp_path):
     last = max(offset for _, offset in indexes[0].records)    # in the chunk's records
     head = 9 + 8 + 8 + 8 + 4 + 4 + 0 + 8                      # compression '' (none)
     at = chunk.chunk_start_offset + head + last + 1           # the message's length, low byte
-    damaged = bytearray(data)
-    damaged[at] += 64
-    path.write_bytes(bytes(damaged))
-    with pytest.raises(SessionError) as error:
-        load_session(path)
-    text = assert_one_line(error, path)
+    damaged_file(path, data, at, bytes([data[at] + 64]))
+    text = load_error(path)
     assert text.startswith(f'{path}: chunk at offset {chunk.chunk_start_offset} is corrupt: '
                            f'record at byte {last} is damaged or cut off')
     assert text.endswith(HINT)
