@@ -51,7 +51,7 @@ from multiprocessing.connection import Connection
 import pickle
 import socket
 import threading
-from typing import Optional, Tuple
+from typing import Tuple
 
 # Kinds of items the device sends.
 TICK, LOG, REPLY, READY, FAILED, SETPOINT = 'tick', 'log', 'reply', 'ready', 'failed', 'setpoint'
@@ -122,15 +122,9 @@ class LinkEnd:
                 raise LinkClosed(str(exc)) from None
             self._sent += 1
 
-    def recv(self, timeout: Optional[float] = None):
-        """
-        Return the next frame's (kind, body); None if nothing came within ``timeout``.
-
-        LinkClosed when the peer has gone.
-        """
+    def recv(self):
+        """Return the next frame's (kind, body), once it comes; LinkClosed if the peer has gone."""
         try:
-            if timeout is not None and not self.connection.poll(timeout):
-                return None
             data = self.connection.recv_bytes()
         except (EOFError, ConnectionResetError, OSError) as exc:
             raise LinkClosed(str(exc) or 'end of file') from None
